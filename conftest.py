@@ -1,0 +1,114 @@
+"""Fixtures shared by every package's tests and the integration tests in test/.
+
+Isolation: each test that touches ROS gets its own ROS_DOMAIN_ID (picked from
+a pool, never 0) and discovery stays on localhost, so tests never see each
+other's nodes, nor nodes of another test run on the same machine. In-process
+nodes use a private rclpy Context; nodes in other processes get the same
+domain through their environment.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import time
+from pathlib import Path
+
+import pytest
+
+_DOMAIN_RNG = random.Random(os.getpid() ^ time.time_ns())
+_used_domains: set[int] = set()
+
+
+def _new_domain_id() -> int:
+    while True:
+        domain = _DOMAIN_RNG.randint(1, 200)
+        if domain not in _used_domains:
+            _used_domains.add(domain)
+            return domain
+
+
+@pytest.fixture
+def ros_domain_id() -> int:
+    return _new_domain_id()
+
+
+@pytest.fixture
+def ros_env(ros_domain_id) -> dict:
+    """Environment for node processes of this test."""
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(ros_domain_id)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.pop("ROS_STATIC_PEERS", None)
+    env["PYTHONUNBUFFERED"] = "1"
+    env["RCUTILS_LOGGING_BUFFERED_STREAM"] = "0"
+    return env
+
+
+@pytest.fixture
+def rclpy_context(ros_domain_id):
+    """A private, initialised rclpy Context on this test's domain."""
+    import rclpy
+
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=ros_domain_id)
+    try:
+        yield context
+    finally:
+        context.try_shutdown()
+
+
+@pytest.fixture
+def executor(rclpy_context):
+    from rclpy.executors import SingleThreadedExecutor
+
+    ex = SingleThreadedExecutor(context=rclpy_context)
+    try:
+        yield ex
+    finally:
+        ex.shutdown()
+
+
+def spin_until(executor, predicate, timeout_s: float, step_s: float = 0.01) -> bool:
+    """Spin ``executor`` until ``predicate()`` is true or the deadline passes."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        executor.spin_once(timeout_sec=step_s)
+    return bool(predicate())
+
+
+@pytest.fixture
+def spin():
+    return spin_until
+
+
+@pytest.fixture
+def start_node(ros_env, tmp_path: Path):
+    """Factory: start_node(package, executable, *args) -> NodeProcess, stopped at teardown."""
+    from rover_sim.processes import NodeProcess
+
+    started = []
+
+    def _start(package: str, executable: str, *args: str, env_extra: dict | None = None):
+        env = dict(ros_env)
+        env.update(env_extra or {})
+        log = tmp_path / f"{executable}-{len(started)}.log"
+        proc = NodeProcess(package, executable, args=list(args), env=env, log_path=log)
+        started.append(proc)
+        return proc
+
+    yield _start
+    for proc in started:
+        proc.stop()
+
+
+def workspace_root() -> Path:
+    return Path(__file__).resolve().parent
+
+
+@pytest.fixture
+def repo_root() -> Path:
+    return workspace_root()

@@ -1,0 +1,1 @@
+../../../config/dob_controller.yaml

@@ -1,0 +1,1 @@
+../../../config/rover_sim.yaml
