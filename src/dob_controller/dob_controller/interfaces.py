@@ -1,0 +1,54 @@
+"""Topic names and QoS profiles of the whole package set (DESIGN.md topic table).
+
+One definition that every node imports, so a publisher and its subscribers
+can never disagree on a name or on QoS compatibility:
+
+* SENSOR_QOS: measurements from the simulator or the MAVLink bridge
+  (best effort, keep last 5, like rclpy's qos_profile_sensor_data). Publishers
+  and subscribers of these topics both use it.
+* COMMAND_QOS: outputs our nodes compute and another node acts on (reliable,
+  keep last 1): a late or repeated command is worse than none.
+* STATE_QOS: slow status topics (reliable, transient local, keep last 1) so a
+  late `ros2 topic echo` still sees the current state.
+"""
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+SENSOR_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=5,
+    reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
+COMMAND_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+STATE_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+# Vehicle (simulator or bridge -> everyone), SENSOR_QOS.
+QUAD_ODOM = "/quad/odom"  # nav_msgs/Odometry: pose in map (ENU), twist in base_link (FLU)
+QUAD_IMU = "/quad/imu"  # sensor_msgs/Imu
+QUAD_RANGE = "/quad/range"  # sensor_msgs/Range, downward lidar
+CAMERA_IMAGE = "/camera/image_raw"  # sensor_msgs/Image, mono8
+CAMERA_INFO = "/camera/camera_info"  # sensor_msgs/CameraInfo
+ROVER_GPS = "/rover/gps"  # geometry_msgs/PointStamped, coarse landing-area position (map)
+SIM_QUAD_TRUTH = "/sim/quad/ground_truth"  # nav_msgs/Odometry, evaluation only
+SIM_ROVER_TRUTH = "/sim/rover/ground_truth"  # nav_msgs/Odometry, evaluation only
+CLOCK = "/clock"  # rosgraph_msgs/Clock (lockstep)
+
+# Computed by our nodes, COMMAND_QOS.
+LANDING_TARGET_ODOM = "/landing_target/odom"  # nav_msgs/Odometry, target relative to vehicle
+LANDING_TARGET_VISIBLE = "/landing_target/visible"  # std_msgs/Bool
+SETPOINT_ATT_ALT = "/setpoint/attitude_altitude"  # geometry_msgs/PoseStamped: z + orientation
+WRENCH_CMD = "/quad/wrench_cmd"  # geometry_msgs/WrenchStamped: force.z = u1, torque = u2..u4
+DISTURBANCE_ESTIMATE = "/dob/disturbance_estimate"  # geometry_msgs/AccelStamped
+
+# STATE_QOS.
+PLANNER_STATE = "/landing_planner/state"  # std_msgs/String
+
+# Services (std_srvs/Trigger).
+START_LANDING_SRV = "/landing_planner/start_landing"
+ABORT_SRV = "/landing_planner/abort"
+
+WORLD_FRAME = "map"
+BODY_FRAME = "base_link"
+CAMERA_OPTICAL_FRAME = "camera_optical"
