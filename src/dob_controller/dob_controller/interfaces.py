@@ -52,3 +52,9 @@ ABORT_SRV = "/landing_planner/abort"
 WORLD_FRAME = "map"
 BODY_FRAME = "base_link"
 CAMERA_OPTICAL_FRAME = "camera_optical"
+# /landing_target/odom: header.frame_id = TARGET_RELATIVE_FRAME, a frame whose
+# origin is the vehicle and whose axes are those of map (ENU); pose.position
+# is p_target - p_vehicle, twist.linear is v_target - v_vehicle (both ENU
+# axes, m and m/s), child_frame_id = TARGET_FRAME.
+TARGET_RELATIVE_FRAME = "quad_enu"
+TARGET_FRAME = "landing_target"
