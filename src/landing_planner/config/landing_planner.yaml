@@ -1,0 +1,1 @@
+../../../config/landing_planner.yaml

@@ -1,0 +1,1 @@
+"""ROS-free core of the landing planner: parameters, phases, scheduling, position control."""

@@ -1,0 +1,89 @@
+"""Horizontal position control: target state -> desired acceleration -> roll/pitch setpoints.
+
+Cascade (PX4 style), world ENU axes:
+
+    v_sp = v_ff + sat(k_p e_p, approach_speed_max)        e_p = p_aim - p_vehicle
+    a_sp = sat(k_v (v_sp - v_vehicle), a_max, tilt_max)
+
+with v_ff the target's velocity (feedforward; zero for a fixed aim point), so a
+target moving at constant velocity is tracked with zero steady-state error.
+The acceleration is turned into attitude by inverting eq. (2) with
+u1 = m (g + a_z) / (cos(phi) cos(theta)):
+
+    A = a_x / (g + a_z),  B = a_y / (g + a_z)
+    theta = atan(A cos(psi) + B sin(psi))
+    phi   = atan(cos(theta) (A sin(psi) - B cos(psi)))
+
+The thrust vector is parallel to (a_x, a_y, g + a_z), so limiting
+|a_h| <= (g + a_z) tan(tilt_max) limits the total tilt exactly.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from dob_controller.core.model import GRAVITY_MPS2
+from dob_controller.core.rotations import wrap_angle_rad
+
+from landing_planner.core.params import PlannerParams
+
+
+def saturate_norm(v: np.ndarray, limit: float) -> np.ndarray:
+    """``v`` scaled down to norm ``limit`` if longer (direction kept)."""
+    norm = float(np.linalg.norm(v))
+    return v * (limit / norm) if norm > limit else v
+
+
+def attitude_from_acceleration(a_x_mps2: float, a_y_mps2: float, yaw_rad: float,
+                               a_z_mps2: float = 0.0) -> tuple[float, float]:
+    """(roll, pitch) in rad that give horizontal acceleration (a_x, a_y) (ENU) at yaw ``yaw_rad``."""
+    g_eff = GRAVITY_MPS2 + a_z_mps2
+    if g_eff <= 0.0:
+        raise ValueError(f"g + a_z must be > 0 to point thrust up, got {g_eff}")
+    a, b = a_x_mps2 / g_eff, a_y_mps2 / g_eff
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    pitch = math.atan(a * c + b * s)
+    roll = math.atan(math.cos(pitch) * (a * s - b * c))
+    return roll, pitch
+
+
+def acceleration_from_attitude(roll_rad: float, pitch_rad: float, yaw_rad: float,
+                               a_z_mps2: float = 0.0) -> tuple[float, float]:
+    """Eq. (2) with u1 = m (g + a_z) / (cos(phi) cos(theta)): the forward model of the inverse above."""
+    u1_over_m = (GRAVITY_MPS2 + a_z_mps2) / (math.cos(roll_rad) * math.cos(pitch_rad))
+    cf, sf = math.cos(roll_rad), math.sin(roll_rad)
+    st = math.sin(pitch_rad)
+    cp, sp = math.cos(yaw_rad), math.sin(yaw_rad)
+    return ((cf * st * cp + sf * sp) * u1_over_m, (cf * st * sp - sf * cp) * u1_over_m)
+
+
+@dataclass(frozen=True)
+class HorizontalCommand:
+    a_sp_W_mps2: np.ndarray  # after the acceleration and tilt limits
+    v_sp_W_mps: np.ndarray
+    roll_rad: float
+    pitch_rad: float
+
+
+def horizontal_command(p_aim_W_m: np.ndarray, v_ff_W_mps: np.ndarray, p_W_m: np.ndarray,
+                       v_W_mps: np.ndarray, yaw_rad: float, params: PlannerParams,
+                       a_z_mps2: float = 0.0) -> HorizontalCommand:
+    """The cascade of the module docstring on the horizontal (x, y) components."""
+    e_p = np.asarray(p_aim_W_m, dtype=float)[:2] - np.asarray(p_W_m, dtype=float)[:2]
+    v_ff = np.asarray(v_ff_W_mps, dtype=float)[:2]
+    v_sp = v_ff + saturate_norm(params.position_gain_per_s * e_p, params.approach_speed_max_mps)
+    v_sp = saturate_norm(v_sp, params.horizontal_speed_max_mps)
+    a_sp = params.velocity_gain_per_s * (v_sp - np.asarray(v_W_mps, dtype=float)[:2])
+    a_limit = min(params.accel_max_mps2, (GRAVITY_MPS2 + a_z_mps2) * math.tan(params.tilt_max_rad))
+    a_sp = saturate_norm(a_sp, a_limit)
+    roll, pitch = attitude_from_acceleration(a_sp[0], a_sp[1], yaw_rad, a_z_mps2)
+    return HorizontalCommand(a_sp, v_sp, roll, pitch)
+
+
+def step_yaw(yaw_sp_rad: float, yaw_goal_rad: float, dt_s: float, params: PlannerParams) -> float:
+    """Move the yaw setpoint towards ``yaw_goal_rad`` at most yaw_rate_max_degps (shortest way)."""
+    max_step = math.radians(params.yaw_rate_max_degps) * dt_s
+    error = wrap_angle_rad(yaw_goal_rad - yaw_sp_rad)
+    return wrap_angle_rad(yaw_sp_rad + max(-max_step, min(max_step, error)))

@@ -1,0 +1,185 @@
+"""Parameters of the landing planner: one frozen dataclass, validated on construction.
+
+Every threshold of the procedure is a named field with its unit in the name.
+Altitudes (``*_altitude_m``) are map-frame z (ENU, the frame the controller
+regulates); heights (``*_height_m``) are above the surface below the vehicle
+(the landing platform's top when over the rover). Defaults follow PX4/ArduPilot
+where they have an equivalent (README, "Parameters").
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+from dob_controller.core.validation import (
+    ParameterError,
+    require_finite,
+    require_in_range,
+    require_non_negative,
+    require_positive,
+)
+
+SCHEDULE_MODES = ("paper", "improved")
+FALLBACK_MODES = ("current_position", "alternative")
+YAW_MODES = ("hold", "target_heading")
+
+
+@dataclass(frozen=True)
+class PlannerParams:
+    rate_hz: float = 100.0
+    schedule_mode: str = "improved"
+
+    # Input freshness.
+    odom_timeout_s: float = 0.1
+    range_timeout_s: float = 0.2
+    gps_timeout_s: float = 2.0
+    target_stale_s: float = 0.3  # an estimate older than this counts as not visible
+    target_lost_timeout_s: float = 1.0  # not visible this long -> target lost
+    range_min_m: float = 0.02
+    range_max_m: float = 40.0
+
+    # Procedure thresholds.
+    horizontal_close_radius_m: float = 0.3  # the paper's 0.3 m (Section IV-C)
+    horizontal_close_exit_radius_m: float = 0.6  # improved: hysteresis band
+    horizontal_close_hold_s: float = 0.3  # improved: time hysteresis before descending
+    final_approach_height_m: float = 0.3
+    search_altitude_m: float = 4.0
+    search_timeout_s: float = 10.0
+    max_search_attempts: int = 3
+    fallback_mode: str = "current_position"
+    fallback_x_m: float = 0.0
+    fallback_y_m: float = 0.0
+    fallback_radius_m: float = 0.5
+    fallback_descent_rate_mps: float = 0.5
+
+    # Paper mode, eq. (26)-(27): N = len(approach_angles_deg).
+    approach_angles_deg: tuple = (30.0, 45.0, 60.0, 70.0, 75.0, 80.0)
+    step_reached_tolerance_m: float = 0.1
+    step_distance_min_m: float = 0.1  # floor of Delta d_i: eq. (26) never descends when aligned
+
+    # Improved mode.
+    descent_rate_max_mps: float = 1.0
+    descent_stop_error_m: float = 0.5  # descent rate falls linearly to 0 at this miss distance
+    touchdown_lookahead_max_s: float = 1.0
+    final_descent_rate_mps: float = 0.5
+    setpoint_lead_max_m: float = 0.5  # altitude setpoint never runs further below the vehicle
+
+    # Horizontal position control.
+    position_gain_per_s: float = 1.2
+    velocity_gain_per_s: float = 3.0
+    approach_speed_max_mps: float = 3.0
+    horizontal_speed_max_mps: float = 8.0
+    accel_max_mps2: float = 5.0
+    tilt_max_deg: float = 30.0
+    target_velocity_feedforward: bool = True
+    yaw_mode: str = "hold"
+    yaw_rate_max_degps: float = 45.0
+    heading_min_speed_mps: float = 0.5
+
+    # Landed detection (the vehicle's own sensing only).
+    landed_range_max_m: float = 0.25
+    landed_range_spread_max_m: float = 0.05
+    landed_vz_max_mps: float = 0.1
+    landed_hold_s: float = 0.5
+    landed_push_down_m: float = 1.0
+    done_delay_s: float = 1.0
+
+    def __post_init__(self):
+        angles = tuple(_as_float("approach_angles_deg", v) for v in _as_seq(self.approach_angles_deg))
+        object.__setattr__(self, "approach_angles_deg", angles)
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.type == "float":
+                object.__setattr__(self, f.name, _as_float(f.name, value))
+            elif f.type == "bool" and not isinstance(value, bool):
+                raise ParameterError(f.name, f"must be true or false, got {value!r}")
+            elif f.type == "str" and not isinstance(value, str):
+                raise ParameterError(f.name, f"must be a string, got {value!r}")
+        if isinstance(self.max_search_attempts, bool) or not isinstance(self.max_search_attempts, int):
+            raise ParameterError("max_search_attempts",
+                                 f"must be an integer, got {self.max_search_attempts!r}")
+        require_in_range("max_search_attempts", self.max_search_attempts, 0, 100)
+        self._check_choices()
+        for name in ("rate_hz", "odom_timeout_s", "range_timeout_s", "gps_timeout_s", "target_stale_s",
+                     "target_lost_timeout_s", "range_max_m", "horizontal_close_radius_m",
+                     "final_approach_height_m", "search_altitude_m", "search_timeout_s",
+                     "fallback_radius_m", "fallback_descent_rate_mps", "step_reached_tolerance_m",
+                     "step_distance_min_m",
+                     "descent_rate_max_mps", "descent_stop_error_m", "final_descent_rate_mps",
+                     "setpoint_lead_max_m", "position_gain_per_s", "velocity_gain_per_s",
+                     "approach_speed_max_mps", "horizontal_speed_max_mps", "accel_max_mps2",
+                     "yaw_rate_max_degps", "landed_range_max_m", "landed_range_spread_max_m",
+                     "landed_vz_max_mps", "landed_hold_s", "landed_push_down_m"):
+            require_positive(name, getattr(self, name))
+        for name in ("range_min_m", "horizontal_close_hold_s", "touchdown_lookahead_max_s",
+                     "heading_min_speed_mps", "done_delay_s"):
+            require_non_negative(name, getattr(self, name))
+        for name in ("fallback_x_m", "fallback_y_m"):
+            require_finite(name, getattr(self, name))
+        self._check_relations()
+
+    def _check_choices(self) -> None:
+        for name, choices in (("schedule_mode", SCHEDULE_MODES), ("fallback_mode", FALLBACK_MODES),
+                              ("yaw_mode", YAW_MODES)):
+            if getattr(self, name) not in choices:
+                raise ParameterError(name, f"must be one of {choices}, got {getattr(self, name)!r}")
+
+    def _check_relations(self) -> None:
+        if not self.approach_angles_deg:
+            raise ParameterError("approach_angles_deg", "needs at least one angle (N >= 1)")
+        for i, angle in enumerate(self.approach_angles_deg):
+            if not 0.0 < angle < 90.0:
+                raise ParameterError(f"approach_angles_deg[{i}]",
+                                     f"must be in (0, 90) deg (tan is unbounded at 90), got {angle!r}")
+        require_in_range("tilt_max_deg", self.tilt_max_deg, 1.0, 60.0)
+        if self.horizontal_close_exit_radius_m < self.horizontal_close_radius_m:
+            raise ParameterError("horizontal_close_exit_radius_m",
+                                 f"must be >= horizontal_close_radius_m ({self.horizontal_close_radius_m}) "
+                                 "for the hysteresis band")
+        if self.target_lost_timeout_s < self.target_stale_s:
+            raise ParameterError("target_lost_timeout_s",
+                                 f"must be >= target_stale_s ({self.target_stale_s})")
+        if self.range_min_m >= self.range_max_m:
+            raise ParameterError("range_min_m", "must be below range_max_m")
+        if self.final_approach_height_m >= self.search_altitude_m:
+            raise ParameterError("final_approach_height_m", "must be below search_altitude_m")
+        if self.landed_hold_s < 2.0 / self.rate_hz:
+            raise ParameterError("landed_hold_s",
+                                 f"must span at least two planner steps ({2.0 / self.rate_hz} s)")
+
+    @property
+    def dt_s(self) -> float:
+        return 1.0 / self.rate_hz
+
+    @property
+    def tilt_max_rad(self) -> float:
+        return math.radians(self.tilt_max_deg)
+
+    @property
+    def approach_angles_rad(self) -> tuple:
+        return tuple(math.radians(a) for a in self.approach_angles_deg)
+
+
+def _as_seq(value):
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
+        raise ParameterError("approach_angles_deg", f"must be a list of angles in deg, got {value!r}")
+    return tuple(value)
+
+
+def _as_float(name: str, value) -> float:
+    """Accept ints for float fields (YAML writes 4 for 4.0); reject bools, strings, NaN, inf."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(name, f"must be a number, got {value!r}")
+    value = float(value)
+    require_finite(name, value)
+    return value
+
+
+def make_params(values: dict) -> PlannerParams:
+    """PlannerParams from a name -> value mapping; an unknown name is an error naming it."""
+    known = set(PlannerParams.__dataclass_fields__)
+    for name in values:
+        if name not in known:
+            raise ParameterError(name, "unknown parameter")
+    return PlannerParams(**values)

@@ -1,0 +1,398 @@
+"""The landing planner: latest inputs + the procedure of ``phases`` -> setpoints, one step at a time.
+
+The planner keeps the target in the world frame: an estimate stamped at
+exposure time t_m gives p_T(t_m) = p_V(t_m) + p_rel (p_V(t_m) interpolated
+from the odometry history) and v_T = v_V(t_m) + v_rel. It is predicted to the
+present at constant velocity, which compensates the tracker's 20-60 ms
+latency and carries the vehicle through short dropouts (and through the final
+approach, where the camera is too close to see the beacon).
+
+Visible means: the last /landing_target/visible was true and is fresh, and
+the last estimate is finite and at most target_stale_s old. Only a visible
+target lets the altitude setpoint go down in VISION_APPROACH/DESCEND; a stale
+target holds the altitude and keeps steering on the prediction.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from landing_planner.core.control import horizontal_command, step_yaw
+from landing_planner.core.params import PlannerParams
+from landing_planner.core.phases import (
+    FLYING_PHASES,
+    STARTABLE_PHASES,
+    Conditions,
+    Phase,
+    Transition,
+    transition,
+)
+from landing_planner.core.schedule import (
+    PaperSchedule,
+    descent_rate_mps,
+    ramp_down,
+    touchdown_miss_m,
+)
+from landing_planner.core.types import (
+    GpsFix,
+    RangeSample,
+    Setpoint,
+    TargetEstimate,
+    VehicleState,
+    all_finite,
+)
+
+HISTORY_S = 1.0  # odometry kept for latency compensation (the tracker is 20-60 ms late)
+GPS_VELOCITY_WINDOW_S = 1.5  # fixes used for the GPS velocity fit
+_NO_FLOOR_M = -math.inf
+
+
+class InputRejected(ValueError):
+    """An input the core refuses (non-finite, out of order); ``reason`` is a short counter key."""
+
+    def __init__(self, reason: str, message: str):
+        super().__init__(message)
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class StepResult:
+    setpoint: Setpoint | None  # None: no output this step (see ``no_output_reason``)
+    phase: Phase
+    attempt: int
+    reason: str  # reason of the last transition
+    changed: bool  # a transition happened in this step
+    no_output_reason: str = ""
+
+
+@dataclass(frozen=True)
+class _TargetTrack:
+    t_s: float  # exposure time
+    p_T_W_m: np.ndarray  # target position in map at t_s
+    v_T_W_mps: np.ndarray  # target velocity in map
+
+    def position_at(self, t_s: float) -> np.ndarray:
+        return self.p_T_W_m + self.v_T_W_mps * (t_s - self.t_s)
+
+
+class LandingPlanner:
+    """Feed inputs with ``update_*``; call ``step(t)`` at rate_hz; start/abort with ``request_*``."""
+
+    def __init__(self, params: PlannerParams):
+        self.params = params
+        self._odom: deque[VehicleState] = deque()
+        self._ranges: deque[RangeSample] = deque()
+        self._gps: deque[GpsFix] = deque()
+        self._target: _TargetTrack | None = None
+        self._visible_flag: tuple[float, bool] | None = None
+        self.reset()
+
+    # ----------------------------------------------------------------- inputs
+    def reset(self) -> None:
+        """Back to IDLE, forgetting the mission (inputs are kept)."""
+        self.phase = Phase.IDLE
+        self.attempt = 0
+        self.reason = "idle"
+        self._phase_t_s: float | None = None
+        self._last_visible_t_s: float | None = None
+        self._close_since_t_s: float | None = None
+        self._close = False
+        self._landed_since_t_s: float | None = None
+        self._z_sp_m: float | None = None
+        self._yaw_sp_rad: float | None = None
+        self._hold_W_m: np.ndarray | None = None
+        self._approach_z_m: float | None = None
+        self._paper: PaperSchedule | None = None
+        self._touchdown_z_m: float | None = None
+
+    def update_vehicle(self, state: VehicleState) -> None:
+        if not all_finite(state.t_s, state.p_W_m, state.v_W_mps, state.q_WB_xyzw, state.yaw_rad):
+            raise InputRejected("odom_nan", "odometry has NaN/inf")
+        if self._odom and state.t_s < self._odom[-1].t_s:
+            raise InputRejected("odom_out_of_order", "odometry older than the previous one")
+        self._odom.append(state)
+        while self._odom and self._odom[0].t_s < state.t_s - HISTORY_S:
+            self._odom.popleft()
+
+    def update_range(self, sample: RangeSample) -> None:
+        p = self.params
+        if not all_finite(sample.t_s, sample.range_m):
+            raise InputRejected("range_nan", "range is NaN/inf (no return)")
+        if not p.range_min_m <= sample.range_m <= p.range_max_m:
+            raise InputRejected("range_out_of_limits",
+                                f"range {sample.range_m:.3f} m outside [{p.range_min_m}, {p.range_max_m}] m")
+        self._ranges.append(sample)
+        keep_s = max(p.landed_hold_s, p.range_timeout_s) + 0.5
+        while self._ranges and self._ranges[0].t_s < sample.t_s - keep_s:
+            self._ranges.popleft()
+
+    def update_gps(self, fix: GpsFix) -> None:
+        if not all_finite(fix.t_s, fix.p_W_m):
+            raise InputRejected("gps_nan", "GPS fix has NaN/inf")
+        self._gps.append(fix)
+        while self._gps and self._gps[0].t_s < fix.t_s - GPS_VELOCITY_WINDOW_S:
+            self._gps.popleft()
+
+    def update_target(self, est: TargetEstimate) -> None:
+        if not all_finite(est.t_s, est.p_rel_W_m, est.v_rel_W_mps):
+            raise InputRejected("target_nan", "target estimate has NaN/inf")
+        if not self._odom:
+            raise InputRejected("target_without_odom", "target estimate before any odometry")
+        p_V, v_V = self._vehicle_at(est.t_s)
+        self._target = _TargetTrack(est.t_s, p_V + np.asarray(est.p_rel_W_m, dtype=float),
+                                    v_V + np.asarray(est.v_rel_W_mps, dtype=float))
+
+    def update_visibility(self, t_s: float, visible: bool) -> None:
+        self._visible_flag = (float(t_s), bool(visible))
+
+    # --------------------------------------------------------------- requests
+    def request_start(self, t_s: float) -> tuple[bool, str]:
+        """Begin a landing (from IDLE or ABORTED); refused without fresh odometry."""
+        if self.phase not in STARTABLE_PHASES:
+            return False, f"refused: the planner is in phase {self.phase.value}, not IDLE or ABORTED"
+        return self._request(t_s, Conditions(start_requested=True), "landing started")
+
+    def request_abort(self, t_s: float) -> tuple[bool, str]:
+        """Abort a landing in flight: climb to (at least) the search altitude and hold."""
+        if self.phase not in FLYING_PHASES:
+            return False, f"refused: nothing to abort in phase {self.phase.value}"
+        return self._request(t_s, Conditions(abort_requested=True),
+                             "landing aborted: climbing to the search altitude and holding")
+
+    def _request(self, t_s: float, conditions: Conditions, message: str) -> tuple[bool, str]:
+        vehicle = self._fresh_vehicle(t_s)
+        if vehicle is None:
+            return False, "refused: no fresh odometry on /quad/odom"
+        self._enter(transition(self.phase, self.attempt, conditions, self.params.max_search_attempts),
+                    t_s, vehicle)
+        return True, message
+
+    # ------------------------------------------------------------------- step
+    def step(self, t_s: float) -> StepResult:
+        p = self.params
+        vehicle = self._fresh_vehicle(t_s)
+        if vehicle is None:
+            return StepResult(None, self.phase, self.attempt, self.reason, False, "no fresh odometry")
+        p_V = vehicle.p_W_m
+        if self._z_sp_m is None:  # first step: hold where we are
+            self._z_sp_m, self._yaw_sp_rad = float(p_V[2]), vehicle.yaw_rad
+            self._hold_W_m = p_V.copy()
+            self._phase_t_s = t_s
+
+        visible = self._target_visible(t_s)
+        if visible:
+            self._last_visible_t_s = t_s
+        rel, v_rel = self._relative_target(t_s, vehicle)
+        height = self._height_above_target_m(t_s, vehicle)
+        miss = (touchdown_miss_m(rel, v_rel, height if height is not None else 0.0, p)
+                if rel is not None else math.inf)
+
+        tr = transition(self.phase, self.attempt, self._conditions(t_s, visible, rel, miss, height, vehicle),
+                        p.max_search_attempts)
+        if tr.changed:
+            self._enter(tr, t_s, vehicle)
+        setpoint = self._setpoint(t_s, vehicle, visible, rel, miss)
+        return StepResult(setpoint, self.phase, self.attempt, self.reason, tr.changed)
+
+    # ---------------------------------------------------------------- helpers
+    def _fresh_vehicle(self, t_s: float) -> VehicleState | None:
+        if not self._odom or t_s - self._odom[-1].t_s > self.params.odom_timeout_s:
+            return None
+        return self._odom[-1]
+
+    def _vehicle_at(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """Vehicle position and velocity at ``t_s``, interpolated in the odometry history."""
+        times = np.array([s.t_s for s in self._odom])
+        ps = np.array([s.p_W_m for s in self._odom])
+        vs = np.array([s.v_W_mps for s in self._odom])
+        p = np.array([np.interp(t_s, times, ps[:, i]) for i in range(3)])
+        v = np.array([np.interp(t_s, times, vs[:, i]) for i in range(3)])
+        return p, v
+
+    def _target_visible(self, t_s: float) -> bool:
+        p = self.params
+        if self._visible_flag is None or self._target is None:
+            return False
+        flag_t, flag = self._visible_flag
+        return flag and t_s - flag_t <= p.target_stale_s and t_s - self._target.t_s <= p.target_stale_s
+
+    def _relative_target(self, t_s: float, vehicle: VehicleState):
+        if self._target is None:
+            return None, None
+        rel = self._target.position_at(t_s) - vehicle.p_W_m
+        return rel, self._target.v_T_W_mps - vehicle.v_W_mps
+
+    def _fresh_range_m(self, t_s: float) -> float | None:
+        if self._ranges and t_s - self._ranges[-1].t_s <= self.params.range_timeout_s:
+            return self._ranges[-1].range_m
+        return None
+
+    def _height_above_target_m(self, t_s: float, vehicle: VehicleState) -> float | None:
+        """Lidar range (the platform top when over the rover); the target estimate when no range."""
+        rng = self._fresh_range_m(t_s)
+        if rng is not None:
+            return rng
+        if self._target is not None and t_s - self._target.t_s <= self.params.target_lost_timeout_s:
+            return float(vehicle.p_W_m[2] - self._target.p_T_W_m[2])
+        return None
+
+    def _surface_z_m(self, t_s: float, vehicle: VehicleState) -> float:
+        """Map z of the landing surface (target top), the floor of the descent setpoints."""
+        if self._target is not None:
+            return float(self._target.p_T_W_m[2])
+        rng = self._fresh_range_m(t_s)
+        return float(vehicle.p_W_m[2] - rng) if rng is not None else _NO_FLOOR_M
+
+    def _gps_estimate(self, t_s: float):
+        """(position now, velocity) of the landing area from the GPS fixes, or (None, None) if stale."""
+        if not self._gps or t_s - self._gps[-1].t_s > self.params.gps_timeout_s:
+            return None, None
+        fixes = [f for f in self._gps if f.t_s >= self._gps[-1].t_s - GPS_VELOCITY_WINDOW_S]
+        last = fixes[-1]
+        if len(fixes) < 3:
+            return last.p_W_m.copy(), np.zeros(3)
+        times = np.array([f.t_s for f in fixes]) - last.t_s
+        ps = np.array([f.p_W_m for f in fixes])
+        a = np.column_stack((times, np.ones_like(times)))
+        (vel, pos), *_ = np.linalg.lstsq(a, ps, rcond=None)
+        return pos + vel * (t_s - last.t_s), vel
+
+    def _update_close(self, t_s: float, visible: bool, rel, miss: float) -> bool:
+        """Horizontal-close test: the paper's bare threshold, or hysteresis in space and time."""
+        p = self.params
+        if rel is None or not visible:
+            # Not visible: keep the last decision (the lost timeout decides what happens next).
+            return self._close
+        if p.schedule_mode == "paper":
+            self._close = float(np.linalg.norm(rel[:2])) < p.horizontal_close_radius_m
+            return self._close
+        if self._close:
+            self._close = miss <= p.horizontal_close_exit_radius_m
+            self._close_since_t_s = None if not self._close else self._close_since_t_s
+            return self._close
+        if miss < p.horizontal_close_radius_m:
+            if self._close_since_t_s is None:
+                self._close_since_t_s = t_s
+            self._close = t_s - self._close_since_t_s >= p.horizontal_close_hold_s
+        else:
+            self._close_since_t_s = None
+        return self._close
+
+    def _update_landed(self, t_s: float, vehicle: VehicleState) -> bool:
+        """Range small and steady and vertical speed ~0, all held for landed_hold_s."""
+        p = self.params
+        rng = self._fresh_range_m(t_s)
+        window = [r.range_m for r in self._ranges if r.t_s >= t_s - p.landed_hold_s]
+        still = (rng is not None and rng <= p.landed_range_max_m and bool(window)
+                 and max(window) - min(window) <= p.landed_range_spread_max_m
+                 and abs(float(vehicle.v_W_mps[2])) <= p.landed_vz_max_mps)
+        if not still:
+            self._landed_since_t_s = None
+            return False
+        if self._landed_since_t_s is None:
+            self._landed_since_t_s = t_s
+        return t_s - self._landed_since_t_s >= p.landed_hold_s
+
+    def _conditions(self, t_s, visible, rel, miss, height, vehicle) -> Conditions:
+        p = self.params
+        lost = (not visible and (self._last_visible_t_s is None
+                                 or t_s - self._last_visible_t_s >= p.target_lost_timeout_s))
+        in_phase_s = t_s - self._phase_t_s
+        landing = self.phase in (Phase.DESCEND, Phase.FINAL_APPROACH, Phase.FALLBACK)
+        gps_pos, _ = self._gps_estimate(t_s)
+        return Conditions(
+            target_visible=visible,
+            target_lost=lost,
+            horizontally_close=self._update_close(t_s, visible, rel, miss),
+            vertically_close=height is not None and height < p.final_approach_height_m,
+            gps_fresh=gps_pos is not None,
+            search_timed_out=self.phase is Phase.SEARCH and in_phase_s >= p.search_timeout_s,
+            landed=landing and self._update_landed(t_s, vehicle),
+            landed_settled=self.phase is Phase.LANDED and in_phase_s >= p.done_delay_s,
+        )
+
+    def _enter(self, tr: Transition, t_s: float, vehicle: VehicleState) -> None:
+        """Apply a transition: per-phase state that starts when a phase is (re-)entered."""
+        previous = self.phase
+        self.phase, self.attempt, self.reason = tr.phase, tr.attempt, tr.reason
+        self._phase_t_s = t_s
+        p_V = vehicle.p_W_m
+        z_now = float(p_V[2])
+        if tr.phase is Phase.START:
+            self._z_sp_m, self._yaw_sp_rad = z_now, vehicle.yaw_rad
+            self._hold_W_m = p_V.copy()
+            self._last_visible_t_s = None
+            self._close, self._close_since_t_s = False, None
+        elif tr.phase is Phase.VISION_APPROACH:
+            if previous is not Phase.DESCEND or self._approach_z_m is None:
+                self._approach_z_m = self._z_sp_m  # z_sp|0 of eq. (27)
+            if self.params.schedule_mode == "paper":
+                self._z_sp_m = self._approach_z_m  # Fig. 13a: back to the approach altitude
+        elif tr.phase is Phase.DESCEND:
+            self._paper = PaperSchedule.start(self._approach_z_m if self.params.schedule_mode == "paper"
+                                              else self._z_sp_m)
+            self._landed_since_t_s = None
+        elif tr.phase in (Phase.SEARCH, Phase.ABORTED, Phase.FALLBACK):
+            self._hold_W_m = p_V.copy()
+            self._close, self._close_since_t_s = False, None
+            if tr.phase is Phase.ABORTED:
+                self._z_sp_m = max(z_now, self.params.search_altitude_m)
+            elif tr.phase is Phase.FALLBACK:
+                self._z_sp_m = z_now
+                if self.params.fallback_mode == "alternative":
+                    self._hold_W_m = np.array([self.params.fallback_x_m, self.params.fallback_y_m, z_now])
+            self._landed_since_t_s = None
+        elif tr.phase is Phase.FINAL_APPROACH:
+            self._z_sp_m = min(self._z_sp_m, z_now)
+        elif tr.phase is Phase.LANDED:
+            self._touchdown_z_m = z_now
+            self._hold_W_m = p_V.copy()
+
+    def _setpoint(self, t_s, vehicle: VehicleState, visible: bool, rel, miss) -> Setpoint:
+        p = self.params
+        phase = self.phase
+        p_V, z_now = vehicle.p_W_m, float(vehicle.p_W_m[2])
+        aim, v_ff = self._hold_W_m, np.zeros(3)
+        alpha = 0.0
+        track_target = phase in (Phase.VISION_APPROACH, Phase.DESCEND, Phase.FINAL_APPROACH)
+        if track_target and rel is not None:
+            aim = p_V + rel
+            v_ff = self._target.v_T_W_mps if p.target_velocity_feedforward else np.zeros(3)
+        elif phase in (Phase.GPS_APPROACH, Phase.SEARCH):
+            gps_pos, gps_vel = self._gps_estimate(t_s)
+            if gps_pos is not None:
+                aim = gps_pos
+                v_ff = gps_vel if p.target_velocity_feedforward else np.zeros(3)
+
+        if phase is Phase.SEARCH:
+            self._z_sp_m = p.search_altitude_m
+        elif phase is Phase.DESCEND and visible:
+            floor = self._surface_z_m(t_s, vehicle)
+            if p.schedule_mode == "paper":
+                distance = float(np.linalg.norm(rel[:2]))
+                self._z_sp_m = self._paper.update(z_now, distance, self._close, floor, p)
+                alpha = self._paper.approach_angle_rad
+            else:
+                self._z_sp_m = ramp_down(self._z_sp_m, descent_rate_mps(miss, p), z_now, floor, p)
+        elif phase is Phase.FINAL_APPROACH:
+            self._z_sp_m = ramp_down(self._z_sp_m, p.final_descent_rate_mps, z_now, _NO_FLOOR_M, p)
+        elif phase is Phase.FALLBACK:
+            if float(np.linalg.norm(aim[:2] - p_V[:2])) <= p.fallback_radius_m:
+                self._z_sp_m = ramp_down(self._z_sp_m, p.fallback_descent_rate_mps, z_now, _NO_FLOOR_M, p)
+
+        if phase in (Phase.LANDED, Phase.DONE):
+            return Setpoint(t_s, self._touchdown_z_m - p.landed_push_down_m, 0.0, 0.0, self._yaw_sp_rad,
+                            self._hold_W_m[:2].copy())
+
+        if p.yaw_mode == "target_heading" and track_target and rel is not None:
+            v_T = self._target.v_T_W_mps
+            if math.hypot(v_T[0], v_T[1]) >= p.heading_min_speed_mps:
+                self._yaw_sp_rad = step_yaw(self._yaw_sp_rad, math.atan2(v_T[1], v_T[0]), p.dt_s, p)
+        cmd = horizontal_command(aim, v_ff, p_V, vehicle.v_W_mps, self._yaw_sp_rad, p)
+        return Setpoint(t_s, float(self._z_sp_m), cmd.roll_rad, cmd.pitch_rad, self._yaw_sp_rad,
+                        np.asarray(aim, dtype=float)[:2].copy(), alpha)
+

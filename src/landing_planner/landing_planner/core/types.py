@@ -1,0 +1,60 @@
+"""Inputs and outputs of the planner core (no ROS). Times are seconds on the node clock."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class VehicleState:
+    """From /quad/odom: position in map (ENU), velocity rotated to map axes, attitude."""
+
+    t_s: float
+    p_W_m: np.ndarray
+    v_W_mps: np.ndarray
+    q_WB_xyzw: np.ndarray
+    yaw_rad: float
+
+
+@dataclass(frozen=True)
+class RangeSample:
+    """From /quad/range: distance to the surface below (m)."""
+
+    t_s: float
+    range_m: float
+
+
+@dataclass(frozen=True)
+class GpsFix:
+    """From /rover/gps: coarse landing-area position in map."""
+
+    t_s: float
+    p_W_m: np.ndarray
+
+
+@dataclass(frozen=True)
+class TargetEstimate:
+    """From /landing_target/odom: target relative to the vehicle, ENU axes, at exposure time t_s."""
+
+    t_s: float
+    p_rel_W_m: np.ndarray  # p_target - p_vehicle
+    v_rel_W_mps: np.ndarray  # v_target - v_vehicle
+
+
+@dataclass(frozen=True)
+class Setpoint:
+    """/setpoint/attitude_altitude: z in map, attitude (Z-Y-X Euler), aim point for plots."""
+
+    t_s: float
+    z_sp_m: float
+    roll_rad: float
+    pitch_rad: float
+    yaw_rad: float
+    aim_W_m: np.ndarray  # horizontal position being steered to (x, y)
+    approach_angle_rad: float = 0.0  # paper mode's alpha_i (0 otherwise), for plots
+
+
+def all_finite(*arrays) -> bool:
+    return all(bool(np.all(np.isfinite(np.asarray(a, dtype=float)))) for a in arrays)
