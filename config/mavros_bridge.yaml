@@ -1,0 +1,1 @@
+mavros_bridge: {ros__parameters: {}}

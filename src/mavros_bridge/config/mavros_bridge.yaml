@@ -1,0 +1,1 @@
+../../../config/mavros_bridge.yaml

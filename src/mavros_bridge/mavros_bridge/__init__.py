@@ -1,0 +1,1 @@
+"""MAVLink bridge between the precision-landing nodes and a PX4 / ArduPilot FCU."""

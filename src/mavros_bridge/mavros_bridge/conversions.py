@@ -1,0 +1,150 @@
+"""ROS messages <-> bridge core types: pure functions, the only module that knows both."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from dob_controller.interfaces import BODY_FRAME, TARGET_RELATIVE_FRAME, WORLD_FRAME
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import Imu, Range
+
+from mavros_bridge.core.fcu import FcuState
+from mavros_bridge.core.telemetry import ImuSample, OdomSample, RangeSample
+
+RANGE_FRAME = "lidar"
+QUAT_INPUT_TOLERANCE = 1e-2
+
+
+class BadInput(ValueError):
+    """An input message the bridge refuses; ``reason`` is a short counter key."""
+
+    def __init__(self, reason: str, detail: str = ""):
+        super().__init__(f"{reason}: {detail}" if detail else reason)
+        self.reason = reason
+
+
+def stamp_from_seconds(t_s: float) -> Time:
+    ns = int(round(t_s * 1e9))
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def seconds_from_stamp(stamp: Time) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def _set_xyz(target, v) -> None:
+    target.x, target.y, target.z = (float(c) for c in v)
+
+
+def _set_quat(target, q_xyzw) -> None:
+    target.x, target.y, target.z, target.w = (float(c) for c in q_xyzw)
+
+
+def odom_msg(sample: OdomSample, stamp: Time) -> Odometry:
+    msg = Odometry()
+    msg.header.stamp = stamp
+    msg.header.frame_id = WORLD_FRAME
+    msg.child_frame_id = BODY_FRAME
+    _set_xyz(msg.pose.pose.position, sample.p_W_m)
+    _set_quat(msg.pose.pose.orientation, sample.q_WB_xyzw)
+    _set_xyz(msg.twist.twist.linear, sample.v_B_mps)
+    _set_xyz(msg.twist.twist.angular, sample.w_B_radps)
+    return msg
+
+
+def imu_msg(sample: ImuSample, stamp: Time) -> Imu:
+    msg = Imu()
+    msg.header.stamp = stamp
+    msg.header.frame_id = BODY_FRAME
+    if sample.q_WB_xyzw is None:
+        msg.orientation_covariance[0] = -1.0  # REP-145: orientation unknown
+    else:
+        _set_quat(msg.orientation, sample.q_WB_xyzw)
+    _set_xyz(msg.angular_velocity, sample.w_B_radps)
+    _set_xyz(msg.linear_acceleration, sample.f_B_mps2)
+    return msg
+
+
+def range_msg(sample: RangeSample, stamp: Time) -> Range:
+    msg = Range()
+    msg.header.stamp = stamp
+    msg.header.frame_id = RANGE_FRAME
+    msg.radiation_type = Range.INFRARED
+    msg.field_of_view = float(sample.field_of_view_rad)
+    msg.min_range = float(sample.min_range_m)
+    msg.max_range = float(sample.max_range_m)
+    msg.range = float(sample.range_m)
+    return msg
+
+
+def _finite(values, what: str) -> np.ndarray:
+    arr = np.asarray(values, dtype=float)
+    if not np.all(np.isfinite(arr)):
+        raise BadInput("not_finite", f"{what} = {arr}")
+    return arr
+
+
+def _frame(header, expected: str) -> None:
+    if header.frame_id != expected:
+        raise BadInput("wrong_frame", f"frame_id '{header.frame_id}', expected '{expected}'")
+
+
+def _unit_quat(q, what: str) -> np.ndarray:
+    q_xyzw = _finite([q.x, q.y, q.z, q.w], what)
+    norm = float(np.linalg.norm(q_xyzw))
+    if abs(norm - 1.0) > QUAT_INPUT_TOLERANCE:
+        raise BadInput("not_unit_quaternion", f"{what} norm {norm:.4f}")
+    return q_xyzw / norm
+
+
+def setpoint_from_pose(msg: PoseStamped) -> tuple[np.ndarray, float]:
+    """(q_WB_xyzw, altitude setpoint m) of /setpoint/attitude_altitude."""
+    _frame(msg.header, WORLD_FRAME)
+    q = _unit_quat(msg.pose.orientation, "orientation")
+    z = float(_finite([msg.pose.position.z], "position.z")[0])
+    return q, z
+
+
+def thrust_from_wrench(msg: WrenchStamped) -> float:
+    """u1 (N) of /quad/wrench_cmd (force.z in base_link)."""
+    _frame(msg.header, BODY_FRAME)
+    u1 = float(_finite([msg.wrench.force.z], "force.z")[0])
+    if u1 < 0.0:
+        raise BadInput("negative_thrust", f"force.z = {u1}")
+    return u1
+
+
+def target_from_odom(msg: Odometry) -> np.ndarray:
+    """r_W = p_target - p_vehicle (ENU axes, m) of /landing_target/odom."""
+    _frame(msg.header, TARGET_RELATIVE_FRAME)
+    p = msg.pose.pose.position
+    r = _finite([p.x, p.y, p.z], "pose.position")
+    if float(np.linalg.norm(r)) < 1e-6:
+        raise BadInput("zero_distance", "target at the vehicle origin")
+    return r
+
+
+def status_json(state: FcuState, counters: dict, extra: dict) -> str:
+    out = {
+        "connected": state.connected,
+        "system_id": state.system_id,
+        "autopilot": state.autopilot,
+        "armed": state.armed,
+        "mode": state.mode,
+        "system_status": state.system_status,
+        "heartbeats": state.heartbeats,
+        "link_losses": state.link_losses,
+        "counters": {k: int(v) for k, v in sorted(counters.items())},
+    }
+    out.update(extra)
+    return json.dumps(out, sort_keys=True, allow_nan=False, default=_json_default)
+
+
+def _json_default(value):
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    raise TypeError(type(value).__name__)

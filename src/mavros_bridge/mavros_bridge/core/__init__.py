@@ -1,0 +1,1 @@
+"""ROS-free core of the bridge: frames, parameters, telemetry, commands, link."""

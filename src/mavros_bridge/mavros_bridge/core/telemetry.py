@@ -1,0 +1,158 @@
+"""FCU telemetry (pymavlink messages, NED/FRD) -> vehicle samples in ENU/FLU.
+
+One :class:`TelemetryAssembler` per link. It keeps the latest attitude and
+local position and turns each incoming message into at most one sample:
+
+* ATTITUDE_QUATERNION (preferred) or ATTITUDE -> :class:`OdomSample` (pose in
+  ENU 'map', velocity and rates in FLU 'base_link'), using the latest
+  LOCAL_POSITION_NED if it is at most ``telemetry_timeout_s`` older (FCU time);
+  ATTITUDE is ignored while ATTITUDE_QUATERNION keeps arriving, so an FCU that
+  streams both does not publish odometry twice.
+* HIGHRES_IMU (preferred) or SCALED_IMU -> :class:`ImuSample` (specific force
+  in FLU: +9.81 m/s^2 on z at rest, like the simulator's IMU).
+* DISTANCE_SENSOR facing down (orientation 25) -> :class:`RangeSample` (m).
+
+Malformed values (NaN, a zero quaternion, an out-of-range distance) are
+rejected and counted in ``rejected`` by reason; they never raise.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass
+
+import numpy as np
+from dob_controller.core.model import GRAVITY_MPS2
+from dob_controller.core.rotations import quat_from_euler, rotation_from_quat
+
+from mavros_bridge.core import frames
+
+MAV_SENSOR_ROTATION_PITCH_270 = 25  # facing down
+UINT16_MAX = 65535
+QUAT_NORM_TOLERANCE = 1e-2  # reject a quaternion farther than this from unit length
+
+
+@dataclass(frozen=True)
+class OdomSample:
+    t_fcu_s: float  # FCU time of the attitude it was built from
+    p_W_m: np.ndarray  # ENU position in the FCU's local frame
+    q_WB_xyzw: np.ndarray  # FLU body -> ENU world
+    v_B_mps: np.ndarray  # velocity in FLU body axes
+    w_B_radps: np.ndarray  # body rates, FLU
+    v_W_mps: np.ndarray  # velocity in ENU (kept for the altitude loop)
+
+
+@dataclass(frozen=True)
+class ImuSample:
+    t_fcu_s: float
+    f_B_mps2: np.ndarray  # specific force (gravity reaction included), FLU
+    w_B_radps: np.ndarray
+    q_WB_xyzw: np.ndarray | None  # latest attitude, None before the first one
+
+
+@dataclass(frozen=True)
+class RangeSample:
+    t_fcu_s: float
+    range_m: float
+    min_range_m: float
+    max_range_m: float
+    field_of_view_rad: float
+
+
+def _finite(*values) -> bool:
+    return all(math.isfinite(float(v)) for v in values)
+
+
+class TelemetryAssembler:
+    def __init__(self, telemetry_timeout_s: float, range_field_of_view_rad: float):
+        self._timeout_s = telemetry_timeout_s
+        self._fov_rad = range_field_of_view_rad
+        self.rejected: Counter[str] = Counter()
+        self._q_WB: np.ndarray | None = None
+        self._t_att_quat_s: float | None = None
+        self._t_highres_s: float | None = None
+        self._position: tuple[float, np.ndarray, np.ndarray] | None = None  # t, p_W, v_W
+
+    @property
+    def q_WB_xyzw(self) -> np.ndarray | None:
+        return self._q_WB
+
+    @property
+    def latest_position(self) -> tuple[float, np.ndarray, np.ndarray] | None:
+        """(FCU time s, p_W_m, v_W_mps) of the latest LOCAL_POSITION_NED."""
+        return self._position
+
+    def _reject(self, reason: str) -> None:
+        self.rejected[reason] += 1
+
+    def handle(self, msg) -> OdomSample | ImuSample | RangeSample | None:
+        """Process one pymavlink message; returns the sample it completes, if any."""
+        handler = getattr(self, "_on_" + msg.get_type().lower(), None)
+        return None if handler is None else handler(msg)
+
+    # --- attitude and position -> odometry
+    def _on_attitude_quaternion(self, m):
+        t = m.time_boot_ms * 1e-3
+        if not _finite(m.q1, m.q2, m.q3, m.q4, m.rollspeed, m.pitchspeed, m.yawspeed):
+            return self._reject("attitude_not_finite")
+        q_NF = frames.quat_xyzw_from_wxyz([m.q1, m.q2, m.q3, m.q4])
+        if abs(float(np.linalg.norm(q_NF)) - 1.0) > QUAT_NORM_TOLERANCE:
+            return self._reject("attitude_not_unit")
+        self._t_att_quat_s = t
+        return self._attitude(t, q_NF, (m.rollspeed, m.pitchspeed, m.yawspeed))
+
+    def _on_attitude(self, m):
+        t = m.time_boot_ms * 1e-3
+        if self._t_att_quat_s is not None and abs(t - self._t_att_quat_s) <= self._timeout_s:
+            return None  # ATTITUDE_QUATERNION is streaming: use it only
+        if not _finite(m.roll, m.pitch, m.yaw, m.rollspeed, m.pitchspeed, m.yawspeed):
+            return self._reject("attitude_not_finite")
+        return self._attitude(t, quat_from_euler(m.roll, m.pitch, m.yaw),
+                              (m.rollspeed, m.pitchspeed, m.yawspeed))
+
+    def _attitude(self, t_s: float, q_NF_xyzw, rates_frd) -> OdomSample | None:
+        q_WB = frames.quat_enu_flu_from_ned_frd(q_NF_xyzw)
+        self._q_WB = q_WB
+        if self._position is None:
+            return None  # start-up: attitude before the first position
+        if abs(t_s - self._position[0]) > self._timeout_s:
+            return self._reject("position_stale")
+        _, p_W, v_W = self._position
+        v_B = rotation_from_quat(q_WB).T @ v_W
+        return OdomSample(t_s, p_W, q_WB, v_B, frames.flu_from_frd(rates_frd), v_W)
+
+    def _on_local_position_ned(self, m):
+        if not _finite(m.x, m.y, m.z, m.vx, m.vy, m.vz):
+            return self._reject("position_not_finite")
+        self._position = (m.time_boot_ms * 1e-3, frames.enu_from_ned([m.x, m.y, m.z]),
+                          frames.enu_from_ned([m.vx, m.vy, m.vz]))
+        return None
+
+    # --- IMU
+    def _on_highres_imu(self, m):
+        if not _finite(m.xacc, m.yacc, m.zacc, m.xgyro, m.ygyro, m.zgyro):
+            return self._reject("imu_not_finite")
+        t = m.time_usec * 1e-6
+        self._t_highres_s = t
+        return ImuSample(t, frames.flu_from_frd([m.xacc, m.yacc, m.zacc]),
+                         frames.flu_from_frd([m.xgyro, m.ygyro, m.zgyro]), self._q_WB)
+
+    def _on_scaled_imu(self, m):
+        t = m.time_boot_ms * 1e-3
+        if self._t_highres_s is not None and abs(t - self._t_highres_s) <= self._timeout_s:
+            return None  # HIGHRES_IMU is streaming: use it only
+        milli_g = 1e-3 * GRAVITY_MPS2
+        f_frd = np.array([m.xacc, m.yacc, m.zacc], dtype=float) * milli_g
+        w_frd = np.array([m.xgyro, m.ygyro, m.zgyro], dtype=float) * 1e-3
+        return ImuSample(t, frames.flu_from_frd(f_frd), frames.flu_from_frd(w_frd), self._q_WB)
+
+    # --- range
+    def _on_distance_sensor(self, m):
+        if m.orientation != MAV_SENSOR_ROTATION_PITCH_270:
+            return None  # another rangefinder (obstacle sensing): not ours
+        if m.current_distance == UINT16_MAX or not m.min_distance <= m.current_distance <= m.max_distance:
+            return self._reject("range_out_of_limits")
+        fov = m.horizontal_fov if _finite(m.horizontal_fov) and m.horizontal_fov > 0.0 else self._fov_rad
+        return RangeSample(m.time_boot_ms * 1e-3, m.current_distance * 1e-2, m.min_distance * 1e-2,
+                           m.max_distance * 1e-2, float(fov))

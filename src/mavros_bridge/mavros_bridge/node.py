@@ -1,0 +1,357 @@
+"""mavros_bridge_node: thin ROS 2 wrapper around the bridge core.
+
+Timers run on the steady clock: the link, the FCU's failsafes and the
+setpoint stream live in real time, and a paused /clock must not keep a stale
+stream alive. Output stamps are ROS time (the node clock, so use_sim_time is
+honoured): FCU timestamps mapped through :class:`FcuClock`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+from collections import Counter
+
+import rclpy
+from dob_controller.core.validation import ParameterError
+from dob_controller.interfaces import (
+    COMMAND_QOS,
+    LANDING_TARGET_ODOM,
+    QUAD_IMU,
+    QUAD_ODOM,
+    QUAD_RANGE,
+    SENSOR_QOS,
+    SETPOINT_ATT_ALT,
+    STATE_QOS,
+    WRENCH_CMD,
+)
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.task import Future
+from sensor_msgs.msg import Imu, Range
+from std_msgs.msg import Bool, String
+from std_srvs.srv import SetBool, Trigger
+
+from mavros_bridge import conversions as conv
+from mavros_bridge.core import commands
+from mavros_bridge.core.fcu import CommandTracker, FcuMonitor, mode_command, resolve_mode, result_name
+from mavros_bridge.core.link import MavlinkLink, load_signing_key
+from mavros_bridge.core.params import BridgeParams
+from mavros_bridge.core.telemetry import ImuSample, OdomSample, RangeSample, TelemetryAssembler
+from mavros_bridge.core.timesync import FcuClock
+
+DESCRIPTIONS = {
+    "connection_url": "udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT "
+                      "or serial:DEVICE[:BAUD]",
+    "serial_baud": "serial baud rate when connection_url has none",
+    "system_id": "our MAVLink system id",
+    "component_id": "our MAVLink component id (191 = onboard computer)",
+    "target_system_id": "FCU system id; 0 = lock on to the first autopilot heartbeat",
+    "target_component_id": "FCU component id commands are sent to",
+    "heartbeat_rate_hz": "rate of our HEARTBEAT (Hz)",
+    "link_timeout_s": "no FCU heartbeat for this long = link lost (s)",
+    "poll_rate_hz": "how often the link is drained (Hz)",
+    "signing_key_file": "MAVLink 2 signing key file (64 hex digits, 32 bytes or passphrase); empty = off",
+    "signing_link_id": "our signing link id",
+    "signing_accept_unsigned": "with signing on, still accept unsigned incoming messages",
+    "telemetry_timeout_s": "max FCU-time gap between attitude and position for odometry (s)",
+    "range_field_of_view_rad": "Range.field_of_view when DISTANCE_SENSOR gives none (rad)",
+    "stream_rate_attitude_hz": "ATTITUDE_QUATERNION rate requested from the FCU (Hz, 0 = leave)",
+    "stream_rate_position_hz": "LOCAL_POSITION_NED rate requested from the FCU (Hz, 0 = leave)",
+    "stream_rate_imu_hz": "HIGHRES_IMU rate requested from the FCU (Hz, 0 = leave)",
+    "stream_rate_range_hz": "DISTANCE_SENSOR rate requested from the FCU (Hz, 0 = leave)",
+    "setpoint_rate_hz": "SET_ATTITUDE_TARGET stream rate (Hz)",
+    "setpoint_timeout_s": "an input older than this stops the setpoint stream (s)",
+    "thrust_mode": "auto | normalized | climb_rate: meaning of SET_ATTITUDE_TARGET.thrust",
+    "hover_thrust_n": "controller thrust u1 that hovers (N)",
+    "hover_throttle": "FCU normalised thrust that hovers (MPC_THR_HOVER / MOT_THST_HOVER)",
+    "climb_rate_gain_per_s": "climb_rate mode: climb rate per metre of altitude error (1/s)",
+    "max_climb_rate_mps": "climb_rate mode: FCU PILOT_SPEED_UP (m/s)",
+    "max_descent_rate_mps": "climb_rate mode: FCU PILOT_SPEED_DN (m/s)",
+    "landing_target_frame": "auto | body_frd (ArduPilot) | local_ned (PX4) for LANDING_TARGET",
+    "landing_target_max_age_s": "/landing_target/odom older than this is dropped (s)",
+    "command_ack_timeout_s": "wait this long for COMMAND_ACK (s)",
+    "offboard_mode": "mode of ~/set_mode/offboard; empty = OFFBOARD (PX4) / GUIDED_NOGPS (ArduCopter)",
+    "land_mode": "mode of ~/set_mode/land; empty = PRECLAND (PX4) / LAND (ArduCopter)",
+    "hold_mode": "mode of ~/set_mode/hold; empty = LOITER (PX4) / BRAKE (ArduCopter)",
+}
+
+STREAM_MESSAGES = {  # parameter -> MAVLink message id
+    "stream_rate_attitude_hz": mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+    "stream_rate_position_hz": mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+    "stream_rate_imu_hz": mavlink.MAVLINK_MSG_ID_HIGHRES_IMU,
+    "stream_rate_range_hz": mavlink.MAVLINK_MSG_ID_DISTANCE_SENSOR,
+}
+
+
+def declare_bridge_params(node: Node) -> BridgeParams:
+    """Declare every BridgeParams field (defaults from the dataclass) and build it."""
+    values = {}
+    for f in dataclasses.fields(BridgeParams):
+        desc = ParameterDescriptor(description=DESCRIPTIONS[f.name])
+        values[f.name] = node.declare_parameter(f.name, f.default, desc).value
+    for name in ("serial_baud", "system_id", "component_id", "target_system_id",
+                 "target_component_id", "signing_link_id"):
+        values[name] = int(values[name])
+    return BridgeParams(**values)
+
+
+class MavrosBridge(Node):
+    def __init__(self, **kwargs):
+        super().__init__("mavros_bridge", **kwargs)
+        self.p = declare_bridge_params(self)  # raises ParameterError
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._t0 = self._now()
+        self.counters: Counter[str] = Counter()
+        self._link = MavlinkLink(self.p.connection_url, self.p.system_id, self.p.component_id,
+                                 self.p.serial_baud)
+        if self.p.signing_key_file:
+            self._link.enable_signing(load_signing_key(self.p.signing_key_file), self.p.signing_link_id,
+                                      self.p.signing_accept_unsigned, time.time())
+        self._fcu = FcuMonitor(self.p.link_timeout_s, self.p.target_system_id)
+        self._tracker = CommandTracker()
+        self._telemetry = TelemetryAssembler(self.p.telemetry_timeout_s, self.p.range_field_of_view_rad)
+        self._clock_sync = FcuClock()
+        self._stream = commands.SetpointStream(
+            self.p.setpoint_timeout_s, self.p.hover_thrust_n, self.p.hover_throttle,
+            self.p.climb_rate_gain_per_s, self.p.max_climb_rate_mps, self.p.max_descent_rate_mps)
+        self._streaming = False
+        self._link_stats_seen: Counter[str] = Counter()
+
+        self._pub_odom = self.create_publisher(Odometry, QUAD_ODOM, SENSOR_QOS)
+        self._pub_imu = self.create_publisher(Imu, QUAD_IMU, SENSOR_QOS)
+        self._pub_range = self.create_publisher(Range, QUAD_RANGE, SENSOR_QOS)
+        self._pub_connected = self.create_publisher(Bool, "~/connected", STATE_QOS)
+        self._pub_status = self.create_publisher(String, "~/status", STATE_QOS)
+        self.create_subscription(PoseStamped, SETPOINT_ATT_ALT, self._on_setpoint, COMMAND_QOS)
+        self.create_subscription(WrenchStamped, WRENCH_CMD, self._on_wrench, COMMAND_QOS)
+        self.create_subscription(Odometry, LANDING_TARGET_ODOM, self._on_landing_target, COMMAND_QOS)
+        # Services await the FCU's COMMAND_ACK, which the poll timer receives:
+        # they must not share its (mutually exclusive) callback group.
+        services = ReentrantCallbackGroup()
+        self.create_service(SetBool, "~/arm", self._on_arm, callback_group=services)
+        for role in ("offboard", "land", "hold"):
+            self.create_service(Trigger, f"~/set_mode/{role}", self._mode_service(role),
+                                callback_group=services)
+
+        clk = self._steady
+        self.create_timer(1.0 / self.p.poll_rate_hz, self._poll, clock=clk)
+        self.create_timer(1.0 / self.p.heartbeat_rate_hz, self._link.send_heartbeat, clock=clk)
+        self.create_timer(1.0 / self.p.setpoint_rate_hz, self._stream_tick, clock=clk)
+        self.create_timer(1.0, self._publish_status, clock=clk)
+        self._link.send_heartbeat()
+        self._publish_status()
+        signing = "on" if self.p.signing_key_file else "off"
+        self.get_logger().info(f"MAVLink link on {self.p.connection_url} (signing {signing}); "
+                               "waiting for the FCU heartbeat")
+
+    # --- helpers
+    def _now(self) -> float:
+        return self._steady.now().nanoseconds * 1e-9
+
+    def _ros_now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _reject(self, source: str, exc: conv.BadInput) -> None:
+        self.counters[f"{source}.{exc.reason}"] += 1
+        self.get_logger().warning(f"rejected {source} input: {exc}", throttle_duration_sec=2.0)
+
+    # --- FCU -> ROS
+    def _poll(self) -> None:
+        now, ros_now = self._now(), self._ros_now()
+        for msg in self._link.read():
+            self._handle(msg, now, ros_now)
+        if self._fcu.update(now):
+            self.get_logger().error(f"FCU link lost: no heartbeat for {self.p.link_timeout_s} s")
+            self._publish_status()
+        self._tracker.expire(now)
+        self._warn_link_errors()
+
+    def _warn_link_errors(self) -> None:
+        for key in ("bad_data", "bad_signature", "parser_exceptions", "transport_errors"):
+            new = self._link.stats[key] - self._link_stats_seen[key]
+            if new > 0:
+                self._link_stats_seen[key] = self._link.stats[key]
+                self.get_logger().warning(f"MAVLink link: {self._link.stats[key]} {key} so far (dropped)",
+                                          throttle_duration_sec=2.0)
+
+    def _handle(self, msg, now: float, ros_now: float) -> None:
+        mtype = msg.get_type()
+        if mtype == "HEARTBEAT":
+            was_connected = self._fcu.state.connected
+            if self._fcu.on_heartbeat(msg, now):
+                if not was_connected:
+                    self._on_connected()
+                self._publish_status()
+            return
+        if not self._fcu.state.connected or msg.get_srcSystem() != self._fcu.state.system_id:
+            self.counters["telemetry.not_from_fcu"] += 1
+            return
+        if mtype == "COMMAND_ACK":
+            self._tracker.on_ack(msg)
+            return
+        before = sum(self._telemetry.rejected.values())
+        sample = self._telemetry.handle(msg)
+        if sum(self._telemetry.rejected.values()) != before:
+            self.get_logger().warning(f"rejected FCU telemetry: {dict(self._telemetry.rejected)}",
+                                      throttle_duration_sec=2.0)
+        if sample is None:
+            return
+        stamp = conv.stamp_from_seconds(self._clock_sync.to_ros(sample.t_fcu_s, ros_now))
+        if isinstance(sample, OdomSample):
+            self._stream.set_altitude(float(sample.p_W_m[2]), now)
+            self._pub_odom.publish(conv.odom_msg(sample, stamp))
+        elif isinstance(sample, ImuSample):
+            self._pub_imu.publish(conv.imu_msg(sample, stamp))
+        elif isinstance(sample, RangeSample):
+            self._pub_range.publish(conv.range_msg(sample, stamp))
+
+    def _on_connected(self) -> None:
+        s = self._fcu.state
+        self.get_logger().info(f"FCU connected: system {s.system_id}, autopilot {s.autopilot}, "
+                               f"mode {s.mode}, {'armed' if s.armed else 'disarmed'}")
+        for name, msg_id in STREAM_MESSAGES.items():
+            rate_hz = getattr(self.p, name)
+            if rate_hz > 0.0:
+                self._link.send_command_long(s.system_id, self.p.target_component_id,
+                                             mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1e6 / rate_hz)
+
+    def _publish_status(self) -> None:
+        s = self._fcu.state
+        self._pub_connected.publish(Bool(data=s.connected))
+        extra = {
+            "streaming": self._streaming,
+            "thrust_mode": commands.resolve_thrust_mode(self.p.thrust_mode, s.autopilot),
+            "link": {k: int(v) for k, v in sorted(self._link.stats.items())},
+            "telemetry_rejected": {k: int(v) for k, v in sorted(self._telemetry.rejected.items())},
+            "fcu_time_offset_s": self._clock_sync.boot_offset_s,
+        }
+        self._pub_status.publish(String(data=conv.status_json(s, self.counters, extra)))
+
+    # --- ROS -> FCU
+    def _on_setpoint(self, msg: PoseStamped) -> None:
+        try:
+            q, z = conv.setpoint_from_pose(msg)
+        except conv.BadInput as exc:
+            return self._reject("setpoint", exc)
+        self._stream.set_setpoint(q, z, self._now())
+
+    def _on_wrench(self, msg: WrenchStamped) -> None:
+        try:
+            u1 = conv.thrust_from_wrench(msg)
+        except conv.BadInput as exc:
+            return self._reject("wrench", exc)
+        self._stream.set_thrust(u1, self._now())
+
+    def _stream_tick(self) -> None:
+        s = self._fcu.state
+        if not s.connected:
+            decision = commands.StreamDecision(None, "link_down")
+        else:
+            mode = commands.resolve_thrust_mode(self.p.thrust_mode, s.autopilot)
+            decision = self._stream.decide(mode, self._now())
+        if decision.target is None:
+            self.counters[f"stream.stopped.{decision.reason}"] += 1
+            if self._streaming:
+                self._streaming = False
+                self.get_logger().warning(f"setpoint stream stopped ({decision.reason}): "
+                                          "the FCU's offboard-loss failsafe will engage")
+                self._publish_status()
+            return
+        if not self._streaming:
+            self._streaming = True
+            self.get_logger().info("setpoint stream started")
+            self._publish_status()
+        self.counters["stream.sent"] += 1
+        time_boot_ms = int((self._now() - self._t0) * 1e3)
+        self._link.send_attitude_target(decision.target, time_boot_ms, s.system_id,
+                                        self.p.target_component_id)
+
+    def _on_landing_target(self, msg: Odometry) -> None:
+        try:
+            r_W = conv.target_from_odom(msg)
+            stamp_s = conv.seconds_from_stamp(msg.header.stamp)
+            age = self._ros_now() - stamp_s
+            if not -self.p.landing_target_max_age_s <= age <= self.p.landing_target_max_age_s:
+                raise conv.BadInput("stale", f"stamp {age:.3f} s from now")
+            q_WB = self._telemetry.q_WB_xyzw
+            position = self._telemetry.latest_position
+            if not self._fcu.state.connected or q_WB is None or position is None:
+                raise conv.BadInput("no_vehicle_state", "no FCU attitude/position yet")
+        except conv.BadInput as exc:
+            return self._reject("landing_target", exc)
+        frame = commands.resolve_landing_target_frame(self.p.landing_target_frame, self._fcu.state.autopilot)
+        target = commands.landing_target(frame, r_W, q_WB, position[1])
+        t_boot = self._clock_sync.boot_time_of(stamp_s)
+        self._link.send_landing_target(target, int(max(0.0, t_boot or 0.0) * 1e6))
+        self.counters["landing_target.sent"] += 1
+
+    # --- services
+    async def _command(self, command: int, *params: float) -> tuple[bool, str]:
+        s = self._fcu.state
+        if not s.connected:
+            return False, "FCU not connected"
+        future = Future()
+        self._tracker.start(command, self._now(), self.p.command_ack_timeout_s, future.set_result)
+        self._link.send_command_long(s.system_id, self.p.target_component_id, command, *params)
+        result = await future
+        return result == mavlink.MAV_RESULT_ACCEPTED, result_name(result)
+
+    async def _on_arm(self, request, response):
+        ok, text = await self._command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if request.data else 0.0)
+        response.success, response.message = ok, f"{'arm' if request.data else 'disarm'}: {text}"
+        self.get_logger().info(f"~/arm -> {response.message}")
+        return response
+
+    def _mode_service(self, role: str):
+        async def handler(request, response):
+            s = self._fcu.state
+            name = resolve_mode(role, getattr(self.p, f"{role}_mode"), s.autopilot)
+            try:
+                params = mode_command(s.autopilot, s.mav_type, name)
+            except KeyError:
+                response.success = False
+                response.message = f"mode '{name}' unknown for autopilot '{s.autopilot}'"
+                return response
+            ok, text = await self._command(mavlink.MAV_CMD_DO_SET_MODE, *params)
+            response.success, response.message = ok, f"{name}: {text}"
+            self.get_logger().info(f"~/set_mode/{role} -> {response.message}")
+            return response
+        return handler
+
+    def destroy_node(self):
+        self._link.close()
+        return super().destroy_node()
+
+
+def main(args=None) -> int:
+    rclpy.init(args=args)
+    try:
+        node = MavrosBridge()
+    except ParameterError as exc:
+        rclpy.logging.get_logger("mavros_bridge").error(f"invalid parameter: {exc}")
+        rclpy.try_shutdown()
+        return 1
+    except (OSError, ValueError) as exc:
+        rclpy.logging.get_logger("mavros_bridge").error(f"cannot open the MAVLink link: {exc}")
+        rclpy.try_shutdown()
+        return 1
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
