@@ -23,6 +23,19 @@ Discretisation: mu is integrated with forward Euler at the control rate,
 stable and non-oscillating for Gamma dt < 1 (checked by DobGains). The
 observer is fed the *achieved* u after motor saturation, so saturation does
 not wind up d_hat.
+
+Two extensions beyond the paper, both off with ``attitude_model='paper'`` and
+``actuator_lag_s=0``:
+
+* ``attitude_model='rigid_body'`` replaces the decoupled eq. (3) attitude
+  terms by the exact Euler-angle dynamics of a rigid body
+  (model.rigid_body_attitude_model), so B is a full 3x3 block and d_hat no
+  longer has to absorb the kinematic coupling at large angles.
+* ``actuator_lag_s`` > 0 feeds the observer the first-order-lagged u the
+  rotors actually produce instead of the command. Without it, the rotor lag
+  appears to the observer as a fast disturbance and K + Gamma is limited to
+  about 70/s before the loop oscillates (bench sweep); with it Gamma can be
+  raised to track eq. (28)'s 1 Hz terms within a few percent.
 """
 
 from __future__ import annotations
@@ -31,12 +44,24 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dob_controller.core.model import Mixer, VehicleParams, model_b, model_f
+from dob_controller.core.model import (
+    Mixer,
+    VehicleParams,
+    model_b,
+    model_f,
+    rigid_body_attitude_model,
+)
 from dob_controller.core.rotations import wrap_angle_rad
 from dob_controller.core.types import AltAttState, ControlOutput, Reference
-from dob_controller.core.validation import ParameterError, require_all_positive, require_positive
+from dob_controller.core.validation import (
+    ParameterError,
+    require_all_positive,
+    require_non_negative,
+    require_positive,
+)
 
 NORMALISATIONS = ("per_channel", "vector")
+ATTITUDE_MODELS = ("paper", "rigid_body")
 
 
 def _four(values) -> tuple:
@@ -47,10 +72,15 @@ def _four(values) -> tuple:
 class DobGains:
     """Per-channel gains, order [z, roll, pitch, yaw]. Units 1/s."""
 
-    lambda_per_s: tuple = (1.0, 1.0, 1.0, 1.0)  # Remark 1: 0.8 - 1.2
-    k_per_s: tuple = (10.0, 10.0, 10.0, 10.0)  # Remark 1: about 10 x Lambda
-    gamma_per_s: tuple = (30.0, 60.0, 60.0, 60.0)  # >> 2 pi for eq. (28)'s 1 Hz terms
+    # Tuned on bench/dob_paper_sim.py (README). Remark 1's Lambda 0.8-1.2 leaves
+    # the attitude error with a 1 s time constant on this plant (0.5 deg error
+    # after take-off); 4/s settles it within the paper's 0.2 deg.
+    lambda_per_s: tuple = (1.0, 4.0, 4.0, 4.0)
+    k_per_s: tuple = (10.0, 20.0, 20.0, 20.0)
+    gamma_per_s: tuple = (60.0, 120.0, 120.0, 120.0)  # >> 2 pi for eq. (28)'s 1 Hz terms
     normalisation: str = "per_channel"
+    attitude_model: str = "rigid_body"
+    actuator_lag_s: float = 0.03
     rate_hz: float = 400.0
 
     def __post_init__(self):
@@ -61,8 +91,13 @@ class DobGains:
             object.__setattr__(self, name, values)
             require_all_positive(name, values)
         require_positive("rate_hz", self.rate_hz)
+        require_non_negative("actuator_lag_s", self.actuator_lag_s)
+        if self.attitude_model not in ATTITUDE_MODELS:
+            raise ParameterError("attitude_model",
+                                 f"must be one of {ATTITUDE_MODELS}, got {self.attitude_model!r}")
         if self.normalisation not in NORMALISATIONS:
-            raise ParameterError("normalisation", f"must be one of {NORMALISATIONS}, got {self.normalisation!r}")
+            raise ParameterError("normalisation",
+                                 f"must be one of {NORMALISATIONS}, got {self.normalisation!r}")
         dt_s = 1.0 / self.rate_hz
         for i, gamma in enumerate(self.gamma_per_s):
             if gamma * dt_s >= 1.0:
@@ -96,6 +131,20 @@ def sliding_terms(e: np.ndarray, e_dot: np.ndarray, lam: np.ndarray,
 @dataclass
 class _ObserverState:
     mu: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    u_lagged: np.ndarray | None = None  # estimate of the u the rotors produce
+
+
+def model_terms(state: AltAttState, vehicle: VehicleParams, attitude_model: str
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """(f, B) of eq. (4) with B as a 4x4 matrix (diagonal for the paper's model)."""
+    if attitude_model == "paper":
+        return model_f(state.xi_dot, vehicle), np.diag(model_b(state.xi, vehicle))
+    f_att, b_att = rigid_body_attitude_model(state.xi, state.xi_dot, vehicle)
+    f = np.concatenate(([model_f(state.xi_dot, vehicle)[0]], f_att))
+    b = np.zeros((4, 4))
+    b[0, 0] = model_b(state.xi, vehicle)[0]
+    b[1:, 1:] = b_att
+    return f, b
 
 
 class DobController:
@@ -110,6 +159,8 @@ class DobController:
         self._k = np.array(gains.k_per_s)
         self._gamma = np.array(gains.gamma_per_s)
         self._obs = _ObserverState()
+        self._lag_alpha = (1.0 - np.exp(-self.dt_s / gains.actuator_lag_s)
+                           if gains.actuator_lag_s > 0 else 1.0)
 
     def reset(self) -> None:
         """Forget the disturbance estimate (e.g. while disarmed on the ground)."""
@@ -119,13 +170,19 @@ class DobController:
         e = tracking_error(state.xi, ref.xi)
         e_dot = state.xi_dot - ref.xi_dot
         sigma, zeta = sliding_terms(e, e_dot, self._lam, self.gains.normalisation)
-        f = model_f(state.xi_dot, self.vehicle)
-        b = model_b(state.xi, self.vehicle)
+        f, b = model_terms(state, self.vehicle, self.gains.attitude_model)
         d_hat = self._obs.mu + self._gamma * sigma
-        u_req = (-self._k * sigma - zeta - f + ref.xi_ddot - d_hat) / b
+        u_req = np.linalg.solve(b, -self._k * sigma - zeta - f + ref.xi_ddot - d_hat)
         alloc = self.mixer.allocate(u_req)
-        # Eq. (18), forward Euler, with the u the motors can actually produce.
-        mu_dot = -self._gamma * self._obs.mu - self._gamma * (
-            f - ref.xi_ddot + b * alloc.u_achieved + zeta + self._gamma * sigma)
-        self._obs.mu = self._obs.mu + self.dt_s * mu_dot
+        # What the rotors produce during this step: the achieved command, or its
+        # first-order lag when the observer models the actuator.
+        obs = self._obs
+        if obs.u_lagged is None:
+            obs.u_lagged = alloc.u_achieved.copy()
+        else:
+            obs.u_lagged = obs.u_lagged + self._lag_alpha * (alloc.u_achieved - obs.u_lagged)
+        # Eq. (18), forward Euler.
+        mu_dot = -self._gamma * obs.mu - self._gamma * (
+            f - ref.xi_ddot + b @ obs.u_lagged + zeta + self._gamma * sigma)
+        obs.mu = obs.mu + self.dt_s * mu_dot
         return ControlOutput(alloc.u_achieved, u_req, alloc, d_hat, e)

@@ -86,6 +86,35 @@ def model_f(xi_dot: np.ndarray, params: VehicleParams) -> np.ndarray:
     ])
 
 
+def rigid_body_attitude_model(xi: np.ndarray, xi_dot: np.ndarray,
+                              params: VehicleParams) -> tuple[np.ndarray, np.ndarray]:
+    """Exact Euler-angle dynamics of a rigid body: eta_ddot = f_att + B_att tau.
+
+    With body rates w = W^-1 eta_dot (W: body rates -> Z-Y-X Euler rates) and
+    Euler's equations J w_dot = tau - w x J w:
+        eta_ddot = W J^-1 (tau - w x J w) + W_dot w
+    Returns (f_att, B_att) with B_att = W J^-1 (3x3). Near hover W = I and this
+    reduces to eq. (3); at the 15-20 deg of eq. (29) the off-diagonal terms
+    reach 0.36, which eq. (3) leaves to the disturbance observer.
+    """
+    _, phi, theta, _ = xi
+    dphi, dtheta, _ = xi_dot[1:]
+    cf, sf = np.cos(phi), np.sin(phi)
+    ct, st = np.cos(theta), np.sin(theta)
+    tt = st / ct
+    w_mat = np.array([[1.0, sf * tt, cf * tt], [0.0, cf, -sf], [0.0, sf / ct, cf / ct]])
+    w_B = np.linalg.solve(w_mat, xi_dot[1:])
+    _, q, r = w_B
+    # d(W w)/dphi and d(W w)/dtheta at fixed w, times the Euler rates: W_dot w.
+    d_dphi = np.array([cf * tt * q - sf * tt * r, -sf * q - cf * r, (cf * q - sf * r) / ct])
+    d_dtheta = np.array([(sf * q + cf * r) / ct ** 2, 0.0, (sf * q + cf * r) * st / ct ** 2])
+    w_dot_w = d_dphi * dphi + d_dtheta * dtheta
+    inertia = params.inertia_kgm2
+    b_att = w_mat / inertia  # W @ diag(1/J)
+    f_att = b_att @ (-np.cross(w_B, inertia * w_B)) + w_dot_w
+    return f_att, b_att
+
+
 def model_b(xi: np.ndarray, params: VehicleParams) -> np.ndarray:
     """Diagonal of B in eq. (4): [cos(phi) cos(theta) / m, 1/Jx, 1/Jy, 1/Jz]."""
     _, phi, theta, _ = xi

@@ -29,7 +29,7 @@ class Reference:
     xi_ddot: np.ndarray
 
     @staticmethod
-    def constant(xi) -> "Reference":
+    def constant(xi) -> Reference:
         xi = np.asarray(xi, dtype=float)
         return Reference(xi, np.zeros(4), np.zeros(4))
 

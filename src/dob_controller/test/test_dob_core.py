@@ -1,0 +1,187 @@
+"""Unit tests of the controller core against analytic results (no ROS)."""
+
+import math
+
+import numpy as np
+import pytest
+from dob_controller.core.dob import DobController, DobGains, model_terms, sliding_terms
+from dob_controller.core.model import GRAVITY_MPS2, VehicleParams
+from dob_controller.core.pid import PidController, PidGains
+from dob_controller.core.types import AltAttState, Reference, state_from_pose_twist
+from dob_controller.core.validation import ParameterError
+
+# Heavy, with unlimited motors: the collective dominates and no rotor hits its floor.
+UNSATURATED = VehicleParams(mass_kg=20.0, motor_force_max_n=1e6)
+
+
+def _random_case(rng):
+    # Altitude terms kept small enough that the requested thrust stays positive.
+    span = np.array([0.2, 0.6, 0.6, 0.6])
+    xi = np.array([1.5, *rng.uniform(-0.4, 0.4, 3)])
+    xi_dot = rng.uniform(-1, 1, 4) * span
+    ref = Reference(xi + rng.uniform(-1, 1, 4) * span, rng.uniform(-1, 1, 4) * span,
+                    rng.uniform(-1, 1, 4) * span)
+    return AltAttState(xi, xi_dot), ref
+
+
+def _sigma(e, e_dot, lam, normalisation):
+    return sliding_terms(e, e_dot, lam, normalisation)[0]
+
+
+@pytest.mark.parametrize("normalisation", ["per_channel", "vector"])
+@pytest.mark.parametrize("attitude_model", ["paper", "rigid_body"])
+def test_sigma_dot_equals_minus_k_sigma_plus_d_tilde(normalisation, attitude_model):
+    """Along eq. (4) under control law (15): sigma_dot = -K sigma + d - d_hat, eq. (19)."""
+    rng = np.random.default_rng(3)
+    gains = DobGains(lambda_per_s=(1.1, 0.9, 1.2, 1.0), k_per_s=(9.0, 11.0, 10.0, 12.0),
+                     gamma_per_s=(2.0, 1.5, 1.0, 0.5),  # small d_hat keeps u1 > 0: no saturation
+                     normalisation=normalisation, attitude_model=attitude_model)
+    lam, k = np.array(gains.lambda_per_s), np.array(gains.k_per_s)
+    for _ in range(20):
+        state, ref = _random_case(rng)
+        d = rng.uniform(-1, 1, 4)
+        ctrl = DobController(UNSATURATED, gains)
+        out = ctrl.update(state, ref)
+        assert not out.allocation.saturated
+        f, b = model_terms(state, UNSATURATED, attitude_model)
+        xi_ddot = f + b @ out.u + d
+        # Central difference of sigma along the trajectory through (xi, xi_dot, xi_ddot).
+        h = 1e-5
+        sig = []
+        for s in (-h, h):
+            e = (state.xi + s * state.xi_dot + 0.5 * s * s * xi_ddot) - (
+                ref.xi + s * ref.xi_dot + 0.5 * s * s * ref.xi_ddot)
+            e_dot = (state.xi_dot + s * xi_ddot) - (ref.xi_dot + s * ref.xi_ddot)
+            sig.append(_sigma(e, e_dot, lam, normalisation))
+        sigma_dot = (sig[1] - sig[0]) / (2 * h)
+        sigma = _sigma(state.xi - ref.xi, state.xi_dot - ref.xi_dot, lam, normalisation)
+        expected = -k * sigma + (d - out.disturbance_estimate)
+        np.testing.assert_allclose(sigma_dot, expected, atol=1e-6)
+
+
+def test_paper_eq16_is_wrong_for_the_vector_normalisation():
+    """The printed zeta = Lambda e_dot n^-3/2 is not d/dt of Lambda e n^-1/2 when n couples channels."""
+    e = np.array([0.5, -0.3, 0.2, 0.1])
+    e_dot = np.array([0.2, 0.4, -0.1, 0.3])
+    lam = np.ones(4)
+    _, zeta_exact = sliding_terms(e, e_dot, lam, "vector")
+    n = e @ e + 1
+    zeta_paper = lam * e_dot * n ** -1.5
+    h = 1e-6
+    numeric = ((e + h * e_dot) / math.sqrt((e + h * e_dot) @ (e + h * e_dot) + 1)
+               - (e - h * e_dot) / math.sqrt((e - h * e_dot) @ (e - h * e_dot) + 1)) / (2 * h)
+    np.testing.assert_allclose(zeta_exact, numeric, atol=1e-8)
+    assert np.max(np.abs(zeta_paper - numeric)) > 0.05
+
+
+def _integrate_model(ctrl, state, ref, d_fn, t_end_s, attitude_model="paper"):
+    """Fly the controller's own model eq. (4) (exact dynamics for it), 20 substeps per control step."""
+    xi, xi_dot = state.xi.copy(), state.xi_dot.copy()
+    hist = []
+    n = int(round(t_end_s / ctrl.dt_s))
+    for i in range(n):
+        t = i * ctrl.dt_s
+        out = ctrl.update(AltAttState(xi, xi_dot), ref)
+        hist.append((t, d_fn(t) - out.disturbance_estimate, out.tracking_error))
+        h = ctrl.dt_s / 20
+        for j in range(20):
+            f, b = model_terms(AltAttState(xi, xi_dot), ctrl.vehicle, attitude_model)
+            acc = f + b @ out.u + d_fn(t + j * h)
+            xi = xi + h * xi_dot
+            xi_dot = xi_dot + h * acc
+    return hist
+
+
+def test_observer_converges_to_constant_disturbance_at_rate_gamma():
+    gamma = np.array([8.0, 12.0, 16.0, 10.0])
+    gains = DobGains(gamma_per_s=tuple(gamma), attitude_model="paper", actuator_lag_s=0.0)
+    ctrl = DobController(UNSATURATED, gains)
+    d = np.array([1.0, -2.0, 1.5, 0.8])
+    hover = AltAttState(np.array([2.0, 0.0, 0.0, 0.0]), np.zeros(4))
+    hist = _integrate_model(ctrl, hover, Reference.constant(hover.xi), lambda t: d, 0.4)
+    d_tilde0 = hist[0][1]
+    np.testing.assert_allclose(d_tilde0, d, atol=1e-12)  # d_hat starts at zero
+    for t, d_tilde, _ in hist[40::40]:  # every 0.1 s
+        predicted = d * np.exp(-gamma * t)
+        np.testing.assert_allclose(d_tilde, predicted, rtol=0.08, atol=1e-3)
+
+
+def test_closed_loop_on_model_tracks_with_zero_steady_state_error():
+    ctrl = DobController(UNSATURATED, DobGains(attitude_model="paper", actuator_lag_s=0.0))
+    d = np.array([0.7, 0.3, -0.4, 0.2])
+    start = AltAttState(np.array([1.0, 0.1, -0.1, 0.3]), np.zeros(4))
+    ref = Reference.constant([2.0, 0.0, 0.05, -0.2])
+    hist = _integrate_model(ctrl, start, ref, lambda t: d, 8.0)
+    assert np.max(np.abs(hist[-1][2])) < 2e-3
+
+
+def _hover_plant(disturbance, controller):
+    from rover_sim.core.quadrotor import Disturbance, PlantParams, QuadrotorPlant, QuadState
+
+    vehicle = controller.vehicle
+    params = PlantParams(vehicle=vehicle, control_rate_hz=controller.gains.rate_hz)
+    start = QuadState(p_W_m=np.array([0.0, 0.0, 2.0]),
+                      motor_forces_n=np.full(4, vehicle.hover_thrust_n / 4))
+    plant = QuadrotorPlant(params, start)
+    dist = Disturbance(accel_z_mps2=disturbance[0], ang_accel_B_radps2=np.array(disturbance[1:]))
+    ref = Reference.constant([2.0, 0.0, 0.0, 0.0])
+    errors = []
+    for _ in range(int(6.0 * controller.gains.rate_hz)):
+        s = plant.state
+        state = state_from_pose_twist(s.p_W_m, s.v_W_mps, s.q_WB_xyzw, s.w_B_radps)
+        out = controller.update(state, ref)
+        plant.step(out.u, dist)
+        errors.append(out.tracking_error)
+    assert plant.crash is None
+    return np.array(errors)
+
+
+def test_dob_holds_hover_on_the_rigid_body_plant_under_constant_disturbance():
+    """Full plant (motor lag, rigid body): zero steady-state error, thrust carries the extra load."""
+    errors = _hover_plant([-1.5, 0.8, -0.6, 0.4], DobController(VehicleParams(), DobGains()))
+    assert np.max(np.abs(errors[-400:]), axis=0).max() < 1e-3
+    assert np.max(np.abs(errors[:, 0])) < 0.2  # never dropped more than 20 cm
+
+
+def test_pid_baseline_holds_hover_and_integrates_out_altitude_disturbance():
+    errors = _hover_plant([-1.5, 0.0, 0.0, 0.0], PidController(VehicleParams(), PidGains()))
+    assert abs(errors[-1, 0]) < 0.2 * np.max(np.abs(errors[:, 0]))  # the I term is removing it
+    assert abs(errors[-1, 0]) < abs(errors[-400, 0])
+    assert np.max(np.abs(errors[-400:, 1:])) < 1e-3
+
+
+def test_dob_thrust_in_hover_is_weight_over_tilt():
+    ctrl = DobController(UNSATURATED, DobGains(attitude_model="paper"))
+    tilt = 0.3
+    state = AltAttState(np.array([2.0, tilt, 0.0, 0.0]), np.zeros(4))
+    out = ctrl.update(state, Reference.constant(state.xi))
+    assert out.u[0] == pytest.approx(UNSATURATED.mass_kg * GRAVITY_MPS2 / math.cos(tilt), rel=1e-9)
+
+
+@pytest.mark.parametrize("field, value, name", [
+    ("gamma_per_s", (60.0, 400.0, 60.0, 60.0), "gamma_per_s[1]"),
+    ("k_per_s", (10.0, 10.0, 0.0, 10.0), "k_per_s[2]"),
+    ("lambda_per_s", (-1.0, 1.0, 1.0, 1.0), "lambda_per_s[0]"),
+    ("lambda_per_s", (1.0, 1.0, 1.0), "lambda_per_s"),
+    ("normalisation", "both", "normalisation"),
+    ("attitude_model", "euler", "attitude_model"),
+    ("actuator_lag_s", -0.01, "actuator_lag_s"),
+])
+def test_invalid_gains_name_the_parameter(field, value, name):
+    with pytest.raises(ParameterError) as err:
+        DobGains(**{field: value})
+    assert err.value.name == name
+    assert name in str(err.value)
+
+
+def test_gamma_dt_limit_depends_on_rate():
+    DobGains(gamma_per_s=(60.0, 300.0, 300.0, 300.0), rate_hz=400.0)
+    with pytest.raises(ParameterError, match="Gamma"):
+        DobGains(gamma_per_s=(60.0, 300.0, 300.0, 300.0), rate_hz=250.0)
+
+
+@pytest.mark.parametrize("field", ["mass_kg", "inertia_x_kgm2", "inertia_z_kgm2", "arm_length_m"])
+def test_invalid_vehicle_names_the_parameter(field):
+    with pytest.raises(ParameterError) as err:
+        VehicleParams(**{field: 0.0})
+    assert err.value.name == field
