@@ -1,0 +1,70 @@
+# ir_beacon_tracker_node parameters (README: src/ir_beacon_tracker/README.md).
+# Defaults match the dataclasses in ir_beacon_tracker.core; values are validated at start-up.
+ir_beacon_tracker:
+  ros__parameters:
+    # mono8 level (0-255) a beacon pixel must exceed
+    detector.threshold_dn: 40
+    # smallest accepted blob area [px]
+    detector.min_blob_area_px: 2
+    # largest accepted blob area [px]
+    detector.max_blob_area_px: 2500
+    # smallest blob area / bounding-box area (disc 0.785) [-]
+    detector.min_fill_ratio: 0.35
+    # largest sqrt(lambda_max/lambda_min) of the blob's second moments [-]
+    detector.max_elongation: 3.0
+    # frame refused above this fraction of pixels over threshold [-]
+    detector.max_bright_fraction: 0.05
+    # frame refused when it has more bright components than this [-]
+    detector.max_candidates: 16
+    # smallest accepted blob confidence (0-1) [-]
+    detector.min_confidence: 0.05
+    # R_BC optical -> body FLU, 9 numbers row-major (columns x_c, y_c, z_c)
+    camera_mount.R_BC_rowmajor: [0.0, -1.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0, -1.0]
+    # camera centre in the body frame FLU [m]
+    camera_mount.p_BC_B_m: [0.0, 0.0, -0.05]
+    # centroid noise, each image axis [px]
+    pixel_sigma_px: 0.5
+    # attitude error of the odometry, each axis [rad]
+    attitude_sigma_rad: 0.01
+    # image stamp jitter; adds |body rate| * this to the attitude sigma [s]
+    timestamp_sigma_s: 0.002
+    # lidar range noise [m]
+    range_sigma_m: 0.03
+    # largest |lidar stamp - image stamp| for a lidar sample to be used [s]
+    range_max_age_s: 0.05
+    # plane-height noise when the odometry altitude replaces the lidar [m]
+    altitude_sigma_m: 0.5
+    # map altitude of the beacon plane, used only without lidar [m]
+    beacon_plane_z_m: 0.2
+    # step from the ground to the platform top the lidar may see [m]
+    platform_height_m: 0.2
+    # platform length, to tell platform from ground under the lidar [m]
+    platform_length_m: 0.95
+    # platform width, to tell platform from ground under the lidar [m]
+    platform_width_m: 0.75
+    # target acceleration process noise, horizontal [m/s^2]
+    target_accel_sigma_horizontal_mps2: 1.5
+    # target acceleration process noise, vertical [m/s^2]
+    target_accel_sigma_vertical_mps2: 0.1
+    # error of the odometry velocity, each axis [m/s]
+    vehicle_velocity_sigma_mps: 0.05
+    # prior sigma of the target velocity at filter start [m/s]
+    initial_target_speed_sigma_mps: 3.0
+    # chi-square gate on the 3-dof innovation d^2 (11.34 = 99 %) [-]
+    gate_chi2: 11.34
+    # frames in a row with only gated-out blobs before the filter restarts [-]
+    max_consecutive_rejections: 10
+    # fused detections needed before the first estimate is published [-]
+    init_detections: 5
+    # time allowed to collect init_detections [s]
+    init_window_s: 0.5
+    # filter reset (estimate stops) after this long without a fused detection [s]
+    reset_timeout_s: 1.0
+    # length of the odometry history kept for stamp interpolation [s]
+    odom_history_s: 1.0
+    # no interpolation across odometry gaps longer than this [s]
+    odom_max_gap_s: 0.1
+    # frames kept waiting for odometry that covers their stamp [-]
+    max_pending_frames: 3
+    # image older than this (node clock, honours use_sim_time) is stale; 0 disables [s]
+    max_image_age_s: 0.5

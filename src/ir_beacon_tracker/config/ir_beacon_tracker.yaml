@@ -1,0 +1,1 @@
+../../../config/ir_beacon_tracker.yaml

@@ -1,0 +1,1 @@
+"""IR beacon detection and landing-target state estimation (see README.md)."""

@@ -1,0 +1,118 @@
+"""IR beacon blob detection in a mono8 image (OpenCV, no ROS).
+
+1. Whole-frame checks: a frame with more than ``max_bright_fraction`` of its
+   pixels above the threshold (sun, saturation, all-noise) or with more than
+   ``max_candidates`` bright components is refused as a whole: nothing in it
+   can be told apart from the beacon.
+2. Binary threshold, 8-connected components with stats (one pass).
+3. Per component: area gate, fill ratio (area / bounding box), elongation
+   sqrt(lambda_max / lambda_min) of the second central moments, all from
+   cv2.moments of the intensity-weighted component (weights I - threshold + 1),
+   whose first moments give the sub-pixel centroid.
+4. A confidence in [0, 1]: the product of a brightness score (mean weight over
+   the component relative to 255 - threshold), a roundness score and a fill
+   score, each 1 for an ideal disc and falling to 0 at the gate.
+
+Choosing among the surviving blobs needs the predicted position and lives in
+:mod:`ir_beacon_tracker.core.tracker`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from dob_controller.core.validation import ParameterError, require_in_range, require_positive
+
+
+@dataclass(frozen=True)
+class DetectorParams:
+    threshold_dn: int = 40  # mono8 level a beacon pixel must exceed (dark IR background ~10)
+    min_blob_area_px: int = 2
+    max_blob_area_px: int = 2500
+    min_fill_ratio: float = 0.35  # area / bounding-box area (disc: 0.785)
+    max_elongation: float = 3.0  # sqrt of second-moment eigenvalue ratio (disc: 1)
+    max_bright_fraction: float = 0.05  # of the frame above threshold -> frame refused
+    max_candidates: int = 16  # components above threshold -> frame refused
+    min_confidence: float = 0.05
+
+    def __post_init__(self):
+        require_in_range("threshold_dn", self.threshold_dn, 1, 254)
+        require_positive("min_blob_area_px", self.min_blob_area_px)
+        require_positive("max_blob_area_px", self.max_blob_area_px)
+        if self.max_blob_area_px < self.min_blob_area_px:
+            raise ParameterError("max_blob_area_px", "must be >= min_blob_area_px")
+        require_in_range("min_fill_ratio", self.min_fill_ratio, 0.0, 1.0)
+        require_in_range("max_elongation", self.max_elongation, 1.0, 100.0)
+        if self.max_elongation <= 1.0:
+            raise ParameterError("max_elongation", "must be > 1")
+        require_in_range("max_bright_fraction", self.max_bright_fraction, 1e-6, 1.0)
+        require_positive("max_candidates", self.max_candidates)
+        require_in_range("min_confidence", self.min_confidence, 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class Blob:
+    uv_px: np.ndarray  # sub-pixel centroid (u right, v down)
+    area_px: int
+    fill_ratio: float
+    elongation: float
+    peak_dn: int
+    confidence: float
+
+
+@dataclass(frozen=True)
+class DetectionResult:
+    blobs: tuple[Blob, ...]  # passed every gate, best confidence first
+    refused: str | None  # 'saturated' or 'too_many_candidates' when the frame was refused
+    n_components: int
+
+
+def detect_blobs(image: np.ndarray, params: DetectorParams) -> DetectionResult:
+    """Beacon candidates in a (H, W) uint8 image."""
+    _, binary = cv2.threshold(image, params.threshold_dn, 255, cv2.THRESH_BINARY)
+    n_bright = cv2.countNonZero(binary)
+    if n_bright == 0:
+        return DetectionResult((), None, 0)
+    if n_bright > params.max_bright_fraction * image.size:
+        return DetectionResult((), "saturated", 0)
+    n_labels, labels, stats, _ = cv2.connectedComponentsWithStats(binary, connectivity=8)
+    n_components = n_labels - 1
+    if n_components > params.max_candidates:
+        return DetectionResult((), "too_many_candidates", n_components)
+    span = 255.0 - params.threshold_dn
+    blobs = []
+    for label in range(1, n_labels):
+        x, y, w, h, area = (int(s) for s in stats[label])
+        if not params.min_blob_area_px <= area <= params.max_blob_area_px:
+            continue
+        fill = area / float(w * h)
+        if fill < params.min_fill_ratio:
+            continue
+        roi = image[y:y + h, x:x + w].astype(np.float32)
+        mask = labels[y:y + h, x:x + w] == label
+        weights = np.where(mask, roi - (params.threshold_dn - 1.0), 0.0).astype(np.float32)
+        m = cv2.moments(weights)
+        if m["m00"] <= 0.0:
+            continue
+        # Second central moments of the component's shape (unweighted: shape, not brightness).
+        ms = cv2.moments(mask.astype(np.uint8), binaryImage=True)
+        a, b, c = ms["mu20"] / ms["m00"], ms["mu11"] / ms["m00"], ms["mu02"] / ms["m00"]
+        # Pixel-area regularisation (1/12) keeps single pixels and lines finite.
+        a, c = a + 1.0 / 12.0, c + 1.0 / 12.0
+        root = np.sqrt(0.25 * (a - c) ** 2 + b * b)
+        lam_max, lam_min = 0.5 * (a + c) + root, 0.5 * (a + c) - root
+        elongation = float(np.sqrt(lam_max / lam_min))
+        if elongation > params.max_elongation:
+            continue
+        brightness = min(1.0, (m["m00"] / area) / span)
+        roundness = 1.0 - (elongation - 1.0) / (params.max_elongation - 1.0)
+        fill_score = min(1.0, (fill - params.min_fill_ratio) / max(1e-6, 0.785 - params.min_fill_ratio))
+        confidence = float(brightness * roundness * fill_score)
+        if confidence < params.min_confidence:
+            continue
+        uv = np.array([x + m["m10"] / m["m00"], y + m["m01"] / m["m00"]])
+        blobs.append(Blob(uv, area, fill, elongation, int(roi[mask].max()), confidence))
+    blobs.sort(key=lambda blob: -blob.confidence)
+    return DetectionResult(tuple(blobs), None, n_components)

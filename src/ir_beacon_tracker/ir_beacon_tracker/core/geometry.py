@@ -1,0 +1,133 @@
+"""Pixel -> relative target position, and its inverse (no ROS).
+
+Chain: pixel (u, v) -> undistorted normalised (x_n, y_n) -> ray r_C = (x_n, y_n, 1)
+-> r_B = R_BC r_C -> r_W = R_WB r_B (world-aligned ENU axes, vehicle origin).
+The camera centre is at c_W = R_WB p_BC_B relative to the vehicle. The beacon
+lies on the horizontal plane z = -h (h = height of the vehicle origin above
+the beacon plane, from the lidar or the altitude estimate), so
+
+    p_rel_W = c_W + s r_W,   s = (-h - c_W,z) / r_W,z   (needs r_W,z < 0, s > 0).
+
+The measurement covariance is the first-order propagation of independent
+pixel noise (sigma_px on u and v), plane-height noise (sigma_h) and attitude
+noise (sigma_att, a small world-frame rotation about each axis) through this
+map, with numerical derivatives of the same function: R = J diag(...) J^T.
+It grows with range as the physics says (lateral ~ h sigma_px / f for the
+pixel term, ~ h sigma_att / cos^2 for attitude, ~ tan(off-nadir) sigma_h).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from dob_controller.core.rotations import rotation_from_quat
+
+from ir_beacon_tracker.core.camera import CameraModel, CameraMount
+
+_MIN_DOWN_COMPONENT = 0.05  # ray must point at least ~3 deg below the horizon
+
+
+def _skew(w: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
+def _small_rotation(w: np.ndarray) -> np.ndarray:
+    """exp([w]x) to second order (w is a few mrad here)."""
+    K = _skew(w)
+    return np.eye(3) + K + 0.5 * K @ K
+
+
+def intersect_plane(n_C: np.ndarray, R_WB: np.ndarray, mount: CameraMount,
+                    height_above_plane_m: float) -> np.ndarray | None:
+    """Relative position (ENU axes) of the plane point seen along normalised coords n_C."""
+    r_W = R_WB @ (mount.R_BC @ np.array([n_C[0], n_C[1], 1.0]))
+    r_W /= np.linalg.norm(r_W)
+    if r_W[2] > -_MIN_DOWN_COMPONENT:
+        return None
+    c_W = R_WB @ mount.p_BC_B
+    s = (-height_above_plane_m - c_W[2]) / r_W[2]
+    if s <= 0.0:
+        return None
+    return c_W + s * r_W
+
+
+def project_relative(p_rel_W_m: np.ndarray, q_WB_xyzw: np.ndarray, camera: CameraModel,
+                     mount: CameraMount) -> np.ndarray | None:
+    """Pixel where a point at p_rel_W (relative to the vehicle, ENU axes) appears; None if not in front."""
+    R_WB = rotation_from_quat(np.asarray(q_WB_xyzw, dtype=float))
+    p_B = R_WB.T @ np.asarray(p_rel_W_m, dtype=float)
+    p_C = mount.R_BC.T @ (p_B - mount.p_BC_B)
+    return camera.project_C(p_C)
+
+
+@dataclass(frozen=True)
+class PositionMeasurement:
+    p_rel_W_m: np.ndarray  # target minus vehicle, ENU axes
+    R_m2: np.ndarray  # 3x3 covariance
+
+
+def measure_relative_position(uv_px: np.ndarray, camera: CameraModel, mount: CameraMount,
+                              q_WB_xyzw: np.ndarray, height_above_plane_m: float,
+                              sigma_px: float, sigma_height_m: float,
+                              sigma_att_rad: float) -> PositionMeasurement | None:
+    """Back-project one pixel onto the beacon plane; None if the ray misses it."""
+    R_WB = rotation_from_quat(np.asarray(q_WB_xyzw, dtype=float))
+    n_C = camera.pixels_to_normalised(np.asarray(uv_px, dtype=float))[0]
+    p0 = intersect_plane(n_C, R_WB, mount, height_above_plane_m)
+    if p0 is None:
+        return None
+    columns = []
+    # Pixel noise, mapped to normalised coordinates (local scale of the pinhole part).
+    for k, step in ((0, sigma_px / camera.fx_px), (1, sigma_px / camera.fy_px)):
+        n = n_C.copy()
+        n[k] += step
+        p = intersect_plane(n, R_WB, mount, height_above_plane_m)
+        columns.append((p - p0) if p is not None else np.full(3, np.inf))
+    if sigma_height_m > 0.0:
+        p = intersect_plane(n_C, R_WB, mount, height_above_plane_m + sigma_height_m)
+        columns.append((p - p0) if p is not None else np.full(3, np.inf))
+    if sigma_att_rad > 0.0:
+        for axis in range(3):
+            w = np.zeros(3)
+            w[axis] = sigma_att_rad
+            p = intersect_plane(n_C, _small_rotation(w) @ R_WB, mount, height_above_plane_m)
+            columns.append((p - p0) if p is not None else np.full(3, np.inf))
+    J = np.column_stack(columns)  # already scaled by the sigmas
+    if not np.all(np.isfinite(J)):
+        return None
+    return PositionMeasurement(p0, J @ J.T)
+
+
+@dataclass(frozen=True)
+class PlaneHeight:
+    height_m: float  # vehicle origin above the beacon plane
+    sigma_m: float
+    source: str  # 'lidar_platform', 'lidar_ground', 'lidar_edge', 'altitude'
+
+
+def plane_height_from_lidar(range_m: float, R_WB: np.ndarray, beacon_xy_rel_W_m: np.ndarray | None,
+                            platform_height_m: float, platform_inner_radius_m: float,
+                            platform_outer_radius_m: float, sigma_range_m: float) -> PlaneHeight | None:
+    """Height above the beacon plane from a body -z lidar that sees platform top or ground.
+
+    The lidar hit point is compared with the beacon's horizontal position: within
+    the platform's inscribed radius it hit the top (the beacon plane), beyond
+    the circumscribed radius it hit the ground (0.2 m lower); in between the
+    platform yaw decides, which we do not know, so the mean of the two with
+    sigma = half the step is used. Without a beacon position the top is assumed.
+    """
+    down_W = -R_WB[:, 2]
+    if down_W[2] > -0.5:  # tilted by more than 60 deg: lidar is useless
+        return None
+    vertical_m = -range_m * down_W[2]
+    if beacon_xy_rel_W_m is None:
+        return PlaneHeight(vertical_m, sigma_range_m, "lidar_platform")
+    hit_xy = range_m * down_W[:2]
+    offset_m = float(np.linalg.norm(hit_xy - np.asarray(beacon_xy_rel_W_m)[:2]))
+    if offset_m <= platform_inner_radius_m:
+        return PlaneHeight(vertical_m, sigma_range_m, "lidar_platform")
+    if offset_m >= platform_outer_radius_m:
+        return PlaneHeight(vertical_m - platform_height_m, sigma_range_m, "lidar_ground")
+    return PlaneHeight(vertical_m - 0.5 * platform_height_m,
+                       float(np.hypot(sigma_range_m, 0.5 * platform_height_m)), "lidar_edge")

@@ -1,0 +1,139 @@
+"""Short histories of vehicle state and lidar range, queried at an image's stamp (no ROS).
+
+The image stamp is the exposure time and the image arrives later (camera
+latency), so the vehicle attitude, position and velocity at the stamp come
+from interpolating the recent /quad/odom samples that bracket it: linear for
+position and velocity, normalised linear interpolation (nlerp, within 1e-4 of
+slerp between 400 Hz samples) for the attitude.
+"""
+
+from __future__ import annotations
+
+import bisect
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class VehicleSample:
+    t_s: float
+    p_W_m: np.ndarray
+    v_W_mps: np.ndarray  # ENU axes (the odom twist is in FLU: rotate before storing)
+    q_WB_xyzw: np.ndarray
+    w_B_radps: np.ndarray
+
+
+@dataclass(frozen=True)
+class RangeSample:
+    t_s: float
+    range_m: float
+
+
+def vehicle_sample_is_valid(sample: VehicleSample) -> bool:
+    arrays = (sample.p_W_m, sample.v_W_mps, sample.q_WB_xyzw, sample.w_B_radps)
+    if not (np.isfinite(sample.t_s) and all(np.all(np.isfinite(a)) for a in arrays)):
+        return False
+    return abs(float(np.linalg.norm(sample.q_WB_xyzw)) - 1.0) < 1e-3
+
+
+class _TimedBuffer:
+    """Samples sorted by time, older than ``span_s`` behind the newest dropped."""
+
+    def __init__(self, span_s: float):
+        self.span_s = span_s
+        self._t: list[float] = []
+        self._items: list = []
+
+    def _insert(self, t_s: float, item) -> None:
+        if self._t and t_s <= self._t[-1]:
+            i = bisect.bisect_left(self._t, t_s)
+            if i < len(self._t) and self._t[i] == t_s:
+                self._items[i] = item  # same stamp again: keep the newest message
+                return
+            self._t.insert(i, t_s)
+            self._items.insert(i, item)
+        else:
+            self._t.append(t_s)
+            self._items.append(item)
+        cut = bisect.bisect_left(self._t, self._t[-1] - self.span_s)
+        if cut:
+            del self._t[:cut]
+            del self._items[:cut]
+
+    @property
+    def latest_t_s(self) -> float | None:
+        return self._t[-1] if self._t else None
+
+    @property
+    def oldest_t_s(self) -> float | None:
+        return self._t[0] if self._t else None
+
+    def clear(self) -> None:
+        self._t.clear()
+        self._items.clear()
+
+    def __len__(self) -> int:
+        return len(self._t)
+
+
+class OdomHistory(_TimedBuffer):
+    def __init__(self, span_s: float, max_gap_s: float):
+        super().__init__(span_s)
+        self.max_gap_s = max_gap_s
+
+    def add(self, sample: VehicleSample) -> bool:
+        """Store a sample; False (and not stored) if it holds NaN/inf or a non-unit quaternion."""
+        if not vehicle_sample_is_valid(sample):
+            return False
+        self._insert(sample.t_s, sample)
+        return True
+
+    def at(self, t_s: float) -> VehicleSample | None:
+        """Interpolated state at t_s, None outside the history or across a gap > max_gap_s."""
+        if not self._t or t_s < self._t[0] or t_s > self._t[-1]:
+            return None
+        i = bisect.bisect_left(self._t, t_s)
+        if self._t[i] == t_s:
+            return self._items[i]
+        a, b = self._items[i - 1], self._items[i]
+        if b.t_s - a.t_s > self.max_gap_s:
+            return None
+        f = (t_s - a.t_s) / (b.t_s - a.t_s)
+        qb = b.q_WB_xyzw if np.dot(a.q_WB_xyzw, b.q_WB_xyzw) >= 0.0 else -b.q_WB_xyzw
+        q = (1.0 - f) * a.q_WB_xyzw + f * qb
+        return VehicleSample(
+            t_s, (1.0 - f) * a.p_W_m + f * b.p_W_m, (1.0 - f) * a.v_W_mps + f * b.v_W_mps,
+            q / np.linalg.norm(q), (1.0 - f) * a.w_B_radps + f * b.w_B_radps)
+
+    def displacement(self, t0_s: float, t1_s: float) -> np.ndarray | None:
+        """Integral of the vehicle velocity (ENU) from t0 to t1 (trapezoid over the samples)."""
+        s0, s1 = self.at(t0_s), self.at(t1_s)
+        if s0 is None or s1 is None:
+            return None
+        i0 = bisect.bisect_right(self._t, t0_s)
+        i1 = bisect.bisect_left(self._t, t1_s)
+        knots = [s0, *self._items[i0:i1], s1]
+        total = np.zeros(3)
+        for a, b in zip(knots[:-1], knots[1:]):
+            total += 0.5 * (a.v_W_mps + b.v_W_mps) * (b.t_s - a.t_s)
+        return total
+
+
+class RangeHistory(_TimedBuffer):
+    def add(self, sample: RangeSample, min_range_m: float, max_range_m: float) -> bool:
+        """Store a lidar sample; False if it is NaN/inf or outside [min, max]."""
+        r = sample.range_m
+        if not (np.isfinite(sample.t_s) and np.isfinite(r) and min_range_m <= r <= max_range_m):
+            return False
+        self._insert(sample.t_s, sample)
+        return True
+
+    def nearest(self, t_s: float, max_age_s: float) -> RangeSample | None:
+        """The sample closest in time to t_s if within max_age_s (no interpolation: the
+        range jumps by the platform height at the platform edge)."""
+        if not self._t:
+            return None
+        i = bisect.bisect_left(self._t, t_s)
+        best = min((j for j in (i - 1, i) if 0 <= j < len(self._t)), key=lambda j: abs(self._t[j] - t_s))
+        return self._items[best] if abs(self._t[best] - t_s) <= max_age_s else None

@@ -1,0 +1,73 @@
+"""Synthetic IR camera images for tests and the benchmark (no ROS).
+
+The beacon is drawn as an anti-aliased disc (4 x 4 supersampled pixel
+coverage) whose radius is the beacon's physical radius projected at its depth,
+never smaller than ``min_radius_px`` (the optics' blur spot); background and
+sensor noise come from a numpy Generator passed in.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from dob_controller.core.rotations import rotation_from_quat
+
+from ir_beacon_tracker.core.camera import CameraModel, CameraMount
+from ir_beacon_tracker.core.geometry import project_relative
+
+_SS = 4  # supersampling per axis
+
+
+def blank_image(camera: CameraModel, background_dn: float, noise_sigma_dn: float,
+                rng: np.random.Generator | None) -> np.ndarray:
+    img = np.full((camera.height_px, camera.width_px), float(background_dn))
+    if noise_sigma_dn > 0.0 and rng is not None:
+        img += rng.normal(0.0, noise_sigma_dn, img.shape)
+    return img
+
+
+def draw_ellipse(img: np.ndarray, uv_px, radius_u_px: float, radius_v_px: float, peak_dn: float,
+                 angle_rad: float = 0.0) -> None:
+    """Add an anti-aliased filled ellipse (in place, float image)."""
+    u0, v0 = float(uv_px[0]), float(uv_px[1])
+    reach = max(radius_u_px, radius_v_px) + 1.0
+    j0, j1 = int(np.floor(u0 - reach)), int(np.ceil(u0 + reach)) + 1
+    i0, i1 = int(np.floor(v0 - reach)), int(np.ceil(v0 + reach)) + 1
+    j0, i0 = max(j0, 0), max(i0, 0)
+    j1, i1 = min(j1, img.shape[1]), min(i1, img.shape[0])
+    if j0 >= j1 or i0 >= i1:
+        return
+    offs = (np.arange(_SS) + 0.5) / _SS - 0.5
+    us = (np.arange(j0, j1)[:, None] + offs[None, :]).ravel()
+    vs = (np.arange(i0, i1)[:, None] + offs[None, :]).ravel()
+    du, dv = us[None, :] - u0, vs[:, None] - v0
+    c, s = np.cos(angle_rad), np.sin(angle_rad)
+    a, b = c * du + s * dv, -s * du + c * dv
+    inside = (a / radius_u_px) ** 2 + (b / radius_v_px) ** 2 <= 1.0
+    coverage = inside.reshape(i1 - i0, _SS, j1 - j0, _SS).mean(axis=(1, 3))
+    img[i0:i1, j0:j1] += peak_dn * coverage
+
+
+def to_mono8(img: np.ndarray) -> np.ndarray:
+    return np.clip(np.rint(img), 0, 255).astype(np.uint8)
+
+
+def beacon_radius_px(p_rel_W_m, q_WB_xyzw, camera: CameraModel, mount: CameraMount,
+                     beacon_radius_m: float, min_radius_px: float) -> float:
+    R_WB = rotation_from_quat(np.asarray(q_WB_xyzw, dtype=float))
+    p_C = mount.R_BC.T @ (R_WB.T @ np.asarray(p_rel_W_m, dtype=float) - mount.p_BC_B)
+    return max(min_radius_px, camera.fx_px * beacon_radius_m / max(p_C[2], 1e-6))
+
+
+def render_beacon(p_rel_W_m, q_WB_xyzw, camera: CameraModel, mount: CameraMount,
+                  rng: np.random.Generator | None, beacon_radius_m: float = 0.03,
+                  min_radius_px: float = 1.5, peak_dn: float = 255.0, background_dn: float = 8.0,
+                  noise_sigma_dn: float = 2.0) -> tuple[np.ndarray, np.ndarray | None]:
+    """(float image, true pixel or None) of a beacon at p_rel_W seen from attitude q_WB."""
+    img = blank_image(camera, background_dn, noise_sigma_dn, rng)
+    uv = project_relative(p_rel_W_m, q_WB_xyzw, camera, mount)
+    if uv is not None and camera.contains(uv):
+        r = beacon_radius_px(p_rel_W_m, q_WB_xyzw, camera, mount, beacon_radius_m, min_radius_px)
+        draw_ellipse(img, uv, r, r, peak_dn)
+    else:
+        uv = None
+    return img, uv

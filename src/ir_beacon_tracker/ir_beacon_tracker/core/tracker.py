@@ -1,0 +1,364 @@
+"""The whole tracker: frame -> detection -> measurement -> filter -> estimate (no ROS).
+
+Per camera frame (time t = the exposure stamp):
+
+1. The frame waits until the odometry history covers t (the image arrives
+   after its exposure; odometry may still be in flight), then the vehicle
+   state at t is interpolated. Frames with no vehicle state, the wrong size or
+   type, or a stamp not after the previous frame are *rejected*: no output.
+2. The filter is reset when no detection has been accepted for
+   ``reset_timeout_s``; otherwise it is predicted to t with the vehicle
+   displacement since the previous frame.
+3. Each blob is back-projected with the plane height (lidar or altitude) and
+   its measurement covariance. Tracking: the blob with the smallest innovation
+   d^2 inside the chi-square gate is fused. Nothing inside the gate for
+   ``max_consecutive_rejections`` frames in a row: the filter restarts from the
+   most confident blob (we were locked on something else, or the target
+   manoeuvred). Empty filter: the most confident blob starts it.
+4. Initialisation window: after a (re)start the filter publishes nothing until
+   ``init_detections`` detections are fused within ``init_window_s``; a window
+   that runs out restarts it.
+5. An estimate is output while tracking, also for frames without a fused
+   detection (prediction only) until the reset timeout.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from dob_controller.core.rotations import rotation_from_quat
+from dob_controller.core.validation import (
+    ParameterError,
+    require_in_range,
+    require_non_negative,
+    require_positive,
+)
+
+from ir_beacon_tracker.core import kalman
+from ir_beacon_tracker.core.camera import CameraModel, CameraMount
+from ir_beacon_tracker.core.detection import Blob, DetectorParams, detect_blobs
+from ir_beacon_tracker.core.geometry import (
+    PlaneHeight,
+    PositionMeasurement,
+    measure_relative_position,
+    plane_height_from_lidar,
+)
+from ir_beacon_tracker.core.history import OdomHistory, RangeHistory, RangeSample, VehicleSample
+
+
+@dataclass(frozen=True)
+class TrackerParams:
+    # Measurement model.
+    pixel_sigma_px: float = 0.5
+    attitude_sigma_rad: float = 0.01
+    timestamp_sigma_s: float = 0.002  # stamp jitter: adds |w| * this to the attitude sigma
+    range_sigma_m: float = 0.03
+    range_max_age_s: float = 0.05
+    altitude_sigma_m: float = 0.5  # fallback without a lidar sample
+    beacon_plane_z_m: float = 0.2  # map altitude of the beacon plane, for the fallback
+    platform_height_m: float = 0.2
+    platform_length_m: float = 0.95
+    platform_width_m: float = 0.75
+    # Process model.
+    target_accel_sigma_horizontal_mps2: float = 1.5
+    target_accel_sigma_vertical_mps2: float = 0.1
+    vehicle_velocity_sigma_mps: float = 0.05
+    initial_target_speed_sigma_mps: float = 3.0
+    # Gating, initialisation, reset.
+    gate_chi2: float = 11.34  # 3 dof, 99 %
+    max_consecutive_rejections: int = 10
+    init_detections: int = 5
+    init_window_s: float = 0.5
+    reset_timeout_s: float = 1.0
+    # Synchronisation with odometry.
+    odom_history_s: float = 1.0
+    odom_max_gap_s: float = 0.1
+    max_pending_frames: int = 3
+
+    def __post_init__(self):
+        for name in ("pixel_sigma_px", "range_sigma_m", "range_max_age_s", "altitude_sigma_m",
+                     "platform_length_m", "platform_width_m", "initial_target_speed_sigma_mps",
+                     "gate_chi2", "init_window_s", "reset_timeout_s", "odom_history_s", "odom_max_gap_s",
+                     "target_accel_sigma_horizontal_mps2", "target_accel_sigma_vertical_mps2"):
+            require_positive(name, getattr(self, name))
+        for name in ("attitude_sigma_rad", "timestamp_sigma_s", "platform_height_m",
+                     "vehicle_velocity_sigma_mps"):
+            require_non_negative(name, getattr(self, name))
+        require_in_range("beacon_plane_z_m", self.beacon_plane_z_m, -1000.0, 10000.0)
+        for name in ("max_consecutive_rejections", "init_detections", "max_pending_frames"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ParameterError(name, f"must be an integer >= 1, got {value!r}")
+        if self.init_window_s >= self.reset_timeout_s:
+            raise ParameterError("init_window_s", "must be shorter than reset_timeout_s")
+
+    @property
+    def platform_inner_radius_m(self) -> float:
+        return 0.5 * min(self.platform_length_m, self.platform_width_m)
+
+    @property
+    def platform_outer_radius_m(self) -> float:
+        return 0.5 * math.hypot(self.platform_length_m, self.platform_width_m)
+
+
+class Phase(enum.Enum):
+    EMPTY = "empty"
+    INITIALISING = "initialising"
+    TRACKING = "tracking"
+
+
+@dataclass(frozen=True)
+class CameraFrame:
+    t_s: float
+    image: np.ndarray
+    camera: CameraModel
+    key: int = 0  # caller's handle (the node: the stamp in ns), returned in the result
+
+
+@dataclass(frozen=True)
+class TargetEstimate:
+    t_s: float
+    p_rel_W_m: np.ndarray  # target - vehicle, ENU axes
+    v_rel_W_mps: np.ndarray  # v_target - v_vehicle, ENU axes
+    v_target_W_mps: np.ndarray  # = v_rel + vehicle velocity
+    P_p_m2: np.ndarray  # 3x3
+    P_v_rel_m2ps2: np.ndarray  # 3x3, v_target covariance + vehicle-velocity noise
+
+
+@dataclass(frozen=True)
+class FrameResult:
+    t_s: float
+    rejected: str | None  # reason, or None when the frame was processed
+    visible: bool = False  # a detection was fused in this frame
+    estimate: TargetEstimate | None = None
+    phase: Phase = Phase.EMPTY
+    blobs: tuple[Blob, ...] = ()
+    frame_note: str | None = None  # 'saturated', 'too_many_candidates', 'gated', 'restarted', ...
+    plane: PlaneHeight | None = None
+    key: int = 0
+
+
+@dataclass
+class _FilterState:
+    x: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    P: np.ndarray = field(default_factory=lambda: np.eye(6))
+    t_s: float = -math.inf
+    phase: Phase = Phase.EMPTY
+    t_last_fused_s: float = -math.inf
+    t_init_start_s: float = -math.inf
+    n_init: int = 0
+    n_rejected_in_row: int = 0
+
+
+class BeaconTracker:
+    """Owns the odometry/range histories, pending frames and the filter state."""
+
+    def __init__(self, params: TrackerParams, detector: DetectorParams, mount: CameraMount):
+        self.params = params
+        self.detector = detector
+        self.mount = mount
+        self.odom = OdomHistory(params.odom_history_s, params.odom_max_gap_s)
+        self.ranges = RangeHistory(params.range_max_age_s * 4.0 + 0.1)
+        self._pending: list[CameraFrame] = []
+        self._f = _FilterState()
+        self._t_last_frame_s = -math.inf
+
+    # --- inputs -----------------------------------------------------------------------------
+    def add_odom(self, sample: VehicleSample) -> tuple[bool, list[FrameResult]]:
+        """Store a vehicle sample; returns (accepted, results of frames it made processable)."""
+        if not self.odom.add(sample):
+            return False, []
+        return True, self._drain()
+
+    def add_range(self, sample: RangeSample, min_range_m: float, max_range_m: float) -> bool:
+        return self.ranges.add(sample, min_range_m, max_range_m)
+
+    def submit_frame(self, frame: CameraFrame) -> list[FrameResult]:
+        """Queue a frame; returns the results of every frame processed now (maybe none yet)."""
+        reason = self._check_frame(frame)
+        if reason is not None:
+            return [FrameResult(frame.t_s, reason, key=frame.key)]
+        oldest = self.odom.oldest_t_s
+        if oldest is not None and frame.t_s < oldest:
+            return [FrameResult(frame.t_s, "no_vehicle_state", key=frame.key)]
+        self._pending.append(frame)
+        self._pending.sort(key=lambda f: f.t_s)
+        results = []
+        while len(self._pending) > self.params.max_pending_frames:
+            dropped = self._pending.pop(0)
+            results.append(FrameResult(dropped.t_s, "no_vehicle_state", key=dropped.key))
+        return results + self._drain()
+
+    @property
+    def phase(self) -> Phase:
+        return self._f.phase
+
+    def reset(self) -> None:
+        self._f = _FilterState()
+
+    # --- processing -------------------------------------------------------------------------
+    def _check_frame(self, frame: CameraFrame) -> str | None:
+        img, cam = frame.image, frame.camera
+        if not isinstance(img, np.ndarray) or img.dtype != np.uint8 or img.ndim != 2:
+            return "image_type"
+        if img.shape != (cam.height_px, cam.width_px):
+            return "image_size"
+        if not math.isfinite(frame.t_s):
+            return "bad_stamp"
+        return None
+
+    def _drain(self) -> list[FrameResult]:
+        results = []
+        latest = self.odom.latest_t_s
+        while self._pending and latest is not None and self._pending[0].t_s <= latest:
+            results.append(self.process_frame(self._pending.pop(0)))
+        return results
+
+    def process_frame(self, frame: CameraFrame) -> FrameResult:
+        """Process one frame now (the odometry must already cover its stamp)."""
+        reason = self._check_frame(frame)
+        if reason is not None:
+            return FrameResult(frame.t_s, reason, key=frame.key)
+        t = frame.t_s
+        if t <= self._t_last_frame_s:
+            return FrameResult(t, "out_of_order", key=frame.key)
+        vehicle = self.odom.at(t)
+        if vehicle is None:
+            return FrameResult(t, "no_vehicle_state", key=frame.key)
+        self._t_last_frame_s = t
+        p, f = self.params, self._f
+
+        if f.phase is not Phase.EMPTY and t - f.t_last_fused_s > p.reset_timeout_s:
+            self.reset()
+            f = self._f
+        if f.phase is Phase.INITIALISING and t - f.t_init_start_s > p.init_window_s:
+            self.reset()
+            f = self._f
+        if f.phase is not Phase.EMPTY:
+            self._predict(t, vehicle)
+
+        detection = detect_blobs(frame.image, self.detector)
+        note = detection.refused
+        R_WB = rotation_from_quat(vehicle.q_WB_xyzw)
+        measurements = []
+        plane = None
+        for blob in detection.blobs:
+            meas, plane_b = self._measure(blob, frame.camera, vehicle, R_WB)
+            if meas is not None:
+                measurements.append((blob, meas, plane_b))
+        visible = False
+        if measurements:
+            if f.phase is Phase.EMPTY:
+                blob, meas, plane = measurements[0]
+                self._start(t, meas)
+                visible, note = True, "started"
+            else:
+                best = None
+                for _blob, meas, plane_b in measurements:
+                    _, _, d2 = kalman.innovation(f.x, f.P, meas.p_rel_W_m, meas.R_m2)
+                    if d2 <= p.gate_chi2 and (best is None or d2 < best[0]):
+                        best = (d2, meas, plane_b)
+                if best is not None:
+                    f.x, f.P = kalman.update(f.x, f.P, best[1].p_rel_W_m, best[1].R_m2)
+                    plane = best[2]
+                    f.t_last_fused_s = t
+                    f.n_rejected_in_row = 0
+                    visible = True
+                    if f.phase is Phase.INITIALISING:
+                        f.n_init += 1
+                        if f.n_init >= p.init_detections:
+                            f.phase = Phase.TRACKING
+                else:
+                    f.n_rejected_in_row += 1
+                    note = "gated"
+                    if f.n_rejected_in_row >= p.max_consecutive_rejections:
+                        _, meas, plane = measurements[0]
+                        self._start(t, meas)
+                        visible, note = True, "restarted"
+        f = self._f
+        estimate = self._estimate(t, vehicle) if f.phase is Phase.TRACKING else None
+        return FrameResult(t, None, visible, estimate, f.phase, detection.blobs, note, plane, frame.key)
+
+    def _plane_height(self, t: float, vehicle: VehicleSample, R_WB: np.ndarray,
+                      beacon_xy: np.ndarray | None) -> PlaneHeight | None:
+        p = self.params
+        rng = self.ranges.nearest(t, p.range_max_age_s)
+        if rng is not None:
+            plane = plane_height_from_lidar(rng.range_m, R_WB, beacon_xy, p.platform_height_m,
+                                            p.platform_inner_radius_m, p.platform_outer_radius_m,
+                                            p.range_sigma_m)
+            if plane is not None:
+                return plane
+        h = float(vehicle.p_W_m[2]) - p.beacon_plane_z_m
+        return PlaneHeight(h, p.altitude_sigma_m, "altitude") if h > 0.0 else None
+
+    def _measure(self, blob: Blob, camera: CameraModel, vehicle: VehicleSample,
+                 R_WB: np.ndarray) -> tuple[PositionMeasurement | None, PlaneHeight | None]:
+        p = self.params
+        sigma_att = math.hypot(p.attitude_sigma_rad,
+                               p.timestamp_sigma_s * float(np.linalg.norm(vehicle.w_B_radps)))
+        # First pass assumes the lidar sees the platform top, to place the beacon; the
+        # second pass uses that place to decide what the lidar hit.
+        first = self._plane_height(vehicle.t_s, vehicle, R_WB, None)
+        if first is None:
+            return None, None
+        meas = measure_relative_position(blob.uv_px, camera, self.mount, vehicle.q_WB_xyzw,
+                                         first.height_m, 0.0, 0.0, 0.0)
+        if meas is None:
+            return None, None
+        plane = self._plane_height(vehicle.t_s, vehicle, R_WB, meas.p_rel_W_m[:2])
+        if plane is None:
+            return None, None
+        meas = measure_relative_position(blob.uv_px, camera, self.mount, vehicle.q_WB_xyzw,
+                                         plane.height_m, p.pixel_sigma_px, plane.sigma_m, sigma_att)
+        return meas, plane
+
+    def _start(self, t: float, meas: PositionMeasurement) -> None:
+        p = self.params
+        P = np.zeros((6, 6))
+        P[0:3, 0:3] = meas.R_m2
+        P[3:6, 3:6] = np.eye(3) * p.initial_target_speed_sigma_mps ** 2
+        P[5, 5] = (p.target_accel_sigma_vertical_mps2 * p.init_window_s) ** 2 + 0.01
+        self._f = _FilterState(x=np.concatenate((meas.p_rel_W_m, np.zeros(3))), P=P, t_s=t,
+                               phase=Phase.INITIALISING, t_last_fused_s=t, t_init_start_s=t, n_init=1)
+        if p.init_detections <= 1:
+            self._f.phase = Phase.TRACKING
+
+    def _propagate(self, x: np.ndarray, P: np.ndarray, t0_s: float, t1_s: float,
+                   v_fallback_W_mps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        p = self.params
+        dt = t1_s - t0_s
+        d_V = self.odom.displacement(t0_s, t1_s)
+        if d_V is None:
+            d_V = v_fallback_W_mps * dt
+        F = kalman.transition(dt)
+        Q = kalman.process_noise(dt, p.target_accel_sigma_horizontal_mps2,
+                                 p.target_accel_sigma_vertical_mps2, p.vehicle_velocity_sigma_mps)
+        return kalman.predict(x, P, F, Q, np.concatenate((-d_V, np.zeros(3))))
+
+    def _predict(self, t: float, vehicle: VehicleSample) -> None:
+        f = self._f
+        if t > f.t_s:
+            f.x, f.P = self._propagate(f.x, f.P, f.t_s, t, vehicle.v_W_mps)
+            f.t_s = t
+
+    def _estimate(self, t: float, vehicle: VehicleSample) -> TargetEstimate:
+        f = self._f
+        v_T = f.x[3:6].copy()
+        P_v_rel = f.P[3:6, 3:6] + np.eye(3) * self.params.vehicle_velocity_sigma_mps ** 2
+        return TargetEstimate(t, f.x[0:3].copy(), v_T - vehicle.v_W_mps, v_T, f.P[0:3, 0:3].copy(), P_v_rel)
+
+    def extrapolate(self, estimate: TargetEstimate, t_now_s: float) -> TargetEstimate | None:
+        """Latency compensation for a consumer: the estimate carried from its stamp to t_now
+        with the constant target velocity and the vehicle's own motion from odometry."""
+        now = self.odom.at(t_now_s)
+        if now is None or t_now_s < estimate.t_s:
+            return None
+        x = np.concatenate((estimate.p_rel_W_m, estimate.v_target_W_mps))
+        P = np.zeros((6, 6))
+        P[0:3, 0:3], P[3:6, 3:6] = estimate.P_p_m2, estimate.P_v_rel_m2ps2
+        x, P = self._propagate(x, P, estimate.t_s, t_now_s, now.v_W_mps)
+        return TargetEstimate(t_now_s, x[0:3], x[3:6] - now.v_W_mps, x[3:6], P[0:3, 0:3], P[3:6, 3:6])

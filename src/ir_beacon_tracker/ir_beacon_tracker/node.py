@@ -1,0 +1,165 @@
+"""ir_beacon_tracker_node: camera + odometry + lidar -> /landing_target/odom and /visible.
+
+Thin ROS wrapper around :class:`ir_beacon_tracker.core.tracker.BeaconTracker`:
+parameters, subscriptions, publications, rejection counters and throttled
+warnings. Every output carries the stamp of the image it was computed from.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections import Counter
+
+import rclpy
+from dob_controller.core.validation import ParameterError
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import CameraInfo, Image, Range
+from std_msgs.msg import Bool
+
+from dob_controller import interfaces as itf
+from ir_beacon_tracker.conversions import (
+    InvalidMessage,
+    camera_model_from_info,
+    image_to_array,
+    range_sample_from_msg,
+    stamp_ns,
+    target_odom_msg,
+    vehicle_sample_from_odom,
+)
+from ir_beacon_tracker.core.tracker import BeaconTracker, CameraFrame, FrameResult
+from ir_beacon_tracker.parameters import DESCRIPTIONS, build, parameter_defaults
+
+NODE_NAME = "ir_beacon_tracker"
+FRAME_NOTES_WARNED = ("saturated", "too_many_candidates")
+
+
+class IrBeaconTrackerNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        values = {}
+        for name, default in parameter_defaults().items():
+            self.declare_parameter(name, default, ParameterDescriptor(description=DESCRIPTIONS[name]))
+            values[name] = self.get_parameter(name).value
+        detector, mount, tracker_params, self.node_params = build(values)
+        self.add_on_set_parameters_callback(self._refuse_runtime_change)
+        self.tracker = BeaconTracker(tracker_params, detector, mount)
+        self.camera = None
+        self._stamps: dict[int, object] = {}
+        self.rejections: Counter[str] = Counter()
+        self.frame_notes: Counter[str] = Counter()
+        self.n_frames_out = 0
+
+        self.pub_odom = self.create_publisher(Odometry, itf.LANDING_TARGET_ODOM, itf.COMMAND_QOS)
+        self.pub_visible = self.create_publisher(Bool, itf.LANDING_TARGET_VISIBLE, itf.COMMAND_QOS)
+        self.create_subscription(CameraInfo, itf.CAMERA_INFO, self._on_camera_info, itf.SENSOR_QOS)
+        self.create_subscription(Image, itf.CAMERA_IMAGE, self._on_image, itf.SENSOR_QOS)
+        self.create_subscription(Odometry, itf.QUAD_ODOM, self._on_odom, itf.SENSOR_QOS)
+        self.create_subscription(Range, itf.QUAD_RANGE, self._on_range, itf.SENSOR_QOS)
+        self.get_logger().info(
+            f"tracking the IR beacon on {itf.CAMERA_IMAGE}; publishing {itf.LANDING_TARGET_ODOM} "
+            f"and {itf.LANDING_TARGET_VISIBLE}")
+
+    def _refuse_runtime_change(self, params) -> SetParametersResult:
+        names = ", ".join(p.name for p in params)
+        return SetParametersResult(successful=False,
+                                   reason=f"{names}: parameters are read at start-up only; restart the node")
+
+    # --- rejection bookkeeping ----------------------------------------------------------------
+    def _reject(self, reason: str, detail: str = "") -> None:
+        self.rejections[reason] += 1
+        self.get_logger().warning(
+            f"rejected input ({reason}{': ' + detail if detail else ''}); rejections so far: "
+            f"{dict(self.rejections)}", throttle_duration_sec=2.0)
+
+    def _convert(self, function, msg):
+        """function(msg), or None after counting and warning when the message is unusable."""
+        try:
+            return function(msg)
+        except InvalidMessage as exc:
+            self._reject(exc.reason, str(exc))
+            return None
+
+    # --- callbacks ----------------------------------------------------------------------------
+    def _on_camera_info(self, msg: CameraInfo) -> None:
+        self.camera = self._convert(camera_model_from_info, msg)
+
+    def _on_image(self, msg: Image) -> None:
+        if self.camera is None:
+            self._reject("no_camera_info", f"no valid {itf.CAMERA_INFO} received yet")
+            return
+        if msg.header.frame_id != itf.CAMERA_OPTICAL_FRAME:
+            self._reject("image_frame_id",
+                         f"expected '{itf.CAMERA_OPTICAL_FRAME}', got '{msg.header.frame_id}'")
+            return
+        image = self._convert(image_to_array, msg)
+        if image is None:
+            return
+        key = stamp_ns(msg.header.stamp)
+        max_age_s = self.node_params.max_image_age_s
+        now_ns = self.get_clock().now().nanoseconds
+        if max_age_s > 0.0 and now_ns > 0 and (now_ns - key) * 1e-9 > max_age_s:
+            self._reject("stale_image", f"{(now_ns - key) * 1e-9:.3f} s old")
+            return
+        self._stamps[key] = msg.header.stamp
+        self._emit(self.tracker.submit_frame(CameraFrame(key * 1e-9, image, self.camera, key)))
+
+    def _on_odom(self, msg: Odometry) -> None:
+        if msg.header.frame_id != itf.WORLD_FRAME or msg.child_frame_id != itf.BODY_FRAME:
+            self._reject("odom_frame_id", f"expected {itf.WORLD_FRAME}->{itf.BODY_FRAME}, got "
+                         f"'{msg.header.frame_id}'->'{msg.child_frame_id}'")
+            return
+        sample = self._convert(vehicle_sample_from_odom, msg)
+        if sample is None:
+            return
+        accepted, results = self.tracker.add_odom(sample)
+        if not accepted:
+            self._reject("odom_invalid", "sample not accepted by the odometry history")
+        self._emit(results)
+
+    def _on_range(self, msg: Range) -> None:
+        sample, low, high = range_sample_from_msg(msg)
+        if not self.tracker.add_range(sample, low, high):
+            self._reject("range_invalid", f"range {sample.range_m} outside [{low}, {high}] or not finite")
+
+    # --- output -------------------------------------------------------------------------------
+    def _emit(self, results: list[FrameResult]) -> None:
+        for result in results:
+            stamp = self._stamps.pop(result.key, None)
+            if result.rejected is not None:
+                self._reject(result.rejected, f"frame at t = {result.t_s:.3f} s")
+                continue
+            if result.frame_note in FRAME_NOTES_WARNED:
+                self.frame_notes[result.frame_note] += 1
+                self.get_logger().warning(
+                    f"frame without usable blobs ({result.frame_note}); so far {dict(self.frame_notes)}",
+                    throttle_duration_sec=2.0)
+            self.pub_visible.publish(Bool(data=bool(result.visible)))
+            if result.estimate is not None and stamp is not None:
+                self.pub_odom.publish(target_odom_msg(result.estimate, stamp))
+                self.n_frames_out += 1
+
+
+def main(args=None) -> int:
+    rclpy.init(args=args)
+    try:
+        node = IrBeaconTrackerNode()
+    except (ParameterError, ParameterException, TypeError, ValueError) as exc:
+        rclpy.logging.get_logger(NODE_NAME).fatal(f"invalid parameters, not starting: {exc}")
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

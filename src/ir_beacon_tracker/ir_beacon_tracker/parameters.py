@@ -1,0 +1,99 @@
+"""The node's parameters: names, descriptions, and the dataclasses they build (no ROS).
+
+ROS parameter names are ``<prefix><field>``: detector fields under
+``detector.``, camera mounting under ``camera_mount.``, everything else
+(measurement model, filter, synchronisation, node) without a prefix.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+from dob_controller.core.validation import ParameterError, require_non_negative
+
+from ir_beacon_tracker.core.camera import CameraMount
+from ir_beacon_tracker.core.detection import DetectorParams
+from ir_beacon_tracker.core.tracker import TrackerParams
+
+
+@dataclass(frozen=True)
+class NodeParams:
+    max_image_age_s: float = 0.5  # image older than this (node clock) is stale; 0 disables
+
+    def __post_init__(self):
+        require_non_negative("max_image_age_s", self.max_image_age_s)
+
+
+GROUPS: tuple[tuple[str, type], ...] = (
+    ("detector.", DetectorParams),
+    ("camera_mount.", CameraMount),
+    ("", TrackerParams),
+    ("", NodeParams),
+)
+
+DESCRIPTIONS: dict[str, str] = {
+    "detector.threshold_dn": "mono8 level (0-255) a beacon pixel must exceed",
+    "detector.min_blob_area_px": "smallest accepted blob area [px]",
+    "detector.max_blob_area_px": "largest accepted blob area [px]",
+    "detector.min_fill_ratio": "smallest blob area / bounding-box area (disc 0.785) [-]",
+    "detector.max_elongation": "largest sqrt(lambda_max/lambda_min) of the blob's second moments [-]",
+    "detector.max_bright_fraction": "frame refused above this fraction of pixels over threshold [-]",
+    "detector.max_candidates": "frame refused when it has more bright components than this [-]",
+    "detector.min_confidence": "smallest accepted blob confidence (0-1) [-]",
+    "camera_mount.R_BC_rowmajor": "R_BC optical -> body FLU, 9 numbers row-major (columns x_c, y_c, z_c)",
+    "camera_mount.p_BC_B_m": "camera centre in the body frame FLU [m]",
+    "pixel_sigma_px": "centroid noise, each image axis [px]",
+    "attitude_sigma_rad": "attitude error of the odometry, each axis [rad]",
+    "timestamp_sigma_s": "image stamp jitter; adds |body rate| * this to the attitude sigma [s]",
+    "range_sigma_m": "lidar range noise [m]",
+    "range_max_age_s": "largest |lidar stamp - image stamp| for a lidar sample to be used [s]",
+    "altitude_sigma_m": "plane-height noise when the odometry altitude replaces the lidar [m]",
+    "beacon_plane_z_m": "map altitude of the beacon plane, used only without lidar [m]",
+    "platform_height_m": "step from the ground to the platform top the lidar may see [m]",
+    "platform_length_m": "platform length, to tell platform from ground under the lidar [m]",
+    "platform_width_m": "platform width, to tell platform from ground under the lidar [m]",
+    "target_accel_sigma_horizontal_mps2": "target acceleration process noise, horizontal [m/s^2]",
+    "target_accel_sigma_vertical_mps2": "target acceleration process noise, vertical [m/s^2]",
+    "vehicle_velocity_sigma_mps": "error of the odometry velocity, each axis [m/s]",
+    "initial_target_speed_sigma_mps": "prior sigma of the target velocity at filter start [m/s]",
+    "gate_chi2": "chi-square gate on the 3-dof innovation d^2 (11.34 = 99 %) [-]",
+    "max_consecutive_rejections": "frames in a row with only gated-out blobs before the filter restarts [-]",
+    "init_detections": "fused detections needed before the first estimate is published [-]",
+    "init_window_s": "time allowed to collect init_detections [s]",
+    "reset_timeout_s": "filter reset (estimate stops) after this long without a fused detection [s]",
+    "odom_history_s": "length of the odometry history kept for stamp interpolation [s]",
+    "odom_max_gap_s": "no interpolation across odometry gaps longer than this [s]",
+    "max_pending_frames": "frames kept waiting for odometry that covers their stamp [-]",
+    "max_image_age_s": "image older than this (node clock, honours use_sim_time) is stale; 0 disables [s]",
+}
+
+
+def parameter_defaults() -> dict[str, object]:
+    """Every ROS parameter name -> its default (lists for tuple fields)."""
+    out: dict[str, object] = {}
+    for prefix, cls in GROUPS:
+        instance = cls()
+        for f in dataclasses.fields(cls):
+            value = getattr(instance, f.name)
+            out[prefix + f.name] = list(value) if isinstance(value, tuple) else value
+    return out
+
+
+def build(values: dict[str, object]) -> tuple[DetectorParams, CameraMount, TrackerParams, NodeParams]:
+    """The dataclasses from parameter values; ParameterError names the ROS parameter."""
+    built = []
+    for prefix, cls in GROUPS:
+        kwargs = {}
+        defaults = cls()
+        for f in dataclasses.fields(cls):
+            name = prefix + f.name
+            value = values.get(name, getattr(defaults, f.name))
+            if isinstance(getattr(defaults, f.name), tuple):
+                value = tuple(float(v) for v in value)
+            kwargs[f.name] = value
+        try:
+            built.append(cls(**kwargs))
+        except ParameterError as exc:
+            raise ParameterError(prefix + exc.name, str(exc).split(": ", 1)[-1]) from exc
+    return tuple(built)  # type: ignore[return-value]

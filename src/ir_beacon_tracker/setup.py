@@ -1,0 +1,27 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "ir_beacon_tracker"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", glob("config/*.yaml")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="Precision landing maintainers",
+    maintainer_email="maintainers@precision-landing.invalid",
+    description="IR beacon detection and landing-target state estimation",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "ir_beacon_tracker_node = ir_beacon_tracker.node:main",
+        ],
+    },
+)
