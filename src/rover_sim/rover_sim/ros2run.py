@@ -1,4 +1,4 @@
-"""`python -m rover_sim.ros2run PKG EXE [args...]`: what `ros2 run` does, for machines without the ros2 CLI."""
+"""`python -m rover_sim.ros2run PKG EXE [args...]`: what `ros2 run` does, for machines without ros2 CLI."""
 
 import os
 import sys

@@ -19,13 +19,21 @@ Integration: classical RK4 with a fixed step; ``physics_rate_hz`` must be a
 whole multiple of ``control_rate_hz`` (checked at construction), and
 :meth:`step` advances one control period in that many substeps with the
 command held (zero-order hold), as a flight controller's output would be.
+The rotor lag is integrated exactly (with the command held, each rotor force
+is F(s) = F_cmd + (F0 - F_cmd) exp(-s / tau)), so RK4 evaluates the wrench
+at its stage times from that closed form instead of carrying four more states.
+The inner loop is plain-float Python: numpy's per-call overhead on 3-vectors
+costs more than the arithmetic itself (see the README's benchmark).
 
 Ground contact is kinematic: below the support surface the vehicle rests on
-it (no penetration, no bounce); it lifts off when the net vertical force is
-upward. Touchdown records the vertical speed and tilt; a touchdown faster
-than ``crash_speed_mps`` or more tilted than ``tip_over_tilt_deg``, or any
-tilt beyond it in the air near the ground, is a crash: the plant freezes and
-reports it instead of integrating through it.
+it (no penetration, no bounce) and moves with the surface's point velocity
+(a moving, turning platform carries it); it lifts off when the net vertical
+force is upward. Touchdown records the vertical speed and tilt; a touchdown
+faster than ``crash_speed_mps`` or more tilted than ``tip_over_tilt_deg``, a
+horizontal slip faster than ``crash_slip_speed_mps`` relative to the surface,
+flying into the side of a raised surface (the platform), or being inverted in
+the air near the ground, is a crash: the plant freezes and reports it instead
+of integrating through it.
 """
 
 from __future__ import annotations
@@ -35,9 +43,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from dob_controller.core.model import GRAVITY_MPS2, Mixer, VehicleParams
-from dob_controller.core.rotations import quat_multiply, rotation_from_quat
+from dob_controller.core.model import GRAVITY_MPS2, Mixer, VehicleParams, mixing_matrix
 from dob_controller.core.validation import ParameterError, require_non_negative, require_positive
 
 
@@ -50,10 +56,13 @@ class PlantParams:
     control_rate_hz: float = 400.0
     crash_speed_mps: float = 3.0  # vertical touchdown speed above which gear fails
     tip_over_tilt_deg: float = 35.0
+    crash_slip_speed_mps: float = 2.5  # horizontal speed relative to the surface at touchdown
+    side_impact_depth_m: float = 0.03  # below a raised surface's top by more than this = hit its side
 
     def __post_init__(self):
         for name in ("motor_time_constant_s", "physics_rate_hz", "control_rate_hz",
-                     "crash_speed_mps", "tip_over_tilt_deg"):
+                     "crash_speed_mps", "tip_over_tilt_deg", "crash_slip_speed_mps",
+                     "side_impact_depth_m"):
             require_positive(name, getattr(self, name))
         require_non_negative("linear_drag_per_s", self.linear_drag_per_s)
         ratio = self.physics_rate_hz / self.control_rate_hz
@@ -76,7 +85,7 @@ class QuadState:
     w_B_radps: np.ndarray = field(default_factory=lambda: np.zeros(3))
     motor_forces_n: np.ndarray = field(default_factory=lambda: np.zeros(4))
 
-    def copy(self) -> "QuadState":
+    def copy(self) -> QuadState:
         return QuadState(self.p_W_m.copy(), self.v_W_mps.copy(), self.q_WB_xyzw.copy(),
                          self.w_B_radps.copy(), self.motor_forces_n.copy())
 
@@ -90,9 +99,17 @@ class Disturbance:
     wind_W_mps: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
 
+_NO_DISTURBANCE = Disturbance()
+
+
 @dataclass(frozen=True)
 class Surface:
-    """What the vehicle can stand on under its current position."""
+    """What the vehicle can stand on under its current position.
+
+    ``velocity_W_mps`` is the velocity of the surface point under the vehicle
+    (for a turning platform: v_ref + yaw_rate x r), ``yaw_rate_radps`` its
+    rotation rate about world z.
+    """
 
     height_m: float = 0.0
     velocity_W_mps: np.ndarray = field(default_factory=lambda: np.zeros(3))
@@ -105,10 +122,12 @@ class ContactEvent:
     t_s: float
     surface: str
     p_W_m: np.ndarray
-    vertical_speed_mps: float
+    vertical_speed_mps: float  # vehicle minus surface, world z (negative = descending)
     tilt_deg: float
     crashed: bool
     reason: str = ""
+    v_W_mps: np.ndarray = field(default_factory=lambda: np.zeros(3))  # vehicle velocity at contact
+    yaw_rad: float = 0.0
 
 
 def tilt_deg(q_WB_xyzw: np.ndarray) -> float:
@@ -120,9 +139,18 @@ def tilt_deg(q_WB_xyzw: np.ndarray) -> float:
 
 SurfaceFn = Callable[[float, np.ndarray], Surface]
 
+_GROUND = Surface()
+
 
 def flat_ground(_t_s: float, _p_W_m: np.ndarray) -> Surface:
-    return Surface()
+    return _GROUND
+
+
+# A surface function may say how high its surfaces reach (an attribute
+# ``max_height_m``); the plant then skips querying it while clearly above.
+flat_ground.max_height_m = 0.0
+
+_QUERY_MARGIN_M = 1.0  # query the surface below max_height_m + this (also the "near the ground" band)
 
 
 class QuadrotorPlant:
@@ -136,129 +164,218 @@ class QuadrotorPlant:
         self.dt_s = 1.0 / params.physics_rate_hz
         self.substeps = params.substeps
         self.surface_fn = surface_fn
-        self.state = state.copy() if state is not None else QuadState()
+        self._query_above_m = getattr(surface_fn, "max_height_m", math.inf) + _QUERY_MARGIN_M
         self.t_s = t0_s
-        self._inertia = params.vehicle.inertia_kgm2
-        self._arm = params.vehicle.arm_length_m
-        self._cd = params.vehicle.force_to_torque_m
-        surface = surface_fn(t0_s, self.state.p_W_m)
-        self.on_surface: str | None = surface.name if self.state.p_W_m[2] <= surface.height_m + 1e-6 else None
-        if self.on_surface:
-            self.state.p_W_m[2] = surface.height_m
+        v = params.vehicle
+        self._m = v.mass_kg
+        self._jx, self._jy, self._jz = v.inertia_x_kgm2, v.inertia_y_kgm2, v.inertia_z_kgm2
+        self._arm = v.arm_length_m
+        self._cd = v.force_to_torque_m
+        self._f_lo, self._f_hi = v.motor_force_min_n, v.motor_force_max_n
+        # Rows of M^-1 (eq. (1) inverse) as float tuples for the unsaturated fast path.
+        m_inv = np.linalg.inv(mixing_matrix(v.arm_length_m, v.force_to_torque_m))
+        self._m_inv_rows = tuple(tuple(float(c) for c in row) for row in m_inv)
+        tau = params.motor_time_constant_s
+        self._decay_half = math.exp(-0.5 * self.dt_s / tau)
+        self._decay_full = math.exp(-self.dt_s / tau)
+        self._last_u: tuple | None = None
+        self._last_cmd: tuple = (0.0, 0.0, 0.0, 0.0)
+        self._x: list[float] = [0.0] * 13
+        self._f: list[float] = [0.0] * 4
+        self._state_cache: QuadState | None = None
+        self.state = state.copy() if state is not None else QuadState()
         self.contacts: list[ContactEvent] = []
         self.crash: ContactEvent | None = None
+        self.last_accel_W_mps2 = np.array([0.0, 0.0, 0.0])  # mean over the last step (for the IMU)
+        surface = surface_fn(t0_s, self.state.p_W_m)
+        self.on_surface: str | None = surface.name if self._x[2] <= surface.height_m + 1e-6 else None
+        if self.on_surface:
+            self._x[2] = surface.height_m
+            self._state_cache = None
+
+    # -- state ------------------------------------------------------------------
+    @property
+    def state(self) -> QuadState:
+        if self._state_cache is None:
+            x = self._x
+            self._state_cache = QuadState(np.array(x[0:3]), np.array(x[3:6]), np.array(x[6:10]),
+                                          np.array(x[10:13]), np.array(self._f))
+        return self._state_cache
+
+    @state.setter
+    def state(self, s: QuadState) -> None:
+        q = [float(c) for c in s.q_WB_xyzw]
+        n = math.sqrt(sum(c * c for c in q))
+        if not n > 0.0:
+            raise ValueError("q_WB_xyzw must be a non-zero quaternion")
+        self._x = ([float(c) for c in s.p_W_m] + [float(c) for c in s.v_W_mps]
+                   + [c / n for c in q] + [float(c) for c in s.w_B_radps])
+        self._f = [float(c) for c in s.motor_forces_n]
+        self._state_cache = None
 
     # -- dynamics ---------------------------------------------------------------
-    def _wrench_B(self, forces_n: np.ndarray) -> tuple[float, np.ndarray]:
-        f1, f2, f3, f4 = forces_n
-        thrust = f1 + f2 + f3 + f4
-        torque = np.array([
-            self._arm * (f2 - f4),
-            self._arm * (f3 - f1),
-            self._cd * (-f1 + f2 - f3 + f4),
-        ])
-        return thrust, torque
+    def _wrench_B(self, f) -> tuple[float, float, float, float]:
+        f1, f2, f3, f4 = f
+        arm, cd = self._arm, self._cd
+        return (f1 + f2 + f3 + f4, arm * (f2 - f4), arm * (f3 - f1), cd * (-f1 + f2 - f3 + f4))
 
-    def _derivative(self, x: np.ndarray, force_cmd_n: np.ndarray, dist: Disturbance) -> np.ndarray:
-        v = x[3:6]
-        q = x[6:10]
-        w = x[10:13]
-        forces = x[13:17]
-        thrust, torque = self._wrench_B(forces)
-        r_wb = rotation_from_quat(q)
-        accel = (r_wb[:, 2] * thrust / self.vehicle.mass_kg
-                 - self.params.linear_drag_per_s * (v - dist.wind_W_mps))
-        accel[2] += -GRAVITY_MPS2 + dist.accel_z_mps2
-        jw = self._inertia * w
-        w_dot = (torque - np.cross(w, jw)) / self._inertia + dist.ang_accel_B_radps2
-        q_dot = 0.5 * quat_multiply(q, np.array([w[0], w[1], w[2], 0.0]))
-        forces_dot = (force_cmd_n - forces) / self.params.motor_time_constant_s
-        return np.concatenate((v, accel, q_dot, w_dot, forces_dot))
+    def _deriv(self, x, wr, d):
+        """Time derivative of the 13-state x under body wrench wr and disturbance tuple d."""
+        _, _, _, vx, vy, vz, qx, qy, qz, qw, wx, wy, wz = x
+        thrust, tx, ty, tz = wr
+        dz, d2, d3, d4, windx, windy, windz, kd = d
+        a = thrust / self._m
+        jx, jy, jz = self._jx, self._jy, self._jz
+        return (
+            vx, vy, vz,
+            2.0 * (qx * qz + qy * qw) * a - kd * (vx - windx),
+            2.0 * (qy * qz - qx * qw) * a - kd * (vy - windy),
+            (1.0 - 2.0 * (qx * qx + qy * qy)) * a - kd * (vz - windz) - GRAVITY_MPS2 + dz,
+            0.5 * (qw * wx + qy * wz - qz * wy),
+            0.5 * (qw * wy - qx * wz + qz * wx),
+            0.5 * (qw * wz + qx * wy - qy * wx),
+            -0.5 * (qx * wx + qy * wy + qz * wz),
+            (tx - (wy * jz * wz - wz * jy * wy)) / jx + d2,
+            (ty - (wz * jx * wx - wx * jz * wz)) / jy + d3,
+            (tz - (wx * jy * wy - wy * jx * wx)) / jz + d4,
+        )
 
-    def _rk4(self, x: np.ndarray, force_cmd_n: np.ndarray, dist: Disturbance) -> np.ndarray:
+    def _rk4(self, x, f0, fc, d):
+        """One RK4 substep; returns (x_next, motor forces at its end)."""
         h = self.dt_s
-        k1 = self._derivative(x, force_cmd_n, dist)
-        k2 = self._derivative(x + 0.5 * h * k1, force_cmd_n, dist)
-        k3 = self._derivative(x + 0.5 * h * k2, force_cmd_n, dist)
-        k4 = self._derivative(x + h * k3, force_cmd_n, dist)
-        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        x[6:10] /= np.linalg.norm(x[6:10])
-        return x
+        eh, ef = self._decay_half, self._decay_full
+        w0 = self._wrench_B(f0)
+        wc = self._wrench_B(fc)
+        wh = tuple(c + (a - c) * eh for a, c in zip(w0, wc))
+        k1 = self._deriv(x, w0, d)
+        k2 = self._deriv([a + 0.5 * h * b for a, b in zip(x, k1)], wh, d)
+        k3 = self._deriv([a + 0.5 * h * b for a, b in zip(x, k2)], wh, d)
+        k4 = self._deriv([a + h * b for a, b in zip(x, k3)],
+                         tuple(c + (a - c) * ef for a, c in zip(w0, wc)), d)
+        h6 = h / 6.0
+        xn = [a + h6 * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
+        n = 1.0 / math.sqrt(xn[6] * xn[6] + xn[7] * xn[7] + xn[8] * xn[8] + xn[9] * xn[9])
+        xn[6] *= n
+        xn[7] *= n
+        xn[8] *= n
+        xn[9] *= n
+        return xn, [c + (a - c) * ef for a, c in zip(f0, fc)]
 
     # -- public -----------------------------------------------------------------
     def motor_commands(self, u: np.ndarray) -> np.ndarray:
         """Rotor force commands for wrench u (eq. (1) inverse, with saturation)."""
-        return self.mixer.allocate(np.asarray(u, dtype=float)).motor_forces_n
+        return np.array(self._motor_commands(tuple(float(c) for c in u)))
+
+    def _motor_commands(self, u: tuple) -> tuple:
+        if u == self._last_u:
+            return self._last_cmd
+        lo, hi = self._f_lo - 1e-12, self._f_hi + 1e-12
+        forces = tuple(r[0] * u[0] + r[1] * u[1] + r[2] * u[2] + r[3] * u[3] for r in self._m_inv_rows)
+        if not all(lo <= f <= hi for f in forces):
+            forces = tuple(float(f) for f in self.mixer.allocate(np.array(u)).motor_forces_n)
+        self._last_u, self._last_cmd = u, forces
+        return forces
 
     def step(self, u: np.ndarray, dist: Disturbance | None = None) -> QuadState:
         """Advance one control period with wrench u = [u1 N, u2, u3, u4 N m] held."""
-        dist = dist or Disturbance()
-        force_cmd = self.motor_commands(u)
-        s = self.state
+        u = tuple(float(c) for c in u)
+        if len(u) != 4 or not all(math.isfinite(c) for c in u):
+            raise ValueError(f"wrench u must be 4 finite numbers, got {u}")
+        dist = dist or _NO_DISTURBANCE
+        force_cmd = self._motor_commands(u)
         if self.crash is not None:
             self.t_s += self.dt_s * self.substeps
-            return s
-        x = np.concatenate((s.p_W_m, s.v_W_mps, s.q_WB_xyzw, s.w_B_radps, s.motor_forces_n))
+            self.last_accel_W_mps2 = np.zeros(3)
+            return self.state
+        wind = dist.wind_W_mps
+        aa = dist.ang_accel_B_radps2
+        d = (float(dist.accel_z_mps2), float(aa[0]), float(aa[1]), float(aa[2]),
+             float(wind[0]), float(wind[1]), float(wind[2]), self.params.linear_drag_per_s)
+        x, f = self._x, self._f
+        v_before = (x[3], x[4], x[5])
+        t_start = self.t_s
         for _ in range(self.substeps):
             t_next = self.t_s + self.dt_s
             if self.on_surface is not None:
-                x = self._step_on_surface(x, force_cmd, dist, t_next)
+                x, f = self._step_on_surface(x, f, force_cmd, d, t_next)
             else:
-                x = self._rk4(x, force_cmd, dist)
-                self._check_contact(x, t_next)
+                x, f = self._rk4(x, f, force_cmd, d)
+                if x[2] < self._query_above_m:
+                    self._check_contact(x, t_next)
             self.t_s = t_next
             if self.crash is not None:
                 break
-        self.state = QuadState(x[0:3].copy(), x[3:6].copy(), x[6:10].copy(),
-                               x[10:13].copy(), x[13:17].copy())
+        elapsed = self.t_s - t_start
+        self.last_accel_W_mps2 = np.array([(x[3] - v_before[0]) / elapsed, (x[4] - v_before[1]) / elapsed,
+                                           (x[5] - v_before[2]) / elapsed])
+        self._x, self._f = x, f
+        self._state_cache = None
         return self.state
 
-    def _step_on_surface(self, x: np.ndarray, force_cmd: np.ndarray, dist: Disturbance,
-                         t_next: float) -> np.ndarray:
+    def _step_on_surface(self, x, f, force_cmd, d, t_next):
         # Motors still spin up/down; the body rests on the surface and moves with it.
         h = self.dt_s
-        x = x.copy()
-        x[13:17] += (force_cmd - x[13:17]) * (1.0 - math.exp(-h / self.params.motor_time_constant_s))
-        thrust, _ = self._wrench_B(x[13:17])
-        r_wb = rotation_from_quat(x[6:10])
-        net_up = r_wb[2, 2] * thrust / self.vehicle.mass_kg - GRAVITY_MPS2 + dist.accel_z_mps2
-        surface = self.surface_fn(t_next, x[0:3])
+        ef = self._decay_full
+        f_next = [c + (a - c) * ef for a, c in zip(f, force_cmd)]
+        thrust = f_next[0] + f_next[1] + f_next[2] + f_next[3]
+        qx, qy, qz, qw = x[6:10]
+        net_up = (1.0 - 2.0 * (qx * qx + qy * qy)) * thrust / self._m - GRAVITY_MPS2 + d[0]
+        surface = self.surface_fn(t_next, np.array(x[0:3]))
+        sv = surface.velocity_W_mps
         if net_up > 0.0:
             # Lift-off: free flight from the surface's velocity.
             self.on_surface = None
-            x[3:6] = surface.velocity_W_mps
-            return self._rk4(x, force_cmd, dist)
-        x[0:3] = x[0:3] + surface.velocity_W_mps * h
-        x[2] = surface.height_m
-        x[3:6] = surface.velocity_W_mps
-        x[10:13] = np.array([0.0, 0.0, surface.yaw_rate_radps])
-        # Yaw follows the surface; roll/pitch stay level on the landing gear.
-        yaw = math.atan2(r_wb[1, 0], r_wb[0, 0]) + surface.yaw_rate_radps * h
-        x[6:10] = np.array([0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw)])
-        return x
+            x = list(x)
+            x[3], x[4], x[5] = float(sv[0]), float(sv[1]), float(sv[2])
+            return self._rk4(x, f, force_cmd, d)
+        yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+        yaw += surface.yaw_rate_radps * h
+        x = [x[0] + float(sv[0]) * h, x[1] + float(sv[1]) * h, surface.height_m,
+             float(sv[0]), float(sv[1]), float(sv[2]),
+             # Yaw follows the surface; roll/pitch stay level on the landing gear.
+             0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw),
+             0.0, 0.0, surface.yaw_rate_radps]
+        return x, f_next
 
-    def _check_contact(self, x: np.ndarray, t_s: float) -> None:
-        surface = self.surface_fn(t_s, x[0:3])
-        tilt = tilt_deg(x[6:10])
+    def _check_contact(self, x, t_s: float) -> None:
+        p = np.array(x[0:3])
+        surface = self.surface_fn(t_s, p)
+        qx, qy, qz, qw = x[6:10]
+        tilt = math.degrees(math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (qx * qx + qy * qy)))))
         if x[2] > surface.height_m:
-            if tilt > 90.0 and x[2] < surface.height_m + 1.0:
+            if tilt > 90.0 and x[2] < surface.height_m + _QUERY_MARGIN_M:
                 self._record(t_s, surface, x, tilt, crashed=True, reason="inverted near the surface")
             return
-        vertical_speed = float(x[5] - surface.velocity_W_mps[2])
+        sv = surface.velocity_W_mps
+        vertical_speed = float(x[5] - sv[2])
+        slip = math.hypot(x[3] - sv[0], x[4] - sv[1])
+        depth = surface.height_m - x[2]
         crashed, reason = False, ""
-        if -vertical_speed > self.params.crash_speed_mps:
+        if depth > self.params.side_impact_depth_m + max(0.0, -vertical_speed) * self.dt_s:
+            crashed, reason = True, f"hit the side of the {surface.name} ({depth:.2f} m below its top)"
+        elif -vertical_speed > self.params.crash_speed_mps:
             crashed, reason = True, f"touchdown at {-vertical_speed:.2f} m/s"
         elif tilt > self.params.tip_over_tilt_deg:
             crashed, reason = True, f"touchdown tilted {tilt:.1f} deg: tip-over"
-        x[2] = surface.height_m
-        self._record(t_s, surface, x, tilt, crashed, reason)
+        elif slip > self.params.crash_slip_speed_mps:
+            crashed = True
+            reason = f"touchdown sliding at {slip:.2f} m/s relative to the {surface.name}: tip-over"
+        if not crashed:
+            x[2] = surface.height_m
+        self._record(t_s, surface, x, tilt, crashed, reason, vertical_speed)
         if not crashed:
             self.on_surface = surface.name
-            x[3:6] = surface.velocity_W_mps
-            x[10:13] = 0.0
+            x[3], x[4], x[5] = float(sv[0]), float(sv[1]), float(sv[2])
+            x[10] = x[11] = 0.0
+            x[12] = surface.yaw_rate_radps
 
-    def _record(self, t_s, surface, x, tilt, crashed, reason) -> None:
-        event = ContactEvent(t_s, surface.name, x[0:3].copy(), float(x[5]), tilt, crashed, reason)
+    def _record(self, t_s, surface, x, tilt, crashed, reason, vertical_speed=None) -> None:
+        qx, qy, qz, qw = x[6:10]
+        yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+        if vertical_speed is None:
+            vertical_speed = float(x[5] - surface.velocity_W_mps[2])
+        event = ContactEvent(t_s, surface.name, np.array(x[0:3]), vertical_speed, tilt, crashed,
+                             reason, np.array(x[3:6]), yaw)
         self.contacts.append(event)
         if crashed:
             self.crash = event

@@ -1,0 +1,166 @@
+"""Down-looking IR camera (Pixy / IR-LOCK class): pinhole projection and blob rendering.
+
+Written independently of ir_beacon_tracker on purpose: the truth and the
+estimator must not share a projection bug.
+
+Frames: camera_optical has x right in the image, y down, z along the optical
+axis. ``mount_R_BC`` (row-major 3x3) takes camera vectors into the body:
+v_B = R_BC v_C. The default looks down (z_C = -z_B) with image x = -y_B and
+image y = -x_B, so the nose points to the top of the image.
+
+Pinhole (no distortion, OpenCV pixel convention: pixel (i, j) has its centre
+at u = i, v = j):
+    u = fx x_C / z_C + cx,   v = fy y_C / z_C + cy.
+Defaults: 320 x 200 px, fx = 160 / tan(30 deg), fy = 100 / tan(17.5 deg), the
+IR-LOCK's 60 x 35 deg field of view.
+
+The beacon renders as a Gaussian blob: its total signal falls off with the
+inverse square of the distance (``beacon_flux_dn_at_1m`` DN px^2 at 1 m), its
+width is the projected emitter radius, never sharper than the optics' blur
+``blob_min_sigma_px``; pixels saturate at 255. The background is a constant
+level plus Gaussian read noise taken from a bank of pre-drawn noise frames
+(a random frame of the bank at a random offset each time, all from the
+seeded Generator): drawing 64 000 normals per frame would cost more than the
+rest of the frame. Only a window of +-4 sigma around each blob is touched.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from dob_controller.core.rotations import rotation_from_quat
+from dob_controller.core.validation import (
+    ParameterError,
+    require_finite,
+    require_in_range,
+    require_non_negative,
+    require_positive,
+)
+
+DEFAULT_R_BC = (0.0, -1.0, 0.0,
+                -1.0, 0.0, 0.0,
+                0.0, 0.0, -1.0)
+
+
+@dataclass(frozen=True)
+class CameraParams:
+    rate_hz: float = 50.0
+    width_px: int = 320
+    height_px: int = 200
+    fx_px: float = 160.0 / math.tan(math.radians(30.0))  # 277.1
+    fy_px: float = 100.0 / math.tan(math.radians(17.5))  # 317.2
+    cx_px: float = 159.5
+    cy_px: float = 99.5
+    latency_s: float = 0.02  # exposure to delivery
+    mount_offset_B_m: tuple[float, float, float] = (0.0, 0.0, -0.05)
+    mount_R_BC: tuple[float, ...] = DEFAULT_R_BC
+    beacon_radius_m: float = 0.02  # emitting area of the IR-LOCK MarkOne beacon (~4 cm across)
+    beacon_flux_dn_at_1m: float = 60000.0  # total blob signal at 1 m; ~40 DN peak at 15 m
+    blob_min_sigma_px: float = 0.8  # optics blur
+    background_dn: float = 8.0
+    noise_std_dn: float = 2.0
+    noise_bank_frames: int = 4
+    distractor_count: int = 0  # IR sources on the ground (sun glints, lamps) near the path
+    distractor_area_m: float = 30.0  # scattered uniformly in a square of this side around the start
+    distractor_flux_dn_at_1m: float = 40000.0
+
+    def __post_init__(self):
+        for name in ("rate_hz", "width_px", "height_px", "fx_px", "fy_px", "beacon_radius_m",
+                     "beacon_flux_dn_at_1m", "blob_min_sigma_px", "distractor_area_m",
+                     "distractor_flux_dn_at_1m"):
+            require_positive(name, getattr(self, name))
+        for name in ("latency_s", "background_dn", "noise_std_dn", "distractor_count"):
+            require_non_negative(name, getattr(self, name))
+        require_in_range("noise_bank_frames", self.noise_bank_frames, 1, 64)
+        require_finite("cx_px", self.cx_px)
+        require_finite("cy_px", self.cy_px)
+        if len(self.mount_offset_B_m) != 3:
+            raise ParameterError("mount_offset_B_m", "needs 3 values")
+        if len(self.mount_R_BC) != 9:
+            raise ParameterError("mount_R_BC", "needs 9 values (row-major 3x3)")
+        r = np.array(self.mount_R_BC, dtype=float).reshape(3, 3)
+        if not np.allclose(r @ r.T, np.eye(3), atol=1e-6) or np.linalg.det(r) < 0.0:
+            raise ParameterError("mount_R_BC", "must be a rotation matrix (orthonormal, det +1)")
+
+    def camera_matrix(self) -> np.ndarray:
+        return np.array([[self.fx_px, 0.0, self.cx_px], [0.0, self.fy_px, self.cy_px], [0.0, 0.0, 1.0]])
+
+
+@dataclass(frozen=True)
+class Projection:
+    u_px: float
+    v_px: float
+    depth_m: float  # z_C
+    distance_m: float
+    in_image: bool  # centre inside the image and in front of the camera
+
+
+@dataclass(frozen=True)
+class Frame:
+    image: np.ndarray  # (height, width) uint8, mono8
+    beacon: Projection  # where the beacon's centre projects (truth, for tests and evaluation)
+
+
+class CameraModel:
+    def __init__(self, params: CameraParams, rng: np.random.Generator,
+                 distractors_W_m: np.ndarray | None = None):
+        self.params = params
+        self._rng = rng
+        self._r_bc = np.array(params.mount_R_BC, dtype=float).reshape(3, 3)
+        self._t_b = np.array(params.mount_offset_B_m, dtype=float)
+        shape = (params.noise_bank_frames, params.height_px, params.width_px)
+        self._bank = params.background_dn + params.noise_std_dn * rng.normal(size=shape)
+        if distractors_W_m is None:
+            half = 0.5 * params.distractor_area_m
+            n = int(params.distractor_count)
+            distractors_W_m = np.column_stack((rng.uniform(-half, half, n), rng.uniform(-half, half, n),
+                                               np.zeros(n)))
+        self.distractors_W_m = np.asarray(distractors_W_m, dtype=float).reshape(-1, 3)
+
+    def world_to_camera(self, p_W_m: np.ndarray, q_WB_xyzw: np.ndarray, point_W_m: np.ndarray) -> np.ndarray:
+        """A world point in camera_optical coordinates."""
+        r_wb = rotation_from_quat(q_WB_xyzw)
+        p_cam_W = p_W_m + r_wb @ self._t_b
+        return self._r_bc.T @ (r_wb.T @ (np.asarray(point_W_m, dtype=float) - p_cam_W))
+
+    def project(self, p_C_m: np.ndarray) -> Projection:
+        p = self.params
+        x, y, z = (float(c) for c in p_C_m)
+        dist = math.sqrt(x * x + y * y + z * z)
+        if z <= 1e-6:
+            return Projection(math.nan, math.nan, z, dist, False)
+        u = p.fx_px * x / z + p.cx_px
+        v = p.fy_px * y / z + p.cy_px
+        inside = -0.5 <= u < p.width_px - 0.5 and -0.5 <= v < p.height_px - 0.5
+        return Projection(u, v, z, dist, inside)
+
+    def render(self, p_W_m: np.ndarray, q_WB_xyzw: np.ndarray, beacon_W_m: np.ndarray) -> Frame:
+        """The mono8 image the camera sees with the vehicle at (p, q)."""
+        p = self.params
+        k = int(self._rng.integers(p.noise_bank_frames))
+        shift = int(self._rng.integers(p.width_px * p.height_px))
+        img = np.roll(self._bank[k].ravel(), shift).reshape(p.height_px, p.width_px)
+        beacon = self.project(self.world_to_camera(p_W_m, q_WB_xyzw, beacon_W_m))
+        self._draw(img, beacon, p.beacon_flux_dn_at_1m, p.beacon_radius_m)
+        for src in self.distractors_W_m:
+            self._draw(img, self.project(self.world_to_camera(p_W_m, q_WB_xyzw, src)),
+                       p.distractor_flux_dn_at_1m, p.beacon_radius_m)
+        return Frame(np.clip(img, 0.0, 255.0).astype(np.uint8), beacon)
+
+    def _draw(self, img: np.ndarray, proj: Projection, flux_at_1m: float, radius_m: float) -> None:
+        if not proj.depth_m > 1e-6:
+            return
+        p = self.params
+        sigma = max(p.blob_min_sigma_px, p.fx_px * radius_m / proj.depth_m)
+        peak = flux_at_1m / (proj.distance_m * proj.distance_m) / (2.0 * math.pi * sigma * sigma)
+        half = int(math.ceil(4.0 * sigma)) + 1
+        ui, vi = int(math.floor(proj.u_px)), int(math.floor(proj.v_px))
+        u0, u1 = max(0, ui - half), min(p.width_px, ui + half + 1)
+        v0, v1 = max(0, vi - half), min(p.height_px, vi + half + 1)
+        if u0 >= u1 or v0 >= v1:
+            return
+        gu = np.exp(-0.5 * ((np.arange(u0, u1) - proj.u_px) / sigma) ** 2)
+        gv = np.exp(-0.5 * ((np.arange(v0, v1) - proj.v_px) / sigma) ** 2)
+        img[v0:v1, u0:u1] += peak * np.outer(gv, gu)

@@ -1,0 +1,239 @@
+"""The whole simulated world, stepped at the control rate: plant, rover, disturbances, sensors.
+
+One :class:`Simulation` is what the node wraps and what the benchmark and the
+in-process tests drive. Time is an integer step count k (t_k = k dt, kept in
+integer nanoseconds so stamps never drift); per step:
+
+1. :meth:`Simulation.sense` returns the measurements stamped t_k: the state
+   estimate and IMU every step, lidar / truth / rover GPS / camera at their
+   rates (each rate must divide the control rate: checked at start-up), the
+   delayed ones (camera, GPS, lidar) once their latency has passed, with
+   the stamp of the instant they were taken;
+2. :meth:`Simulation.step` applies a wrench for [t_k, t_k + dt): eq. (28)
+   and wind, the plant, the rover, and the touchdown/crash bookkeeping.
+
+Every random draw comes from Generators spawned from one seed
+(numpy SeedSequence), one per component, so the same seed gives the same
+run, and changing one sensor's noise leaves the others' draws unchanged.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from dob_controller.core.rotations import quat_from_euler
+from dob_controller.core.validation import ParameterError, require_finite, require_non_negative
+
+from rover_sim.core.camera import CameraModel, CameraParams, Frame
+from rover_sim.core.disturbances import (
+    PaperDisturbanceParams,
+    WindModel,
+    WindParams,
+    paper_disturbance,
+)
+from rover_sim.core.noise import DelayLine
+from rover_sim.core.quadrotor import ContactEvent, Disturbance, PlantParams, QuadrotorPlant, QuadState
+from rover_sim.core.rover import Rover, RoverParams, RoverState
+from rover_sim.core.sensors import (
+    ImuModel,
+    ImuParams,
+    ImuSample,
+    LidarModel,
+    LidarParams,
+    RoverGpsModel,
+    RoverGpsParams,
+    StateEstimate,
+    StateEstimateModel,
+    StateEstimateParams,
+)
+
+
+@dataclass(frozen=True)
+class SimParams:
+    plant: PlantParams = field(default_factory=PlantParams)
+    rover: RoverParams = field(default_factory=RoverParams)
+    wind: WindParams = field(default_factory=WindParams)
+    paper_disturbance: PaperDisturbanceParams = field(
+        default_factory=lambda: PaperDisturbanceParams(enabled=False))
+    imu: ImuParams = field(default_factory=ImuParams)
+    estimate: StateEstimateParams = field(default_factory=StateEstimateParams)
+    lidar: LidarParams = field(default_factory=LidarParams)
+    camera: CameraParams = field(default_factory=CameraParams)
+    rover_gps: RoverGpsParams = field(default_factory=RoverGpsParams)
+    truth_rate_hz: float = 100.0
+    seed: int = 1
+    initial_x_m: float = -6.0  # vehicle start, world ENU
+    initial_y_m: float = 0.0
+    initial_z_m: float = 0.0  # 0 = standing on the ground
+    initial_yaw_deg: float = 0.0
+
+    def __post_init__(self):
+        for name in ("initial_x_m", "initial_y_m", "initial_yaw_deg"):
+            require_finite(name, getattr(self, name))
+        require_non_negative("initial_z_m", self.initial_z_m)
+        require_non_negative("seed", self.seed)
+        rate = self.plant.control_rate_hz
+        rates = (("imu.rate_hz", self.imu.rate_hz), ("lidar.rate_hz", self.lidar.rate_hz),
+                 ("camera.rate_hz", self.camera.rate_hz), ("rover_gps.rate_hz", self.rover_gps.rate_hz),
+                 ("truth_rate_hz", self.truth_rate_hz))
+        for name, r in rates:
+            _whole_steps(name, rate / r, f"{r} Hz does not divide the control rate {rate} Hz")
+        if abs(self.imu.rate_hz - rate) > 1e-9:
+            raise ParameterError("imu.rate_hz", f"the IMU runs at the control rate ({rate} Hz)")
+        latencies = (("camera.latency_s", self.camera.latency_s), ("lidar.latency_s", self.lidar.latency_s),
+                     ("rover_gps.latency_s", self.rover_gps.latency_s))
+        for name, lat in latencies:
+            _whole_steps(name, lat * rate, f"{lat} s is not a whole number of {1.0 / rate} s steps",
+                         zero_ok=True)
+
+    @property
+    def dt_ns(self) -> int:
+        return int(round(1e9 / self.plant.control_rate_hz))
+
+    def every(self, rate_hz: float) -> int:
+        return int(round(self.plant.control_rate_hz / rate_hz))
+
+    def steps(self, seconds: float) -> int:
+        return int(round(seconds * self.plant.control_rate_hz))
+
+
+def _whole_steps(name: str, ratio: float, message: str, zero_ok: bool = False) -> None:
+    if abs(ratio - round(ratio)) > 1e-6 or (round(ratio) < 1 and not (zero_ok and round(ratio) == 0)):
+        raise ParameterError(name, message)
+
+
+@dataclass(frozen=True)
+class Touchdown:
+    """A contact, scored against the platform centre (platform axes: x forward, y left)."""
+
+    t_s: float
+    surface: str  # 'platform' or 'ground'
+    error_platform_m: np.ndarray  # (forward, left) of the touchdown point from the platform centre
+    error_m: float  # planar distance
+    vertical_speed_mps: float  # relative to the surface (negative = descending)
+    relative_speed_mps: float  # horizontal, relative to the surface
+    tilt_deg: float
+    crashed: bool
+    reason: str
+
+    def as_dict(self) -> dict:
+        return {"t_s": self.t_s, "surface": self.surface,
+                "x_platform_m": float(self.error_platform_m[0]),
+                "y_platform_m": float(self.error_platform_m[1]),
+                "error_m": self.error_m, "vertical_speed_mps": self.vertical_speed_mps,
+                "relative_speed_mps": self.relative_speed_mps, "tilt_deg": self.tilt_deg,
+                "crashed": self.crashed, "reason": self.reason}
+
+
+@dataclass
+class Measurements:
+    """What the sensors deliver at t_k (None / empty when not due)."""
+
+    stamp_ns: int
+    estimate: StateEstimate
+    imu: ImuSample
+    range_m: list[tuple[int, float]]  # (stamp_ns, range)
+    camera: list[tuple[int, Frame]]
+    rover_gps: list[tuple[int, np.ndarray]]
+    truth_due: bool
+
+
+class Simulation:
+    def __init__(self, params: SimParams):
+        self.params = params
+        rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(params.seed).spawn(8)]
+        self._rng_dist, self._rng_wind = rngs[0], rngs[1]
+        self.rover = Rover(params.rover, rngs[2])
+        q0 = quat_from_euler(0.0, 0.0, math.radians(params.initial_yaw_deg))
+        start = QuadState(p_W_m=np.array([params.initial_x_m, params.initial_y_m, params.initial_z_m]),
+                          q_WB_xyzw=q0)
+        if params.initial_z_m <= 0.0:
+            start.p_W_m[2] = self.rover.surface_height_m(start.p_W_m)
+        self.plant = QuadrotorPlant(params.plant, start, self.rover.surface, 0.0)
+        self.wind = WindModel(params.wind, self._rng_wind)
+        dt_s = params.dt_ns * 1e-9
+        self.imu = ImuModel(params.imu, rngs[3])
+        self.estimator = StateEstimateModel(params.estimate, dt_s, rngs[4])
+        self.lidar = LidarModel(params.lidar, rngs[5])
+        self.camera = CameraModel(params.camera, rngs[6])
+        self.rover_gps = RoverGpsModel(params.rover_gps, rngs[7])
+        self._camera_delay = DelayLine(round(params.camera.latency_s * 1e9))
+        self._lidar_delay = DelayLine(round(params.lidar.latency_s * 1e9))
+        self._gps_delay = DelayLine(round(params.rover_gps.latency_s * 1e9))
+        self._every_camera = params.every(params.camera.rate_hz)
+        self._every_lidar = params.every(params.lidar.rate_hz)
+        self._every_gps = params.every(params.rover_gps.rate_hz)
+        self._every_truth = params.every(params.truth_rate_hz)
+        self.k = 0
+        self.touchdowns: list[Touchdown] = []
+        self._n_contacts = 0
+        self.last_wind_W_mps = np.zeros(3)
+
+    @property
+    def t_ns(self) -> int:
+        return self.k * self.params.dt_ns
+
+    @property
+    def t_s(self) -> float:
+        return self.t_ns * 1e-9
+
+    @property
+    def truth(self) -> QuadState:
+        return self.plant.state
+
+    @property
+    def rover_state(self) -> RoverState:
+        return self.rover.state
+
+    @property
+    def crash(self) -> ContactEvent | None:
+        return self.plant.crash
+
+    @property
+    def landing(self) -> Touchdown | None:
+        """The first touchdown after flight (what a landing is scored on)."""
+        return self.touchdowns[0] if self.touchdowns else None
+
+    def sense(self) -> Measurements:
+        """Measurements at t_k; call once per step, before :meth:`step`."""
+        k, t = self.k, self.t_ns
+        s = self.plant.state
+        est = self.estimator.sample(s)
+        imu = self.imu.sample(s, self.plant.last_accel_W_mps2, est.q_WB_xyzw)
+        if k % self._every_lidar == 0:
+            self._lidar_delay.push(t, self.lidar.sample(s, self.rover.surface_height_m,
+                                                        (self.params.rover.platform_height_m,)))
+        if k % self._every_camera == 0:
+            self._camera_delay.push(t, self.camera.render(s.p_W_m, s.q_WB_xyzw, self.rover.beacon_W_m()))
+        if k % self._every_gps == 0:
+            self._gps_delay.push(t, self.rover_gps.sample(self.rover.platform_center_W_m()))
+        return Measurements(t, est, imu, self._lidar_delay.pop_due(t), self._camera_delay.pop_due(t),
+                            self._gps_delay.pop_due(t), k % self._every_truth == 0)
+
+    def disturbance(self) -> Disturbance:
+        t = self.t_s
+        d = paper_disturbance(t, self.params.paper_disturbance, self._rng_dist)
+        self.last_wind_W_mps = self.wind.sample(t, self.params.dt_ns * 1e-9)
+        return Disturbance(accel_z_mps2=float(d[0]), ang_accel_B_radps2=d[1:],
+                           wind_W_mps=self.last_wind_W_mps)
+
+    def step(self, u: np.ndarray) -> list[Touchdown]:
+        """Apply wrench u over [t_k, t_k + dt); returns the touchdowns that happened in it."""
+        self.plant.step(u, self.disturbance())
+        new = []
+        for ev in self.plant.contacts[self._n_contacts:]:
+            new.append(self._score(ev))
+        self._n_contacts = len(self.plant.contacts)
+        self.touchdowns.extend(new)
+        self.rover.step(self.params.dt_ns * 1e-9)
+        self.k += 1
+        return new
+
+    def _score(self, ev: ContactEvent) -> Touchdown:
+        err = self.rover.to_platform_frame(ev.p_W_m, ev.t_s)
+        sv = (self.rover.platform_velocity_W_mps(ev.p_W_m) if ev.surface == "platform" else np.zeros(3))
+        rel = math.hypot(ev.v_W_mps[0] - sv[0], ev.v_W_mps[1] - sv[1])
+        return Touchdown(ev.t_s, ev.surface, err, float(math.hypot(err[0], err[1])), ev.vertical_speed_mps,
+                         rel, ev.tilt_deg, ev.crashed, ev.reason)
