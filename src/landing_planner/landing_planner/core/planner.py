@@ -286,15 +286,15 @@ class LandingPlanner:
         """Range small and steady and vertical speed ~0, all held for landed_hold_s."""
         p = self.params
         rng = self._fresh_range_m(t_s)
-        window = [r.range_m for r in self._ranges if r.t_s >= t_s - p.landed_hold_s]
-        still = (rng is not None and rng <= p.landed_range_max_m and bool(window)
-                 and max(window) - min(window) <= p.landed_range_spread_max_m
-                 and abs(float(vehicle.v_W_mps[2])) <= p.landed_vz_max_mps)
-        if not still:
+        if rng is None or rng > p.landed_range_max_m or abs(float(vehicle.v_W_mps[2])) > p.landed_vz_max_mps:
             self._landed_since_t_s = None
             return False
         if self._landed_since_t_s is None:
             self._landed_since_t_s = t_s
+        window = [rng] + [r.range_m for r in self._ranges if r.t_s >= self._landed_since_t_s]
+        if max(window) - min(window) > p.landed_range_spread_max_m:
+            self._landed_since_t_s = t_s  # not steady: the hold restarts
+            return False
         return t_s - self._landed_since_t_s >= p.landed_hold_s
 
     def _conditions(self, t_s, visible, rel, miss, height, vehicle) -> Conditions:

@@ -1,0 +1,42 @@
+"""Whole landings of the planner core against the kinematic model of core/kinematic_sim.py.
+
+Noisy tracker (5 cm, 0.1 m/s white noise, 40 ms late) and metre-level GPS from
+seeded generators. The platform is Table 4's 0.95 x 0.75 m: a landing counts
+when the vehicle touches down on it.
+"""
+
+import numpy as np
+import pytest
+from landing_planner.core.kinematic_sim import SimConfig, run
+from landing_planner.core.params import PlannerParams
+from landing_planner.core.phases import Phase
+from landing_planner.core.planner import LandingPlanner
+
+NOISY = dict(noise_std_m=0.05, noise_std_mps=0.1, gps_noise_std_m=1.0)
+
+
+@pytest.mark.parametrize("speed_mps", [0.0, 2.0, 5.0])
+def test_improved_mode_lands_on_the_moving_platform_without_chatter(speed_mps):
+    result = run(LandingPlanner(PlannerParams(schedule_mode="improved")),
+                 SimConfig(rover_speed_mps=speed_mps, **NOISY), np.random.default_rng(3))
+    assert result.on_platform
+    assert result.touchdown_error_m < 0.15
+    assert result.setpoint_rises == 0  # the altitude setpoint never jumps back up
+    assert result.descend_entries == 1
+    phases = [ph for _, ph in result.phases]
+    assert phases[-3:] == [Phase.FINAL_APPROACH, Phase.LANDED, Phase.DONE]
+
+
+def test_paper_mode_reproduces_the_threshold_chatter():
+    """Section IV-C: near 0.3 m the planner flips between approach and descent, z_sp jumps to z_sp|0."""
+    result = run(LandingPlanner(PlannerParams(schedule_mode="paper")),
+                 SimConfig(rover_speed_mps=2.0, **NOISY), np.random.default_rng(3))
+    assert result.descend_entries > 1
+    assert result.setpoint_rises > 0
+    assert max(result.setpoint_z_m) == pytest.approx(2.2)  # z_sp|0: the approach altitude
+    assert result.on_platform  # it still lands, as in the paper
+
+
+def test_ideal_tracking_lands_on_the_beacon():
+    result = run(LandingPlanner(PlannerParams()), SimConfig(rover_speed_mps=2.0))
+    assert result.touchdown_error_m < 0.05

@@ -1,0 +1,369 @@
+"""The planner core driven step by step with scripted inputs: every path of the procedure.
+
+The vehicle here does not move unless the test moves it: these tests check the
+decisions and the setpoints, the closed loop is in test_landing_planner_closed_loop.py.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from dob_controller.core.rotations import quat_from_euler
+from landing_planner.core.params import PlannerParams
+from landing_planner.core.phases import Phase
+from landing_planner.core.planner import InputRejected, LandingPlanner
+from landing_planner.core.types import GpsFix, RangeSample, TargetEstimate, VehicleState
+
+DT = 0.01
+PLATFORM_M = 0.2
+
+
+class Bench:
+    """100 Hz script: vehicle at ``p`` (velocity ``v``), target at ``rel`` (None = unseen)."""
+
+    def __init__(self, **overrides):
+        self.params = PlannerParams(**overrides)
+        self.planner = LandingPlanner(self.params)
+        self.t = 0.0
+        self.p = np.array([0.0, 0.0, 2.2])
+        self.v = np.zeros(3)
+        self.rel = None
+        self.v_rel = np.zeros(3)
+        self.visible_flag = None  # None: follow rel
+        self.send_estimates = True
+        self.gps = None
+        self._gps_t = -math.inf
+        self.range_override = None
+        self.changes = []
+        self.last = None
+        self._feed()
+
+    def _feed(self):
+        pl = self.planner
+        pl.update_vehicle(VehicleState(self.t, self.p.copy(), self.v.copy(), quat_from_euler(0, 0, 0), 0.0))
+        rng = self.range_override if self.range_override is not None else self.p[2] - PLATFORM_M
+        pl.update_range(RangeSample(self.t, rng))
+        if self.gps is not None and self.t - self._gps_t >= 0.2 - 1e-9:  # 5 Hz
+            self._gps_t = self.t
+            pl.update_gps(GpsFix(self.t, np.asarray(self.gps, dtype=float)))
+        if self.rel is not None and self.send_estimates:
+            pl.update_target(TargetEstimate(self.t - 0.04, np.asarray(self.rel, float), self.v_rel))
+        flag = self.rel is not None if self.visible_flag is None else self.visible_flag
+        pl.update_visibility(self.t, flag)
+
+    def tick(self, n=1):
+        for _ in range(n):
+            self.t = round(self.t + DT, 9)
+            self._feed()
+            self.last = self.planner.step(self.t)
+            if self.last.changed:
+                self.changes.append((self.t, self.last.phase, self.last.attempt, self.last.reason))
+        return self.last
+
+    def run_for(self, seconds):
+        return self.tick(int(round(seconds / DT)))
+
+    def until(self, phase, max_s):
+        for _ in range(int(round(max_s / DT))):
+            if self.tick().phase is phase:
+                return self.t
+        raise AssertionError(f"no {phase} within {max_s} s; changes: {self.changes}")
+
+    def start(self):
+        ok, msg = self.planner.request_start(self.t)
+        assert ok, msg
+        return self
+
+    @property
+    def phase(self):
+        return self.planner.phase
+
+    @property
+    def z_sp(self):
+        return self.last.setpoint.z_sp_m
+
+
+def test_never_found_searches_max_attempts_then_lands_here():
+    b = Bench(search_timeout_s=2.0, max_search_attempts=3, search_altitude_m=4.0).start()
+    b.tick()
+    assert (b.phase, b.planner.attempt) == (Phase.SEARCH, 1)
+    assert b.z_sp == pytest.approx(4.0)  # climb to the search altitude
+    b.p = np.array([1.0, 2.0, 4.0])
+    t_fb = b.until(Phase.FALLBACK, 10.0)
+    starts = [t for t, ph, _, _ in b.changes if ph is Phase.SEARCH]
+    assert [c[2] for c in b.changes if c[1] is Phase.SEARCH] == [1, 2, 3]
+    assert np.diff(starts) == pytest.approx([2.0, 2.0], abs=0.011)
+    assert t_fb - starts[-1] == pytest.approx(2.0, abs=0.011)
+    # Fallback at the current position: aim is where the vehicle is, the setpoint ramps down.
+    assert b.last.setpoint.aim_W_m == pytest.approx([1.0, 2.0])
+    z0 = b.z_sp
+    b.run_for(0.5)
+    assert z0 - b.z_sp == pytest.approx(0.5 * b.params.fallback_descent_rate_mps, abs=0.011)
+
+
+def test_fallback_to_alternative_spot_descends_only_there():
+    b = Bench(max_search_attempts=0, fallback_mode="alternative", fallback_x_m=10.0, fallback_y_m=-5.0)
+    b.start()
+    b.tick()
+    assert b.phase is Phase.FALLBACK
+    b.run_for(1.0)
+    assert b.last.setpoint.aim_W_m == pytest.approx([10.0, -5.0])
+    assert b.z_sp == pytest.approx(2.2)  # no descent while far from the spot
+    assert b.last.setpoint.pitch_rad > 0.0  # +pitch accelerates towards +x at yaw 0
+    b.p = np.array([10.2, -5.1, 2.2])
+    b.run_for(1.0)
+    assert b.z_sp == pytest.approx(2.2 - 0.5, abs=0.011)
+
+
+def test_found_late_during_search():
+    b = Bench(search_timeout_s=10.0).start()
+    b.run_for(3.0)
+    assert b.phase is Phase.SEARCH
+    b.rel = [0.5, 0.0, -2.0]
+    b.tick()
+    assert (b.phase, b.planner.attempt) == (Phase.VISION_APPROACH, 1)
+    assert "found during search" in b.last.reason
+
+
+def test_gps_approach_then_vision():
+    b = Bench()
+    b.gps = [20.0, 0.0, 0.0]
+    b.tick()
+    b.start().tick()
+    assert b.phase is Phase.GPS_APPROACH
+    assert b.last.setpoint.aim_W_m == pytest.approx([20.0, 0.0])
+    assert b.z_sp == pytest.approx(2.2)  # approach at the altitude of the start
+    b.rel = [3.0, 0.0, -2.0]
+    b.tick()
+    assert b.phase is Phase.VISION_APPROACH
+
+
+def test_gps_velocity_is_fed_forward():
+    b = Bench()
+    b.gps = [0.0, 0.0, 0.0]
+    b.start()
+    for _ in range(200):  # rover GPS moving at 2 m/s along +y, vehicle moving with it
+        b.gps = [0.0, 2.0 * b.t, 0.0]
+        b.p = np.array([0.0, 2.0 * b.t, 2.2])
+        b.v = np.array([0.0, 2.0, 0.0])
+        b.tick()
+    assert b.phase is Phase.GPS_APPROACH
+    # Right over the GPS position and at its speed: no acceleration asked.
+    assert b.last.setpoint.roll_rad == pytest.approx(0.0, abs=0.02)
+    assert b.last.setpoint.pitch_rad == pytest.approx(0.0, abs=0.02)
+
+
+def descend_bench(**overrides):
+    b = Bench(**overrides)
+    b.rel = [0.1, 0.0, -2.0]
+    b.start().tick()
+    assert b.phase is Phase.VISION_APPROACH
+    b.until(Phase.DESCEND, 1.0)
+    return b
+
+
+@pytest.mark.parametrize("mode", ["paper", "improved"])
+def test_lost_in_vision_approach_after_the_timeout(mode):
+    b = Bench(schedule_mode=mode, target_lost_timeout_s=1.0)
+    b.rel = [2.0, 0.0, -2.0]
+    b.start().tick()
+    assert b.phase is Phase.VISION_APPROACH
+    b.run_for(0.5)
+    t_lost = b.t
+    b.rel = None
+    t_search = b.until(Phase.SEARCH, 3.0)
+    assert t_search - t_lost == pytest.approx(1.0, abs=0.011)
+    assert b.planner.attempt == 1
+
+
+def test_lost_in_descent_above_final_height_searches():
+    b = descend_bench()
+    b.rel = None
+    b.until(Phase.SEARCH, 2.0)
+    assert b.planner.attempt == 1 and "lost during descent" in b.last.reason
+
+
+@pytest.mark.parametrize("sink_after_s", [0.5, 1.0])
+def test_lost_in_descent_below_final_height_goes_final_approach(sink_after_s):
+    """Beacon lost at 0.6 m; the vehicle sinks below 0.3 m before or as the lost timeout ends."""
+    b = descend_bench(final_approach_height_m=0.3, target_lost_timeout_s=1.0)
+    b.p = np.array([0.0, 0.0, PLATFORM_M + 0.6])
+    b.rel = [0.1, 0.0, -0.6]
+    b.tick()
+    assert b.phase is Phase.DESCEND
+    b.rel = None
+    b.run_for(sink_after_s - 0.01)
+    assert b.phase is Phase.DESCEND
+    b.p = np.array([0.0, 0.0, PLATFORM_M + 0.25])
+    b.tick()
+    assert b.phase is Phase.FINAL_APPROACH
+    assert b.changes[-1][3] == ("final-approach height reached" if sink_after_s < 1.0
+                                else "target lost below the final-approach height")
+    b.run_for(2.0)
+    assert Phase.SEARCH not in [c[1] for c in b.changes]
+
+
+def test_final_approach_continues_without_target_and_lands():
+    b = descend_bench()
+    b.p = np.array([0.0, 0.0, PLATFORM_M + 0.25])
+    b.rel = [0.0, 0.0, -0.25]
+    b.until(Phase.FINAL_APPROACH, 0.1)
+    b.rel = None  # beacon out of view this close
+    z0 = b.z_sp
+    b.run_for(0.4)
+    assert b.phase is Phase.FINAL_APPROACH
+    assert z0 - b.z_sp == pytest.approx(0.4 * b.params.final_descent_rate_mps, abs=0.011)
+    # Touchdown: range small and steady, no vertical speed.
+    b.p = np.array([0.0, 0.0, PLATFORM_M + 0.05])
+    t_down = b.t
+    t_landed = b.until(Phase.LANDED, 2.0)
+    assert t_landed - t_down == pytest.approx(b.params.landed_hold_s, abs=0.021)
+    b.tick()
+    assert b.z_sp == pytest.approx(PLATFORM_M + 0.05 - b.params.landed_push_down_m)
+    assert (b.last.setpoint.roll_rad, b.last.setpoint.pitch_rad) == (0.0, 0.0)
+    t_done = b.until(Phase.DONE, 2.0)
+    assert t_done - t_landed == pytest.approx(b.params.done_delay_s, abs=0.011)
+
+
+def test_no_landing_while_range_jitters_or_vehicle_moves():
+    b = descend_bench()
+    b.p = np.array([0.0, 0.0, PLATFORM_M + 0.25])
+    b.rel = [0.0, 0.0, -0.25]
+    b.until(Phase.FINAL_APPROACH, 0.1)
+    for i in range(200):  # bouncing: 6 cm peak to peak
+        b.range_override = 0.05 + 0.06 * (i % 2)
+        b.tick()
+    assert b.phase is Phase.FINAL_APPROACH
+    b.range_override = 0.05
+    b.v = np.array([0.0, 0.0, -0.3])  # still sinking
+    b.run_for(2.0)
+    assert b.phase is Phase.FINAL_APPROACH
+
+
+@pytest.mark.parametrize("phase_after", ["SEARCH", "FALLBACK"])
+def test_lost_in_search_and_fallback_keeps_phase(phase_after):
+    b = Bench(max_search_attempts=1 if phase_after == "SEARCH" else 0, search_timeout_s=100.0).start()
+    b.tick()
+    assert b.phase.value == phase_after
+    b.rel = None
+    b.run_for(3.0)
+    assert b.phase.value == phase_after
+
+
+def test_attempts_exhausted_in_descent_falls_back():
+    b = descend_bench(max_search_attempts=1, search_timeout_s=1.0)
+    b.rel = None
+    b.until(Phase.SEARCH, 2.0)
+    b.rel = [0.1, 0.0, -2.0]
+    b.until(Phase.DESCEND, 1.0)
+    assert b.planner.attempt == 1
+    b.rel = None
+    b.until(Phase.FALLBACK, 2.0)
+    assert "1 search attempts used" in b.last.reason
+
+
+def test_abort_climbs_and_holds_then_restart():
+    b = descend_bench(search_altitude_m=4.0)
+    ok, msg = b.planner.request_abort(b.t)
+    assert ok and b.phase is Phase.ABORTED
+    b.tick()
+    assert b.z_sp == pytest.approx(4.0)
+    assert b.last.setpoint.aim_W_m == pytest.approx([0.0, 0.0])
+    ok, msg = b.planner.request_abort(b.t)
+    assert not ok and "nothing to abort" in msg
+    ok, _ = b.planner.request_start(b.t)
+    assert ok and b.phase is Phase.START and b.planner.attempt == 0
+
+
+def test_start_refused_without_odometry_and_while_landing():
+    planner = LandingPlanner(PlannerParams())
+    ok, msg = planner.request_start(0.0)
+    assert not ok and "odometry" in msg
+    b = Bench().start()
+    ok, msg = b.planner.request_start(b.t)
+    assert not ok and "START" in msg
+
+
+def test_no_output_without_fresh_odometry():
+    b = Bench().start()
+    b.tick()
+    result = b.planner.step(b.t + 0.5)  # odometry now 0.5 s old
+    assert result.setpoint is None and result.no_output_reason == "no fresh odometry"
+
+
+@pytest.mark.parametrize("mode", ["paper", "improved"])
+def test_stale_target_never_descends(mode):
+    b = descend_bench(schedule_mode=mode, target_lost_timeout_s=5.0)
+    b.send_estimates = False  # the flag still says visible, the estimate ages
+    b.visible_flag = True
+    b.run_for(0.35)
+    z = b.z_sp
+    b.run_for(2.0)
+    assert b.phase is Phase.DESCEND
+    assert b.z_sp == z
+
+
+def test_nan_target_is_rejected_and_never_descends():
+    b = descend_bench(target_lost_timeout_s=5.0)
+    with pytest.raises(InputRejected) as err:
+        b.planner.update_target(TargetEstimate(b.t, np.array([math.nan, 0.0, -2.0]), np.zeros(3)))
+    assert err.value.reason == "target_nan"
+    b.send_estimates = False
+    b.visible_flag = True
+    b.run_for(0.35)
+    z = b.z_sp
+    b.run_for(1.0)
+    assert b.z_sp == z
+
+
+def test_paper_mode_threshold_chatters_and_resets_altitude():
+    """Section IV-C: around 0.3 m the phase flips and z_sp jumps back to z_sp|0."""
+    b = descend_bench(schedule_mode="paper")
+    b.p = np.array([0.0, 0.0, 2.2])
+    b.run_for(0.3)
+    assert b.z_sp < 2.2
+    b.rel = [0.31, 0.0, -2.0]
+    b.tick()
+    assert b.phase is Phase.VISION_APPROACH and b.z_sp == pytest.approx(2.2)
+    b.rel = [0.29, 0.0, -2.0]
+    b.tick()
+    assert b.phase is Phase.DESCEND
+
+
+def test_improved_mode_hysteresis_keeps_descending_inside_the_band():
+    b = Bench(schedule_mode="improved", horizontal_close_radius_m=0.3, horizontal_close_exit_radius_m=0.6,
+              horizontal_close_hold_s=0.3)
+    b.rel = [0.2, 0.0, -2.0]
+    b.start().tick()
+    t_close = b.t
+    t_descend = b.until(Phase.DESCEND, 1.0)
+    assert t_descend - t_close == pytest.approx(0.3, abs=0.021)  # time hysteresis
+    b.rel = [0.45, 0.0, -2.0]
+    b.run_for(1.0)
+    assert b.phase is Phase.DESCEND
+    b.rel = [0.65, 0.0, -2.0]
+    b.tick()
+    assert b.phase is Phase.VISION_APPROACH
+    z = b.z_sp
+    b.run_for(0.5)
+    assert b.z_sp == z  # holds, never climbs back
+
+
+def test_improved_descent_rate_follows_the_miss_distance():
+    b = descend_bench(descent_rate_max_mps=1.0, descent_stop_error_m=0.5, setpoint_lead_max_m=5.0)
+    b.rel = [0.0, 0.0, -2.0]
+    b.tick()
+    z0 = b.z_sp
+    b.run_for(0.5)
+    assert z0 - b.z_sp == pytest.approx(0.5, abs=0.011)  # full rate when aligned
+    b.rel = [0.25, 0.0, -2.0]
+    z0 = b.z_sp
+    b.run_for(0.5)
+    assert z0 - b.z_sp == pytest.approx(0.25, abs=0.011)  # half rate at half the stop error
+
+
+def test_setpoint_never_runs_away_below_the_vehicle():
+    b = descend_bench(setpoint_lead_max_m=0.5)
+    b.rel = [0.0, 0.0, -2.0]
+    b.run_for(3.0)  # the vehicle does not follow
+    assert b.z_sp == pytest.approx(2.2 - 0.5)

@@ -1,0 +1,87 @@
+"""Table tests of the pure transition function (Section III-B, Fig. 5)."""
+
+import pytest
+from landing_planner.core.phases import FLYING_PHASES, Conditions, Phase, transition
+
+P = Phase
+MAX = 3
+
+# (phase, attempt, conditions, expected phase, expected attempt, words in the reason)
+TABLE = [
+    # Step 1: start from IDLE or after an abort; the attempt counter restarts.
+    (P.IDLE, 0, dict(start_requested=True), P.START, 0, "start"),
+    (P.ABORTED, 2, dict(start_requested=True), P.START, 0, "start"),
+    (P.IDLE, 0, dict(target_visible=True), P.IDLE, 0, ""),
+    (P.DONE, 1, dict(start_requested=True), P.DONE, 1, ""),
+    # START: vision if visible, else GPS, else search (step 7).
+    (P.START, 0, dict(target_visible=True, gps_fresh=True), P.VISION_APPROACH, 0, "visible"),
+    (P.START, 0, dict(gps_fresh=True), P.GPS_APPROACH, 0, "GPS"),
+    (P.START, 0, dict(), P.SEARCH, 1, "search attempt 1"),
+    # Step 2 -> 3.
+    (P.GPS_APPROACH, 0, dict(gps_fresh=True), P.GPS_APPROACH, 0, ""),
+    (P.GPS_APPROACH, 0, dict(gps_fresh=True, target_visible=True), P.VISION_APPROACH, 0, "found"),
+    (P.GPS_APPROACH, 0, dict(), P.SEARCH, 1, "GPS fix lost"),
+    # Step 3 -> 4 only when visible and close; lost -> step 7.
+    (P.VISION_APPROACH, 0, dict(target_visible=True), P.VISION_APPROACH, 0, ""),
+    (P.VISION_APPROACH, 0, dict(target_visible=True, horizontally_close=True), P.DESCEND, 0, "close"),
+    (P.VISION_APPROACH, 0, dict(horizontally_close=True), P.VISION_APPROACH, 0, ""),  # stale: no descent
+    (P.VISION_APPROACH, 1, dict(target_lost=True), P.SEARCH, 2, "lost during vision approach"),
+    (P.VISION_APPROACH, 3, dict(target_lost=True), P.FALLBACK, 3, "3 search attempts used"),
+    # Step 4/5/6.
+    (P.DESCEND, 0, dict(target_visible=True, horizontally_close=True), P.DESCEND, 0, ""),
+    (P.DESCEND, 0, dict(target_visible=True), P.VISION_APPROACH, 0, "too large"),
+    (P.DESCEND, 0, dict(horizontally_close=True), P.DESCEND, 0, ""),  # not visible, not yet lost
+    (P.DESCEND, 0, dict(target_lost=True, vertically_close=True), P.FINAL_APPROACH, 0, "below the final"),
+    (P.DESCEND, 0, dict(target_lost=True), P.SEARCH, 1, "lost during descent"),
+    (P.DESCEND, 3, dict(target_lost=True), P.FALLBACK, 3, "fallback"),
+    (P.DESCEND, 0, dict(target_visible=True, horizontally_close=True, vertically_close=True),
+     P.FINAL_APPROACH, 0, "height reached"),
+    (P.DESCEND, 0, dict(landed=True, target_lost=True), P.LANDED, 0, "touchdown"),
+    # Final approach is committed: losing the target changes nothing.
+    (P.FINAL_APPROACH, 0, dict(target_lost=True), P.FINAL_APPROACH, 0, ""),
+    (P.FINAL_APPROACH, 0, dict(target_visible=True), P.FINAL_APPROACH, 0, ""),
+    (P.FINAL_APPROACH, 0, dict(landed=True), P.LANDED, 0, "touchdown"),
+    # Step 7/8: search, time out, attempts, fallback.
+    (P.SEARCH, 1, dict(target_lost=True), P.SEARCH, 1, ""),
+    (P.SEARCH, 1, dict(target_visible=True), P.VISION_APPROACH, 1, "found during search"),
+    (P.SEARCH, 1, dict(search_timed_out=True), P.SEARCH, 2, "search attempt 2"),
+    (P.SEARCH, 3, dict(search_timed_out=True), P.FALLBACK, 3, "fallback"),
+    (P.FALLBACK, 3, dict(target_visible=True), P.VISION_APPROACH, 3, "found during fallback"),
+    (P.FALLBACK, 3, dict(target_lost=True), P.FALLBACK, 3, ""),
+    (P.FALLBACK, 3, dict(landed=True, target_visible=True), P.LANDED, 3, "touchdown"),
+    # Step 9/10.
+    (P.LANDED, 0, dict(), P.LANDED, 0, ""),
+    (P.LANDED, 0, dict(landed_settled=True), P.DONE, 0, "complete"),
+    (P.DONE, 0, dict(landed_settled=True, abort_requested=True), P.DONE, 0, ""),
+    # Abort is refused on the ground and when idle.
+    (P.IDLE, 0, dict(abort_requested=True), P.IDLE, 0, ""),
+    (P.LANDED, 0, dict(abort_requested=True), P.LANDED, 0, ""),
+]
+
+
+@pytest.mark.parametrize(("phase", "attempt", "cond", "want_phase", "want_attempt", "words"), TABLE)
+def test_transition_table(phase, attempt, cond, want_phase, want_attempt, words):
+    tr = transition(phase, attempt, Conditions(**cond), MAX)
+    assert (tr.phase, tr.attempt) == (want_phase, want_attempt)
+    assert tr.changed == bool(words)
+    assert words in tr.reason
+
+
+@pytest.mark.parametrize("phase", sorted(FLYING_PHASES, key=lambda p: p.value))
+def test_abort_wins_in_every_flying_phase(phase):
+    everything = Conditions(target_visible=True, horizontally_close=True, vertically_close=True,
+                            landed=True, search_timed_out=True, gps_fresh=True, abort_requested=True)
+    tr = transition(phase, 1, everything, MAX)
+    assert tr.phase is Phase.ABORTED and tr.attempt == 1 and tr.reason == "abort requested"
+
+
+def test_zero_attempts_goes_straight_to_fallback():
+    tr = transition(Phase.VISION_APPROACH, 0, Conditions(target_lost=True), 0)
+    assert tr.phase is Phase.FALLBACK
+
+
+def test_every_phase_is_handled():
+    """No phase falls through to an unexpected branch: quiet conditions keep every phase but START."""
+    for phase in Phase:
+        tr = transition(phase, 0, Conditions(gps_fresh=True), MAX)
+        assert tr.changed == (phase is Phase.START), phase
