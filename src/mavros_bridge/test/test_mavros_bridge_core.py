@@ -1,0 +1,368 @@
+"""ROS-free core: parameters, time sync, telemetry, commands, FCU state, link robustness and signing."""
+
+import ast
+import hashlib
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from dob_controller.core.rotations import euler_from_quat, quat_from_euler
+from dob_controller.core.validation import ParameterError
+from mavros_bridge.core import commands, frames
+from mavros_bridge.core.fcu import ACK_TIMEOUT, CommandTracker, FcuMonitor, mode_command, mode_name
+from mavros_bridge.core.link import MavlinkLink, load_signing_key
+from mavros_bridge.core.params import BridgeParams
+from mavros_bridge.core.telemetry import ImuSample, OdomSample, RangeSample, TelemetryAssembler
+from mavros_bridge.core.timesync import FcuClock, OffsetEstimator
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+CORE = Path(__file__).resolve().parents[1] / "mavros_bridge" / "core"
+KEY = hashlib.sha256(b"precision landing").digest()
+
+
+NOW_UNIX_S = 1.6e9
+SIGNING_TS_NOW = int((NOW_UNIX_S - 1420070400) * 1e5)  # 10 us units since 2015-01-01
+
+
+def fcu_encoder(key: bytes | None = None, system_id: int = 1, ts_offset: int = 0) -> mavlink.MAVLink:
+    enc = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=1)
+    if key is not None:
+        enc.signing.secret_key = key
+        enc.signing.sign_outgoing = True
+        enc.signing.link_id = 3
+        enc.signing.timestamp = SIGNING_TS_NOW + ts_offset
+    return enc
+
+
+def test_core_never_imports_rclpy():
+    for path in CORE.glob("*.py"):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else (
+                [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            assert not any(n.split(".")[0] == "rclpy" for n in names), path
+
+
+# --- parameters
+@pytest.mark.parametrize("field,value", [
+    ("connection_url", "http://x"), ("connection_url", "udpin:0.0.0.0:notaport"),
+    ("thrust_mode", "throttle"), ("landing_target_frame", "enu"), ("hover_throttle", 1.2),
+    ("setpoint_rate_hz", 0.0), ("link_timeout_s", 0.5), ("system_id", 0), ("stream_rate_imu_hz", -1.0),
+])
+def test_bad_parameters_name_the_parameter(field, value):
+    with pytest.raises(ParameterError) as err:
+        BridgeParams(**{field: value})
+    assert err.value.name == field
+
+
+def test_default_parameters_valid_and_hover_from_vehicle_model():
+    p = BridgeParams()
+    assert p.hover_thrust_n == pytest.approx(2.68 * 9.81)
+
+
+# --- time sync
+def test_offset_is_the_minimum_delay_sample():
+    est = OffsetEstimator(drift_allowance=0.0)
+    true_offset = 1000.0
+    delays = [0.004, 0.001, 0.010, 0.0015, 0.020]
+    for i, d in enumerate(delays):
+        est.update(0.1 * i, 0.1 * i + true_offset + d)
+    assert est.offset_s == pytest.approx(true_offset + 0.001)
+
+
+def test_offset_follows_drift_and_resets_on_reboot():
+    est = OffsetEstimator(drift_allowance=1e-3, reboot_threshold_s=1.0)
+    # FCU clock runs 1e-4 slow: offset grows 1e-4 s per s; every sample has 1 ms delay.
+    for k in range(1001):
+        t_ros = 10.0 + k * 0.1
+        est.update((t_ros - 10.0) * (1 - 1e-4) + 5.0, t_ros + 0.001)
+    expected = 100.0 + 10.0 - (100.0 * (1 - 1e-4) + 5.0) + 0.001
+    assert est.offset_s == pytest.approx(expected, abs=2e-4)
+    est.update(0.5, 200.0)  # FCU rebooted
+    assert est.resets == 1 and est.offset_s == pytest.approx(199.5)
+
+
+def test_fcu_clock_separates_boot_and_unix_time_bases():
+    clock = FcuClock(drift_allowance=0.0)
+    assert clock.to_ros(12.0, 1012.002) == pytest.approx(1012.002)
+    unix = 1.7e9
+    assert clock.to_ros(unix, 1012.003) == pytest.approx(1012.003)
+    assert clock.to_ros(13.0, 1013.001) == pytest.approx(1013.001)  # boot base unaffected by unix
+    assert clock.boot_time_of(1013.5) == pytest.approx(13.499)  # offset = min delay sample
+
+
+# --- telemetry
+def make_assembler():
+    return TelemetryAssembler(telemetry_timeout_s=0.5, range_field_of_view_rad=0.05)
+
+
+def test_odometry_from_attitude_and_local_position():
+    enc, tel = fcu_encoder(), make_assembler()
+    roll, pitch, yaw = 0.1, -0.2, 0.3  # NED/FRD Euler angles
+    q_NF = quat_from_euler(roll, pitch, yaw)
+    assert tel.handle(enc.local_position_ned_encode(1000, 3.0, 1.0, -2.0, 1.0, 0.5, -0.2)) is None
+    s = tel.handle(enc.attitude_quaternion_encode(1010, *frames.quat_wxyz_from_xyzw(q_NF), 0.1, 0.2, 0.3))
+    assert isinstance(s, OdomSample)
+    assert s.t_fcu_s == pytest.approx(1.010)
+    assert np.allclose(s.p_W_m, [1.0, 3.0, 2.0])
+    assert np.allclose(euler_from_quat(s.q_WB_xyzw), [roll, -pitch, math.pi / 2 - yaw])
+    assert np.allclose(s.w_B_radps, [0.1, -0.2, -0.3])
+    # Body velocity: v_B = R_WB^T v_W with v_W = (0.5, 1.0, 0.2) ENU; FRD view must agree.
+    r_nf = np.array(__import__("dob_controller.core.rotations", fromlist=["x"]).rotation_from_quat(q_NF))
+    v_frd = r_nf.T @ np.array([1.0, 0.5, -0.2])
+    assert np.allclose(s.v_B_mps, frames.flu_from_frd(v_frd))
+    assert np.allclose(s.v_W_mps, [0.5, 1.0, 0.2])
+
+
+def test_attitude_euler_fallback_and_dedup():
+    enc, tel = fcu_encoder(), make_assembler()
+    tel.handle(enc.local_position_ned_encode(1000, 0, 0, -1, 0, 0, 0))
+    s = tel.handle(enc.attitude_encode(1000, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+    assert isinstance(s, OdomSample)
+    assert np.allclose(euler_from_quat(s.q_WB_xyzw), [0, 0, math.pi / 2])
+    assert isinstance(tel.handle(enc.attitude_quaternion_encode(1005, 1, 0, 0, 0, 0, 0, 0)), OdomSample)
+    assert tel.handle(enc.attitude_encode(1010, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)) is None  # quaternion wins
+
+
+def test_odometry_needs_recent_position_and_valid_attitude():
+    enc, tel = fcu_encoder(), make_assembler()
+    assert tel.handle(enc.attitude_quaternion_encode(1000, 1, 0, 0, 0, 0, 0, 0)) is None  # no position yet
+    tel.handle(enc.local_position_ned_encode(1000, 0, 0, -1, 0, 0, 0))
+    assert tel.handle(enc.attitude_quaternion_encode(1600, 1, 0, 0, 0, 0, 0, 0)) is None
+    assert tel.rejected["position_stale"] == 1
+    tel.handle(enc.local_position_ned_encode(1600, 0, 0, -1, 0, 0, 0))
+    assert tel.handle(enc.attitude_quaternion_encode(1600, float("nan"), 0, 0, 0, 0, 0, 0)) is None
+    assert tel.handle(enc.attitude_quaternion_encode(1600, 0.5, 0, 0, 0, 0, 0, 0)) is None
+    assert tel.rejected["attitude_not_finite"] == 1 and tel.rejected["attitude_not_unit"] == 1
+    assert tel.handle(enc.local_position_ned_encode(1600, float("inf"), 0, 0, 0, 0, 0)) is None
+    assert tel.rejected["position_not_finite"] == 1
+
+
+def test_imu_at_rest_reads_plus_g_in_flu():
+    enc, tel = fcu_encoder(), make_assembler()
+    s = tel.handle(enc.highres_imu_encode(2_000_000, 0.1, 0.2, -9.81, 0.01, 0.02, 0.03,
+                                          0, 0, 0, 0, 0, 0, 0, 0x3F))
+    assert isinstance(s, ImuSample) and s.t_fcu_s == pytest.approx(2.0)
+    assert np.allclose(s.f_B_mps2, [0.1, -0.2, 9.81]) and np.allclose(s.w_B_radps, [0.01, -0.02, -0.03])
+    assert s.q_WB_xyzw is None
+    # SCALED_IMU (mg, mrad/s) ignored while HIGHRES_IMU streams, used otherwise.
+    assert tel.handle(enc.scaled_imu_encode(2100, 0, 0, -1000, 0, 0, 0, 0, 0, 0)) is None
+    s2 = tel.handle(enc.scaled_imu_encode(9000, 0, 0, -1000, 100, 0, 0, 0, 0, 0))
+    assert np.allclose(s2.f_B_mps2, [0, 0, 9.81]) and np.allclose(s2.w_B_radps, [0.1, 0, 0])
+
+
+def test_distance_sensor_down_only_cm_to_m():
+    enc, tel = fcu_encoder(), make_assembler()
+    s = tel.handle(enc.distance_sensor_encode(500, 10, 1200, 153, 0, 0, 25, 0))
+    assert isinstance(s, RangeSample)
+    limits = (s.range_m, s.min_range_m, s.max_range_m, s.field_of_view_rad)
+    assert limits == pytest.approx((1.53, 0.1, 12.0, 0.05))
+    assert tel.handle(enc.distance_sensor_encode(500, 10, 1200, 153, 0, 0, 0, 0)) is None  # forward
+    assert tel.handle(enc.distance_sensor_encode(500, 10, 1200, 5, 0, 0, 25, 0)) is None  # below min
+    assert tel.handle(enc.distance_sensor_encode(500, 10, 1200, 65535, 0, 0, 25, 0)) is None
+    assert tel.rejected["range_out_of_limits"] == 2
+    s = tel.handle(enc.distance_sensor_encode(500, 10, 1200, 153, 0, 0, 25, 0, horizontal_fov=0.04))
+    assert s.field_of_view_rad == pytest.approx(0.04)
+
+
+# --- commands
+def test_normalized_thrust_through_hover_point_and_clamped():
+    assert commands.normalized_thrust(26.29, 26.29, 0.42) == pytest.approx(0.42)
+    assert commands.normalized_thrust(2 * 26.29, 26.29, 0.42) == pytest.approx(0.84)
+    assert commands.normalized_thrust(100.0, 26.29, 0.42) == 1.0
+    assert commands.normalized_thrust(0.0, 26.29, 0.42) == 0.0
+
+
+def test_climb_rate_thrust_matches_arducopter_mapping():
+    # 1 m below the setpoint, gain 1/s -> climb 1 m/s of PILOT_SPEED_UP 2.5 -> 0.5 + 0.2.
+    assert commands.climb_rate_thrust(3.0, 2.0, 1.0, 2.5, 1.5) == pytest.approx(0.7)
+    assert commands.climb_rate_thrust(2.0, 3.0, 1.0, 2.5, 1.5) == pytest.approx(0.5 - 0.5 / 1.5)
+    assert commands.climb_rate_thrust(2.0, 2.0, 1.0, 2.5, 1.5) == pytest.approx(0.5)
+    assert commands.climb_rate_thrust(100.0, 0.0, 1.0, 2.5, 1.5) == pytest.approx(1.0)
+    assert commands.climb_rate_thrust(-100.0, 0.0, 1.0, 2.5, 1.5) == pytest.approx(0.0)
+
+
+def test_attitude_target_quaternion_in_ned_frd():
+    # Level, nose east (ENU yaw 0) = NED yaw +90 deg; 10 deg roll right (FLU roll +0.17) stays roll.
+    q_WB = quat_from_euler(0.17, 0.0, 0.0)
+    t = commands.attitude_target(q_WB, 0.5)
+    q_NF = frames.quat_xyzw_from_wxyz(t.q_wxyz)
+    assert np.allclose(euler_from_quat(q_NF), [0.17, 0.0, math.pi / 2])
+    assert t.type_mask == 7 and t.q_wxyz[0] > 0 and abs(np.linalg.norm(t.q_wxyz) - 1) < 1e-12
+
+
+def test_setpoint_stream_stops_on_stale_inputs():
+    st = commands.SetpointStream(0.2, 26.29, 0.5, 1.0, 2.5, 2.5)
+    assert st.decide("normalized", 0.0).reason == "setpoint_stale"
+    st.set_setpoint([0, 0, 0, 1], 2.0, 0.0)
+    assert st.decide("normalized", 0.1).reason == "thrust_stale"
+    st.set_thrust(26.29, 0.05)
+    d = st.decide("normalized", 0.1)
+    assert d.reason == "ok" and d.target.thrust == pytest.approx(0.5)
+    assert st.decide("normalized", 0.21).reason == "setpoint_stale"
+    assert st.decide("climb_rate", 0.1).reason == "altitude_stale"
+    st.set_altitude(1.0, 0.1)
+    assert st.decide("climb_rate", 0.15).target.thrust == pytest.approx(0.5 + 0.5 / 2.5)
+
+
+def test_auto_modes_follow_the_autopilot():
+    assert commands.resolve_thrust_mode("auto", "px4") == "normalized"
+    assert commands.resolve_thrust_mode("auto", "ardupilot") == "climb_rate"
+    assert commands.resolve_thrust_mode("normalized", "ardupilot") == "normalized"
+    assert commands.resolve_landing_target_frame("auto", "px4") == "local_ned"
+    assert commands.resolve_landing_target_frame("auto", "ardupilot") == "body_frd"
+
+
+def test_landing_target_body_frd_and_local_ned():
+    # Vehicle level, nose north (ENU yaw 90 deg); target 1 m north, 0.5 m east, 2 m below.
+    q_WB = quat_from_euler(0.0, 0.0, math.pi / 2)
+    r_W = np.array([0.5, 1.0, -2.0])
+    body = commands.landing_target("body_frd", r_W, q_WB)
+    assert body.frame == 12
+    assert (body.x_m, body.y_m, body.z_m) == pytest.approx((1.0, 0.5, 2.0))
+    assert body.distance_m == pytest.approx(math.sqrt(5.25))
+    # ArduPilot rebuilds the line of sight as (-tan(angle_y), tan(angle_x), 1) * z.
+    los = np.array([-math.tan(body.angle_y_rad), math.tan(body.angle_x_rad), 1.0]) * body.z_m
+    assert np.allclose(los, [1.0, 0.5, 2.0])
+    local = commands.landing_target("local_ned", r_W, q_WB, p_vehicle_W_m=[10.0, 20.0, 5.0])
+    assert local.frame == 1
+    assert (local.x_m, local.y_m, local.z_m) == pytest.approx((21.0, 10.5, -3.0))
+    with pytest.raises(ValueError):
+        commands.landing_target("local_ned", r_W, q_WB)
+
+
+# --- FCU state, modes, commands
+def heartbeat(enc, autopilot=mavlink.MAV_AUTOPILOT_PX4, armed=False, custom_mode=0, mav_type=2):
+    base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
+    msg = enc.heartbeat_encode(mav_type, autopilot, base, custom_mode, mavlink.MAV_STATE_ACTIVE)
+    return mavlink.MAVLink(None).decode(bytearray(msg.pack(enc)))
+
+
+def test_fcu_monitor_tracks_heartbeat_and_detects_link_loss():
+    mon, enc = FcuMonitor(link_timeout_s=1.5), fcu_encoder()
+    gcs = enc.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+    assert not mon.on_heartbeat(mavlink.MAVLink(None).decode(bytearray(gcs.pack(enc))), 0.0)
+    assert mon.on_heartbeat(heartbeat(enc, custom_mode=6 << 16), 0.0)  # PX4 OFFBOARD
+    s = mon.state
+    assert (s.connected, s.autopilot, s.mode, s.armed, s.system_id) == (True, "px4", "OFFBOARD", False, 1)
+    assert not mon.on_heartbeat(heartbeat(enc, custom_mode=6 << 16), 1.0)  # nothing changed
+    assert mon.on_heartbeat(heartbeat(enc, armed=True, custom_mode=6 << 16), 1.0)
+    assert not mon.update(2.5)
+    assert mon.update(2.51) and not mon.state.connected and mon.state.link_losses == 1
+    assert not mon.on_heartbeat(heartbeat(fcu_encoder(system_id=7)), 3.0)  # other system ignored
+    assert mon.on_heartbeat(heartbeat(enc, armed=True), 3.0) and mon.state.connected
+
+
+def test_mode_commands_px4_and_arducopter():
+    assert mode_command("px4", 2, "OFFBOARD")[1:] == (6.0, 0.0)
+    assert mode_command("px4", 2, "PRECLAND")[1:] == (4.0, 9.0)
+    assert mode_command("ardupilot", 2, "GUIDED_NOGPS") == (1.0, 20.0, 0.0)
+    assert mode_command("ardupilot", 2, "LAND")[1] == 9.0
+    with pytest.raises(KeyError):
+        mode_command("ardupilot", 2, "OFFBOARD")
+    enc = fcu_encoder()
+    assert mode_name(heartbeat(enc, custom_mode=(4 << 16) | (9 << 24))) == "PRECLAND"
+    assert mode_name(heartbeat(enc, autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, custom_mode=20)) == \
+        "GUIDED_NOGPS"
+
+
+def test_command_tracker_ack_in_progress_and_timeout():
+    tr, results = CommandTracker(), []
+    enc = fcu_encoder()
+    tr.start(400, 0.0, 2.0, results.append)
+    assert tr.on_ack(enc.command_ack_encode(400, mavlink.MAV_RESULT_IN_PROGRESS))
+    assert results == []
+    assert not tr.on_ack(enc.command_ack_encode(176, 0))
+    assert tr.on_ack(enc.command_ack_encode(400, mavlink.MAV_RESULT_DENIED))
+    assert results == [mavlink.MAV_RESULT_DENIED]
+    tr.start(176, 10.0, 2.0, results.append)
+    tr.expire(11.9)
+    assert len(results) == 1
+    tr.expire(12.0)
+    assert results[-1] == ACK_TIMEOUT
+
+
+# --- link robustness and signing
+def link_pair_free():
+    return MavlinkLink("udpin:127.0.0.1:0", 1, 191)
+
+
+def telemetry_bytes(enc, n=5) -> bytes:
+    return b"".join(enc.attitude_quaternion_encode(i, 1, 0, 0, 0, 0, 0, 0).pack(enc) for i in range(n))
+
+
+def test_link_survives_fuzzed_truncated_and_bad_crc_bytes():
+    link, enc = link_pair_free(), fcu_encoder()
+    rng = np.random.default_rng(1)
+    try:
+        good = telemetry_bytes(enc, 1)
+        flipped = bytearray(good)
+        flipped[-1] ^= 0xFF  # CRC byte
+        assert link.feed(bytes(flipped)) == []
+        assert link.stats["bad_data"] == 1
+        for _ in range(2000):
+            kind = rng.integers(3)
+            if kind == 0:
+                chunk = rng.bytes(int(rng.integers(1, 300)))
+            elif kind == 1:
+                chunk = good[: int(rng.integers(1, len(good)))]
+            else:
+                chunk = bytearray(good)
+                chunk[int(rng.integers(len(chunk)))] = int(rng.integers(256))
+                chunk = bytes(chunk)
+            link.feed(chunk)  # must never raise
+        # Flush whatever partial frame the garbage left, then valid frames decode again.
+        link.feed(b"\x00" * 300)
+        msgs = link.feed(telemetry_bytes(enc, 5))
+        assert [m.get_type() for m in msgs][-3:] == ["ATTITUDE_QUATERNION"] * 3
+        assert link.stats["bad_data"] > 100
+    finally:
+        link.close()
+
+
+def test_signing_accepts_signed_and_rejects_unsigned_and_wrong_key():
+    link = link_pair_free()
+    try:
+        link.enable_signing(KEY, link_id=1, accept_unsigned=False, now_unix_s=NOW_UNIX_S)
+        assert len(link.feed(telemetry_bytes(fcu_encoder(KEY), 3))) == 3
+        assert link.feed(telemetry_bytes(fcu_encoder(None), 3)) == []
+        old = fcu_encoder(KEY, ts_offset=-10**7)  # 100 s behind ours: a replay
+        assert link.feed(telemetry_bytes(old, 1)) == []
+        wrong = hashlib.sha256(b"other").digest()
+        assert link.feed(telemetry_bytes(fcu_encoder(wrong), 3)) == []
+        assert link.stats["bad_signature"] == 7
+        # Our own output is signed: a receiver with the key accepts it.
+        out = link.mav.heartbeat_encode(18, 8, 0, 0, 4).pack(link.mav)
+        assert out[2] & mavlink.MAVLINK_IFLAG_SIGNED
+    finally:
+        link.close()
+
+
+def test_signing_accept_unsigned_still_refuses_wrong_signatures():
+    link = link_pair_free()
+    try:
+        link.enable_signing(KEY, link_id=1, accept_unsigned=True, now_unix_s=NOW_UNIX_S)
+        assert len(link.feed(telemetry_bytes(fcu_encoder(None), 2))) == 2
+        assert link.feed(telemetry_bytes(fcu_encoder(hashlib.sha256(b"other").digest()), 2)) == []
+        # pymavlink records a stream's timestamp before checking the signature, so
+        # genuine frames must be newer than the forged ones to pass.
+        assert len(link.feed(telemetry_bytes(fcu_encoder(KEY, ts_offset=100), 2))) == 2
+    finally:
+        link.close()
+
+
+def test_load_signing_key_formats(tmp_path):
+    hex_file = tmp_path / "hex.key"
+    hex_file.write_text(KEY.hex() + "\n")
+    raw_file = tmp_path / "raw.key"
+    raw_file.write_bytes(KEY)
+    phrase = tmp_path / "phrase.key"
+    phrase.write_text("precision landing\n")
+    assert load_signing_key(hex_file) == KEY
+    assert load_signing_key(raw_file) == KEY
+    assert load_signing_key(phrase) == KEY
+    empty = tmp_path / "empty.key"
+    empty.write_text("  \n")
+    with pytest.raises(ValueError):
+        load_signing_key(empty)

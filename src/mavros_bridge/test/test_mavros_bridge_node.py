@@ -1,0 +1,271 @@
+"""The installed node against a pymavlink flight-controller peer on loopback UDP."""
+
+import hashlib
+import json
+import math
+import socket
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from dob_controller.core.rotations import euler_from_quat, quat_from_euler
+from dob_controller.interfaces import (
+    COMMAND_QOS,
+    LANDING_TARGET_ODOM,
+    QUAD_IMU,
+    QUAD_ODOM,
+    QUAD_RANGE,
+    SENSOR_QOS,
+    SETPOINT_ATT_ALT,
+    STATE_QOS,
+    WRENCH_CMD,
+)
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from mavros_bridge.core import frames
+from mavros_bridge.fcu_peer import FcuPeer
+from nav_msgs.msg import Odometry
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from sensor_msgs.msg import Imu, Range
+from std_msgs.msg import Bool, String
+from std_srvs.srv import SetBool, Trigger
+
+HOVER_N = 2.68 * 9.81
+KEY = hashlib.sha256(b"test key").digest()
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Harness:
+    """In-test ROS side: subscribers to the bridge's outputs, publishers of its inputs."""
+
+    def __init__(self, context, executor):
+        self.node = rclpy.create_node("bridge_test", context=context)
+        executor.add_node(self.node)
+        self.got = {"odom": [], "imu": [], "range": [], "connected": [], "status": []}
+        n = self.node
+        n.create_subscription(Odometry, QUAD_ODOM, lambda m: self.got["odom"].append(m), SENSOR_QOS)
+        n.create_subscription(Imu, QUAD_IMU, lambda m: self.got["imu"].append(m), SENSOR_QOS)
+        n.create_subscription(Range, QUAD_RANGE, lambda m: self.got["range"].append(m), SENSOR_QOS)
+        n.create_subscription(Bool, "/mavros_bridge/connected",
+                              lambda m: self.got["connected"].append(m.data), STATE_QOS)
+        n.create_subscription(String, "/mavros_bridge/status",
+                              lambda m: self.got["status"].append(json.loads(m.data)), STATE_QOS)
+        self.pub_sp = n.create_publisher(PoseStamped, SETPOINT_ATT_ALT, COMMAND_QOS)
+        self.pub_wrench = n.create_publisher(WrenchStamped, WRENCH_CMD, COMMAND_QOS)
+        self.pub_target = n.create_publisher(Odometry, LANDING_TARGET_ODOM, COMMAND_QOS)
+        self.setpoint_q = quat_from_euler(0.17, 0.0, 0.0)
+        self.altitude_sp = 2.0
+        self.sending = False
+        self.target_r = None
+        n.create_timer(0.02, self._publish)
+
+    def _publish(self):
+        now = self.node.get_clock().now().to_msg()
+        if self.sending:
+            sp = PoseStamped()
+            sp.header.stamp, sp.header.frame_id = now, "map"
+            sp.pose.position.z = self.altitude_sp
+            q = sp.pose.orientation
+            q.x, q.y, q.z, q.w = (float(c) for c in self.setpoint_q)
+            self.pub_sp.publish(sp)
+            w = WrenchStamped()
+            w.header.stamp, w.header.frame_id = now, "base_link"
+            w.wrench.force.z = HOVER_N
+            self.pub_wrench.publish(w)
+        if self.target_r is not None:
+            t = Odometry()
+            t.header.stamp, t.header.frame_id, t.child_frame_id = now, "quad_enu", "landing_target"
+            p = t.pose.pose.position
+            p.x, p.y, p.z = self.target_r
+            self.pub_target.publish(t)
+
+    def last_status(self):
+        return self.got["status"][-1] if self.got["status"] else {}
+
+    def call(self, executor, spin, srv_type, name, request, timeout_s=5.0):
+        client = self.node.create_client(srv_type, name)
+        assert spin(executor, client.service_is_ready, 10.0), f"service {name} not available"
+        future = client.call_async(request)
+        assert spin(executor, future.done, timeout_s)
+        return future.result()
+
+
+def start_bridge(start_node, port, *params):
+    args = ["--ros-args", "-p", f"connection_url:=udpin:127.0.0.1:{port}"]
+    for p in params:
+        args += ["-p", p]
+    return start_node("mavros_bridge", "mavros_bridge_node", *args)
+
+
+def set_peer_pose(peer):
+    s = peer.state
+    s.q_NF_wxyz = frames.quat_wxyz_from_xyzw(quat_from_euler(0.1, -0.2, 0.3))
+    s.rates_frd_radps = [0.1, 0.2, 0.3]
+    s.p_ned_m, s.v_ned_mps = [3.0, 1.0, -2.0], [1.0, 0.5, -0.2]
+    s.accel_frd_mps2, s.gyro_frd_radps = [0.1, 0.2, -9.81], [0.01, 0.02, 0.03]
+    s.distance_cm = 153
+
+
+@pytest.fixture
+def peer_factory():
+    peers = []
+
+    def make(port, **kwargs):
+        peer = FcuPeer(f"udpout:127.0.0.1:{port}", **kwargs)
+        set_peer_pose(peer)
+        peers.append(peer)
+        return peer.start()
+
+    yield make
+    for p in peers:
+        p.stop()
+
+
+def test_px4_end_to_end(start_node, rclpy_context, executor, spin, peer_factory):
+    port = free_udp_port()
+    proc = start_bridge(start_node, port, "link_timeout_s:=1.0", "hover_throttle:=0.4",
+                        "setpoint_timeout_s:=0.2", "setpoint_rate_hz:=50.0")
+    h = Harness(rclpy_context, executor)
+    peer = peer_factory(port, autopilot="px4", rates_hz={"HEARTBEAT": 4.0})
+    assert spin(executor, lambda: all(h.got[k] for k in ("odom", "imu", "range")), 15.0), proc.output()
+
+    # FCU -> ROS: values against the hand-converted peer state.
+    odom, imu, rng = h.got["odom"][-1], h.got["imu"][-1], h.got["range"][-1]
+    assert (odom.header.frame_id, odom.child_frame_id) == ("map", "base_link")
+    p = odom.pose.pose.position
+    assert (p.x, p.y, p.z) == pytest.approx((1.0, 3.0, 2.0))
+    q = odom.pose.pose.orientation
+    assert euler_from_quat([q.x, q.y, q.z, q.w]) == pytest.approx([0.1, 0.2, math.pi / 2 - 0.3], abs=1e-6)
+    w = odom.twist.twist.angular
+    assert (w.x, w.y, w.z) == pytest.approx((0.1, -0.2, -0.3), abs=1e-6)
+    from dob_controller.core.rotations import rotation_from_quat
+    v_B = rotation_from_quat([q.x, q.y, q.z, q.w]).T @ np.array([0.5, 1.0, 0.2])
+    v = odom.twist.twist.linear
+    assert (v.x, v.y, v.z) == pytest.approx(tuple(v_B), abs=1e-5)
+    a = imu.linear_acceleration
+    assert imu.header.frame_id == "base_link"
+    assert (a.x, a.y, a.z) == pytest.approx((0.1, -0.2, 9.81), abs=1e-5)
+    assert (rng.header.frame_id, rng.radiation_type) == ("lidar", Range.INFRARED)
+    assert rng.range == pytest.approx(1.53)
+    # Stamps: ROS time, FCU boot time mapped through the estimated offset (loopback delay ~ms).
+    ros_now = h.node.get_clock().now().nanoseconds * 1e-9
+    stamp = odom.header.stamp.sec + odom.header.stamp.nanosec * 1e-9
+    assert 0.0 <= ros_now - stamp < 0.5
+    assert spin(executor, lambda: h.last_status().get("autopilot") == "px4", 5)
+
+    # ROS -> FCU: SET_ATTITUDE_TARGET stream (PX4: normalised thrust through the hover point).
+    h.sending = True
+    assert spin(executor, lambda: len(peer.messages("SET_ATTITUDE_TARGET")) >= 10, 10.0)
+    sat = peer.messages("SET_ATTITUDE_TARGET")[-1][1]
+    q_NF = frames.quat_xyzw_from_wxyz(sat.q)
+    assert euler_from_quat(q_NF) == pytest.approx([0.17, 0.0, math.pi / 2], abs=1e-6)
+    assert (sat.type_mask, sat.target_system, sat.thrust) == (7, 1, pytest.approx(0.4))
+    arrivals = [t for t, _ in peer.messages("SET_ATTITUDE_TARGET")]
+    assert np.median(np.diff(arrivals[-10:])) == pytest.approx(0.02, abs=0.008)
+
+    # LANDING_TARGET in PX4's local NED: vehicle (3, 1, -2) + relative (1.0, 0.5, 2.0).
+    h.target_r = (0.5, 1.0, -2.0)
+    assert spin(executor, lambda: len(peer.messages("LANDING_TARGET")) >= 3, 5.0)
+    lt = peer.messages("LANDING_TARGET")[-1][1]
+    assert (lt.frame, lt.position_valid) == (mavlink.MAV_FRAME_LOCAL_NED, 1)
+    assert (lt.x, lt.y, lt.z, lt.distance) == pytest.approx((4.0, 1.5, 0.0, math.sqrt(5.25)), abs=1e-5)
+    assert abs(lt.time_usec * 1e-6 - peer.boot_time_s()) < 0.5  # mapped back to FCU boot time
+    h.target_r = None
+
+    # Services report the FCU's COMMAND_ACK.
+    res = h.call(executor, spin, SetBool, "/mavros_bridge/arm", SetBool.Request(data=True))
+    assert res.success and "ACCEPTED" in res.message and peer.state.armed
+    peer.deny_modes = {"PRECLAND"}
+    res = h.call(executor, spin, Trigger, "/mavros_bridge/set_mode/land", Trigger.Request())
+    assert not res.success and "DENIED" in res.message
+    res = h.call(executor, spin, Trigger, "/mavros_bridge/set_mode/offboard", Trigger.Request())
+    assert res.success and peer.mode() == "OFFBOARD"
+    assert spin(executor, lambda: h.last_status().get("armed") and h.last_status()["mode"] == "OFFBOARD", 5)
+
+    # Stale input stops the stream within setpoint_timeout_s (+ one period).
+    h.sending = False
+    t_stop = time.monotonic()
+    assert spin(executor, lambda: time.monotonic() - peer.messages("SET_ATTITUDE_TARGET")[-1][0] > 0.5, 3.0)
+    assert peer.messages("SET_ATTITUDE_TARGET")[-1][0] - t_stop < 0.2 + 0.02 + 0.1
+    # NaN setpoints are rejected and counted, and never restart the stream.
+    n_before = len(peer.messages("SET_ATTITUDE_TARGET"))
+    h.setpoint_q = np.array([float("nan"), 0.0, 0.0, 1.0])
+    h.sending = True
+    assert spin(executor, lambda: h.last_status().get("counters", {}).get("setpoint.not_finite", 0) > 10, 5)
+    assert len(peer.messages("SET_ATTITUDE_TARGET")) == n_before
+    h.sending = False
+
+    # Fuzzed, truncated and wrong-CRC datagrams: counted, survived, telemetry continues.
+    rng_fuzz = np.random.default_rng(3)
+    good = peer.link.mav.attitude_quaternion_encode(0, 1, 0, 0, 0, 0, 0, 0).pack(peer.link.mav)
+    for i in range(300):
+        if i % 3 == 0:
+            peer.send_raw(rng_fuzz.bytes(int(rng_fuzz.integers(1, 280))))
+        elif i % 3 == 1:
+            peer.send_raw(good[: int(rng_fuzz.integers(1, len(good)))])
+        else:
+            bad = bytearray(good)
+            bad[-2] ^= 0x5A
+            peer.send_raw(bytes(bad))
+    n_odom = len(h.got["odom"])
+    assert spin(executor, lambda: len(h.got["odom"]) > n_odom + 20, 5.0)
+    assert spin(executor, lambda: h.last_status().get("link", {}).get("bad_data", 0) >= 100, 3.0)
+    assert proc.poll() is None
+
+    # Link loss: FCU silent -> /mavros_bridge/connected false within link_timeout_s (+ margin).
+    peer.silent = True
+    t_silent = time.monotonic()
+    assert spin(executor, lambda: h.got["connected"][-1] is False, 3.0)
+    assert time.monotonic() - t_silent < 1.0 + 0.5
+    assert spin(executor, lambda: h.last_status()["link_losses"] == 1, 1.0)
+    peer.silent = False
+    assert spin(executor, lambda: h.got["connected"][-1] is True, 3.0)
+    assert proc.poll() is None
+
+
+def test_ardupilot_signed_link(start_node, rclpy_context, executor, spin, peer_factory, tmp_path):
+    key_file = tmp_path / "signing.key"
+    key_file.write_text(KEY.hex())
+    port = free_udp_port()
+    proc = start_bridge(start_node, port, f"signing_key_file:={key_file}", "link_timeout_s:=1.0")
+    h = Harness(rclpy_context, executor)
+    peer = peer_factory(port, autopilot="ardupilot", rates_hz={"HEARTBEAT": 4.0})
+    # Unsigned FCU: every frame refused, never connected.
+    assert spin(executor, lambda: h.last_status().get("link", {}).get("bad_signature", 0) > 50, 15.0), \
+        proc.output()
+    assert not h.got["odom"] and h.last_status()["connected"] is False
+    # Same FCU, now signing with our key: accepted.
+    peer.link.enable_signing(KEY, link_id=2, accept_unsigned=False, now_unix_s=time.time())
+    assert spin(executor, lambda: h.got["odom"] and h.last_status().get("autopilot") == "ardupilot", 10.0)
+    # The bridge's own messages are signed (the peer only accepts signed ones now).
+    assert peer.link.stats["bad_signature"] == 0 and peer.messages("HEARTBEAT")
+
+    # ArduCopter default: thrust is a climb rate; 1 m below the 3 m setpoint -> 0.5 + 0.5 * 1/2.5.
+    h.altitude_sp = 3.0
+    h.sending = True
+    assert spin(executor, lambda: len(peer.messages("SET_ATTITUDE_TARGET")) >= 5, 10.0)
+    assert peer.messages("SET_ATTITUDE_TARGET")[-1][1].thrust == pytest.approx(0.7, abs=1e-6)
+    # LANDING_TARGET in ArduPilot's body FRD frame.
+    h.target_r = (0.5, 1.0, -2.0)
+    assert spin(executor, lambda: len(peer.messages("LANDING_TARGET")) >= 3, 5.0)
+    lt = peer.messages("LANDING_TARGET")[-1][1]
+    assert lt.frame == mavlink.MAV_FRAME_BODY_FRD and lt.distance == pytest.approx(math.sqrt(5.25))
+    los = np.array([-math.tan(lt.angle_y), math.tan(lt.angle_x), 1.0]) * lt.z
+    assert np.allclose(los, [lt.x, lt.y, lt.z], atol=1e-5)
+    res = h.call(executor, spin, Trigger, "/mavros_bridge/set_mode/offboard", Trigger.Request())
+    assert res.success and peer.mode() == "GUIDED_NOGPS"
+    assert proc.poll() is None
+
+
+def test_bad_parameter_exits_nonzero_naming_it(start_node):
+    proc = start_bridge(start_node, free_udp_port(), "thrust_mode:=throttle")
+    deadline = time.monotonic() + 15.0
+    while proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)  # waiting for process exit, not for ROS discovery
+    assert proc.poll() == 1
+    assert "thrust_mode" in proc.output()
