@@ -42,6 +42,8 @@ ir_beacon_tracker:
     platform_length_m: 0.95
     # platform width, to tell platform from ground under the lidar [m]
     platform_width_m: 0.75
+    # target speed above which its direction orients the platform rectangle [m/s]
+    heading_min_speed_mps: 0.3
     # target acceleration process noise, horizontal [m/s^2]
     target_accel_sigma_horizontal_mps2: 1.5
     # target acceleration process noise, vertical [m/s^2]

@@ -53,6 +53,7 @@ DESCRIPTIONS: dict[str, str] = {
     "platform_height_m": "step from the ground to the platform top the lidar may see [m]",
     "platform_length_m": "platform length, to tell platform from ground under the lidar [m]",
     "platform_width_m": "platform width, to tell platform from ground under the lidar [m]",
+    "heading_min_speed_mps": "target speed above which its direction orients the platform rectangle [m/s]",
     "target_accel_sigma_horizontal_mps2": "target acceleration process noise, horizontal [m/s^2]",
     "target_accel_sigma_vertical_mps2": "target acceleration process noise, vertical [m/s^2]",
     "vehicle_velocity_sigma_mps": "error of the odometry velocity, each axis [m/s]",

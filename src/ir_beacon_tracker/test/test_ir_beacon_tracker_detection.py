@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 from dob_controller.core.validation import ParameterError
 from ir_beacon_tracker.core.camera import CameraModel
 from ir_beacon_tracker.core.detection import DetectorParams, detect_blobs

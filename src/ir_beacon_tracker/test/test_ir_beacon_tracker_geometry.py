@@ -4,7 +4,6 @@ import math
 
 import numpy as np
 import pytest
-
 from dob_controller.core.rotations import quat_from_euler, rotation_from_quat
 from dob_controller.core.validation import ParameterError
 from ir_beacon_tracker.core.camera import CameraModel, CameraMount
@@ -99,7 +98,7 @@ def test_lidar_plane_height_tells_platform_top_from_ground():
     r = 3.0
     vertical = r * math.cos(math.radians(10.0))
     hit_xy = r * (-R[:, 2])[:2]
-    args = (0.2, 0.375, 0.6052, 0.03)
+    args = (0.2, 0.95, 0.75, 0.03)
     top = plane_height_from_lidar(r, R, hit_xy + np.array([0.1, 0.0]), *args)
     ground = plane_height_from_lidar(r, R, hit_xy + np.array([2.0, 0.0]), *args)
     edge = plane_height_from_lidar(r, R, hit_xy + np.array([0.0, 0.5]), *args)
@@ -108,6 +107,11 @@ def test_lidar_plane_height_tells_platform_top_from_ground():
     assert edge.source == "lidar_edge" and edge.height_m == pytest.approx(vertical - 0.1)
     assert edge.sigma_m == pytest.approx(math.hypot(0.03, 0.1))
     assert plane_height_from_lidar(r, rotation_from_quat(quat_from_euler(1.2, 0, 0)), None, *args) is None
+    # With the platform heading known the rectangle decides: 0.45 m along the long side is on
+    # top (half length 0.475), 0.45 m across it is off (half width 0.375).
+    along_x = np.array([1.0, 0.0])
+    assert plane_height_from_lidar(r, R, hit_xy - [0.45, 0.0], *args, along_x).source == "lidar_platform"
+    assert plane_height_from_lidar(r, R, hit_xy - [0.0, 0.45], *args, along_x).source == "lidar_ground"
 
 
 def test_invalid_mount_and_intrinsics_are_refused():

@@ -18,6 +18,7 @@ pixel term, ~ h sigma_att / cos^2 for attitude, ~ tan(off-nadir) sigma_h).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -107,27 +108,36 @@ class PlaneHeight:
 
 
 def plane_height_from_lidar(range_m: float, R_WB: np.ndarray, beacon_xy_rel_W_m: np.ndarray | None,
-                            platform_height_m: float, platform_inner_radius_m: float,
-                            platform_outer_radius_m: float, sigma_range_m: float) -> PlaneHeight | None:
+                            platform_height_m: float, platform_length_m: float, platform_width_m: float,
+                            sigma_range_m: float, heading_xy: np.ndarray | None = None) -> PlaneHeight | None:
     """Height above the beacon plane from a body -z lidar that sees platform top or ground.
 
-    The lidar hit point is compared with the beacon's horizontal position: within
-    the platform's inscribed radius it hit the top (the beacon plane), beyond
-    the circumscribed radius it hit the ground (0.2 m lower); in between the
-    platform yaw decides, which we do not know, so the mean of the two with
-    sigma = half the step is used. Without a beacon position the top is assumed.
+    The lidar hit point is compared with the beacon's horizontal position. With
+    the platform's heading known (``heading_xy``, unit vector of its long side:
+    the rover drives along it) the rectangle decides: inside it the lidar hit the
+    top (the beacon plane), outside the ground (``platform_height_m`` lower).
+    Without a heading only the inscribed circle (top) and the circumscribed
+    circle (ground) decide; in between the mean of the two is used with sigma =
+    half the step. Without a beacon position the top is assumed.
     """
     down_W = -R_WB[:, 2]
     if down_W[2] > -0.5:  # tilted by more than 60 deg: lidar is useless
         return None
     vertical_m = -range_m * down_W[2]
+    top = PlaneHeight(vertical_m, sigma_range_m, "lidar_platform")
     if beacon_xy_rel_W_m is None:
-        return PlaneHeight(vertical_m, sigma_range_m, "lidar_platform")
-    hit_xy = range_m * down_W[:2]
-    offset_m = float(np.linalg.norm(hit_xy - np.asarray(beacon_xy_rel_W_m)[:2]))
-    if offset_m <= platform_inner_radius_m:
-        return PlaneHeight(vertical_m, sigma_range_m, "lidar_platform")
-    if offset_m >= platform_outer_radius_m:
-        return PlaneHeight(vertical_m - platform_height_m, sigma_range_m, "lidar_ground")
+        return top
+    ground = PlaneHeight(vertical_m - platform_height_m, sigma_range_m, "lidar_ground")
+    offset = range_m * down_W[:2] - np.asarray(beacon_xy_rel_W_m)[:2]
+    if heading_xy is not None:
+        along = float(offset @ heading_xy)
+        across = float(offset[0] * -heading_xy[1] + offset[1] * heading_xy[0])
+        inside = abs(along) <= 0.5 * platform_length_m and abs(across) <= 0.5 * platform_width_m
+        return top if inside else ground
+    distance_m = float(np.linalg.norm(offset))
+    if distance_m <= 0.5 * min(platform_length_m, platform_width_m):
+        return top
+    if distance_m >= 0.5 * math.hypot(platform_length_m, platform_width_m):
+        return ground
     return PlaneHeight(vertical_m - 0.5 * platform_height_m,
                        float(np.hypot(sigma_range_m, 0.5 * platform_height_m)), "lidar_edge")

@@ -1,4 +1,4 @@
-"""Synthetic IR camera images for tests and the benchmark (no ROS).
+"""Synthetic IR camera images and scenarios for tests and the benchmark (no ROS).
 
 The beacon is drawn as an anti-aliased disc (4 x 4 supersampled pixel
 coverage) whose radius is the beacon's physical radius projected at its depth,
@@ -8,11 +8,16 @@ sensor noise come from a numpy Generator passed in.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
+
 import numpy as np
 from dob_controller.core.rotations import rotation_from_quat
 
 from ir_beacon_tracker.core.camera import CameraModel, CameraMount
 from ir_beacon_tracker.core.geometry import project_relative
+from ir_beacon_tracker.core.history import RangeSample, VehicleSample
+from ir_beacon_tracker.core.tracker import BeaconTracker, CameraFrame, FrameResult
 
 _SS = 4  # supersampling per axis
 
@@ -71,3 +76,75 @@ def render_beacon(p_rel_W_m, q_WB_xyzw, camera: CameraModel, mount: CameraMount,
     else:
         uv = None
     return img, uv
+
+
+@dataclass(frozen=True)
+class Truth:
+    """True vehicle and beacon state at one instant (ENU, map frame)."""
+
+    t_s: float
+    p_V_W_m: np.ndarray
+    v_V_W_mps: np.ndarray
+    q_WB_xyzw: np.ndarray
+    w_B_radps: np.ndarray
+    p_T_W_m: np.ndarray  # the beacon (centre of the platform top)
+    v_T_W_mps: np.ndarray
+
+    @property
+    def p_rel_W_m(self) -> np.ndarray:
+        return self.p_T_W_m - self.p_V_W_m
+
+    def vehicle_sample(self) -> VehicleSample:
+        return VehicleSample(self.t_s, self.p_V_W_m, self.v_V_W_mps, self.q_WB_xyzw, self.w_B_radps)
+
+
+def lidar_range(truth: Truth, platform_length_m: float, platform_width_m: float,
+                platform_height_m: float) -> float:
+    """Body -z lidar range to the platform top (if the ray hits it) or to flat ground z = 0.
+
+    The platform is centred on the beacon, its long side along the target velocity
+    (along x when the target stands still), top at the beacon's altitude.
+    """
+    down_W = -rotation_from_quat(truth.q_WB_xyzw)[:, 2]
+    top_z = float(truth.p_T_W_m[2])
+    r_top = (truth.p_V_W_m[2] - top_z) / -down_W[2]
+    hit = truth.p_V_W_m + r_top * down_W - truth.p_T_W_m
+    speed = float(np.linalg.norm(truth.v_T_W_mps[:2]))
+    heading = truth.v_T_W_mps[:2] / speed if speed > 1e-6 else np.array([1.0, 0.0])
+    along, across = hit[:2] @ heading, hit[:2] @ np.array([-heading[1], heading[0]])
+    if abs(along) <= 0.5 * platform_length_m and abs(across) <= 0.5 * platform_width_m:
+        return float(r_top)
+    return float((truth.p_V_W_m[2] - (top_z - platform_height_m)) / -down_W[2])
+
+
+def run_scenario(tracker: BeaconTracker, truth_at: Callable[[float], Truth], t_end_s: float,
+                 render: Callable[[Truth], np.ndarray], camera: CameraModel,
+                 camera_rate_hz: float = 50.0, odom_rate_hz: float = 400.0, range_rate_hz: float = 100.0,
+                 lidar: Callable[[Truth], float | None] | None = None,
+                 odom: Callable[[Truth], VehicleSample] | None = None) -> list[tuple[FrameResult, Truth]]:
+    """Feed a tracker odometry, lidar and rendered frames in stamp order, as the node would.
+
+    Returns each processed frame's result with the truth at its stamp. ``odom``
+    maps truth to the (possibly noisy) odometry sample; default exact.
+    """
+    odom = odom or (lambda tr: tr.vehicle_sample())
+    n_odom = int(round(t_end_s * odom_rate_hz))
+    range_every = max(1, int(round(odom_rate_hz / range_rate_hz)))
+    camera_every = max(1, int(round(odom_rate_hz / camera_rate_hz)))
+    out: list[tuple[FrameResult, Truth]] = []
+    truths: dict[int, Truth] = {}
+    for k in range(n_odom + 1):
+        t = k / odom_rate_hz
+        truth = truth_at(t)
+        results = []
+        if k % camera_every == 0 and k > 0:
+            truths[k] = truth
+            results += tracker.submit_frame(CameraFrame(t, render(truth), camera, key=k))
+        _, more = tracker.add_odom(odom(truth))
+        results += more
+        if lidar is not None and k % range_every == 0:
+            r = lidar(truth)
+            if r is not None:
+                tracker.add_range(RangeSample(t, r), 0.05, 40.0)
+        out += [(res, truths.pop(res.key)) for res in results]
+    return out

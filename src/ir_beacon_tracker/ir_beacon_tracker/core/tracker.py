@@ -62,6 +62,7 @@ class TrackerParams:
     platform_height_m: float = 0.2
     platform_length_m: float = 0.95
     platform_width_m: float = 0.75
+    heading_min_speed_mps: float = 0.3  # target speed above which its heading orients the platform
     # Process model.
     target_accel_sigma_horizontal_mps2: float = 1.5
     target_accel_sigma_vertical_mps2: float = 0.1
@@ -80,7 +81,7 @@ class TrackerParams:
 
     def __post_init__(self):
         for name in ("pixel_sigma_px", "range_sigma_m", "range_max_age_s", "altitude_sigma_m",
-                     "platform_length_m", "platform_width_m", "initial_target_speed_sigma_mps",
+                     "platform_length_m", "platform_width_m", "heading_min_speed_mps", "initial_target_speed_sigma_mps",
                      "gate_chi2", "init_window_s", "reset_timeout_s", "odom_history_s", "odom_max_gap_s",
                      "target_accel_sigma_horizontal_mps2", "target_accel_sigma_vertical_mps2"):
             require_positive(name, getattr(self, name))
@@ -94,14 +95,6 @@ class TrackerParams:
                 raise ParameterError(name, f"must be an integer >= 1, got {value!r}")
         if self.init_window_s >= self.reset_timeout_s:
             raise ParameterError("init_window_s", "must be shorter than reset_timeout_s")
-
-    @property
-    def platform_inner_radius_m(self) -> float:
-        return 0.5 * min(self.platform_length_m, self.platform_width_m)
-
-    @property
-    def platform_outer_radius_m(self) -> float:
-        return 0.5 * math.hypot(self.platform_length_m, self.platform_width_m)
 
 
 class Phase(enum.Enum):
@@ -288,12 +281,24 @@ class BeaconTracker:
         rng = self.ranges.nearest(t, p.range_max_age_s)
         if rng is not None:
             plane = plane_height_from_lidar(rng.range_m, R_WB, beacon_xy, p.platform_height_m,
-                                            p.platform_inner_radius_m, p.platform_outer_radius_m,
-                                            p.range_sigma_m)
+                                            p.platform_length_m, p.platform_width_m, p.range_sigma_m,
+                                            self._platform_heading())
             if plane is not None:
                 return plane
         h = float(vehicle.p_W_m[2]) - p.beacon_plane_z_m
         return PlaneHeight(h, p.altitude_sigma_m, "altitude") if h > 0.0 else None
+
+    def _platform_heading(self) -> np.ndarray | None:
+        """Unit vector of the rover's direction of travel, if it is moving clearly enough."""
+        f = self._f
+        if f.phase is Phase.EMPTY:
+            return None
+        v_xy = f.x[3:5]
+        speed = float(np.linalg.norm(v_xy))
+        sigma = math.sqrt(max(f.P[3, 3], f.P[4, 4]))
+        if speed < self.params.heading_min_speed_mps or speed < 3.0 * sigma:
+            return None
+        return v_xy / speed
 
     def _measure(self, blob: Blob, camera: CameraModel, vehicle: VehicleSample,
                  R_WB: np.ndarray) -> tuple[PositionMeasurement | None, PlaneHeight | None]:

@@ -1,0 +1,270 @@
+"""Kalman filter and the tracker pipeline on synthetic scenarios with known truth."""
+
+import math
+
+import numpy as np
+import pytest
+from dob_controller.core.rotations import quat_from_euler
+from dob_controller.core.validation import ParameterError
+from ir_beacon_tracker.core import kalman
+from ir_beacon_tracker.core.camera import CameraModel, CameraMount
+from ir_beacon_tracker.core.detection import DetectorParams
+from ir_beacon_tracker.core.history import VehicleSample
+from ir_beacon_tracker.core.synth import (
+    Truth,
+    blank_image,
+    draw_ellipse,
+    lidar_range,
+    render_beacon,
+    run_scenario,
+    to_mono8,
+)
+from ir_beacon_tracker.core.tracker import BeaconTracker, CameraFrame, Phase, TrackerParams
+
+CAM = CameraModel()
+MOUNT = CameraMount()
+PARAMS = TrackerParams()
+
+
+def _tracker(**overrides) -> BeaconTracker:
+    return BeaconTracker(TrackerParams(**overrides), DetectorParams(), MOUNT)
+
+
+def _lidar(truth):
+    return lidar_range(truth, PARAMS.platform_length_m, PARAMS.platform_width_m, PARAMS.platform_height_m)
+
+
+def _chase(v_T=(2.0, 0.5, 0.0), v_V=(1.95, 0.45, 0.0), offset=(0.3, -0.2), altitude_m=3.0):
+    """Target on a straight line; the vehicle flies nearly parallel, slightly tilted and yawed.
+
+    p_rel = offset + (v_T - v_V) t (horizontal), so the beacon stays in view for seconds.
+    """
+    v_T, v_V = np.array(v_T), np.array(v_V)
+
+    def truth_at(t):
+        p_T = np.array([0.0, 0.0, 0.2]) + v_T * t
+        p_V = np.array([-offset[0], -offset[1], altitude_m]) + v_V * t
+        roll, pitch = 0.05 * math.sin(2.0 * t), 0.08 * math.cos(1.5 * t)
+        q = quat_from_euler(roll, pitch, 0.3)
+        w = np.array([0.1 * math.cos(2.0 * t), -0.12 * math.sin(1.5 * t), 0.0])
+        return Truth(t, p_V, v_V, q, w, p_T, v_T)
+
+    return truth_at
+
+
+def _render(rng, hide=lambda t: False, extra=lambda truth: ()):
+    def render(truth):
+        img, _ = render_beacon(truth.p_rel_W_m, truth.q_WB_xyzw, CAM, MOUNT, rng)
+        if hide(truth.t_s):
+            img = blank_image(CAM, 8.0, 2.0, rng)
+        for uv in extra(truth):
+            draw_ellipse(img, uv, 2.0, 2.0, 250.0)
+        return to_mono8(img)
+
+    return render
+
+
+# --- pure Kalman functions -------------------------------------------------------------------
+
+def test_update_with_equal_prior_and_measurement_noise_averages_and_halves():
+    x, P = np.array([1.0, 2.0, 3.0, 0.0, 0.0, 0.0]), np.eye(6) * 0.04
+    z, R = np.array([1.2, 1.8, 3.4]), np.eye(3) * 0.04
+    x2, P2 = kalman.update(x, P, z, R)
+    assert np.allclose(x2[:3], [1.1, 1.9, 3.2])
+    assert np.allclose(np.diag(P2)[:3], 0.02)
+    assert np.allclose(x2[3:], 0.0) and np.allclose(np.diag(P2)[3:], 0.04)
+
+
+def test_joseph_update_equals_the_textbook_form():
+    rng = np.random.default_rng(0)
+    A = rng.normal(size=(6, 6))
+    P = A @ A.T + np.eye(6)
+    B = rng.normal(size=(3, 3))
+    R = B @ B.T + 0.1 * np.eye(3)
+    x, z = rng.normal(size=6), rng.normal(size=3)
+    x2, P2 = kalman.update(x, P, z, R)
+    S = kalman.H @ P @ kalman.H.T + R
+    K = P @ kalman.H.T @ np.linalg.inv(S)
+    assert np.allclose(x2, x + K @ (z - kalman.H @ x), atol=1e-12)
+    assert np.allclose(P2, (np.eye(6) - K @ kalman.H) @ P, atol=1e-12)
+
+
+def test_process_noise_is_the_integral_of_white_acceleration():
+    dt, sa, sv = 0.02, 1.5, 0.05
+    Q = kalman.process_noise(dt, sa, 0.1, sv)
+    # Q = int_0^dt F(s) G q G^T F(s)^T ds, with G = [0; I]; numerically, per axis.
+    s = np.linspace(0.0, dt, 20001)
+    for axis, q in ((0, sa ** 2), (2, 0.1 ** 2)):
+        assert Q[axis, axis] == pytest.approx(np.trapezoid(q * s ** 2, s) + (sv * dt) ** 2, rel=1e-6)
+        assert Q[axis, axis + 3] == pytest.approx(np.trapezoid(q * s, s), rel=1e-6)
+        assert Q[axis + 3, axis + 3] == pytest.approx(q * dt, rel=1e-12)
+
+
+def test_predict_moves_the_relative_position_by_target_minus_vehicle_displacement():
+    x = np.array([1.0, 0.0, -3.0, 2.0, 0.0, 0.0])
+    x2, _ = kalman.predict(x, np.eye(6), kalman.transition(0.1), np.zeros((6, 6)),
+                           np.array([-0.15, 0.0, 0.0, 0.0, 0.0, 0.0]))
+    assert np.allclose(x2, [1.0 + 0.2 - 0.15, 0.0, -3.0, 2.0, 0.0, 0.0])
+
+
+# --- the tracker -----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("v_T", [(2.0, 0.5, 0.0), (-1.0, 1.5, 0.0)])
+def test_filter_converges_to_a_constant_target_velocity(v_T):
+    # Relative velocity 0.1 v_T; the beacon crosses the view from -0.25 v_T to +0.25 v_T.
+    truth_at = _chase(v_T=v_T, v_V=(0.9 * v_T[0], 0.9 * v_T[1], 0.0), offset=(-0.25 * v_T[0], -0.25 * v_T[1]))
+    tracker = _tracker()
+    results = run_scenario(tracker, truth_at, 5.0, _render(np.random.default_rng(1)), CAM, lidar=_lidar)
+    tracked = [(r, tr) for r, tr in results if r.estimate is not None]
+    assert len(results) == 250 and all(r.rejected is None for r, _ in results)
+    # A 99 % gate on a consistent filter rejects ~1 % of good measurements.
+    assert sum(r.visible for r, _ in results) >= 0.97 * len(results)
+    late = [(r, tr) for r, tr in tracked if tr.t_s > 3.0]
+    v_err = np.array([r.estimate.v_target_W_mps - tr.v_T_W_mps for r, tr in late])
+    p_err = np.array([r.estimate.p_rel_W_m - tr.p_rel_W_m for r, tr in late])
+    assert np.sqrt(np.mean(np.sum(v_err[:, :2] ** 2, axis=1))) < 0.08
+    assert np.max(np.abs(p_err)) < 0.05
+    # Published relative velocity = v_T - v_vehicle, here 0.1 v_T.
+    r, tr = late[-1]
+    assert np.allclose(r.estimate.v_rel_W_mps, r.estimate.v_target_W_mps - tr.v_V_W_mps)
+    assert np.linalg.norm(r.estimate.v_rel_W_mps - 0.1 * np.array(v_T)) < 0.1
+    # The covariance is consistent with the error (no over-confidence): NEES of position.
+    nees = [e @ np.linalg.solve(r.estimate.P_p_m2, e) for e, (r, _) in zip(p_err, late)]
+    assert np.mean(nees) < 3.0 * 3.0
+
+
+def test_estimates_start_after_the_init_window_and_carry_the_frame_stamp():
+    tracker = _tracker(init_detections=5)
+    results = run_scenario(tracker, _chase(), 0.5, _render(np.random.default_rng(2)), CAM, lidar=_lidar)
+    phases = [r.phase for r, _ in results]
+    assert phases[:4] == [Phase.INITIALISING] * 4 and phases[4] is Phase.TRACKING
+    assert [r.estimate is None for r, _ in results[:4]] == [True] * 4
+    assert all(r.estimate is not None for r, _ in results[4:])
+    assert all(r.estimate.t_s == r.t_s == tr.t_s for r, tr in results[4:])
+
+
+def test_an_outlier_frame_is_gated_out():
+    jump = 1.5  # s: for one frame the beacon is replaced by a blob 40 px away
+
+    def render(truth, rng=np.random.default_rng(3)):
+        if abs(truth.t_s - jump) < 1e-9:
+            img = blank_image(CAM, 8.0, 2.0, rng)
+            draw_ellipse(img, (60.0, 40.0), 2.0, 2.0, 250.0)
+            return to_mono8(img)
+        return _render(rng)(truth)
+
+    results = run_scenario(_tracker(), _chase(), 2.0, render, CAM, lidar=_lidar)
+    by_t = {round(tr.t_s, 6): (r, tr) for r, tr in results}
+    r, tr = by_t[jump]
+    assert not r.visible and r.frame_note == "gated"
+    assert np.linalg.norm(r.estimate.p_rel_W_m - tr.p_rel_W_m) < 0.05  # prediction only
+    r_next, tr_next = by_t[round(jump + 0.02, 6)]
+    assert r_next.visible and np.linalg.norm(r_next.estimate.p_rel_W_m - tr_next.p_rel_W_m) < 0.05
+
+
+def test_the_predicted_position_picks_the_beacon_among_beacon_like_distractors():
+    # From t = 1 s two beacon-like blobs at fixed pixels appear; one is brighter than the beacon.
+    def extra(truth):
+        return [(40.0, 30.0), (280.0, 170.0)] if truth.t_s >= 1.0 else []
+
+    results = run_scenario(_tracker(), _chase(), 3.0, _render(np.random.default_rng(4), extra=extra), CAM,
+                           lidar=_lidar)
+    late = [(r, tr) for r, tr in results if tr.t_s >= 1.0]
+    assert all(len(r.blobs) == 3 for r, _ in late)
+    assert all(r.visible for r, _ in late)
+    err = max(np.linalg.norm(r.estimate.p_rel_W_m - tr.p_rel_W_m) for r, tr in late)
+    assert err < 0.05
+
+
+def test_estimate_is_predicted_while_unseen_then_reset_after_the_timeout():
+    hide_from = 2.0
+    tracker = _tracker(reset_timeout_s=0.5, init_window_s=0.3)
+    render = _render(np.random.default_rng(5), hide=lambda t: hide_from <= t < 3.0)
+    results = run_scenario(tracker, _chase(), 3.5, render, CAM, lidar=_lidar)
+    hidden = [(r, tr) for r, tr in results if hide_from <= tr.t_s < 3.0]
+    assert not any(r.visible for r, _ in hidden)
+    predicted = [(r, tr) for r, tr in hidden if tr.t_s - (hide_from - 0.02) <= 0.5 + 1e-9]
+    lost = [(r, tr) for r, tr in hidden if tr.t_s - (hide_from - 0.02) > 0.5 + 1e-9]
+    assert predicted and lost
+    assert all(r.estimate is not None for r, _ in predicted)
+    # Coasting on the estimated target velocity: error stays small over 0.5 s.
+    assert max(np.linalg.norm(r.estimate.p_rel_W_m - tr.p_rel_W_m) for r, tr in predicted) < 0.1
+    assert all(r.estimate is None and r.phase is Phase.EMPTY for r, _ in lost)
+    # Seen again: restarts and tracks again after the init window.
+    back = [(r, tr) for r, tr in results if tr.t_s >= 3.0]
+    assert back[0][0].phase is Phase.INITIALISING and back[0][0].visible
+    assert back[-1][0].phase is Phase.TRACKING
+
+
+def test_platform_edge_and_ground_under_the_lidar_give_the_right_plane():
+    # The beacon 1 m to the side: the lidar sees the ground, the beacon plane is 0.2 m higher.
+    truth_at = _chase(offset=(0.0, 1.0), altitude_m=4.0)
+    results = run_scenario(_tracker(), truth_at, 1.0, _render(np.random.default_rng(6)), CAM, lidar=_lidar)
+    r, tr = results[-1]
+    assert r.plane.source == "lidar_ground"
+    assert r.plane.height_m == pytest.approx(-tr.p_rel_W_m[2], abs=0.01)
+    assert np.linalg.norm(r.estimate.p_rel_W_m - tr.p_rel_W_m) < 0.05
+
+
+def test_without_lidar_the_altitude_is_used():
+    results = run_scenario(_tracker(), _chase(), 0.4, _render(np.random.default_rng(7)), CAM, lidar=None)
+    r, tr = results[-1]
+    assert r.plane.source == "altitude"
+    assert np.linalg.norm(r.estimate.p_rel_W_m - tr.p_rel_W_m) < 0.05
+
+
+def test_extrapolation_compensates_the_camera_latency():
+    truth_at = _chase()
+    tracker = _tracker()
+    results = run_scenario(tracker, truth_at, 3.0, _render(np.random.default_rng(8)), CAM, lidar=_lidar)
+    r, tr = results[-5]  # stamp 2.92 s; odometry runs to 3.0 s
+    now = truth_at(tr.t_s + 0.06)
+    ahead = tracker.extrapolate(r.estimate, now.t_s)
+    assert np.linalg.norm(ahead.p_rel_W_m - now.p_rel_W_m) < 0.03
+    # Without compensation the estimate would be off by (v_T - v_V) * 0.06 s plus the noise.
+    assert ahead.P_p_m2[0, 0] > r.estimate.P_p_m2[0, 0]
+
+
+def _frame(t, img=None):
+    if img is None:
+        img, _ = render_beacon(np.array([0.0, 0.0, -2.0]), np.array([0, 0, 0, 1.0]), CAM, MOUNT,
+                               np.random.default_rng(0))
+        img = to_mono8(img)
+    return CameraFrame(t, img, CAM, key=int(t * 1e3))
+
+
+def _level(t, q=(0.0, 0.0, 0.0, 1.0)):
+    return VehicleSample(t, np.array([0.0, 0.0, 2.2]), np.zeros(3), np.array(q), np.zeros(3))
+
+
+def test_frames_wait_for_odometry_covering_their_stamp():
+    tracker = _tracker()
+    tracker.add_odom(_level(0.0))
+    assert tracker.submit_frame(_frame(0.01)) == []  # odometry not there yet
+    accepted, results = tracker.add_odom(_level(0.02))
+    assert accepted and len(results) == 1 and results[0].rejected is None and results[0].visible
+    assert results[0].key == 10
+
+
+def test_bad_frames_and_nan_attitude_are_rejected_without_output():
+    tracker = _tracker()
+    for k in range(5):
+        tracker.add_odom(_level(0.1 * k))
+    assert tracker.submit_frame(_frame(0.1, np.zeros((100, 100), np.uint8)))[0].rejected == "image_size"
+    assert tracker.submit_frame(_frame(0.1, np.zeros((200, 320), np.uint16)))[0].rejected == "image_type"
+    assert tracker.submit_frame(_frame(-1.0))[0].rejected == "no_vehicle_state"
+    assert tracker.submit_frame(_frame(0.2))[0].rejected is None
+    assert tracker.submit_frame(_frame(0.15))[0].rejected == "out_of_order"
+    accepted, _ = tracker.add_odom(_level(0.5, q=(math.nan, 0.0, 0.0, 1.0)))
+    assert not accepted
+    # Only NaN attitude after 0.4 s: a frame at 0.45 s waits, and is dropped, never processed.
+    pending = [tracker.submit_frame(_frame(0.45 + 0.01 * k)) for k in range(4)]
+    assert pending[:3] == [[], [], []] and pending[3][0].rejected == "no_vehicle_state"
+
+
+@pytest.mark.parametrize("field,value", [("gate_chi2", 0.0), ("init_detections", 0), ("reset_timeout_s", 0.2),
+                                         ("pixel_sigma_px", -1.0), ("max_pending_frames", 1.5)])
+def test_invalid_tracker_parameters_are_refused(field, value):
+    with pytest.raises(ParameterError) as info:
+        TrackerParams(**{field: value})
+    assert info.value.name in (field, "init_window_s")
