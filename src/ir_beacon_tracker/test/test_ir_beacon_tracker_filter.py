@@ -146,12 +146,15 @@ def test_estimates_start_after_the_init_window_and_carry_the_frame_stamp():
 def test_an_outlier_frame_is_gated_out():
     jump = 1.5  # s: for one frame the beacon is replaced by a blob 40 px away
 
-    def render(truth, rng=np.random.default_rng(3)):
+    rng = np.random.default_rng(3)
+    beacon = _render(rng)
+
+    def render(truth):
         if abs(truth.t_s - jump) < 1e-9:
             img = blank_image(CAM, 8.0, 2.0, rng)
             draw_ellipse(img, (60.0, 40.0), 2.0, 2.0, 250.0)
             return to_mono8(img)
-        return _render(rng)(truth)
+        return beacon(truth)
 
     results = run_scenario(_tracker(), _chase(), 2.0, render, CAM, lidar=_lidar)
     by_t = {round(tr.t_s, 6): (r, tr) for r, tr in results}

@@ -81,7 +81,8 @@ class TrackerParams:
 
     def __post_init__(self):
         for name in ("pixel_sigma_px", "range_sigma_m", "range_max_age_s", "altitude_sigma_m",
-                     "platform_length_m", "platform_width_m", "heading_min_speed_mps", "initial_target_speed_sigma_mps",
+                     "platform_length_m", "platform_width_m", "heading_min_speed_mps",
+                     "initial_target_speed_sigma_mps",
                      "gate_chi2", "init_window_s", "reset_timeout_s", "odom_history_s", "odom_max_gap_s",
                      "target_accel_sigma_horizontal_mps2", "target_accel_sigma_vertical_mps2"):
             require_positive(name, getattr(self, name))
