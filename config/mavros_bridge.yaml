@@ -1,1 +1,43 @@
-mavros_bridge: {ros__parameters: {}}
+# mavros_bridge_node: MAVLink link to a PX4 / ArduPilot flight controller.
+# Units are in the names; see src/mavros_bridge/README.md for every parameter.
+mavros_bridge:
+  ros__parameters:
+    # Link. PX4 SITL: udpin:0.0.0.0:14540. ArduPilot SITL: tcp:127.0.0.1:5762 or udpin:0.0.0.0:14550.
+    # Telemetry radio / USB / TELEM2 UART: serial:/dev/ttyACM0:921600 (needs pyserial).
+    connection_url: "udpin:0.0.0.0:14540"
+    serial_baud: 921600
+    system_id: 1
+    component_id: 191            # MAV_COMP_ID_ONBOARD_COMPUTER
+    target_system_id: 0          # 0: lock on to the first autopilot heartbeat
+    target_component_id: 1
+    heartbeat_rate_hz: 1.0
+    link_timeout_s: 3.0
+    poll_rate_hz: 250.0
+    # MAVLink 2 signing: key file with 64 hex digits, 32 raw bytes or a passphrase (SHA-256).
+    signing_key_file: ""
+    signing_link_id: 0
+    signing_accept_unsigned: false
+    # Telemetry.
+    telemetry_timeout_s: 0.5
+    range_field_of_view_rad: 0.05
+    stream_rate_attitude_hz: 100.0
+    stream_rate_position_hz: 50.0
+    stream_rate_imu_hz: 100.0
+    stream_rate_range_hz: 20.0
+    # SET_ATTITUDE_TARGET stream.
+    setpoint_rate_hz: 50.0
+    setpoint_timeout_s: 0.2
+    thrust_mode: "auto"          # auto: normalized on PX4, climb_rate on ArduCopter
+    hover_thrust_n: 26.2908      # 2.68 kg * 9.81 m/s^2 (Table 2)
+    hover_throttle: 0.5          # = MPC_THR_HOVER (PX4) or MOT_THST_HOVER (ArduCopter)
+    climb_rate_gain_per_s: 1.0
+    max_climb_rate_mps: 2.5      # = PILOT_SPEED_UP / 100
+    max_descent_rate_mps: 2.5    # = PILOT_SPEED_DN / 100 (PILOT_SPEED_UP if 0)
+    # LANDING_TARGET.
+    landing_target_frame: "auto" # auto: local_ned on PX4, body_frd on ArduPilot
+    landing_target_max_age_s: 0.5
+    # Arm / mode services.
+    command_ack_timeout_s: 2.0
+    offboard_mode: ""            # "" = OFFBOARD (PX4) / GUIDED_NOGPS (ArduCopter)
+    land_mode: ""                # "" = PRECLAND (PX4) / LAND (ArduCopter)
+    hold_mode: ""                # "" = LOITER (PX4) / BRAKE (ArduCopter)

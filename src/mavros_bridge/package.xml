@@ -23,6 +23,7 @@
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-pymavlink</exec_depend>
+  <exec_depend>python3-serial</exec_depend>
   <exec_depend>dob_controller</exec_depend>
 
   <test_depend>ament_index_python</test_depend>

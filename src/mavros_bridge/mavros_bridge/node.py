@@ -191,7 +191,9 @@ class MavrosBridge(Node):
                     self._on_connected()
                 self._publish_status()
             return
-        if not self._fcu.state.connected or msg.get_srcSystem() != self._fcu.state.system_id:
+        s = self._fcu.state
+        if not s.connected or (msg.get_srcSystem(), msg.get_srcComponent()) != (s.system_id, s.component_id):
+            # Another system or component (GCS, gimbal, camera): its ATTITUDE is not the vehicle's.
             self.counters["telemetry.not_from_fcu"] += 1
             return
         if mtype == "COMMAND_ACK":
@@ -313,6 +315,11 @@ class MavrosBridge(Node):
     def _mode_service(self, role: str):
         async def handler(request, response):
             s = self._fcu.state
+            if role == "offboard" and not self._streaming:
+                # PX4 refuses OFFBOARD without a setpoint stream; ArduCopter would just level off.
+                response.success = False
+                response.message = "setpoint stream not running: publish setpoints first"
+                return response
             name = resolve_mode(role, getattr(self.p, f"{role}_mode"), s.autopilot)
             try:
                 params = mode_command(s.autopilot, s.mav_type, name)
@@ -339,7 +346,8 @@ def main(args=None) -> int:
         rclpy.logging.get_logger("mavros_bridge").error(f"invalid parameter: {exc}")
         rclpy.try_shutdown()
         return 1
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, ImportError) as exc:
+        # ImportError: a serial link needs pyserial (rosdep key python3-serial).
         rclpy.logging.get_logger("mavros_bridge").error(f"cannot open the MAVLink link: {exc}")
         rclpy.try_shutdown()
         return 1

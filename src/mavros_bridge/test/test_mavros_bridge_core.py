@@ -61,6 +61,20 @@ def test_default_parameters_valid_and_hover_from_vehicle_model():
     assert p.hover_thrust_n == pytest.approx(2.68 * 9.81)
 
 
+def test_config_yaml_lists_every_parameter_with_the_defaults():
+    import dataclasses
+
+    import yaml
+
+    path = Path(__file__).resolve().parents[1] / "config" / "mavros_bridge.yaml"
+    values = yaml.safe_load(path.read_text())["mavros_bridge"]["ros__parameters"]
+    fields = {f.name: f.default for f in dataclasses.fields(BridgeParams)}
+    assert set(values) == set(fields)
+    for name, default in fields.items():
+        expected = pytest.approx(default) if isinstance(default, float) else default
+        assert values[name] == expected, name
+
+
 # --- time sync
 def test_offset_is_the_minimum_delay_sample():
     est = OffsetEstimator(drift_allowance=0.0)

@@ -96,7 +96,11 @@ class Harness:
 
 
 def start_bridge(start_node, port, *params):
-    args = ["--ros-args", "-p", f"connection_url:=udpin:127.0.0.1:{port}"]
+    """The node as a user runs it: installed params file, then test overrides."""
+    from ament_index_python.packages import get_package_share_directory
+
+    params_file = f"{get_package_share_directory('mavros_bridge')}/config/mavros_bridge.yaml"
+    args = ["--ros-args", "--params-file", params_file, "-p", f"connection_url:=udpin:127.0.0.1:{port}"]
     for p in params:
         args += ["-p", p]
     return start_node("mavros_bridge", "mavros_bridge_node", *args)
@@ -245,6 +249,10 @@ def test_ardupilot_signed_link(start_node, rclpy_context, executor, spin, peer_f
     # The bridge's own messages are signed (the peer only accepts signed ones now).
     assert peer.link.stats["bad_signature"] == 0 and peer.messages("HEARTBEAT")
 
+    # No setpoint stream yet: the offboard (GUIDED_NOGPS) switch is refused before asking the FCU.
+    res = h.call(executor, spin, Trigger, "/mavros_bridge/set_mode/offboard", Trigger.Request())
+    assert not res.success and "setpoint stream" in res.message
+    assert not [m for _, m in peer.messages("COMMAND_LONG") if m.command == mavlink.MAV_CMD_DO_SET_MODE]
     # ArduCopter default: thrust is a climb rate; 1 m below the 3 m setpoint -> 0.5 + 0.5 * 1/2.5.
     h.altitude_sp = 3.0
     h.sending = True

@@ -63,8 +63,9 @@ def device_and_baud(connection_url: str, default_baud: int) -> tuple[str, int]:
 class MavlinkLink:
     def __init__(self, connection_url: str, system_id: int, component_id: int, baud: int = 921600):
         device, baud = device_and_baud(connection_url, baud)
+        # autoreconnect: serial and TCP links reopen after an FCU reboot or cable glitch.
         self._conn = mavutil.mavlink_connection(device, baud=baud, source_system=system_id,
-                                                source_component=component_id)
+                                                source_component=component_id, autoreconnect=True)
         self._src = (system_id, component_id)
         self.mav = self._new_protocol()
         self.stats: Counter[str] = Counter()
