@@ -50,6 +50,7 @@ class IrBeaconTrackerNode(Node):
         self.camera = None
         self._stamps: dict[int, object] = {}
         self.rejections: Counter[str] = Counter()
+        self._loggers: dict[str, object] = {}
         self.frame_notes: Counter[str] = Counter()
         self.n_frames_out = 0
 
@@ -69,9 +70,16 @@ class IrBeaconTrackerNode(Node):
                                    reason=f"{names}: parameters are read at start-up only; restart the node")
 
     # --- rejection bookkeeping ----------------------------------------------------------------
+    def _reason_logger(self, reason: str):
+        # One child logger per reason: rclpy throttles per logger and call site, so one
+        # frequent reason cannot hide another.
+        if reason not in self._loggers:
+            self._loggers[reason] = self.get_logger().get_child(reason)
+        return self._loggers[reason]
+
     def _reject(self, reason: str, detail: str = "") -> None:
         self.rejections[reason] += 1
-        self.get_logger().warning(
+        self._reason_logger(reason).warning(
             f"rejected input ({reason}{': ' + detail if detail else ''}); rejections so far: "
             f"{dict(self.rejections)}", throttle_duration_sec=2.0)
 
@@ -134,7 +142,7 @@ class IrBeaconTrackerNode(Node):
                 continue
             if result.frame_note in FRAME_NOTES_WARNED:
                 self.frame_notes[result.frame_note] += 1
-                self.get_logger().warning(
+                self._reason_logger(result.frame_note).warning(
                     f"frame without usable blobs ({result.frame_note}); so far {dict(self.frame_notes)}",
                     throttle_duration_sec=2.0)
             self.pub_visible.publish(Bool(data=bool(result.visible)))
