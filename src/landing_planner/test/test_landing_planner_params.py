@@ -51,3 +51,9 @@ def test_make_params_rejects_unknown_names():
         make_params({"serch_altitude_m": 3.0})
     assert err.value.name == "serch_altitude_m"
     assert make_params({"search_altitude_m": 3.0}).search_altitude_m == 3.0
+
+
+def test_every_parameter_is_described():
+    from landing_planner.core.params import DESCRIPTIONS
+
+    assert set(DESCRIPTIONS) == set(PlannerParams.__dataclass_fields__)

@@ -11,8 +11,8 @@ import pytest
 from dob_controller.core.rotations import quat_from_euler
 from landing_planner.core.params import PlannerParams
 from landing_planner.core.phases import Phase
-from landing_planner.core.planner import InputRejected, LandingPlanner
-from landing_planner.core.types import GpsFix, RangeSample, TargetEstimate, VehicleState
+from landing_planner.core.planner import LandingPlanner
+from landing_planner.core.types import GpsFix, InputRejected, RangeSample, TargetEstimate, VehicleState
 
 DT = 0.01
 PLATFORM_M = 0.2
@@ -230,12 +230,12 @@ def test_no_landing_while_range_jitters_or_vehicle_moves():
     b.p = np.array([0.0, 0.0, PLATFORM_M + 0.25])
     b.rel = [0.0, 0.0, -0.25]
     b.until(Phase.FINAL_APPROACH, 0.1)
-    for i in range(200):  # bouncing: 6 cm peak to peak
-        b.range_override = 0.05 + 0.06 * (i % 2)
+    for i in range(200):  # bouncing: 10 cm peak to peak, std 5 cm
+        b.range_override = 0.05 + 0.10 * (i % 2)
         b.tick()
     assert b.phase is Phase.FINAL_APPROACH
     b.range_override = 0.05
-    b.v = np.array([0.0, 0.0, -0.3])  # still sinking
+    b.v = np.array([0.0, 0.0, -0.3])  # still sinking at 0.3 m/s
     b.run_for(2.0)
     assert b.phase is Phase.FINAL_APPROACH
 

@@ -36,7 +36,7 @@ class PlannerParams:
     gps_timeout_s: float = 2.0
     target_stale_s: float = 0.3  # an estimate older than this counts as not visible
     target_lost_timeout_s: float = 1.0  # not visible this long -> target lost
-    range_min_m: float = 0.02
+    range_min_m: float = 0.0
     range_max_m: float = 40.0
 
     # Procedure thresholds.
@@ -79,8 +79,8 @@ class PlannerParams:
 
     # Landed detection (the vehicle's own sensing only).
     landed_range_max_m: float = 0.25
-    landed_range_spread_max_m: float = 0.05
-    landed_vz_max_mps: float = 0.1
+    landed_range_std_max_m: float = 0.04  # the lidar's own noise is ~0.02 m
+    landed_vz_max_mps: float = 0.2
     landed_hold_s: float = 0.5
     landed_push_down_m: float = 1.0
     done_delay_s: float = 1.0
@@ -109,7 +109,7 @@ class PlannerParams:
                      "descent_rate_max_mps", "descent_stop_error_m", "final_descent_rate_mps",
                      "setpoint_lead_max_m", "position_gain_per_s", "velocity_gain_per_s",
                      "approach_speed_max_mps", "horizontal_speed_max_mps", "accel_max_mps2",
-                     "yaw_rate_max_degps", "landed_range_max_m", "landed_range_spread_max_m",
+                     "yaw_rate_max_degps", "landed_range_max_m", "landed_range_std_max_m",
                      "landed_vz_max_mps", "landed_hold_s", "landed_push_down_m"):
             require_positive(name, getattr(self, name))
         for name in ("range_min_m", "horizontal_close_hold_s", "touchdown_lookahead_max_s",
@@ -183,3 +183,53 @@ def make_params(values: dict) -> PlannerParams:
         if name not in known:
             raise ParameterError(name, "unknown parameter")
     return PlannerParams(**values)
+
+
+# Human-readable meaning of every field: ROS parameter descriptions and the README table.
+DESCRIPTIONS = {
+    "rate_hz": "planner step and setpoint rate (Hz)",
+    "schedule_mode": "altitude scheduling: 'paper' (eq. (26)-(27), bare 0.3 m threshold) or 'improved'",
+    "odom_timeout_s": "no setpoint is published when /quad/odom is older than this (s)",
+    "range_timeout_s": "a /quad/range sample older than this is ignored (s)",
+    "gps_timeout_s": "a /rover/gps fix older than this counts as no GPS (s)",
+    "target_stale_s": "a target estimate older than this (stamp vs now) counts as not visible (s)",
+    "target_lost_timeout_s": "target not visible this long -> target lost (s)",
+    "range_min_m": "range readings below this are rejected (m)",
+    "range_max_m": "range readings above this are rejected (m)",
+    "horizontal_close_radius_m": "horizontal-close radius: descent starts inside it (m)",
+    "horizontal_close_exit_radius_m": "improved mode: descent stops only outside this radius (m)",
+    "horizontal_close_hold_s": "improved mode: time inside the radius before the descent starts (s)",
+    "final_approach_height_m": "height above the surface below which the final approach starts (m)",
+    "search_altitude_m": "map z to climb to when searching for the target, and after an abort (m)",
+    "search_timeout_s": "one search attempt lasts at most this long (s)",
+    "max_search_attempts": "searches before the fallback landing (0 = fallback at once)",
+    "fallback_mode": "fallback spot: 'current_position' or 'alternative' (fallback_x_m, fallback_y_m)",
+    "fallback_x_m": "alternative landing spot, map x (m)",
+    "fallback_y_m": "alternative landing spot, map y (m)",
+    "fallback_radius_m": "the fallback descent starts within this distance of the spot (m)",
+    "fallback_descent_rate_mps": "descent rate of the fallback landing (m/s)",
+    "approach_angles_deg": "paper mode: approach angles alpha_1..alpha_N of eq. (26), N = list length (deg)",
+    "step_reached_tolerance_m": "paper mode: next step once |z - z_sp| is below this (m)",
+    "step_distance_min_m": "paper mode: floor of Delta d_i in eq. (26) (m)",
+    "descent_rate_max_mps": "improved mode: descent rate at zero predicted miss (m/s)",
+    "descent_stop_error_m": "improved mode: predicted touchdown miss at which the descent rate reaches 0 (m)",
+    "touchdown_lookahead_max_s": "improved mode: cap of the time-to-touchdown used to predict the miss (s)",
+    "final_descent_rate_mps": "descent rate of the final approach (m/s)",
+    "setpoint_lead_max_m": "the altitude setpoint never runs further than this below the vehicle (m)",
+    "position_gain_per_s": "horizontal position gain k_p: v_sp = v_ff + k_p e (1/s)",
+    "velocity_gain_per_s": "horizontal velocity gain k_v: a_sp = k_v (v_sp - v) (1/s)",
+    "approach_speed_max_mps": "limit of the closing speed k_p e relative to the target (m/s)",
+    "horizontal_speed_max_mps": "limit of the horizontal velocity setpoint (m/s)",
+    "accel_max_mps2": "limit of the horizontal acceleration setpoint (m/s^2)",
+    "tilt_max_deg": "limit of the total tilt of the attitude setpoint (deg)",
+    "target_velocity_feedforward": "feed the target's (or GPS) velocity forward into the position loop",
+    "yaw_mode": "'hold' (yaw at start) or 'target_heading' (align with the target's velocity)",
+    "yaw_rate_max_degps": "rate limit of the yaw setpoint (deg/s)",
+    "heading_min_speed_mps": "target_heading: target speed below which the yaw is held (m/s)",
+    "landed_range_max_m": "landed: range at most this (m)",
+    "landed_range_std_max_m": "landed: standard deviation of the range during the hold at most this (m)",
+    "landed_vz_max_mps": "landed: |vertical speed| at most this (m/s)",
+    "landed_hold_s": "landed: all landed conditions held this long (s)",
+    "landed_push_down_m": "after touchdown the altitude setpoint is this far below the touchdown z (m)",
+    "done_delay_s": "time from LANDED to DONE (s)",
+}

@@ -39,6 +39,7 @@ from landing_planner.core.schedule import (
 )
 from landing_planner.core.types import (
     GpsFix,
+    InputRejected,
     RangeSample,
     Setpoint,
     TargetEstimate,
@@ -49,14 +50,6 @@ from landing_planner.core.types import (
 HISTORY_S = 1.0  # odometry kept for latency compensation (the tracker is 20-60 ms late)
 GPS_VELOCITY_WINDOW_S = 1.5  # fixes used for the GPS velocity fit
 _NO_FLOOR_M = -math.inf
-
-
-class InputRejected(ValueError):
-    """An input the core refuses (non-finite, out of order); ``reason`` is a short counter key."""
-
-    def __init__(self, reason: str, message: str):
-        super().__init__(message)
-        self.reason = reason
 
 
 @dataclass(frozen=True)
@@ -292,7 +285,7 @@ class LandingPlanner:
         if self._landed_since_t_s is None:
             self._landed_since_t_s = t_s
         window = [rng] + [r.range_m for r in self._ranges if r.t_s >= self._landed_since_t_s]
-        if max(window) - min(window) > p.landed_range_spread_max_m:
+        if float(np.std(window)) > p.landed_range_std_max_m:
             self._landed_since_t_s = t_s  # not steady: the hold restarts
             return False
         return t_s - self._landed_since_t_s >= p.landed_hold_s

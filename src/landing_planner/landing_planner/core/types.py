@@ -7,6 +7,14 @@ from dataclasses import dataclass
 import numpy as np
 
 
+class InputRejected(ValueError):
+    """An input the planner refuses; ``reason`` is a short key the node counts rejections by."""
+
+    def __init__(self, reason: str, message: str):
+        super().__init__(message)
+        self.reason = reason
+
+
 @dataclass(frozen=True)
 class VehicleState:
     """From /quad/odom: position in map (ENU), velocity rotated to map axes, attitude."""

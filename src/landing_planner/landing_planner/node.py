@@ -1,0 +1,231 @@
+"""landing_planner_node: the planner core behind a lifecycle node (I/O, timers, QoS, logging only).
+
+configure: read + validate parameters (a bad value fails the transition naming it),
+           create the subscriptions, lifecycle publishers and (stopped) timers
+activate:  start the 100 Hz setpoint timer and the 1 Hz state timer
+deactivate: stop them; the mission is reset to IDLE (the controller then holds)
+cleanup:   release everything
+The start/abort services exist from construction so that a request before
+configure/activate is answered with a clear refusal.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections import Counter
+from dataclasses import fields
+
+import rclpy
+from dob_controller.core.validation import ParameterError
+from geometry_msgs.msg import PointStamped, PoseStamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from sensor_msgs.msg import Range
+from std_msgs.msg import Bool, String
+from std_srvs.srv import Trigger
+
+from dob_controller import interfaces as itf
+from landing_planner import conversions as conv
+from landing_planner.core.params import DESCRIPTIONS, PlannerParams, make_params
+from landing_planner.core.planner import LandingPlanner
+from landing_planner.core.types import InputRejected
+
+NODE_NAME = "landing_planner"
+WARN_THROTTLE_S = 2.0
+
+
+def _ros_default(value):
+    return [float(v) for v in value] if isinstance(value, tuple) else value
+
+
+class LandingPlannerNode(LifecycleNode):
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        defaults = PlannerParams()
+        for f in fields(PlannerParams):
+            self.declare_parameter(f.name, _ros_default(getattr(defaults, f.name)), ParameterDescriptor(
+                description=DESCRIPTIONS[f.name], dynamic_typing=True))
+        self.declare_parameter("autostart", False, ParameterDescriptor(
+            description="configure and activate at start-up (exit 1 if configure fails)"))
+        self.params: PlannerParams | None = None
+        self.planner: LandingPlanner | None = None
+        self.rejected: Counter = Counter()
+        self._active = False
+        self._subs = []
+        self._pubs = []
+        self._timers = []
+        self._setpoint_pub = self._state_pub = None
+        self.create_service(Trigger, itf.START_LANDING_SRV, self._on_start)
+        self.create_service(Trigger, itf.ABORT_SRV, self._on_abort)
+
+    # -------------------------------------------------------------- lifecycle
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        values = {f.name: self.get_parameter(f.name).value for f in fields(PlannerParams)}
+        try:
+            self.params = make_params(values)
+        except ParameterError as err:
+            self.get_logger().error(f"configure failed: {err}")
+            return TransitionCallbackReturn.FAILURE
+        self.planner = LandingPlanner(self.params)
+        self.rejected.clear()
+        self._subs = [
+            self.create_subscription(Odometry, itf.QUAD_ODOM, self._on_odom, itf.SENSOR_QOS),
+            self.create_subscription(Range, itf.QUAD_RANGE, self._on_range, itf.SENSOR_QOS),
+            self.create_subscription(PointStamped, itf.ROVER_GPS, self._on_gps, itf.SENSOR_QOS),
+            self.create_subscription(Odometry, itf.LANDING_TARGET_ODOM, self._on_target, itf.COMMAND_QOS),
+            self.create_subscription(Bool, itf.LANDING_TARGET_VISIBLE, self._on_visible, itf.COMMAND_QOS),
+        ]
+        self._setpoint_pub = self.create_lifecycle_publisher(PoseStamped, itf.SETPOINT_ATT_ALT,
+                                                             itf.COMMAND_QOS)
+        self._state_pub = self.create_lifecycle_publisher(String, itf.PLANNER_STATE, itf.STATE_QOS)
+        self._pubs = [self._setpoint_pub, self._state_pub]
+        self._timers = [self.create_timer(self.params.dt_s, self._on_step, autostart=False),
+                        self.create_timer(1.0, self._publish_state, autostart=False)]
+        self.get_logger().info(f"configured: mode {self.params.schedule_mode}, {self.params.rate_hz:g} Hz")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        result = super().on_activate(state)
+        self._active = True
+        for timer in self._timers:
+            timer.reset()
+        self._publish_state()
+        return result
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        for timer in self._timers:
+            timer.cancel()
+        self.planner.reset()
+        self.planner.reason = "deactivated"
+        self._publish_state()
+        self._active = False
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._active = False
+        self._release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _release(self) -> None:
+        for timer in self._timers:
+            self.destroy_timer(timer)
+        for sub in self._subs:
+            self.destroy_subscription(sub)
+        for pub in self._pubs:
+            self.destroy_lifecycle_publisher(pub)
+        self._timers, self._subs, self._pubs = [], [], []
+        self._setpoint_pub = self._state_pub = None
+        self.planner = None
+
+    # ----------------------------------------------------------------- inputs
+    def _now_s(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _reject(self, err: InputRejected) -> None:
+        self.rejected[err.reason] += 1
+        self.get_logger().warning(f"rejected input ({err.reason}, {self.rejected[err.reason]} so far): {err}",
+                                  throttle_duration_sec=WARN_THROTTLE_S)
+
+    def _feed(self, update: str, convert, msg) -> None:
+        if self.planner is None:
+            return
+        try:
+            getattr(self.planner, update)(convert(msg))
+        except InputRejected as err:
+            self._reject(err)
+
+    def _on_odom(self, msg: Odometry) -> None:
+        self._feed("update_vehicle", conv.vehicle_from_odom, msg)
+
+    def _on_range(self, msg: Range) -> None:
+        self._feed("update_range", conv.range_from_msg, msg)
+
+    def _on_gps(self, msg: PointStamped) -> None:
+        self._feed("update_gps", conv.gps_from_msg, msg)
+
+    def _on_target(self, msg: Odometry) -> None:
+        self._feed("update_target", conv.target_from_odom, msg)
+
+    def _on_visible(self, msg: Bool) -> None:
+        if self.planner is not None:
+            self.planner.update_visibility(self._now_s(), msg.data)
+
+    # ------------------------------------------------------------------- step
+    def _on_step(self) -> None:
+        if not self._active or self.planner is None:
+            return
+        now = self.get_clock().now()
+        result = self.planner.step(now.nanoseconds * 1e-9)
+        if result.changed:
+            self.get_logger().info(f"{result.phase.value} (attempt {result.attempt}): {result.reason}")
+            self._publish_state()
+        if result.setpoint is None:
+            self.rejected["no_setpoint"] += 1
+            self.get_logger().warning(f"no setpoint published: {result.no_output_reason}",
+                                      throttle_duration_sec=WARN_THROTTLE_S)
+            return
+        self._setpoint_pub.publish(conv.setpoint_to_pose(result.setpoint, now.to_msg()))
+
+    def _publish_state(self) -> None:
+        if self._state_pub is None or self.planner is None:
+            return
+        pl = self.planner
+        self._state_pub.publish(String(data=conv.state_json(pl.phase, pl.attempt, pl.reason, self._now_s(),
+                                                            self.params.schedule_mode)))
+
+    # --------------------------------------------------------------- services
+    def _refusal(self) -> str | None:
+        if not self._active:
+            state = "unconfigured" if self.planner is None else "inactive"
+            return (f"refused: landing_planner is {state}; configure and activate it first "
+                    "(lifecycle service /landing_planner/change_state)")
+        return None
+
+    def _on_start(self, request, response):
+        return self._request(response, lambda pl: pl.request_start(self._now_s()))
+
+    def _on_abort(self, request, response):
+        return self._request(response, lambda pl: pl.request_abort(self._now_s()))
+
+    def _request(self, response, call):
+        refusal = self._refusal()
+        if refusal is not None:
+            response.success, response.message = False, refusal
+        else:
+            response.success, response.message = call(self.planner)
+            if response.success:
+                self._publish_state()
+        if response.success:
+            self.get_logger().info(response.message)
+        else:
+            self.get_logger().warning(response.message)
+        return response
+
+
+def main(args=None) -> int:
+    rclpy.init(args=args)
+    node = LandingPlannerNode()
+    code = 0
+    try:
+        if node.get_parameter("autostart").value:
+            if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+                code = 1
+                return code
+            node.trigger_activate()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

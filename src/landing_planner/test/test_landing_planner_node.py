@@ -1,0 +1,212 @@
+"""The installed landing_planner_node, driven from another node through its real services and topics."""
+
+import json
+import math
+import time
+
+import pytest
+import rclpy
+from dob_controller.core.rotations import euler_from_quat
+from geometry_msgs.msg import PoseStamped
+from lifecycle_msgs.msg import State, Transition
+from lifecycle_msgs.srv import ChangeState, GetState
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import Range
+from std_msgs.msg import Bool, String
+from std_srvs.srv import Trigger
+
+from dob_controller import interfaces as itf
+
+TIMEOUT_S = 10.0
+
+
+class Peer:
+    """The test side: lifecycle/mission clients, vehicle + tracker publishers, output subscribers."""
+
+    def __init__(self, context, executor, spin):
+        self.node = rclpy.create_node("landing_planner_test_peer", context=context)
+        executor.add_node(self.node)
+        self.executor, self.spin = executor, spin
+        n = self.node
+        self.change = n.create_client(ChangeState, "/landing_planner/change_state")
+        self.get = n.create_client(GetState, "/landing_planner/get_state")
+        self.start = n.create_client(Trigger, itf.START_LANDING_SRV)
+        self.abort = n.create_client(Trigger, itf.ABORT_SRV)
+        self.odom_pub = n.create_publisher(Odometry, itf.QUAD_ODOM, itf.SENSOR_QOS)
+        self.range_pub = n.create_publisher(Range, itf.QUAD_RANGE, itf.SENSOR_QOS)
+        self.target_pub = n.create_publisher(Odometry, itf.LANDING_TARGET_ODOM, itf.COMMAND_QOS)
+        self.visible_pub = n.create_publisher(Bool, itf.LANDING_TARGET_VISIBLE, itf.COMMAND_QOS)
+        self.setpoints, self.states = [], []
+        n.create_subscription(PoseStamped, itf.SETPOINT_ATT_ALT, self.setpoints.append, itf.COMMAND_QOS)
+        n.create_subscription(String, itf.PLANNER_STATE, lambda m: self.states.append(json.loads(m.data)),
+                              itf.STATE_QOS)
+        self.z_m = 2.0
+        self.target = None  # (rel xyz, stamp age s) or None
+        self.target_nan = False
+        self.vehicle_timer = None
+
+    def call(self, client, request):
+        assert self.spin(self.executor, client.service_is_ready, TIMEOUT_S), f"{client.srv_name} not ready"
+        future = client.call_async(request)
+        assert self.spin(self.executor, future.done, TIMEOUT_S), f"{client.srv_name} did not answer"
+        return future.result()
+
+    def transition(self, transition_id):
+        request = ChangeState.Request()
+        request.transition.id = transition_id
+        return self.call(self.change, request).success
+
+    def state_id(self):
+        return self.call(self.get, GetState.Request()).current_state.id
+
+    def trigger(self, client):
+        return self.call(client, Trigger.Request())
+
+    def start_vehicle(self):
+        """Publish odometry, range and (optionally) the tracker at 100 Hz from this node."""
+        self.vehicle_timer = self.node.create_timer(0.01, self._publish_vehicle)
+
+    def _publish_vehicle(self):
+        now = self.node.get_clock().now()
+        odom = Odometry()
+        odom.header.stamp = now.to_msg()
+        odom.header.frame_id = itf.WORLD_FRAME
+        odom.child_frame_id = itf.BODY_FRAME
+        odom.pose.pose.position.z = self.z_m
+        odom.pose.pose.orientation.w = 1.0
+        self.odom_pub.publish(odom)
+        rng = Range()
+        rng.header.stamp = now.to_msg()
+        rng.min_range, rng.max_range, rng.range = 0.05, 40.0, self.z_m - 0.2
+        self.range_pub.publish(rng)
+        if self.target is not None:
+            rel, age_s = self.target
+            est = Odometry()
+            est.header.stamp = (now - rclpy.duration.Duration(seconds=age_s)).to_msg()
+            est.header.frame_id = itf.TARGET_RELATIVE_FRAME
+            est.pose.pose.position.x, est.pose.pose.position.y, est.pose.pose.position.z = rel
+            if self.target_nan:
+                est.twist.twist.linear.x = math.nan
+            self.target_pub.publish(est)
+        self.visible_pub.publish(Bool(data=self.target is not None))
+
+    def wait_setpoints(self, count):
+        start = len(self.setpoints)
+        assert self.spin(self.executor, lambda: len(self.setpoints) >= start + count, TIMEOUT_S)
+        return self.setpoints[start:]
+
+    def wait_phase(self, phase):
+        def reached():
+            return bool(self.states) and self.states[-1]["phase"] == phase
+
+        ok = self.spin(self.executor, reached, TIMEOUT_S)
+        assert ok, f"no {phase}; states: {self.states[-5:]}"
+
+    def spin_for(self, seconds):
+        deadline = time.monotonic() + seconds
+        self.spin(self.executor, lambda: time.monotonic() > deadline, seconds + 1.0)
+
+
+@pytest.fixture
+def peer(rclpy_context, executor, spin):
+    p = Peer(rclpy_context, executor, spin)
+    yield p
+    p.node.destroy_node()
+
+
+def test_lifecycle_and_mission_through_the_real_services(start_node, peer):
+    proc = start_node("landing_planner", "landing_planner_node")
+    assert peer.state_id() == State.PRIMARY_STATE_UNCONFIGURED
+    refused = peer.trigger(peer.start)
+    assert not refused.success and "unconfigured" in refused.message and "activate" in refused.message
+
+    assert peer.transition(Transition.TRANSITION_CONFIGURE)
+    assert peer.state_id() == State.PRIMARY_STATE_INACTIVE
+    refused = peer.trigger(peer.start)
+    assert not refused.success and "inactive" in refused.message
+    peer.spin_for(0.3)
+    assert peer.setpoints == []  # nothing while inactive
+
+    peer.start_vehicle()
+    assert peer.transition(Transition.TRANSITION_ACTIVATE)
+    assert peer.state_id() == State.PRIMARY_STATE_ACTIVE
+    peer.wait_phase("IDLE")
+    first = peer.wait_setpoints(20)
+    t0 = time.monotonic()
+    batch = peer.wait_setpoints(100)
+    rate_hz = 100 / (time.monotonic() - t0)
+    assert 60.0 < rate_hz < 140.0  # 100 Hz on a shared 2-core machine
+    sp = batch[-1]
+    assert sp.header.frame_id == "map"
+    assert sp.pose.position.z == pytest.approx(2.0)  # idle: hold the current altitude
+    q = [sp.pose.orientation.x, sp.pose.orientation.y, sp.pose.orientation.z, sp.pose.orientation.w]
+    assert euler_from_quat(q) == pytest.approx([0.0, 0.0, 0.0], abs=1e-6)
+    stamps = [s.header.stamp.sec + 1e-9 * s.header.stamp.nanosec for s in first + batch]
+    assert all(b > a for a, b in zip(stamps, stamps[1:]))
+
+    # No target, no GPS: start -> search at the search altitude (4 m default).
+    reply = peer.trigger(peer.start)
+    assert reply.success, reply.message
+    peer.wait_phase("SEARCH")
+    assert peer.states[-1]["attempt"] == 1 and "search attempt 1" in peer.states[-1]["reason"]
+    assert set(peer.states[-1]) == {"phase", "attempt", "reason", "t", "mode"}
+    assert peer.wait_setpoints(5)[-1].pose.position.z == pytest.approx(4.0)
+    assert not peer.trigger(peer.start).success  # already landing
+
+    reply = peer.trigger(peer.abort)
+    assert reply.success
+    peer.wait_phase("ABORTED")
+
+    assert peer.transition(Transition.TRANSITION_DEACTIVATE)
+    peer.wait_phase("IDLE")
+    peer.spin_for(0.1)
+    count = len(peer.setpoints)
+    peer.spin_for(0.3)
+    assert len(peer.setpoints) == count  # deactivated: no more setpoints
+    assert peer.transition(Transition.TRANSITION_CLEANUP)
+    assert peer.state_id() == State.PRIMARY_STATE_UNCONFIGURED
+    assert proc.poll() is None
+
+
+def test_bad_parameter_fails_configure_naming_it(start_node, peer, tmp_path):
+    params = tmp_path / "bad.yaml"
+    params.write_text("landing_planner:\n  ros__parameters:\n    search_timeout_s: -2.0\n")
+    proc = start_node("landing_planner", "landing_planner_node", "--ros-args", "--params-file", str(params))
+    assert not peer.transition(Transition.TRANSITION_CONFIGURE)
+    assert peer.state_id() == State.PRIMARY_STATE_UNCONFIGURED
+    assert peer.spin(peer.executor, lambda: "search_timeout_s" in proc.output(), TIMEOUT_S), proc.output()
+    assert "must be > 0" in proc.output()
+
+
+def test_autostart_with_a_bad_parameter_exits_non_zero(start_node, tmp_path):
+    params = tmp_path / "bad.yaml"
+    params.write_text("landing_planner:\n  ros__parameters:\n    schedule_mode: fast\n    autostart: true\n")
+    proc = start_node("landing_planner", "landing_planner_node", "--ros-args", "--params-file", str(params))
+    deadline = time.monotonic() + TIMEOUT_S
+    while proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert proc.poll() == 1
+    assert "schedule_mode" in proc.output()
+
+
+@pytest.mark.parametrize("bad", ["nan", "stale"])
+def test_nan_or_stale_target_never_produces_a_descent(start_node, peer, repo_root, bad):
+    proc = start_node("landing_planner", "landing_planner_node", "--ros-args", "--params-file",
+                      str(repo_root / "config" / "landing_planner.yaml"), "-p", "autostart:=true",
+                      "-p", "search_altitude_m:=2.0")
+    peer.start_vehicle()
+    peer.wait_phase("IDLE")
+    # Right above the target: a good estimate would start the descent within 0.3 s.
+    peer.target = ([0.0, 0.0, -1.8], 0.04 if bad == "nan" else 0.5)
+    peer.target_nan = bad == "nan"
+    peer.wait_setpoints(10)
+    assert peer.trigger(peer.start).success
+    batch = peer.wait_setpoints(150)
+    assert min(s.pose.position.z for s in batch) >= 2.0 - 1e-9
+    assert {s["phase"] for s in peer.states} <= {"IDLE", "START", "SEARCH"}
+    if bad == "nan":
+        assert peer.spin(peer.executor, lambda: "rejected input (target_nan" in proc.output(), TIMEOUT_S)
+    # The same geometry with a good estimate does descend (the check above can fail).
+    peer.target, peer.target_nan = ([0.0, 0.0, -1.8], 0.04), False
+    peer.wait_phase("DESCEND")
+    assert peer.spin(peer.executor, lambda: peer.setpoints[-1].pose.position.z < 1.9, TIMEOUT_S)
