@@ -1,0 +1,190 @@
+"""Core types <-> ROS messages for the simulator. Pure functions, the only place that knows both."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from dob_controller.core.rotations import rotation_from_quat
+from dob_controller.interfaces import BODY_FRAME, CAMERA_OPTICAL_FRAME, WORLD_FRAME
+from geometry_msgs.msg import PointStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import CameraInfo, Image, Imu, Range
+from std_msgs.msg import String
+
+from rover_sim.core.camera import CameraParams
+from rover_sim.core.quadrotor import QuadState
+from rover_sim.core.rover import RoverState
+from rover_sim.core.sensors import ImuSample, LidarParams, StateEstimate, StateEstimateParams
+
+LIDAR_FRAME = "lidar_link"  # x along the downward beam (REP 117: Range measures along x)
+ROVER_FRAME = "rover"  # platform centre, x forward along the rover's heading, z up
+UNKNOWN = -1.0  # covariance[0] = -1: not provided (sensor_msgs convention)
+
+
+class InvalidMessage(ValueError):
+    """An input the simulator must not act on; str() says why."""
+
+
+def stamp_msg(t_ns: int) -> Time:
+    return Time(sec=int(t_ns // 1_000_000_000), nanosec=int(t_ns % 1_000_000_000))
+
+
+def stamp_ns(stamp: Time) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def clock_msg(t_ns: int) -> Clock:
+    return Clock(clock=stamp_msg(t_ns))
+
+
+def _pose_twist(msg: Odometry, p, q, v_child, w_child) -> Odometry:
+    pos, ori = msg.pose.pose.position, msg.pose.pose.orientation
+    pos.x, pos.y, pos.z = (float(c) for c in p)
+    ori.x, ori.y, ori.z, ori.w = (float(c) for c in q)
+    lin, ang = msg.twist.twist.linear, msg.twist.twist.angular
+    lin.x, lin.y, lin.z = (float(c) for c in v_child)
+    ang.x, ang.y, ang.z = (float(c) for c in w_child)
+    return msg
+
+
+def _diag6(values) -> list[float]:
+    return [float(v) for v in np.diag(values).ravel()]
+
+
+def odometry_covariances(params: StateEstimateParams) -> tuple[list[float], list[float]]:
+    """(pose, twist) 6x6 row-major diagonal covariances of the state-estimate error model."""
+    h2 = params.horizontal_drift_std_m ** 2 + params.horizontal_noise_std_m ** 2
+    v2 = params.vertical_drift_std_m ** 2 + params.vertical_noise_std_m ** 2
+    a2 = math.radians(params.attitude_noise_std_deg) ** 2
+    r2 = params.rate_noise_std_radps ** 2 + params.rate_bias_std_radps ** 2
+    return _diag6([h2, h2, v2, a2, a2, a2]), _diag6([params.velocity_noise_std_mps ** 2] * 3 + [r2] * 3)
+
+
+def odometry_msg(t_ns: int, est: StateEstimate, params: StateEstimateParams,
+                 msg: Odometry | None = None) -> Odometry:
+    """/quad/odom: pose in map (ENU), twist in base_link (FLU), with the model's error variances.
+
+    Pass ``msg`` (a message this function filled before) to refill it in place:
+    building a fresh Odometry costs more than the whole physics step.
+    """
+    if msg is None:
+        msg = Odometry()
+        msg.header.frame_id = WORLD_FRAME
+        msg.child_frame_id = BODY_FRAME
+        msg.pose.covariance, msg.twist.covariance = odometry_covariances(params)
+    msg.header.stamp = stamp_msg(t_ns)
+    return _pose_twist(msg, est.p_W_m, est.q_WB_xyzw, est.v_B_mps, est.w_B_radps)
+
+
+def truth_odometry_msg(t_ns: int, s: QuadState) -> Odometry:
+    """/sim/quad/ground_truth: same conventions as /quad/odom, no errors."""
+    msg = Odometry()
+    msg.header.stamp = stamp_msg(t_ns)
+    msg.header.frame_id = WORLD_FRAME
+    msg.child_frame_id = BODY_FRAME
+    v_B = rotation_from_quat(s.q_WB_xyzw).T @ s.v_W_mps
+    return _pose_twist(msg, s.p_W_m, s.q_WB_xyzw, v_B, s.w_B_radps)
+
+
+def rover_truth_msg(t_ns: int, r: RoverState, platform_center_W_m: np.ndarray) -> Odometry:
+    """/sim/rover/ground_truth: the platform centre (beacon) in map, twist in the rover frame."""
+    msg = Odometry()
+    msg.header.stamp = stamp_msg(t_ns)
+    msg.header.frame_id = WORLD_FRAME
+    msg.child_frame_id = ROVER_FRAME
+    half = 0.5 * r.heading_rad
+    q = (0.0, 0.0, math.sin(half), math.cos(half))
+    # The platform centre moves at v forward plus yaw_rate x offset (sideways in the rover frame).
+    offset = math.hypot(platform_center_W_m[0] - r.x_m, platform_center_W_m[1] - r.y_m)
+    return _pose_twist(msg, platform_center_W_m, q, (r.speed_mps, r.yaw_rate_radps * offset, 0.0),
+                       (0.0, 0.0, r.yaw_rate_radps))
+
+
+def _diag3(std: float) -> list[float]:
+    v = float(std) ** 2
+    return [v, 0.0, 0.0, 0.0, v, 0.0, 0.0, 0.0, v]
+
+
+def imu_msg(t_ns: int, imu: ImuSample, est_params: StateEstimateParams, accel_std: float,
+            gyro_std: float, msg: Imu | None = None) -> Imu:
+    """/quad/imu (body FLU); ``msg`` to refill a message in place, as for :func:`odometry_msg`."""
+    if msg is None:
+        msg = Imu()
+        msg.header.frame_id = BODY_FRAME
+        msg.orientation_covariance = _diag3(math.radians(est_params.attitude_noise_std_deg))
+        msg.angular_velocity_covariance = _diag3(gyro_std)
+        msg.linear_acceleration_covariance = _diag3(accel_std)
+    msg.header.stamp = stamp_msg(t_ns)
+    o = msg.orientation
+    o.x, o.y, o.z, o.w = (float(c) for c in imu.q_WB_xyzw)
+    w = msg.angular_velocity
+    w.x, w.y, w.z = (float(c) for c in imu.gyro_B_radps)
+    a = msg.linear_acceleration
+    a.x, a.y, a.z = (float(c) for c in imu.accel_B_mps2)
+    return msg
+
+
+def range_msg(t_ns: int, range_m: float, params: LidarParams) -> Range:
+    msg = Range()
+    msg.header.stamp = stamp_msg(t_ns)
+    msg.header.frame_id = LIDAR_FRAME
+    msg.radiation_type = Range.INFRARED
+    msg.field_of_view = float(params.field_of_view_rad)
+    msg.min_range = float(params.min_range_m)
+    msg.max_range = float(params.max_range_m)
+    msg.range = float(range_m)
+    return msg
+
+
+def image_msg(t_ns: int, image: np.ndarray) -> Image:
+    msg = Image()
+    msg.header.stamp = stamp_msg(t_ns)
+    msg.header.frame_id = CAMERA_OPTICAL_FRAME
+    msg.height, msg.width = (int(n) for n in image.shape)
+    msg.encoding = "mono8"
+    msg.is_bigendian = 0
+    msg.step = int(image.shape[1])
+    msg.data = image.tobytes()
+    return msg
+
+
+def camera_info_msg(t_ns: int, p: CameraParams) -> CameraInfo:
+    msg = CameraInfo()
+    msg.header.stamp = stamp_msg(t_ns)
+    msg.header.frame_id = CAMERA_OPTICAL_FRAME
+    msg.width, msg.height = int(p.width_px), int(p.height_px)
+    msg.distortion_model = "plumb_bob"
+    msg.d = [0.0] * 5
+    msg.k = [float(v) for v in p.camera_matrix().ravel()]
+    msg.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    msg.p = [p.fx_px, 0.0, p.cx_px, 0.0, 0.0, p.fy_px, p.cy_px, 0.0, 0.0, 0.0, 1.0, 0.0]
+    return msg
+
+
+def point_msg(t_ns: int, p_W_m: np.ndarray) -> PointStamped:
+    msg = PointStamped()
+    msg.header.stamp = stamp_msg(t_ns)
+    msg.header.frame_id = WORLD_FRAME
+    msg.point.x, msg.point.y, msg.point.z = (float(c) for c in p_W_m)
+    return msg
+
+
+def wrench_from_msg(msg: WrenchStamped) -> np.ndarray:
+    """u = [u1 N, u2, u3, u4 N m] of /quad/wrench_cmd; raises InvalidMessage on a bad one."""
+    if msg.header.frame_id not in (BODY_FRAME, ""):
+        raise InvalidMessage(f"wrench frame_id '{msg.header.frame_id}' is not '{BODY_FRAME}'")
+    w = msg.wrench
+    u = np.array([w.force.z, w.torque.x, w.torque.y, w.torque.z], dtype=float)
+    if not np.all(np.isfinite(u)) or not all(math.isfinite(c) for c in (w.force.x, w.force.y)):
+        raise InvalidMessage("wrench holds NaN/inf")
+    if abs(w.force.x) > 1e-9 or abs(w.force.y) > 1e-9:
+        raise InvalidMessage("wrench has force.x/y: a quadrotor only makes force along body z")
+    return u
+
+
+def events_msg(summary: dict) -> String:
+    return String(data=json.dumps(summary, sort_keys=True))

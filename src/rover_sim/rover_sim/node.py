@@ -1,0 +1,350 @@
+"""rover_sim_node: the simulated vehicle, rover and sensors on ROS topics.
+
+Thin wrapper over rover_sim.core.sim.Simulation: parameters in, messages
+out, the lockstep barrier and the real-time timer. No physics here.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+
+import numpy as np
+import rclpy
+from dob_controller.core.validation import ParameterError
+from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import CameraInfo, Image, Imu, Range
+from std_msgs.msg import Bool, String
+
+from dob_controller import interfaces as itf
+from rover_sim import conversions as conv
+from rover_sim.core.sim import SimParams, Simulation
+from rover_sim.params import DOCS, NodeParams, build, defaults
+
+SIM_EVENTS = "/sim/events"  # std_msgs/String, JSON, STATE_QOS
+_NO_EVENTS = PublisherEventCallbacks(use_default_callbacks=False)
+SERVICE_EVERY_STEPS = 100  # lockstep: let the executor run the node's other entities this often
+
+
+class _SubscriptionWaiter:
+    """Wait on just the barrier subscriptions and run their callbacks, without the executor.
+
+    ``executor.spin_once`` rebuilds a wait set over every entity of the node
+    (parameter services, timers, event handlers) each call, ~0.2 ms here,
+    which alone would cap lockstep near real time. A wait set of the three
+    barrier subscriptions, reused, takes ~15 us per message. Uses rclpy's
+    implementation module (pinned rclpy 7.1.6); falls back to the executor
+    if that is unavailable.
+    """
+
+    def __init__(self, node: Node, subs: list):
+        self._subs = [s for s in subs if s is not None]
+        try:
+            from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+            self._ws = _rclpy.WaitSet(len(self._subs), 0, 0, 0, 0, 0, node.context.handle)
+        except (ImportError, AttributeError, TypeError):  # pragma: no cover - other rclpy versions
+            self._ws = None
+
+    def wait(self, executor, timeout_s: float) -> None:
+        if self._ws is None:
+            executor.spin_once(timeout_sec=timeout_s)
+            return
+        ws = self._ws
+        ws.clear_entities()
+        for sub in self._subs:
+            ws.add_subscription(sub.handle)
+        ws.wait(int(timeout_s * 1e9))
+        for sub in self._subs:
+            while True:
+                taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                if taken is None:
+                    break
+                sub.callback(taken[0])
+
+
+class _Barrier:
+    """Latest stamp received on one topic the lockstep waits for."""
+
+    def __init__(self, name: str):
+        self.name = name
+        self.stamp_ns = -1
+        self.sub = None
+
+    def present(self) -> bool:
+        return self.sub is not None and self.sub.get_publisher_count() > 0
+
+
+class RoverSimNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("rover_sim", **kwargs)
+        for name, value in defaults().items():
+            self.declare_parameter(name, list(value) if isinstance(value, tuple) else value,
+                                   ParameterDescriptor(description=DOCS[name]))
+        values = {name: self.get_parameter(name).value for name in defaults()}
+        # Raises ParameterError naming the parameter; main() reports it and exits non-zero.
+        self.node_params: NodeParams = build(NodeParams(), values)
+        self.sim_params: SimParams = build(SimParams(), values)
+        self.sim = Simulation(self.sim_params)
+        self._dt_ns = self.sim_params.dt_ns
+        self._lockstep = self.node_params.mode == "lockstep"
+        self._every_setpoint = max(1, round(self.sim_params.plant.control_rate_hz
+                                            / self.node_params.setpoint_rate_hz))
+
+        # Publishers without QoS-event handlers: each handler is one more waitable the
+        # executor rebuilds its wait set from on every spin_once (measured: it doubled
+        # the lockstep step time). QoS mismatches still show on the subscribers' side.
+        def pub(msg_type, topic, qos=itf.SENSOR_QOS):
+            return self.create_publisher(msg_type, topic, qos, event_callbacks=_NO_EVENTS)
+
+        self._pub_odom = pub(Odometry, itf.QUAD_ODOM)
+        self._pub_imu = pub(Imu, itf.QUAD_IMU)
+        self._pub_range = pub(Range, itf.QUAD_RANGE)
+        self._pub_image = pub(Image, itf.CAMERA_IMAGE)
+        self._pub_info = pub(CameraInfo, itf.CAMERA_INFO)
+        self._pub_gps = pub(PointStamped, itf.ROVER_GPS)
+        self._pub_truth = pub(Odometry, itf.SIM_QUAD_TRUTH)
+        self._pub_rover = pub(Odometry, itf.SIM_ROVER_TRUTH)
+        self._pub_clock = pub(ClockMsg, itf.CLOCK) if self._lockstep else None
+        self._pub_events = pub(String, SIM_EVENTS, itf.STATE_QOS)
+
+        self._u = np.zeros(4)
+        self._odom_msg = self._imu_msg = None
+        self.rejected: dict[str, int] = {}
+        self.lockstep_timeouts: dict[str, int] = {b: 0 for b in ("visible", "setpoint", "wrench")}
+        self._barriers = {b: _Barrier(b) for b in ("visible", "setpoint", "wrench")}
+        self._barriers["wrench"].sub = self.create_subscription(
+            WrenchStamped, itf.WRENCH_CMD, self._on_wrench, itf.COMMAND_QOS)
+        if self._lockstep:
+            active = self.node_params.lockstep_barriers
+            if "visible" in active:
+                self._barriers["visible"].sub = self.create_subscription(
+                    Bool, itf.LANDING_TARGET_VISIBLE, self._stamp_cb("visible"), itf.COMMAND_QOS)
+            if "setpoint" in active:
+                self._barriers["setpoint"].sub = self.create_subscription(
+                    PoseStamped, itf.SETPOINT_ATT_ALT, self._stamp_cb("setpoint"), itf.COMMAND_QOS)
+        self._waiter = _SubscriptionWaiter(self, [b.sub for b in self._barriers.values()])
+        self._info = conv.camera_info_msg(0, self.sim_params.camera)
+        self._stamp_offset_ns = 0 if self._lockstep else self.get_clock().now().nanoseconds
+        self._events_dirty = True
+        self._last_events_wall = -math.inf
+        self.finished = False
+        self._wall_start: float | None = None
+        self._publish_events()
+        if not self._lockstep:
+            self._wall0 = self._wall_start = time.monotonic()
+            self.create_timer(self._dt_ns * 1e-9, self._on_realtime_tick,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(
+            f"rover_sim: {self.node_params.mode} at {self.sim_params.plant.control_rate_hz:.0f} Hz, "
+            f"seed {self.sim_params.seed}, rover {self.sim_params.rover.speed_mps} m/s")
+
+    # -- inputs -------------------------------------------------------------------------
+    def _reject(self, what: str, message: str) -> None:
+        self.rejected[what] = self.rejected.get(what, 0) + 1
+        self.get_logger().warning(f"rejected {what} ({self.rejected[what]} so far): {message}",
+                                  throttle_duration_sec=2.0)
+
+    def _on_wrench(self, msg: WrenchStamped) -> None:
+        try:
+            u = conv.wrench_from_msg(msg)
+        except conv.InvalidMessage as exc:
+            self._reject("wrench", str(exc))
+            return
+        self._u = u
+        self._barriers["wrench"].stamp_ns = max(self._barriers["wrench"].stamp_ns,
+                                                conv.stamp_ns(msg.header.stamp))
+
+    def _stamp_cb(self, name: str):
+        barrier = self._barriers[name]
+
+        def cb(msg) -> None:
+            barrier.stamp_ns = max(barrier.stamp_ns, conv.stamp_ns(msg.header.stamp))
+        return cb
+
+    # -- outputs ------------------------------------------------------------------------
+    def _stamp(self, t_ns: int) -> int:
+        return t_ns + self._stamp_offset_ns
+
+    def _summary(self) -> dict:
+        sim = self.sim
+        land = sim.landing
+        crash = sim.crash
+        return {
+            "t_s": sim.t_s,
+            "touchdown": land.as_dict() if land is not None else None,
+            "touchdowns": [t.as_dict() for t in sim.touchdowns],
+            "crash": None if crash is None else {"t_s": crash.t_s, "reason": crash.reason,
+                                                  "surface": crash.surface},
+            "lockstep_timeouts": sum(self.lockstep_timeouts.values()),
+            "lockstep_timeouts_by_barrier": dict(self.lockstep_timeouts),
+            "rejected_inputs": dict(self.rejected),
+            "finished": self.finished,
+            "wall_time_s": self._wall_elapsed(),
+            "realtime_factor": sim.t_s / self._wall_elapsed() if self._wall_elapsed() > 0 else None,
+        }
+
+    def _wall_elapsed(self) -> float:
+        """Wall time since the first step (lockstep: after the start-up wait)."""
+        return 0.0 if self._wall_start is None else time.monotonic() - self._wall_start
+
+    def _publish_events(self, force: bool = True) -> None:
+        now = time.monotonic()
+        if force or (self._events_dirty and now - self._last_events_wall > 1.0):
+            self._pub_events.publish(conv.events_msg(self._summary()))
+            self._events_dirty = False
+            self._last_events_wall = now
+
+    def _publish_camera(self, frames) -> list[int]:
+        stamps = []
+        for stamp, frame in frames:
+            s = self._stamp(stamp)
+            self._pub_image.publish(conv.image_msg(s, frame.image))
+            self._info.header.stamp = conv.stamp_msg(s)
+            self._pub_info.publish(self._info)
+            stamps.append(s)
+        return stamps
+
+    def _publish_state(self, m) -> None:
+        p = self.sim_params
+        t = self._stamp(m.stamp_ns)
+        # Refilled in place (publish serialises immediately): a fresh message per step costs
+        # more than the physics.
+        self._odom_msg = conv.odometry_msg(t, m.estimate, p.estimate, self._odom_msg)
+        self._pub_odom.publish(self._odom_msg)
+        self._imu_msg = conv.imu_msg(t, m.imu, p.estimate, p.imu.accel_noise_std_mps2,
+                                     p.imu.gyro_noise_std_radps, self._imu_msg)
+        self._pub_imu.publish(self._imu_msg)
+
+    def _publish_slow(self, m) -> None:
+        p = self.sim_params
+        for stamp, r in m.range_m:
+            self._pub_range.publish(conv.range_msg(self._stamp(stamp), r, p.lidar))
+        for stamp, g in m.rover_gps:
+            self._pub_gps.publish(conv.point_msg(self._stamp(stamp), g))
+        if m.truth_due and self.node_params.publish_ground_truth:
+            t = self._stamp(m.stamp_ns)
+            self._pub_truth.publish(conv.truth_odometry_msg(t, self.sim.truth))
+            self._pub_rover.publish(conv.rover_truth_msg(t, self.sim.rover_state,
+                                                         self.sim.rover.platform_center_W_m()))
+
+    def _advance(self) -> None:
+        was_crashed = self.sim.crash is not None
+        new = self.sim.step(self._u)
+        if new or (self.sim.crash is not None and not was_crashed):
+            for td in new:
+                self.get_logger().info(f"touchdown: {json.dumps(td.as_dict())}")
+            self._publish_events()
+        d = self.node_params.duration_s
+        if d > 0.0 and self.sim.t_s >= d - 1e-9:
+            self.finished = True
+            self._publish_events()
+
+    # -- lockstep -------------------------------------------------------------------------
+    def _wait(self, executor, name: str, stamp_ns: int) -> None:
+        barrier = self._barriers[name]
+        if name not in self.node_params.lockstep_barriers or not barrier.present():
+            return
+        deadline = time.monotonic() + self.node_params.lockstep_timeout_s
+        while barrier.stamp_ns < stamp_ns:
+            left = deadline - time.monotonic()
+            if left <= 0.0:
+                self.lockstep_timeouts[name] += 1
+                self._events_dirty = True
+                self.get_logger().warning(
+                    f"lockstep: no {name} stamped {stamp_ns * 1e-9:.4f} s within "
+                    f"{self.node_params.lockstep_timeout_s} s ({self.lockstep_timeouts[name]} timeouts); "
+                    "going on with the last command", throttle_duration_sec=2.0)
+                return
+            self._waiter.wait(executor, left)
+
+    def wait_for_peers(self, executor) -> bool:
+        """Before the first lockstep step: publishers of lockstep_wait_for, and our odom matched."""
+        wanted = [b for b in self.node_params.lockstep_wait_for if b in self.node_params.lockstep_barriers]
+        deadline = time.monotonic() + self.node_params.lockstep_startup_timeout_s
+
+        def ready() -> bool:
+            if not all(self._barriers[b].present() for b in wanted):
+                return False
+            return "wrench" not in wanted or self._pub_odom.get_subscription_count() > 0
+
+        while not ready() and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        if not ready():
+            self.get_logger().warning(f"lockstep: starting without publishers for {wanted} "
+                                      f"after {self.node_params.lockstep_startup_timeout_s} s")
+            return False
+        return True
+
+    def lockstep_step(self, executor) -> None:
+        if self._wall_start is None:
+            self._wall_start = time.monotonic()
+        m_clock = self.sim.t_ns
+        self._pub_clock.publish(conv.clock_msg(m_clock))
+        m = self.sim.sense()
+        for stamp in self._publish_camera(m.camera):
+            self._wait(executor, "visible", stamp)
+        if self.sim.k % self._every_setpoint == 0:
+            self._wait(executor, "setpoint", m.stamp_ns)
+        self._publish_state(m)
+        self._publish_slow(m)
+        self._wait(executor, "wrench", m.stamp_ns)
+        self._advance()
+        self._publish_events(force=False)
+
+    # -- real time -----------------------------------------------------------------------
+    def _on_realtime_tick(self) -> None:
+        due = int((time.monotonic() - self._wall0) * 1e9) // self._dt_ns
+        n = min(due - self.sim.k, self.node_params.realtime_max_catchup_steps)
+        for _ in range(max(0, n)):
+            if self.finished:
+                return
+            m = self.sim.sense()
+            self._publish_camera(m.camera)
+            self._publish_state(m)
+            self._publish_slow(m)
+            self._advance()
+        self._publish_events(force=False)
+
+
+def main(args=None) -> int:
+    rclpy.init(args=args)
+    try:
+        node = RoverSimNode()
+    except ParameterError as exc:
+        rclpy.logging.get_logger("rover_sim").error(f"invalid parameter '{exc.name}': {exc}")
+        rclpy.try_shutdown()
+        return 2
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        if node.node_params.mode == "lockstep":
+            node.wait_for_peers(executor)
+            while rclpy.ok() and not node.finished:
+                node.lockstep_step(executor)
+                if node.sim.k % SERVICE_EVERY_STEPS == 0:  # parameter services, graph events
+                    executor.spin_once(timeout_sec=0.0)
+            # let the final /sim/events reach late subscribers (transient local) before exiting
+        else:
+            while rclpy.ok() and not node.finished:
+                executor.spin_once(timeout_sec=0.1)
+        node.get_logger().info(f"finished at t = {node.sim.t_s:.3f} s: {json.dumps(node._summary())}")
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,229 @@
+"""The simulator's ROS parameters: names, defaults and descriptions from the core dataclasses.
+
+Every field of :class:`SimParams` (recursively, dotted: ``camera.latency_s``,
+``plant.vehicle.mass_kg``) and of :class:`NodeParams` is one ROS parameter;
+the default is the dataclass default, the description comes from
+:data:`DOCS` (a test checks every parameter has one). Building goes back
+through the dataclasses, so their ``__post_init__`` is the single validation
+and a ParameterError names the dotted ROS parameter. No rclpy here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+from dob_controller.core.validation import ParameterError, require_non_negative, require_positive
+
+from rover_sim.core.sim import SimParams
+
+BARRIERS = ("visible", "setpoint", "wrench")
+
+
+@dataclass(frozen=True)
+class NodeParams:
+    mode: str = "lockstep"  # 'lockstep' or 'realtime'
+    lockstep_barriers: tuple[str, ...] = BARRIERS
+    lockstep_timeout_s: float = 0.5
+    lockstep_startup_timeout_s: float = 10.0
+    lockstep_wait_for: tuple[str, ...] = ("wrench",)
+    setpoint_rate_hz: float = 100.0
+    duration_s: float = 0.0
+    publish_ground_truth: bool = True
+    realtime_max_catchup_steps: int = 40
+
+    def __post_init__(self):
+        if self.mode not in ("lockstep", "realtime"):
+            raise ParameterError("mode", f"must be 'lockstep' or 'realtime', got {self.mode!r}")
+        for name in ("lockstep_barriers", "lockstep_wait_for"):
+            bad = [b for b in getattr(self, name) if b not in BARRIERS]
+            if bad:
+                raise ParameterError(name, f"unknown barrier(s) {bad}; known: {list(BARRIERS)}")
+        require_positive("lockstep_timeout_s", self.lockstep_timeout_s)
+        require_non_negative("lockstep_startup_timeout_s", self.lockstep_startup_timeout_s)
+        require_positive("setpoint_rate_hz", self.setpoint_rate_hz)
+        require_non_negative("duration_s", self.duration_s)
+        require_positive("realtime_max_catchup_steps", self.realtime_max_catchup_steps)
+
+
+DOCS = {
+    # node
+    "mode": "'lockstep': publish /clock and advance one step per received command (barriers); "
+            "'realtime': step on a wall-clock timer with the latest command",
+    "lockstep_barriers": "which outputs lockstep waits for: 'visible' (tracker, per image), "
+                         "'setpoint' (planner, at setpoint_rate_hz), 'wrench' (controller, every step); "
+                         "a barrier whose topic has no publisher is skipped",
+    "lockstep_timeout_s": "wall-clock wait per barrier before the step goes on (counted, reported)",
+    "lockstep_startup_timeout_s": "wall-clock wait before the first step for publishers of lockstep_wait_for",
+    "lockstep_wait_for": "barrier topics that must have a publisher before the first step",
+    "setpoint_rate_hz": "rate of the planner's /setpoint/attitude_altitude the 'setpoint' barrier expects",
+    "duration_s": "stop after this much simulated time and exit 0 (0 = run until Ctrl-C)",
+    "publish_ground_truth": "publish /sim/quad/ground_truth and /sim/rover/ground_truth",
+    "realtime_max_catchup_steps": "realtime mode: most steps one timer tick runs to catch up the wall clock",
+    # scenario
+    "seed": "seed of every random draw (sensor noise, rover path, wind, eq. (28) noise)",
+    "initial_x_m": "vehicle start position, map x (east)",
+    "initial_y_m": "vehicle start position, map y (north)",
+    "initial_z_m": "vehicle start height; 0 = standing on the ground (or on the platform under it)",
+    "initial_yaw_deg": "vehicle start yaw from east, counter-clockwise",
+    "truth_rate_hz": "rate of the ground-truth topics",
+    # plant
+    "plant.vehicle.mass_kg": "vehicle mass (Table 2)",
+    "plant.vehicle.inertia_x_kgm2": "J_x (Table 2)",
+    "plant.vehicle.inertia_y_kgm2": "J_y (Table 2)",
+    "plant.vehicle.inertia_z_kgm2": "J_z (Table 2)",
+    "plant.vehicle.arm_length_m": "L, rotor arm length (Table 2)",
+    "plant.vehicle.force_to_torque_m": "c_d, yaw torque per unit rotor force (eq. (1))",
+    "plant.vehicle.motor_force_min_n": "lowest rotor force (idle)",
+    "plant.vehicle.motor_force_max_n": "highest rotor force",
+    "plant.motor_time_constant_s": "first-order rotor force lag",
+    "plant.linear_drag_per_s": "linear drag coefficient: a = -k (v - v_wind)",
+    "plant.physics_rate_hz": "RK4 rate; a whole multiple of plant.control_rate_hz",
+    "plant.control_rate_hz": "control/step rate: one wrench per step, /quad/odom and /quad/imu rate",
+    "plant.crash_speed_mps": "touchdown vertical speed above which the landing gear fails (crash)",
+    "plant.tip_over_tilt_deg": "touchdown tilt above which the vehicle tips over (crash)",
+    "plant.crash_slip_speed_mps": "touchdown horizontal speed relative to the surface that tips it over",
+    "plant.side_impact_depth_m": "below a raised surface's top by more than this at contact = hit its side",
+    # rover
+    "rover.wheelbase_m": "L_r of eq. (5) (Table 4)",
+    "rover.speed_mps": "mean rover speed (paper: close to 2 m/s)",
+    "rover.speed_variation_mps": "amplitude of the sinusoidal speed variation",
+    "rover.speed_period_s": "period of the speed variation",
+    "rover.leg_length_min_m": "shortest straight leg of the path",
+    "rover.leg_length_max_m": "longest straight leg of the path",
+    "rover.turn_angle_min_deg": "smallest heading change of a turn between legs",
+    "rover.turn_angle_max_deg": "largest heading change of a turn between legs",
+    "rover.turn_steering_deg": "steering angle delta_r held during turns (radius L_r / tan(delta_r))",
+    "rover.max_steering_deg": "steering limit (bounds rover.turn_steering_deg)",
+    "rover.platform_length_m": "platform length along the heading (Table 4)",
+    "rover.platform_width_m": "platform width (Table 4)",
+    "rover.platform_height_m": "platform top height (Table 4)",
+    "rover.platform_offset_x_m": "platform centre ahead of the rear-axle midpoint",
+    "rover.initial_x_m": "rover start (rear-axle midpoint), map x",
+    "rover.initial_y_m": "rover start (rear-axle midpoint), map y",
+    "rover.initial_heading_deg": "rover start heading from east, counter-clockwise",
+    "rover.straight_only": "drive one endless straight line (no turns)",
+    # wind and eq. (28)
+    "wind.enabled": "apply wind (mean + Gauss-Markov turbulence + (1 - cos) gusts) through the drag",
+    "wind.mean_speed_mps": "mean wind speed",
+    "wind.mean_direction_deg": "direction the mean wind blows towards, from east, counter-clockwise",
+    "wind.turbulence_std_mps": "turbulence standard deviation per axis",
+    "wind.turbulence_time_constant_s": "turbulence correlation time",
+    "wind.gust_rate_per_s": "mean number of discrete gusts per second",
+    "wind.gust_peak_mps": "peak speed of a discrete gust",
+    "wind.gust_duration_s": "duration of a discrete gust",
+    "paper_disturbance.enabled": "apply eq. (28) (accelerations on z, roll, pitch, yaw)",
+    "paper_disturbance.noise_std_z_mps2": "std of eq. (28)'s white noise on the altitude channel",
+    "paper_disturbance.noise_std_att_radps2": "std of eq. (28)'s white noise on each attitude channel",
+    # sensors
+    "imu.rate_hz": "IMU rate (must equal plant.control_rate_hz)",
+    "imu.accel_noise_std_mps2": "accelerometer white noise per sample",
+    "imu.accel_bias_std_mps2": "accelerometer turn-on bias std (drawn once per run)",
+    "imu.gyro_noise_std_radps": "gyro white noise per sample",
+    "imu.gyro_bias_std_radps": "gyro turn-on bias std (drawn once per run)",
+    "estimate.horizontal_drift_std_m": "/quad/odom horizontal position error: slow GPS-grade wander std",
+    "estimate.horizontal_drift_time_constant_s": "correlation time of the horizontal wander",
+    "estimate.horizontal_noise_std_m": "/quad/odom horizontal position white noise",
+    "estimate.vertical_drift_std_m": "/quad/odom height error: slow drift std (baro/lidar-fused)",
+    "estimate.vertical_drift_time_constant_s": "correlation time of the height drift",
+    "estimate.vertical_noise_std_m": "/quad/odom height white noise",
+    "estimate.velocity_noise_std_mps": "/quad/odom velocity error std",
+    "estimate.velocity_noise_time_constant_s": "correlation time of the velocity error (0 = white)",
+    "estimate.attitude_noise_std_deg": "/quad/odom (and /quad/imu orientation) attitude error std per axis",
+    "estimate.attitude_noise_time_constant_s": "correlation time of the attitude error (0 = white)",
+    "estimate.rate_noise_std_radps": "/quad/odom body-rate white noise",
+    "estimate.rate_bias_std_radps": "/quad/odom residual body-rate bias std (drawn once)",
+    "lidar.rate_hz": "/quad/range rate",
+    "lidar.noise_std_m": "range white noise",
+    "lidar.min_range_m": "readings below are reported as this value",
+    "lidar.max_range_m": "beyond this the reading is +inf (no return)",
+    "lidar.latency_s": "measurement to delivery delay (whole steps)",
+    "lidar.field_of_view_rad": "beam divergence reported in the Range message",
+    "camera.rate_hz": "image rate",
+    "camera.width_px": "image width",
+    "camera.height_px": "image height",
+    "camera.fx_px": "focal length x (160 / tan(30 deg))",
+    "camera.fy_px": "focal length y (100 / tan(17.5 deg))",
+    "camera.cx_px": "principal point x",
+    "camera.cy_px": "principal point y",
+    "camera.latency_s": "exposure to delivery delay (whole steps); header.stamp = exposure time",
+    "camera.mount_offset_B_m": "camera position in base_link (FLU)",
+    "camera.mount_R_BC": "camera_optical -> base_link rotation, row-major 3x3 (default: looking down, "
+                         "image x = -y_B, image y = -x_B)",
+    "camera.beacon_radius_m": "radius of the beacon's emitting area (sets the blob size close up)",
+    "camera.beacon_flux_dn_at_1m": "total blob signal at 1 m (DN px^2), falls off with 1/d^2",
+    "camera.blob_min_sigma_px": "optics blur: smallest blob standard deviation",
+    "camera.background_dn": "background level",
+    "camera.noise_std_dn": "read noise std",
+    "camera.noise_bank_frames": "number of pre-drawn noise frames",
+    "camera.distractor_count": "number of distractor IR sources on the ground",
+    "camera.distractor_area_m": "side of the square around the origin the distractors are scattered in",
+    "camera.distractor_flux_dn_at_1m": "total signal of a distractor at 1 m (DN px^2)",
+    "rover_gps.rate_hz": "/rover/gps rate",
+    "rover_gps.drift_std_m": "horizontal slow-wander std",
+    "rover_gps.drift_time_constant_s": "correlation time of the wander",
+    "rover_gps.noise_std_m": "horizontal white noise",
+    "rover_gps.vertical_noise_std_m": "vertical white noise",
+    "rover_gps.latency_s": "measurement to delivery delay (whole steps)",
+}
+
+
+def flatten(obj, prefix: str = "") -> dict:
+    """Dotted name -> value of every leaf field of a (nested) dataclass instance."""
+    out = {}
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        if dataclasses.is_dataclass(v):
+            out.update(flatten(v, prefix + f.name + "."))
+        else:
+            out[prefix + f.name] = v
+    return out
+
+
+def _coerce(default, value, name: str):
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ParameterError(name, f"must be true/false, got {value!r}")
+        return value
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or value != int(value):
+            raise ParameterError(name, f"must be an integer, got {value!r}")
+        return int(value)
+    if isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParameterError(name, f"must be a number, got {value!r}")
+        return float(value)
+    if isinstance(default, tuple):
+        if isinstance(value, str) or not hasattr(value, "__len__"):
+            raise ParameterError(name, f"must be a list, got {value!r}")
+        return tuple(value)
+    if isinstance(default, str):
+        return str(value)
+    return value
+
+
+def build(default, values: dict, prefix: str = ""):
+    """A copy of ``default`` with the dotted ``values`` applied; validation errors name the parameter."""
+    kwargs = {}
+    for f in dataclasses.fields(default):
+        name = prefix + f.name
+        v = getattr(default, f.name)
+        if dataclasses.is_dataclass(v):
+            kwargs[f.name] = build(v, values, name + ".")
+        elif name in values:
+            kwargs[f.name] = _coerce(v, values[name], name)
+    try:
+        return dataclasses.replace(default, **kwargs)
+    except ParameterError as exc:
+        if exc.name.startswith(prefix) or "." in exc.name:
+            raise
+        raise ParameterError(prefix + exc.name, str(exc).split(": ", 1)[-1]) from None
+    except TypeError as exc:
+        raise ParameterError(prefix.rstrip(".") or "parameters", str(exc)) from None
+
+
+def defaults() -> dict:
+    """Every ROS parameter of the node with its default."""
+    out = flatten(NodeParams())
+    out.update(flatten(SimParams()))
+    return out
