@@ -202,6 +202,9 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         logs[name] = run(name, seed=args.seed)
         results[name] = metrics(logs[name])
+        if name == "pid":  # no observer: its d_hat is identically zero
+            for key in ("observer_mean_rel_error", "observer_delay_s", "observer_rel_error_per_channel"):
+                results[name][key] = None
         results[name]["wall_time_s"] = time.perf_counter() - t0
     results["dob_over_pid_attitude_rms"] = (
         results["dob"]["attitude_rms_error_deg"] / results["pid"]["attitude_rms_error_deg"])
@@ -238,7 +241,9 @@ def print_table(results: dict) -> None:
     for k in keys:
         goal = PAPER_GOALS.get(k)
         goal_s = f"{goal[0]} {goal[1]}" if goal else ""
-        print(f"| {k:<26} | {goal_s:>10} | {results['dob'][k]:>9.4f} | {results['pid'][k]:>9.4f} |")
+        cells = [f"{results[c][k]:>9.4f}" if results[c][k] is not None else f"{'n/a':>9}"
+                 for c in ("dob", "pid")]
+        print(f"| {k:<26} | {goal_s:>10} | {cells[0]} | {cells[1]} |")
     print(f"dob_over_pid_attitude_rms = {results['dob_over_pid_attitude_rms']:.4f}")
 
 

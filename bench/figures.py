@@ -56,9 +56,13 @@ def paper_figures(logs: dict, folder: Path) -> list[Path]:
         ax.plot(log.t, log.d_hat[:, i], color="tab:blue", lw=1.0, label="d_hat (DOB)")
         ax.set_ylabel(D_LABELS[i])
         ax.grid(alpha=0.3)
+        # The take-off transient (ground contact, eq. (29)'s setpoint step at
+        # t = 5 s) reaches 100x the sinusoids; keep the axis on the sinusoids.
+        span = 2.0 * np.max(np.abs(log.d_sin[:, i]))
+        ax.set_ylim(-span, span)
     axes[0].legend(loc="upper right")
     axes[-1].set_xlabel("t [s]")
-    fig.suptitle("Fig. 8: disturbance estimation")
+    fig.suptitle("Fig. 8: disturbance estimation (take-off transient clipped)")
     paths.append(_save(fig, folder / "fig8_disturbance.png"))
     return paths
 

@@ -1,0 +1,34 @@
+# dob_controller_node parameters. Values equal the core defaults; every name
+# is documented in src/dob_controller/README.md. Channel order of every
+# 4-vector: [z, roll, pitch, yaw].
+dob_controller:
+  ros__parameters:
+    controller: dob            # dob | pid (baseline)
+    rate_hz: 400.0             # control rate = observer step; Gamma / rate_hz must stay < 1
+    state_timeout_s: 0.1       # no valid /quad/odom for this long: stop commanding
+    setpoint_timeout_s: 0.5    # no setpoint for this long: hold level attitude + last altitude
+    setpoint_max_tilt_deg: 45.0
+    vehicle:                   # Table 2 of the paper + motor limits
+      mass_kg: 2.68
+      inertia_x_kgm2: 0.0175
+      inertia_y_kgm2: 0.0140
+      inertia_z_kgm2: 0.0223
+      arm_length_m: 0.225
+      force_to_torque_m: 0.016
+      motor_force_min_n: 0.0
+      motor_force_max_n: 14.0
+    dob:
+      lambda_per_s: [1.0, 4.0, 4.0, 4.0]
+      k_per_s: [10.0, 20.0, 20.0, 20.0]
+      gamma_per_s: [60.0, 120.0, 120.0, 120.0]
+      normalisation: per_channel     # per_channel | vector (eq. (13) as printed)
+      attitude_model: rigid_body     # rigid_body | paper (eq. (3))
+      actuator_lag_s: 0.03           # rotor lag modelled by the observer; 0 = paper
+    pid:
+      angle_p_per_s: [1.0, 6.5, 6.5, 2.8]
+      rate_p_per_s: [4.0, 25.0, 25.0, 15.0]
+      rate_i_per_s2: [2.0, 20.0, 20.0, 10.0]
+      rate_d: [0.0, 0.3, 0.3, 0.0]
+      integrator_limit: [3.0, 5.0, 5.0, 3.0]
+    reference:
+      bandwidth_radps: [4.0, 40.0, 40.0, 20.0]

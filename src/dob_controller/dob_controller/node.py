@@ -1,0 +1,283 @@
+"""dob_controller_node: altitude/attitude control at the state rate.
+
+One control step per accepted /quad/odom message (400 Hz from the simulator
+or the bridge), output stamped with that state's stamp, so a lockstep
+simulator gets exactly one command per step. Steps closer together than
+1 / rate_hz are skipped. No algorithm lives here: see dob_controller.core.
+
+Safety behaviour (README, "dob_controller: bad input"):
+* before the first valid setpoint: zero wrench (motors idle);
+* setpoint older than setpoint_timeout_s: hold level attitude, the last
+  yaw and the last altitude setpoint (hover), warn;
+* state rejected (NaN/inf, wrong frame, non-unit quaternion, older than
+  state_timeout_s): no output for it, counted;
+* no state for state_timeout_s (steady clock): stop commanding (nothing is
+  published until a valid state returns; the simulator or the flight
+  controller's own failsafe takes over), say so.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+
+import numpy as np
+import rclpy
+import rclpy.exceptions
+from geometry_msgs.msg import AccelStamped, PoseStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.time import Time
+from std_msgs.msg import String
+
+from dob_controller import conversions, interfaces
+from dob_controller.core.dob import DobController, DobGains
+from dob_controller.core.model import VehicleParams
+from dob_controller.core.pid import PidController, PidGains
+from dob_controller.core.reference_filter import ReferenceFilter, ReferenceFilterParams
+from dob_controller.core.validation import (
+    ParameterError,
+    require_in_range,
+    require_positive,
+)
+from dob_controller.ros_params import build_dataclass, declare_dataclass
+
+DOCS_VEHICLE = {
+    "mass_kg": "vehicle mass m (kg), Table 2",
+    "inertia_x_kgm2": "J_x (kg m^2), Table 2", "inertia_y_kgm2": "J_y (kg m^2), Table 2",
+    "inertia_z_kgm2": "J_z (kg m^2), Table 2", "arm_length_m": "arm length L of eq. (1) (m)",
+    "force_to_torque_m": "c_d of eq. (1): yaw torque per rotor force (m)",
+    "motor_force_min_n": "lowest rotor force (N)", "motor_force_max_n": "highest rotor force (N)",
+}
+DOCS_DOB = {
+    "lambda_per_s": "Lambda of eq. (13) per channel [z, roll, pitch, yaw] (1/s)",
+    "k_per_s": "K of eq. (14) per channel (1/s)",
+    "gamma_per_s": "observer gain Gamma of eq. (17)-(18) per channel (1/s); Gamma/rate_hz < 1",
+    "normalisation": "per_channel (default) or vector: the e (e^T e + 1)^-1/2 term of eq. (13)",
+    "attitude_model": "rigid_body (exact Euler-angle dynamics) or paper (eq. (3))",
+    "actuator_lag_s": "rotor lag the observer models (s); 0 = the paper's observer",
+}
+DOCS_PID = {
+    "angle_p_per_s": "outer P gain per channel (1/s)", "rate_p_per_s": "rate P gain per channel (1/s)",
+    "rate_i_per_s2": "rate I gain per channel (1/s^2)", "rate_d": "rate D gain per channel (-)",
+    "integrator_limit": "clamp of each I term (m/s^2 or rad/s^2)",
+}
+DOCS_REF = {"bandwidth_radps": "reference filter bandwidth w per channel (rad/s); lag 3/w"}
+CONTROLLERS = ("dob", "pid")
+
+
+class ConfigError(RuntimeError):
+    pass
+
+
+class DobControllerNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("dob_controller", **kwargs)
+        self.counts = {"steps": 0, "rejected_state": 0, "rejected_setpoint": 0, "stale_state": 0,
+                       "stale_setpoint_steps": 0, "skipped_rate": 0, "saturated_steps": 0}
+        self._declare()
+        try:
+            self._configure(self._values())
+        except ParameterError as exc:
+            self.get_logger().error(f"refusing to start: {exc}")
+            raise ConfigError(str(exc)) from None
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self._pub_wrench = self.create_publisher(WrenchStamped, interfaces.WRENCH_CMD,
+                                                 interfaces.COMMAND_QOS)
+        self._pub_dist = self.create_publisher(AccelStamped, interfaces.DISTURBANCE_ESTIMATE,
+                                               interfaces.COMMAND_QOS)
+        self._pub_status = self.create_publisher(String, "/dob_controller/status", interfaces.STATE_QOS)
+        self.create_subscription(Odometry, interfaces.QUAD_ODOM, self._on_state, interfaces.SENSOR_QOS)
+        self.create_subscription(PoseStamped, interfaces.SETPOINT_ATT_ALT, self._on_setpoint,
+                                 interfaces.COMMAND_QOS)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(0.05, self._watchdog, clock=self._steady)
+        self.create_timer(1.0, self._publish_status, clock=self._steady)  # and on every change
+
+        self._setpoint = None  # (xi_sp, stamp Time)
+        self._hold_xi = None
+        self._last_step_stamp = None
+        self._last_state_wall = None
+        self._state_stale = False
+        self._mode = "idle"
+        self.get_logger().info(
+            f"{self.params['controller']} controller at {self.params['rate_hz']:.0f} Hz, "
+            f"state timeout {self.params['state_timeout_s']} s, "
+            f"setpoint timeout {self.params['setpoint_timeout_s']} s")
+
+    # -- parameters ---------------------------------------------------------------
+    def _declare(self) -> None:
+        self.declare_parameter("controller", "dob", ParameterDescriptor(
+            description="dob (eq. (13)-(18)) or pid (cascaded baseline)"))
+        self.declare_parameter("rate_hz", 400.0, ParameterDescriptor(
+            description="control rate (Hz); also the observer's integration step"))
+        self.declare_parameter("state_timeout_s", 0.1, ParameterDescriptor(
+            description="state older than this (s) is stale: stop commanding"))
+        self.declare_parameter("setpoint_timeout_s", 0.5, ParameterDescriptor(
+            description="setpoint older than this (s): hold level attitude and last altitude"))
+        self.declare_parameter("setpoint_max_tilt_deg", 45.0, ParameterDescriptor(
+            description="setpoints tilted more than this are rejected (deg)"))
+        declare_dataclass(self, "vehicle.", VehicleParams(), DOCS_VEHICLE)
+        declare_dataclass(self, "dob.", DobGains(), DOCS_DOB, skip=("rate_hz",))
+        declare_dataclass(self, "pid.", PidGains(), DOCS_PID, skip=("rate_hz",))
+        declare_dataclass(self, "reference.", ReferenceFilterParams(), DOCS_REF, skip=("rate_hz",))
+
+    def _values(self, overrides=None) -> dict:
+        names = self.list_parameters([], 0).names
+        values = {p.name: p.value for p in self.get_parameters(names)}
+        values.update(overrides or {})
+        return values
+
+    def _configure(self, values: dict) -> None:
+        """Build every core object from parameter values; raises ParameterError."""
+        if values["controller"] not in CONTROLLERS:
+            raise ParameterError("controller", f"must be one of {CONTROLLERS}, got {values['controller']!r}")
+        rate = values["rate_hz"]
+        require_positive("rate_hz", rate)
+        require_positive("state_timeout_s", values["state_timeout_s"])
+        require_positive("setpoint_timeout_s", values["setpoint_timeout_s"])
+        require_in_range("setpoint_max_tilt_deg", values["setpoint_max_tilt_deg"], 1.0, 80.0)
+        vehicle = build_dataclass(VehicleParams, values, "vehicle.")
+        dob = build_dataclass(DobGains, values, "dob.", rate_hz=rate)
+        pid = build_dataclass(PidGains, values, "pid.", rate_hz=rate)
+        ref = build_dataclass(ReferenceFilterParams, values, "reference.", rate_hz=rate)
+        self.params = values
+        self.vehicle = vehicle
+        self.controller = (DobController(vehicle, dob) if values["controller"] == "dob"
+                           else PidController(vehicle, pid))
+        self.reference = ReferenceFilter(ref)
+        self._max_tilt_rad = math.radians(values["setpoint_max_tilt_deg"])
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        overrides = {p.name: p.value for p in params}
+        try:
+            self._configure(self._values(overrides))
+        except ParameterError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        self.get_logger().info(f"parameters changed: {sorted(overrides)}; controller state reset")
+        return SetParametersResult(successful=True)
+
+    # -- inputs -------------------------------------------------------------------
+    def _reject(self, counter: str, why: str) -> None:
+        self.counts[counter] += 1
+        self.get_logger().warning(f"{counter}: {why} ({self.counts[counter]} so far)",
+                                  throttle_duration_sec=2.0)
+
+    def _on_setpoint(self, msg: PoseStamped) -> None:
+        try:
+            xi_sp = conversions.setpoint_from_pose(msg, self._max_tilt_rad)
+        except conversions.InvalidMessage as exc:
+            self._reject("rejected_setpoint", str(exc))
+            return
+        self._setpoint = (xi_sp, Time.from_msg(msg.header.stamp))
+
+    def _on_state(self, msg: Odometry) -> None:
+        stamp = Time.from_msg(msg.header.stamp)
+        try:
+            state = conversions.state_from_odometry(msg)
+        except conversions.InvalidMessage as exc:
+            self._reject("rejected_state", str(exc))
+            return
+        age_s = (self.get_clock().now() - stamp).nanoseconds * 1e-9
+        if age_s > self.params["state_timeout_s"]:
+            self._reject("stale_state", f"state is {age_s:.3f} s old")
+            return
+        self._last_state_wall = self._steady.now()
+        if self._state_stale:
+            self._state_stale = False
+            self.get_logger().info("state is back: commanding again")
+            self._publish_status()
+        if self._last_step_stamp is not None:
+            dt_s = (stamp - self._last_step_stamp).nanoseconds * 1e-9
+            if dt_s < 0.5 / self.params["rate_hz"]:
+                self.counts["skipped_rate"] += 1
+                return
+        self._last_step_stamp = stamp
+        self._step(state, stamp, msg.header.stamp)
+
+    # -- control step -------------------------------------------------------------
+    def _step(self, state, stamp: Time, stamp_msg) -> None:
+        if self._setpoint is None:
+            self._set_mode("idle", "no setpoint yet: motors idle")
+            self.controller.reset()
+            self.reference.reset()
+            self._pub_wrench.publish(conversions.wrench_message(stamp_msg, np.zeros(4)))
+            return
+        xi_sp, sp_stamp = self._setpoint
+        sp_age_s = (stamp - sp_stamp).nanoseconds * 1e-9
+        if sp_age_s > self.params["setpoint_timeout_s"]:
+            if self._hold_xi is None:
+                self._hold_xi = np.array([xi_sp[0], 0.0, 0.0, xi_sp[3]])
+            self._set_mode("hold", f"setpoint {sp_age_s:.2f} s old: holding level attitude at "
+                                   f"z = {xi_sp[0]:.2f} m")
+            self.counts["stale_setpoint_steps"] += 1
+            target = self._hold_xi
+        else:
+            self._hold_xi = None
+            self._set_mode("track", "tracking setpoints")
+            target = xi_sp
+        if not self.reference.initialised:
+            self.reference.reset(state.xi)  # start from where the vehicle is, not a jump
+        ref = self.reference.update(target)
+        out = self.controller.update(state, ref)
+        self.counts["steps"] += 1
+        if out.allocation.saturated:
+            self.counts["saturated_steps"] += 1
+        self._pub_wrench.publish(conversions.wrench_message(stamp_msg, out.u))
+        self._pub_dist.publish(conversions.disturbance_message(stamp_msg, out.disturbance_estimate))
+
+    def _set_mode(self, mode: str, why: str) -> None:
+        if mode != self._mode:
+            # One call site per severity: rclpy refuses to change it between calls.
+            if mode == "hold":
+                self.get_logger().warning(why)
+            else:
+                self.get_logger().info(why)
+            self._mode = mode
+            self._publish_status()
+
+    def _watchdog(self) -> None:
+        if self._last_state_wall is None or self._state_stale:
+            return
+        silent_s = (self._steady.now() - self._last_state_wall).nanoseconds * 1e-9
+        if silent_s > self.params["state_timeout_s"]:
+            self._state_stale = True
+            self.counts["stale_state"] += 1
+            self.get_logger().error(
+                f"no valid state for {silent_s:.2f} s: stopped commanding until it returns")
+            self._publish_status()
+
+    def _publish_status(self) -> None:
+        status = dict(self.counts, mode=self._mode, state_stale=self._state_stale,
+                      controller=self.params["controller"])
+        self._pub_status.publish(String(data=json.dumps(status)))
+
+
+def main(args=None) -> int:
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = DobControllerNode()
+        rclpy.spin(node)
+    except ConfigError:
+        code = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except rclpy.exceptions.InvalidParameterTypeException as exc:
+        print(f"dob_controller: refusing to start: {exc}", file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,224 @@
+"""dob_controller_node in its own process, as `ros2 run` starts it."""
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from ament_index_python.packages import get_package_prefix, get_package_share_directory
+from dob_controller.core.model import GRAVITY_MPS2, VehicleParams
+from dob_controller.core.rotations import quat_from_euler
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+
+from dob_controller import interfaces
+
+PARAMS = str(Path(get_package_share_directory("dob_controller")) / "config" / "dob_controller.yaml")
+VEHICLE = VehicleParams()
+
+
+def test_executable_resolves_like_ros2_run():
+    from rover_sim.processes import find_executable
+
+    prefix = Path(get_package_prefix("dob_controller"))
+    exe = find_executable("dob_controller", "dob_controller_node")
+    assert exe == prefix / "lib" / "dob_controller" / "dob_controller_node"
+    assert (prefix / "share" / "ament_index" / "resource_index" / "packages" / "dob_controller").is_file()
+    installed = Path(PARAMS).read_text()
+    assert "dob_controller:" in installed and "ros__parameters:" in installed
+
+
+def _odom(stamp, z=2.0, roll=0.0, frame="map"):
+    msg = Odometry()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame
+    msg.child_frame_id = "base_link"
+    msg.pose.pose.position.z = z
+    q = quat_from_euler(roll, 0.0, 0.0)
+    o = msg.pose.pose.orientation
+    o.x, o.y, o.z, o.w = (float(v) for v in q)
+    return msg
+
+
+def _setpoint(stamp, z=2.0, roll=0.0):
+    msg = PoseStamped()
+    msg.header.stamp = stamp
+    msg.header.frame_id = "map"
+    msg.pose.position.z = z
+    q = quat_from_euler(roll, 0.0, 0.0)
+    o = msg.pose.orientation
+    o.x, o.y, o.z, o.w = (float(v) for v in q)
+    return msg
+
+
+class Harness:
+    """Test-side node: publishes state + setpoints, records wrenches and status."""
+
+    def __init__(self, rclpy_context, executor, spin):
+        import rclpy
+
+        self.node = rclpy.create_node("dob_test_harness", context=rclpy_context)
+        executor.add_node(self.node)
+        self.executor, self.spin = executor, spin
+        self.pub_odom = self.node.create_publisher(Odometry, interfaces.QUAD_ODOM, interfaces.SENSOR_QOS)
+        self.pub_sp = self.node.create_publisher(PoseStamped, interfaces.SETPOINT_ATT_ALT,
+                                                 interfaces.COMMAND_QOS)
+        self.wrenches = {}
+        self.status = []
+        self._last_stamp_ns = 0
+        # Deep queue on the test side: the node publishes keep-last-1 (reliable),
+        # and the test must see every sample to count them.
+        deep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        self.node.create_subscription(WrenchStamped, interfaces.WRENCH_CMD, self._on_wrench, deep)
+        self.node.create_subscription(String, "/dob_controller/status",
+                                      lambda m: self.status.append(json.loads(m.data)), interfaces.STATE_QOS)
+
+    def _on_wrench(self, msg):
+        key = msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec
+        w = msg.wrench
+        self.wrenches[key] = np.array([w.force.z, w.torque.x, w.torque.y, w.torque.z])
+
+    def wait_connected(self):
+        assert self.spin(self.executor, lambda: self.pub_odom.get_subscription_count() > 0
+                         and self.pub_sp.get_subscription_count() > 0
+                         and self.node.count_publishers(interfaces.WRENCH_CMD) > 0, 20.0)
+        # Matched on this side does not mean matched on the node's side yet:
+        # stream until the first command comes back.
+        for _ in range(200):
+            if self.wrenches:
+                break
+            self.stream(4)
+        assert self.wrenches, "no wrench from dob_controller_node"
+        self.wrenches.clear()
+
+    def stream(self, n, setpoint=None, odom_kw=None, period_s=0.0025):
+        """Publish n states with stamps 2.5 ms apart from now on; returns the stamps in ns."""
+        from rclpy.time import Time
+
+        stamps = []
+        step_ns = int(period_s * 1e9)
+        t_ns = max(self.node.get_clock().now().nanoseconds, self._last_stamp_ns + step_ns)
+        for _ in range(n):
+            stamp = Time(nanoseconds=t_ns).to_msg()
+            stamps.append(t_ns)
+            if setpoint is not None:
+                self.pub_sp.publish(_setpoint(stamp, **setpoint))
+            self.pub_odom.publish(_odom(stamp, **(odom_kw or {})))
+            self.spin(self.executor, lambda t=t_ns: self.node.get_clock().now().nanoseconds >= t, 1.0,
+                      step_s=period_s / 4)
+            t_ns += step_ns
+        self._last_stamp_ns = t_ns - step_ns
+        return stamps
+
+    def last_status(self, predicate, timeout_s=5.0):
+        """Spin until a status (published on change and at 1 Hz) matches; returns it."""
+        def match():
+            return next((s for s in reversed(self.status) if predicate(s)), None)
+        ok = self.spin(self.executor, lambda: match() is not None, timeout_s)
+        assert ok, f"status never matched; last: {self.status[-1:]}"
+        return match()
+
+
+@pytest.fixture
+def harness(rclpy_context, executor, spin, start_node):
+    node = start_node("dob_controller", "dob_controller_node", "--ros-args", "--params-file", PARAMS)
+    h = Harness(rclpy_context, executor, spin)
+    h.wait_connected()
+    h.proc = node
+    return h
+
+
+def test_idle_until_setpoint_then_bounded_wrench_one_per_state(harness):
+    stamps = harness.stream(40)
+    harness.spin(harness.executor, lambda: stamps[-1] in harness.wrenches, 2.0)
+    idle = [harness.wrenches[s] for s in stamps if s in harness.wrenches]
+    assert len(idle) >= 30  # best-effort state on localhost: nearly all arrive
+    assert all(np.all(w == 0.0) for w in idle)  # motors idle before any setpoint
+
+    n_before = len(harness.wrenches)
+    stamps = harness.stream(200, setpoint={"z": 2.0}, period_s=0.004)
+    harness.spin(harness.executor, lambda: stamps[-1] in harness.wrenches, 2.0)
+    got = [harness.wrenches[s] for s in stamps if s in harness.wrenches]
+    # Exactly one command per state, stamped with it: nothing else comes out.
+    assert len(harness.wrenches) - n_before == len(got)
+    # Best-effort state: a loaded 2-core machine may drop some.
+    assert len(got) >= 0.5 * len(stamps)
+    hover = VEHICLE.mass_kg * GRAVITY_MPS2
+    for w in got[20:]:
+        assert 0.0 <= w[0] <= 4 * VEHICLE.motor_force_max_n
+        assert abs(w[0] - hover) < 0.25 * hover  # holding a hover it is already in
+        assert np.all(np.abs(w[1:]) < 0.5)
+    status = harness.last_status(lambda s: s["steps"] > 100)
+    assert status["mode"] == "track" and status["controller"] == "dob"
+
+
+def test_nan_and_wrong_frame_states_are_rejected_and_counted(harness):
+    harness.stream(20, setpoint={"z": 2.0})
+    bad = harness.stream(10, setpoint={"z": 2.0}, odom_kw={"z": math.nan})
+    wrong = harness.stream(10, setpoint={"z": 2.0}, odom_kw={"frame": "odom"})
+    harness.stream(5, setpoint={"z": 2.0})
+    status = harness.last_status(lambda s: s["rejected_state"] >= 10)
+    assert not any(s in harness.wrenches for s in bad + wrong)  # never flown
+    assert status["rejected_state"] <= 20
+
+
+def test_bad_setpoints_rejected_and_stale_setpoint_holds_level(harness):
+    harness.stream(20, setpoint={"z": 2.0, "roll": math.radians(60.0)})  # beyond 45 deg
+    # Reliable keep-last-1: a busy node may see only the newest of a burst.
+    status = harness.last_status(lambda s: s["rejected_setpoint"] >= 1)
+    assert status["mode"] == "idle" and status["steps"] == 0, harness.status  # never flown
+    harness.stream(20, setpoint={"z": 2.0, "roll": 0.1})
+    harness.last_status(lambda s: s["mode"] == "track")
+    n_status = len(harness.status)
+    harness.stream(400)  # 1 s of state, no new setpoint (timeout 0.5 s)
+    harness.last_status(lambda s: s["mode"] == "hold")
+    assert any(s["mode"] == "hold" for s in harness.status[n_status:])
+    status = harness.last_status(lambda s: s["stale_setpoint_steps"] > 50)
+    assert status["rejected_state"] == 0
+
+
+def test_stops_commanding_when_state_goes_stale(harness):
+    stamps = harness.stream(40, setpoint={"z": 2.0})
+    harness.spin(harness.executor, lambda: stamps[-1] in harness.wrenches, 2.0)
+    n_before = len(harness.wrenches)
+    harness.last_status(lambda s: s["state_stale"], timeout_s=5.0)
+    assert len(harness.wrenches) == n_before  # nothing published without state
+    n_status = len(harness.status)
+    stamps = harness.stream(20, setpoint={"z": 2.0})
+    harness.spin(harness.executor, lambda: any(not s["state_stale"] for s in harness.status[n_status:]), 5.0)
+    assert any(not s["state_stale"] for s in harness.status[n_status:])  # commanding again
+    assert any(s in harness.wrenches for s in stamps)
+
+
+@pytest.mark.parametrize("override, name", [
+    ("dob.gamma_per_s:=[60.0,500.0,120.0,120.0]", "dob.gamma_per_s[1]"),
+    ("dob.k_per_s:=[10.0,20.0,0.0,20.0]", "dob.k_per_s[2]"),
+    ("vehicle.mass_kg:=-1.0", "vehicle.mass_kg"),
+    ("controller:=lqr", "controller"),
+])
+def test_bad_parameters_refuse_to_start(start_node, override, name):
+    node = start_node("dob_controller", "dob_controller_node", "--ros-args",
+                      "--params-file", PARAMS, "-p", override)
+    node.proc.wait(timeout=30)
+    assert node.poll() == 2
+    out = node.output()
+    assert "refusing to start" in out and f"'{name}'" in out, out
+
+
+def test_invalid_parameter_change_is_refused_at_runtime(rclpy_context):
+    from dob_controller.node import DobControllerNode
+
+    node = DobControllerNode(context=rclpy_context)
+    try:
+        result = node.set_parameters([Parameter("dob.gamma_per_s", value=[60.0, 120.0, 120.0, 450.0])])[0]
+        assert not result.successful and "dob.gamma_per_s[3]" in result.reason
+        assert node.get_parameter("dob.gamma_per_s").value[3] == 120.0
+        result = node.set_parameters([Parameter("dob.k_per_s", value=[10.0, 25.0, 25.0, 20.0])])[0]
+        assert result.successful
+        assert node.controller.gains.k_per_s == (10.0, 25.0, 25.0, 20.0)
+    finally:
+        node.destroy_node()
