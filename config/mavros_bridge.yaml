@@ -12,7 +12,7 @@ mavros_bridge:
     target_component_id: 1
     heartbeat_rate_hz: 1.0
     link_timeout_s: 3.0
-    poll_rate_hz: 250.0
+    poll_rate_hz: 50.0
     # MAVLink 2 signing: key file with 64 hex digits, 32 raw bytes or a passphrase (SHA-256).
     signing_key_file: ""
     signing_link_id: 0

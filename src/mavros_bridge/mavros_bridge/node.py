@@ -9,7 +9,9 @@ honoured): FCU timestamps mapped through :class:`FcuClock`.
 from __future__ import annotations
 
 import dataclasses
+import select
 import sys
+import threading
 import time
 from collections import Counter
 
@@ -57,7 +59,7 @@ DESCRIPTIONS = {
     "target_component_id": "FCU component id commands are sent to",
     "heartbeat_rate_hz": "rate of our HEARTBEAT (Hz)",
     "link_timeout_s": "no FCU heartbeat for this long = link lost (s)",
-    "poll_rate_hz": "how often the link is drained (Hz)",
+    "poll_rate_hz": "fallback link drain and watchdog rate (Hz); bytes are handled on arrival",
     "signing_key_file": "MAVLink 2 signing key file (64 hex digits, 32 bytes or passphrase); empty = off",
     "signing_link_id": "our signing link id",
     "signing_accept_unsigned": "with signing on, still accept unsigned incoming messages",
@@ -142,6 +144,15 @@ class MavrosBridge(Node):
                                 callback_group=services)
 
         clk = self._steady
+        # Bytes are handled as they arrive: a reader thread only waits on the
+        # transport (select) and wakes the executor, which does all the work, so
+        # every callback stays on one thread. The poll timer is the fallback
+        # (and the link-loss watchdog).
+        self._wake = self.create_guard_condition(self._poll)
+        self._drained = threading.Event()
+        self._stop_reader = threading.Event()
+        self._reader = threading.Thread(target=self._wait_for_bytes, name="mavlink_reader", daemon=True)
+        self._reader.start()
         self.create_timer(1.0 / self.p.poll_rate_hz, self._poll, clock=clk)
         self.create_timer(1.0 / self.p.heartbeat_rate_hz, self._link.send_heartbeat, clock=clk)
         self.create_timer(1.0 / self.p.setpoint_rate_hz, self._stream_tick, clock=clk)
@@ -164,9 +175,28 @@ class MavrosBridge(Node):
         self.get_logger().warning(f"rejected {source} input: {exc}", throttle_duration_sec=2.0)
 
     # --- FCU -> ROS
+    def _wait_for_bytes(self) -> None:
+        while not self._stop_reader.is_set():
+            fd = self._link.fileno()
+            try:
+                readable = fd is not None and select.select([fd], [], [], 0.1)[0]
+            except (OSError, ValueError):  # closed or replaced by a reconnect
+                readable = False
+            if not readable:
+                if fd is None:
+                    self._stop_reader.wait(0.05)
+                continue
+            self._drained.clear()
+            self._wake.trigger()
+            self._drained.wait(0.05)  # let the executor drain before selecting again
+
     def _poll(self) -> None:
+        msgs = self._link.read()
+        self._drained.set()
+        # Arrival times taken after the read are >= the true arrival, which is
+        # what the lower-envelope offset estimator needs.
         now, ros_now = self._now(), self._ros_now()
-        for msg in self._link.read():
+        for msg in msgs:
             self._handle(msg, now, ros_now)
         if self._fcu.update(now):
             self.get_logger().error(f"FCU link lost: no heartbeat for {self.p.link_timeout_s} s")
@@ -334,6 +364,9 @@ class MavrosBridge(Node):
         return handler
 
     def destroy_node(self):
+        self._stop_reader.set()
+        self._drained.set()
+        self._reader.join(timeout=1.0)
         self._link.close()
         return super().destroy_node()
 

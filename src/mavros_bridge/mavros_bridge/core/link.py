@@ -167,6 +167,11 @@ class MavlinkLink:
         p = [float(v) for v in params] + [0.0] * (7 - len(params))
         self.send(self.mav.command_long_encode(system, component, command, 0, *p))
 
+    def fileno(self) -> int | None:
+        """The transport's file descriptor, for select() (None if it has none right now)."""
+        fd = getattr(self._conn, "fd", None)
+        return fd if isinstance(fd, int) and fd >= 0 else None
+
     def close(self) -> None:
         try:
             self._conn.close()

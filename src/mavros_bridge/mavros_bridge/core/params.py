@@ -30,7 +30,7 @@ class BridgeParams:
     target_component_id: int = 1  # MAV_COMP_ID_AUTOPILOT1
     heartbeat_rate_hz: float = 1.0
     link_timeout_s: float = 3.0  # no FCU heartbeat for this long -> link lost
-    poll_rate_hz: float = 250.0
+    poll_rate_hz: float = 50.0  # fallback drain + watchdog; bytes are handled on arrival
     # Signing (MAVLink 2).
     signing_key_file: str = ""  # empty: signing off
     signing_link_id: int = 0
