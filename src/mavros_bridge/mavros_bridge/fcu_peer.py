@@ -82,6 +82,12 @@ class FcuPeer:
         with self.lock:
             self.received[mtype].clear()
 
+    def send_timesync_request(self) -> int:
+        """TIMESYNC request as PX4 sends it (tc1 = 0, ts1 = our time in ns); returns ts1."""
+        ts1 = int(self.boot_time_s() * 1e9)
+        self.link.send(self.link.mav.timesync_encode(0, ts1))
+        return ts1
+
     def send_raw(self, data: bytes) -> None:
         """Write bytes as they are (fuzzing)."""
         self.link.mav.file.write(data)

@@ -229,6 +229,9 @@ class MavrosBridge(Node):
         if mtype == "COMMAND_ACK":
             self._tracker.on_ack(msg)
             return
+        if mtype == "TIMESYNC":
+            self._answer_timesync(msg, ros_now)
+            return
         before = sum(self._telemetry.rejected.values())
         sample = self._telemetry.handle(msg)
         if sum(self._telemetry.rejected.values()) != before:
@@ -244,6 +247,19 @@ class MavrosBridge(Node):
             self._pub_imu.publish(conv.imu_msg(sample, stamp))
         elif isinstance(sample, RangeSample):
             self._pub_range.publish(conv.range_msg(sample, stamp))
+
+    def _answer_timesync(self, msg, ros_now: float) -> None:
+        """Answer the FCU's TIMESYNC request with our clock expressed in FCU boot time.
+
+        PX4 then estimates an offset of ~0 to us, so its sync_stamp() of our
+        LANDING_TARGET.time_usec (FCU boot time already) is the tracker's
+        measurement time rather than the arrival time.
+        """
+        if msg.tc1 != 0:
+            return  # a reply to someone else's request
+        t_boot = self._clock_sync.boot_time_of(ros_now)
+        if t_boot is not None and t_boot > 0.0:
+            self._link.send_timesync_reply(int(t_boot * 1e9), msg.ts1)
 
     def _on_connected(self) -> None:
         s = self._fcu.state

@@ -181,6 +181,12 @@ def test_px4_end_to_end(start_node, rclpy_context, executor, spin, peer_factory)
     assert abs(lt.time_usec * 1e-6 - peer.boot_time_s()) < 0.5  # mapped back to FCU boot time
     h.target_r = None
 
+    # TIMESYNC requests are answered with our clock in FCU boot time (PX4 offset ~ 0).
+    ts1 = peer.send_timesync_request()
+    assert spin(executor, lambda: any(m.ts1 == ts1 for _, m in peer.messages("TIMESYNC")), 3.0)
+    reply = next(m for _, m in peer.messages("TIMESYNC") if m.ts1 == ts1)
+    assert abs(reply.tc1 - ts1) * 1e-9 < 0.05
+
     # Services report the FCU's COMMAND_ACK.
     res = h.call(executor, spin, SetBool, "/mavros_bridge/arm", SetBool.Request(data=True))
     assert res.success and "ACCEPTED" in res.message and peer.state.armed

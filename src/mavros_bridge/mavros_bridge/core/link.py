@@ -163,6 +163,9 @@ class MavlinkLink:
             target.distance_m, 0.0, 0.0, target.x_m, target.y_m, target.z_m, [1.0, 0.0, 0.0, 0.0],
             target.target_type, target.position_valid))
 
+    def send_timesync_reply(self, our_time_ns: int, request_ts1: int) -> None:
+        self.send(self.mav.timesync_encode(max(1, int(our_time_ns)), int(request_ts1)))
+
     def send_command_long(self, system: int, component: int, command: int, *params: float) -> None:
         p = [float(v) for v in params] + [0.0] * (7 - len(params))
         self.send(self.mav.command_long_encode(system, component, command, 0, *p))
