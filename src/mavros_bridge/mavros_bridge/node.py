@@ -197,7 +197,11 @@ class MavrosBridge(Node):
         # what the lower-envelope offset estimator needs.
         now, ros_now = self._now(), self._ros_now()
         for msg in msgs:
-            self._handle(msg, now, ros_now)
+            try:
+                self._handle(msg, now, ros_now)
+            except Exception as exc:  # noqa: BLE001 - one odd message must not stop the link
+                self.counters["link.handler_exceptions"] += 1
+                self.get_logger().error(f"dropped {msg.get_type()}: {exc!r}", throttle_duration_sec=2.0)
         if self._fcu.update(now):
             self.get_logger().error(f"FCU link lost: no heartbeat for {self.p.link_timeout_s} s")
             self._publish_status()

@@ -180,6 +180,41 @@ def test_distance_sensor_down_only_cm_to_m():
     assert s.field_of_view_rad == pytest.approx(0.04)
 
 
+def test_valid_frames_with_hostile_values_never_raise_and_never_give_non_finite_samples():
+    rng = np.random.default_rng(11)
+    enc, tel = fcu_encoder(), make_assembler()
+    specials = [float("nan"), float("inf"), -float("inf"), 0.0, 1e38, -1e38]
+
+    def f():
+        return specials[rng.integers(len(specials))] if rng.random() < 0.3 else float(rng.normal() * 10)
+
+    def u(bits):
+        return int(rng.integers(0, 2**bits))
+
+    decoder = mavlink.MAVLink(None)
+    for _ in range(3000):
+        kind = rng.integers(6)
+        if kind == 0:
+            m = enc.attitude_quaternion_encode(u(32), f(), f(), f(), f(), f(), f(), f())
+        elif kind == 1:
+            m = enc.attitude_encode(u(32), f(), f(), f(), f(), f(), f())
+        elif kind == 2:
+            m = enc.local_position_ned_encode(u(32), f(), f(), f(), f(), f(), f())
+        elif kind == 3:
+            m = enc.highres_imu_encode(u(63), *[f() for _ in range(13)], u(16))
+        elif kind == 4:
+            m = enc.scaled_imu_encode(u(32), *[int(rng.integers(-32768, 32768)) for _ in range(9)])
+        else:
+            orientation = int(rng.choice([25, 0, 24]))
+            m = enc.distance_sensor_encode(u(32), u(16), u(16), u(16), u(8), u(8), orientation, u(8),
+                                           horizontal_fov=f())
+        sample = tel.handle(decoder.decode(bytearray(m.pack(enc))))  # through the wire format
+        if sample is not None:
+            values = [v for v in vars(sample).values() if v is not None]
+            assert all(np.all(np.isfinite(np.asarray(v, dtype=float))) for v in values), sample
+    assert sum(tel.rejected.values()) > 100
+
+
 # --- commands
 def test_normalized_thrust_through_hover_point_and_clamped():
     assert commands.normalized_thrust(26.29, 26.29, 0.42) == pytest.approx(0.42)
