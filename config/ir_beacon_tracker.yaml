@@ -45,7 +45,7 @@ ir_beacon_tracker:
     # target speed above which its direction orients the platform rectangle [m/s]
     heading_min_speed_mps: 0.3
     # target acceleration process noise, horizontal [m/s^2]
-    target_accel_sigma_horizontal_mps2: 1.5
+    target_accel_sigma_horizontal_mps2: 1.0
     # target acceleration process noise, vertical [m/s^2]
     target_accel_sigma_vertical_mps2: 0.1
     # error of the odometry velocity, each axis [m/s]
@@ -55,7 +55,7 @@ ir_beacon_tracker:
     # chi-square gate on the 3-dof innovation d^2 (11.34 = 99 %) [-]
     gate_chi2: 11.34
     # frames in a row with only gated-out blobs before the filter restarts [-]
-    max_consecutive_rejections: 10
+    max_consecutive_rejections: 25
     # fused detections needed before the first estimate is published [-]
     init_detections: 5
     # time allowed to collect init_detections [s]

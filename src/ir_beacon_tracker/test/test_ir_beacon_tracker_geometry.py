@@ -107,10 +107,10 @@ def test_lidar_plane_height_tells_platform_top_from_ground():
     assert edge.source == "lidar_edge" and edge.height_m == pytest.approx(vertical - 0.1)
     assert edge.sigma_m == pytest.approx(math.hypot(0.03, 0.1))
     assert plane_height_from_lidar(r, rotation_from_quat(quat_from_euler(1.2, 0, 0)), None, *args) is None
-    # With the platform heading known the rectangle decides: 0.45 m along the long side is on
+    # With the platform heading known the rectangle decides: 0.40 m along the long side is on
     # top (half length 0.475), 0.45 m across it is off (half width 0.375).
     along_x = np.array([1.0, 0.0])
-    assert plane_height_from_lidar(r, R, hit_xy - [0.45, 0.0], *args, along_x).source == "lidar_platform"
+    assert plane_height_from_lidar(r, R, hit_xy - [0.40, 0.0], *args, along_x).source == "lidar_platform"
     assert plane_height_from_lidar(r, R, hit_xy - [0.0, 0.45], *args, along_x).source == "lidar_ground"
 
 

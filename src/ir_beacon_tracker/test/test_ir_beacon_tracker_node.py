@@ -69,9 +69,8 @@ class Harness:
     def send_frames(self, n_frames, image_fn, odom_q=(0.0, 0.0, 0.0, 1.0), info=True):
         stamps = []
         rng = np.random.default_rng(0)
-        t0 = time.time()
-        for k in range(n_frames):
-            t = t0 + 0.02 * k
+        for _ in range(n_frames):
+            t = time.time()  # stamps follow the wall clock: the node rejects stale images
             if info:
                 self.pub_info.publish(camera_info_from_model(CAM, itf.CAMERA_OPTICAL_FRAME))
             self.pub_odom.publish(_odom(t, odom_q))

@@ -112,13 +112,16 @@ def plane_height_from_lidar(range_m: float, R_WB: np.ndarray, beacon_xy_rel_W_m:
                             sigma_range_m: float, heading_xy: np.ndarray | None = None) -> PlaneHeight | None:
     """Height above the beacon plane from a body -z lidar that sees platform top or ground.
 
-    The lidar hit point is compared with the beacon's horizontal position. With
-    the platform's heading known (``heading_xy``, unit vector of its long side:
-    the rover drives along it) the rectangle decides: inside it the lidar hit the
-    top (the beacon plane), outside the ground (``platform_height_m`` lower).
-    Without a heading only the inscribed circle (top) and the circumscribed
-    circle (ground) decide; in between the mean of the two is used with sigma =
-    half the step. Without a beacon position the top is assumed.
+    Two hypotheses, each checked where the lidar ray crosses the top's level
+    relative to the beacon: *top* (the range ends on the top, so that point must
+    lie on the platform) and *ground* (the range ends platform_height lower, so
+    the ray crossed the top's level off the platform). With the platform's
+    heading known (``heading_xy``, unit vector of its long side: the rover
+    drives along it) the rectangle decides; without it only the inscribed
+    circle (surely on) and the circumscribed circle (surely off) do. If exactly
+    one hypothesis fits it is used; if both or neither fit (near an edge, or
+    the ray hit the side wall) the mean of the two is used with sigma = half
+    the step. Without a beacon position the top is assumed.
     """
     down_W = -R_WB[:, 2]
     if down_W[2] > -0.5:  # tilted by more than 60 deg: lidar is useless
@@ -127,17 +130,21 @@ def plane_height_from_lidar(range_m: float, R_WB: np.ndarray, beacon_xy_rel_W_m:
     top = PlaneHeight(vertical_m, sigma_range_m, "lidar_platform")
     if beacon_xy_rel_W_m is None:
         return top
-    ground = PlaneHeight(vertical_m - platform_height_m, sigma_range_m, "lidar_ground")
-    offset = range_m * down_W[:2] - np.asarray(beacon_xy_rel_W_m)[:2]
+    b = np.asarray(beacon_xy_rel_W_m)[:2]
+    p_top = range_m * down_W[:2] - b
+    p_gnd = (range_m - platform_height_m / -down_W[2]) * down_W[:2] - b
     if heading_xy is not None:
-        along = float(offset @ heading_xy)
-        across = float(offset[0] * -heading_xy[1] + offset[1] * heading_xy[0])
-        inside = abs(along) <= 0.5 * platform_length_m and abs(across) <= 0.5 * platform_width_m
-        return top if inside else ground
-    distance_m = float(np.linalg.norm(offset))
-    if distance_m <= 0.5 * min(platform_length_m, platform_width_m):
+        def on_platform(p):
+            along = float(p @ heading_xy)
+            across = float(p[0] * -heading_xy[1] + p[1] * heading_xy[0])
+            return abs(along) <= 0.5 * platform_length_m and abs(across) <= 0.5 * platform_width_m
+        top_fits, ground_fits = on_platform(p_top), not on_platform(p_gnd)
+    else:
+        top_fits = float(np.linalg.norm(p_top)) < 0.5 * math.hypot(platform_length_m, platform_width_m)
+        ground_fits = float(np.linalg.norm(p_gnd)) > 0.5 * min(platform_length_m, platform_width_m)
+    if top_fits and not ground_fits:
         return top
-    if distance_m >= 0.5 * math.hypot(platform_length_m, platform_width_m):
-        return ground
+    if ground_fits and not top_fits:
+        return PlaneHeight(vertical_m - platform_height_m, sigma_range_m, "lidar_ground")
     return PlaneHeight(vertical_m - 0.5 * platform_height_m,
                        float(np.hypot(sigma_range_m, 0.5 * platform_height_m)), "lidar_edge")

@@ -64,13 +64,13 @@ class TrackerParams:
     platform_width_m: float = 0.75
     heading_min_speed_mps: float = 0.3  # target speed above which its heading orients the platform
     # Process model.
-    target_accel_sigma_horizontal_mps2: float = 1.5
+    target_accel_sigma_horizontal_mps2: float = 1.0
     target_accel_sigma_vertical_mps2: float = 0.1
     vehicle_velocity_sigma_mps: float = 0.05
     initial_target_speed_sigma_mps: float = 3.0
     # Gating, initialisation, reset.
     gate_chi2: float = 11.34  # 3 dof, 99 %
-    max_consecutive_rejections: int = 10
+    max_consecutive_rejections: int = 25
     init_detections: int = 5
     init_window_s: float = 0.5
     reset_timeout_s: float = 1.0
@@ -133,6 +133,7 @@ class FrameResult:
     frame_note: str | None = None  # 'saturated', 'too_many_candidates', 'gated', 'restarted', ...
     plane: PlaneHeight | None = None
     key: int = 0
+    fused_uv_px: np.ndarray | None = None  # pixel of the fused blob when visible
 
 
 @dataclass
@@ -243,21 +244,21 @@ class BeaconTracker:
             meas, plane_b = self._measure(blob, frame.camera, vehicle, R_WB)
             if meas is not None:
                 measurements.append((blob, meas, plane_b))
-        visible = False
+        visible, fused = False, None
         if measurements:
             if f.phase is Phase.EMPTY:
-                blob, meas, plane = measurements[0]
+                fused, meas, plane = measurements[0]
                 self._start(t, meas)
                 visible, note = True, "started"
             else:
                 best = None
-                for _blob, meas, plane_b in measurements:
+                for blob, meas, plane_b in measurements:
                     _, _, d2 = kalman.innovation(f.x, f.P, meas.p_rel_W_m, meas.R_m2)
                     if d2 <= p.gate_chi2 and (best is None or d2 < best[0]):
-                        best = (d2, meas, plane_b)
+                        best = (d2, meas, plane_b, blob)
                 if best is not None:
                     f.x, f.P = kalman.update(f.x, f.P, best[1].p_rel_W_m, best[1].R_m2)
-                    plane = best[2]
+                    plane, fused = best[2], best[3]
                     f.t_last_fused_s = t
                     f.n_rejected_in_row = 0
                     visible = True
@@ -269,12 +270,13 @@ class BeaconTracker:
                     f.n_rejected_in_row += 1
                     note = "gated"
                     if f.n_rejected_in_row >= p.max_consecutive_rejections:
-                        _, meas, plane = measurements[0]
+                        fused, meas, plane = measurements[0]
                         self._start(t, meas)
                         visible, note = True, "restarted"
         f = self._f
         estimate = self._estimate(t, vehicle) if f.phase is Phase.TRACKING else None
-        return FrameResult(t, None, visible, estimate, f.phase, detection.blobs, note, plane, frame.key)
+        return FrameResult(t, None, visible, estimate, f.phase, detection.blobs, note, plane, frame.key,
+                           None if fused is None else fused.uv_px)
 
     def _plane_height(self, t: float, vehicle: VehicleSample, R_WB: np.ndarray,
                       beacon_xy: np.ndarray | None) -> PlaneHeight | None:
