@@ -332,11 +332,13 @@ def main(args=None) -> int:
                 node.lockstep_step(executor)
                 if node.sim.k % SERVICE_EVERY_STEPS == 0:  # parameter services, graph events
                     executor.spin_once(timeout_sec=0.0)
-            # let the final /sim/events reach late subscribers (transient local) before exiting
         else:
             while rclpy.ok() and not node.finished:
                 executor.spin_once(timeout_sec=0.1)
         node.get_logger().info(f"finished at t = {node.sim.t_s:.3f} s: {json.dumps(node._summary())}")
+        linger_until = time.monotonic() + node.node_params.linger_s
+        while rclpy.ok() and time.monotonic() < linger_until:
+            executor.spin_once(timeout_sec=0.05)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -1,0 +1,271 @@
+"""rover_sim_node across processes: topics, lockstep barrier, timeouts, determinism, bad input."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+import yaml
+from dob_controller.core.model import GRAVITY_MPS2, VehicleParams
+from dob_controller.core.rotations import euler_from_quat, quat_from_euler, rotation_from_quat
+from dob_controller.core.validation import ParameterError
+from geometry_msgs.msg import PointStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+from rover_sim.core.camera import CameraParams
+from rover_sim.core.sensors import StateEstimate, StateEstimateParams
+from rover_sim.core.sim import SimParams
+from rover_sim.params import DOCS, NodeParams, build, defaults
+from sensor_msgs.msg import CameraInfo, Image, Imu, Range
+from std_msgs.msg import String
+
+from dob_controller import interfaces as itf
+from rover_sim import conversions as conv
+
+VEH = VehicleParams()
+
+
+# -- pure conversions and parameters -------------------------------------------------------
+
+def test_odometry_twist_is_in_body_axes():
+    q = quat_from_euler(0.0, 0.0, math.pi / 2)  # nose north
+    est = StateEstimate(np.array([1.0, 2.0, 3.0]), np.array([2.0, 0.0, 0.5]), q, np.array([0.1, 0.2, 0.3]))
+    msg = conv.odometry_msg(5_002_500_000, est, StateEstimateParams())
+    assert (msg.header.frame_id, msg.child_frame_id) == ("map", "base_link")
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (5, 2_500_000)
+    lin = msg.twist.twist.linear
+    assert (lin.x, lin.y, lin.z) == pytest.approx((0.0, -2.0, 0.5))  # east = body right
+    assert msg.twist.twist.angular.z == pytest.approx(0.3)
+    assert msg.pose.covariance[0] == pytest.approx(0.5 ** 2 + 0.02 ** 2)
+    again = conv.odometry_msg(7, est, StateEstimateParams(), msg)
+    assert again is msg and msg.header.stamp.nanosec == 7
+
+
+def test_camera_info_matches_the_pinhole_model():
+    p = CameraParams()
+    info = conv.camera_info_msg(0, p)
+    assert info.header.frame_id == "camera_optical" and (info.width, info.height) == (320, 200)
+    np.testing.assert_allclose(np.array(info.k).reshape(3, 3), p.camera_matrix())
+    assert list(info.d) == [0.0] * 5
+    img = conv.image_msg(0, np.zeros((200, 320), np.uint8))
+    assert img.encoding == "mono8" and img.step == 320 and len(img.data) == 64000
+
+
+def test_wrench_validation():
+    msg = WrenchStamped()
+    msg.header.frame_id = "base_link"
+    msg.wrench.force.z, msg.wrench.torque.x = 26.0, 0.1
+    np.testing.assert_allclose(conv.wrench_from_msg(msg), [26.0, 0.1, 0.0, 0.0])
+    msg.wrench.torque.y = math.nan
+    with pytest.raises(conv.InvalidMessage):
+        conv.wrench_from_msg(msg)
+    msg.wrench.torque.y = 0.0
+    msg.header.frame_id = "map"
+    with pytest.raises(conv.InvalidMessage):
+        conv.wrench_from_msg(msg)
+
+
+def test_every_parameter_has_a_description_and_is_in_the_yaml(repo_root):
+    names = set(defaults())
+    assert names <= set(DOCS), sorted(names - set(DOCS))
+    assert all(DOCS[n].strip() for n in names)
+    y = yaml.safe_load((repo_root / "config" / "rover_sim.yaml").read_text())
+    listed = set(y["rover_sim"]["ros__parameters"]) - {"use_sim_time"}
+    assert listed == names
+    # the YAML's values are the defaults
+    built = build(SimParams(), y["rover_sim"]["ros__parameters"])
+    assert built == SimParams()
+    assert (repo_root / "src/rover_sim/config/rover_sim.yaml").resolve() == \
+        (repo_root / "config/rover_sim.yaml").resolve()
+
+
+def test_building_parameters_names_the_dotted_parameter():
+    with pytest.raises(ParameterError) as e:
+        build(SimParams(), {"camera.noise_std_dn": -1.0})
+    assert e.value.name == "camera.noise_std_dn"
+    with pytest.raises(ParameterError) as e:
+        build(SimParams(), {"plant.vehicle.mass_kg": 0.0})
+    assert e.value.name == "plant.vehicle.mass_kg"
+    with pytest.raises(ParameterError) as e:
+        build(NodeParams(), {"lockstep_barriers": ["wrench", "bogus"]})
+    assert e.value.name == "lockstep_barriers"
+    s = build(SimParams(), {"rover.speed_mps": 8, "camera.mount_offset_B_m": [0.1, 0.0, -0.05]})
+    assert s.rover.speed_mps == 8.0 and s.camera.mount_offset_B_m == (0.1, 0.0, -0.05)
+
+
+# -- across processes --------------------------------------------------------------------
+
+class Responder:
+    """Stand-in controller: one wrench per /quad/odom, stamped with that odom's stamp."""
+
+    def __init__(self, node, law, skip_every=0):
+        self.node, self.law, self.skip_every = node, law, skip_every
+        self.pub = node.create_publisher(WrenchStamped, itf.WRENCH_CMD, itf.COMMAND_QOS)
+        self.odom = []
+        node.create_subscription(Odometry, itf.QUAD_ODOM, self._on_odom, itf.SENSOR_QOS)
+
+    def _on_odom(self, msg):
+        self.odom.append(msg)
+        if self.skip_every and len(self.odom) % self.skip_every == 0:
+            return
+        w = conv_wrench(msg.header.stamp, self.law(msg))
+        self.pub.publish(w)
+
+
+def conv_wrench(stamp, u):
+    w = WrenchStamped()
+    w.header.stamp = stamp
+    w.header.frame_id = "base_link"
+    w.wrench.force.z, w.wrench.torque.x, w.wrench.torque.y, w.wrench.torque.z = (float(c) for c in u)
+    return w
+
+
+def idle(_msg):
+    return [0.0, 0.0, 0.0, 0.0]
+
+
+def descend(msg):
+    """Level attitude hold and a 0.4 m/s descent, from the (noisy) state estimate only."""
+    o = msg.pose.pose.orientation
+    q = np.array([o.x, o.y, o.z, o.w])
+    roll, pitch, _ = euler_from_quat(q)
+    w = msg.twist.twist.angular
+    lin = msg.twist.twist.linear
+    vz = (rotation_from_quat(q) @ [lin.x, lin.y, lin.z])[2]
+    u1 = VEH.mass_kg * (GRAVITY_MPS2 + 3.0 * (-0.4 - vz))
+    return [u1, -VEH.inertia_x_kgm2 * (60.0 * roll + 12.0 * w.x),
+            -VEH.inertia_y_kgm2 * (60.0 * pitch + 12.0 * w.y), -VEH.inertia_z_kgm2 * 5.0 * w.z]
+
+
+class Recorder:
+    def __init__(self, node):
+        self.msgs = {}
+        for topic, mtype in ((itf.CLOCK, Clock), (itf.QUAD_IMU, Imu), (itf.QUAD_RANGE, Range),
+                             (itf.CAMERA_IMAGE, Image), (itf.CAMERA_INFO, CameraInfo),
+                             (itf.ROVER_GPS, PointStamped), (itf.SIM_QUAD_TRUTH, Odometry),
+                             (itf.SIM_ROVER_TRUTH, Odometry)):
+            self.msgs[topic] = []
+            node.create_subscription(mtype, topic, self.msgs[topic].append, itf.SENSOR_QOS)
+        self.events = []
+        node.create_subscription(String, "/sim/events", lambda m: self.events.append(json.loads(m.data)),
+                                 itf.STATE_QOS)
+
+    def finished(self):
+        return bool(self.events) and self.events[-1]["finished"]
+
+
+def stamp_ns(stamp):
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def run_sim(start_node, rclpy_context, executor, spin, law, args=(), skip_every=0, record=False,
+            timeout_s=30.0):
+    node = __import__("rclpy").create_node("rover_sim_test_peer", context=rclpy_context)
+    executor.add_node(node)
+    responder = Responder(node, law, skip_every) if law is not None else None
+    rec = Recorder(node)
+    proc = start_node("rover_sim", "rover_sim_node", "--ros-args", *args)
+    ok = spin(executor, lambda: rec.finished() or proc.poll() is not None, timeout_s)
+    assert ok and rec.finished(), proc.output()[-3000:]
+    return responder, rec, proc
+
+
+def test_lockstep_publishes_every_topic_in_step_with_the_clock(start_node, rclpy_context, executor, spin):
+    responder, rec, proc = run_sim(start_node, rclpy_context, executor, spin, idle,
+                                   ("-p", "duration_s:=1.0", "-p", "seed:=3"), record=True)
+    ev = rec.events[-1]
+    assert ev["lockstep_timeouts"] == 0 and ev["crash"] is None and ev["t_s"] == pytest.approx(1.0)
+    odom = responder.odom
+    assert len(odom) == 400
+    stamps = [stamp_ns(m.header.stamp) for m in odom]
+    assert stamps == [k * 2_500_000 for k in range(400)]
+    clocks = [stamp_ns(m.clock) for m in rec.msgs[itf.CLOCK]]
+    assert clocks == sorted(clocks) and clocks[:3] == [0, 2_500_000, 5_000_000] and len(clocks) >= 399
+    assert odom[0].header.frame_id == "map" and odom[0].child_frame_id == "base_link"
+    # standing still on the ground, motors idle: the IMU reads +g along body z
+    acc = np.array([[m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z]
+                    for m in rec.msgs[itf.QUAD_IMU]])
+    assert len(acc) >= 390 and acc[:, 2].mean() == pytest.approx(GRAVITY_MPS2, abs=0.2)
+    # the camera: 50 Hz, exposure stamps, delivered 20 ms later (first frame at t = 20 ms)
+    imgs = rec.msgs[itf.CAMERA_IMAGE]
+    assert len(imgs) == 49 and stamp_ns(imgs[0].header.stamp) == 0
+    assert imgs[0].encoding == "mono8" and (imgs[0].width, imgs[0].height) == (320, 200)
+    info = rec.msgs[itf.CAMERA_INFO]
+    assert [stamp_ns(i.header.stamp) for i in info] == [stamp_ns(i.header.stamp) for i in imgs]
+    # the lidar sees the ground 0 m below (vehicle standing on it), 100 Hz
+    ranges = rec.msgs[itf.QUAD_RANGE]
+    assert len(ranges) == 100 and all(abs(r.range) < 0.1 for r in ranges)
+    assert len(rec.msgs[itf.ROVER_GPS]) == 4  # 5 Hz with 0.2 s latency over 1 s
+    truth = rec.msgs[itf.SIM_QUAD_TRUTH]
+    assert len(truth) == 100 and truth[0].pose.pose.position.x == pytest.approx(-6.0)
+    rover = rec.msgs[itf.SIM_ROVER_TRUTH]
+    speed = [m.twist.twist.linear.x for m in rover]
+    assert 1.7 < np.mean(speed) < 2.3
+    assert proc.stop() == 0
+
+
+def test_missing_commands_are_counted_as_lockstep_timeouts(start_node, rclpy_context, executor, spin):
+    _, rec, _ = run_sim(start_node, rclpy_context, executor, spin, idle, (
+        "-p", "duration_s:=0.5", "-p", "lockstep_timeout_s:=0.05"), skip_every=50)
+    ev = rec.events[-1]
+    assert ev["lockstep_timeouts_by_barrier"]["wrench"] == 4  # odom 50, 100, 150, 200 of 200
+    assert ev["lockstep_timeouts"] == 4
+
+
+def land(start_node, rclpy_context, executor, spin):
+    args = ("-p", "duration_s:=2.5", "-p", "seed:=11", "-p", "rover.speed_mps:=0.0",
+            "-p", "rover.speed_variation_mps:=0.0", "-p", "initial_x_m:=0.2", "-p", "initial_y_m:=-0.1",
+            "-p", "initial_z_m:=0.8")
+    _, rec, _ = run_sim(start_node, rclpy_context, executor, spin, descend, args)
+    return rec.events[-1]
+
+
+def test_lockstep_landing_is_repeatable_across_processes(start_node, rclpy_context, executor, spin):
+    a = land(start_node, rclpy_context, executor, spin)
+    b = land(start_node, rclpy_context, executor, spin)
+    for ev in (a, b):
+        assert ev["lockstep_timeouts"] == 0 and ev["crash"] is None
+        assert ev["touchdown"]["surface"] == "platform"
+    ta, tb = a["touchdown"], b["touchdown"]
+    assert abs(ta["x_platform_m"] - tb["x_platform_m"]) < 1e-3
+    assert abs(ta["y_platform_m"] - tb["y_platform_m"]) < 1e-3
+    assert ta["t_s"] == tb["t_s"]
+    # started 7.5 cm ahead / 10 cm right of the centre; the estimate's drift moves it a little
+    assert ta["x_platform_m"] == pytest.approx(0.075, abs=0.1)
+    assert ta["y_platform_m"] == pytest.approx(-0.1, abs=0.1)
+
+
+def test_bad_wrench_is_rejected_counted_and_survived(start_node, rclpy_context, executor, spin):
+    def nan_sometimes(msg):
+        return [math.nan, 0, 0, 0] if stamp_ns(msg.header.stamp) % 100_000_000 == 0 else [0, 0, 0, 0]
+
+    _, rec, proc = run_sim(start_node, rclpy_context, executor, spin, nan_sometimes, (
+        "-p", "duration_s:=0.5", "-p", "lockstep_timeout_s:=0.05"))
+    ev = rec.events[-1]
+    assert ev["rejected_inputs"]["wrench"] == 5  # t = 0, 0.1, 0.2, 0.3, 0.4 s
+    assert ev["lockstep_timeouts"] == 5  # a rejected command does not satisfy the barrier
+    assert ev["finished"] and proc.stop() == 0
+
+
+def test_runs_without_peers_and_in_real_time(start_node, rclpy_context, executor, spin):
+    # nobody to wait for: it starts at once and is done before discovery; the outcome
+    # still reaches a late subscriber (transient local) while it lingers
+    _, rec, proc = run_sim(start_node, rclpy_context, executor, spin, None, (
+        "-p", "duration_s:=0.5", "-p", "lockstep_startup_timeout_s:=0.0", "-p", "linger_s:=3.0"))
+    assert rec.events[-1]["lockstep_timeouts"] == 0 and rec.events[-1]["realtime_factor"] > 1.0
+    assert proc.stop() == 0
+    _, rec, _ = run_sim(start_node, rclpy_context, executor, spin, None, (
+        "-p", "duration_s:=0.5", "-p", "mode:=realtime"))
+    ev = rec.events[-1]
+    assert ev["t_s"] == pytest.approx(0.5) and ev["realtime_factor"] == pytest.approx(1.0, abs=0.25)
+    assert not rec.msgs[itf.CLOCK]  # no /clock in real time
+
+
+def test_invalid_parameter_exits_non_zero_naming_it(start_node, spin):
+    proc = start_node("rover_sim", "rover_sim_node", "--ros-args", "-p", "camera.rate_hz:=30.0")
+    import time
+    deadline = time.monotonic() + 15.0
+    while proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert proc.poll() not in (None, 0)
+    assert "camera.rate_hz" in proc.output()
