@@ -244,7 +244,8 @@ def main(argv=None) -> int:
         "target_vel_rmse_mps": {f"{v['target_speed_mps']:g}": v["target_vel_rmse_mps"] for v in velocities},
         "detection_rate": distract["detection_rate"],
         "false_detection_rate": distract["false_detection_rate"],
-        "frame_time_ms": {"mean": float(t.mean()), "p99": float(np.percentile(t, 99)), "frames": len(t)},
+        "frame_time_ms": {"mean": float(t.mean()), "median": float(np.median(t)),
+                          "p99": float(np.percentile(t, 99)), "frames": len(t)},
         "details": {"altitude": altitudes, "velocity": velocities, "distractors": distract},
     }
     with open(args.json, "w") as fh:
@@ -261,7 +262,8 @@ def main(argv=None) -> int:
     print(f"detection_rate {distract['detection_rate']:.4f}, false_detection_rate "
           f"{distract['false_detection_rate']:.4f} ({distract['frames_with_several_blobs']} of "
           f"{distract['frames']} frames with several blobs)")
-    print(f"frame_time_ms mean {out['frame_time_ms']['mean']:.3f}, p99 {out['frame_time_ms']['p99']:.3f}")
+    ft = out["frame_time_ms"]
+    print(f"frame_time_ms mean {ft['mean']:.3f}, median {ft['median']:.3f}, p99 {ft['p99']:.3f}")
     return 0
 
 

@@ -4,7 +4,8 @@
    pixels above the threshold (sun, saturation, all-noise) or with more than
    ``max_candidates`` bright components is refused as a whole: nothing in it
    can be told apart from the beacon.
-2. Binary threshold, 8-connected components with stats (one pass).
+2. Binary threshold, 8-connected components with stats (one pass over the
+   bounding box of the bright pixels).
 3. Per component: area gate, fill ratio (area / bounding box), elongation
    sqrt(lambda_max / lambda_min) of the second central moments, all from
    cv2.moments of the intensity-weighted component (weights I - threshold + 1),
@@ -77,6 +78,9 @@ def detect_blobs(image: np.ndarray, params: DetectorParams) -> DetectionResult:
         return DetectionResult((), None, 0)
     if n_bright > params.max_bright_fraction * image.size:
         return DetectionResult((), "saturated", 0)
+    # Label only the bounding box of the bright pixels (usually a few hundred pixels).
+    x0, y0, bw, bh = cv2.boundingRect(binary)
+    image, binary = image[y0:y0 + bh, x0:x0 + bw], binary[y0:y0 + bh, x0:x0 + bw]
     n_labels, labels, stats, _ = cv2.connectedComponentsWithStats(binary, connectivity=8)
     n_components = n_labels - 1
     if n_components > params.max_candidates:
@@ -112,7 +116,7 @@ def detect_blobs(image: np.ndarray, params: DetectorParams) -> DetectionResult:
         confidence = float(brightness * roundness * fill_score)
         if confidence < params.min_confidence:
             continue
-        uv = np.array([x + m["m10"] / m["m00"], y + m["m01"] / m["m00"]])
+        uv = np.array([x0 + x + m["m10"] / m["m00"], y0 + y + m["m01"] / m["m00"]])
         blobs.append(Blob(uv, area, fill, elongation, int(roi[mask].max()), confidence))
     blobs.sort(key=lambda blob: -blob.confidence)
     return DetectionResult(tuple(blobs), None, n_components)

@@ -75,28 +75,36 @@ def measure_relative_position(uv_px: np.ndarray, camera: CameraModel, mount: Cam
     """Back-project one pixel onto the beacon plane; None if the ray misses it."""
     R_WB = rotation_from_quat(np.asarray(q_WB_xyzw, dtype=float))
     n_C = camera.pixels_to_normalised(np.asarray(uv_px, dtype=float))[0]
+    return measurement_from_ray(n_C, R_WB, camera, mount, height_above_plane_m, sigma_px,
+                                sigma_height_m, sigma_att_rad)
+
+
+def measurement_from_ray(n_C: np.ndarray, R_WB: np.ndarray, camera: CameraModel, mount: CameraMount,
+                         height_above_plane_m: float, sigma_px: float, sigma_height_m: float,
+                         sigma_att_rad: float) -> PositionMeasurement | None:
+    """:func:`measure_relative_position` from undistorted normalised coordinates and R_WB."""
     p0 = intersect_plane(n_C, R_WB, mount, height_above_plane_m)
     if p0 is None:
         return None
     columns = []
     # Pixel noise, mapped to normalised coordinates (local scale of the pinhole part).
-    for k, step in ((0, sigma_px / camera.fx_px), (1, sigma_px / camera.fy_px)):
-        n = n_C.copy()
-        n[k] += step
-        p = intersect_plane(n, R_WB, mount, height_above_plane_m)
-        columns.append((p - p0) if p is not None else np.full(3, np.inf))
+    if sigma_px > 0.0:
+        for k, step in ((0, sigma_px / camera.fx_px), (1, sigma_px / camera.fy_px)):
+            n = n_C.copy()
+            n[k] += step
+            columns.append(intersect_plane(n, R_WB, mount, height_above_plane_m))
     if sigma_height_m > 0.0:
-        p = intersect_plane(n_C, R_WB, mount, height_above_plane_m + sigma_height_m)
-        columns.append((p - p0) if p is not None else np.full(3, np.inf))
+        columns.append(intersect_plane(n_C, R_WB, mount, height_above_plane_m + sigma_height_m))
     if sigma_att_rad > 0.0:
         for axis in range(3):
             w = np.zeros(3)
             w[axis] = sigma_att_rad
-            p = intersect_plane(n_C, _small_rotation(w) @ R_WB, mount, height_above_plane_m)
-            columns.append((p - p0) if p is not None else np.full(3, np.inf))
-    J = np.column_stack(columns)  # already scaled by the sigmas
-    if not np.all(np.isfinite(J)):
+            columns.append(intersect_plane(n_C, _small_rotation(w) @ R_WB, mount, height_above_plane_m))
+    if any(c is None for c in columns):
         return None
+    if not columns:
+        return PositionMeasurement(p0, np.zeros((3, 3)))
+    J = np.column_stack(columns) - p0[:, None]  # columns already scaled by the sigmas
     return PositionMeasurement(p0, J @ J.T)
 
 

@@ -43,7 +43,8 @@ from ir_beacon_tracker.core.detection import Blob, DetectorParams, detect_blobs
 from ir_beacon_tracker.core.geometry import (
     PlaneHeight,
     PositionMeasurement,
-    measure_relative_position,
+    intersect_plane,
+    measurement_from_ray,
     plane_height_from_lidar,
 )
 from ir_beacon_tracker.core.history import OdomHistory, RangeHistory, RangeSample, VehicleSample
@@ -308,20 +309,20 @@ class BeaconTracker:
         p = self.params
         sigma_att = math.hypot(p.attitude_sigma_rad,
                                p.timestamp_sigma_s * float(np.linalg.norm(vehicle.w_B_radps)))
+        n_C = camera.pixels_to_normalised(blob.uv_px)[0]
         # First pass assumes the lidar sees the platform top, to place the beacon; the
         # second pass uses that place to decide what the lidar hit.
         first = self._plane_height(vehicle.t_s, vehicle, R_WB, None)
         if first is None:
             return None, None
-        meas = measure_relative_position(blob.uv_px, camera, self.mount, vehicle.q_WB_xyzw,
-                                         first.height_m, 0.0, 0.0, 0.0)
-        if meas is None:
+        p_first = intersect_plane(n_C, R_WB, self.mount, first.height_m)
+        if p_first is None:
             return None, None
-        plane = self._plane_height(vehicle.t_s, vehicle, R_WB, meas.p_rel_W_m[:2])
+        plane = self._plane_height(vehicle.t_s, vehicle, R_WB, p_first[:2])
         if plane is None:
             return None, None
-        meas = measure_relative_position(blob.uv_px, camera, self.mount, vehicle.q_WB_xyzw,
-                                         plane.height_m, p.pixel_sigma_px, plane.sigma_m, sigma_att)
+        meas = measurement_from_ray(n_C, R_WB, camera, self.mount, plane.height_m, p.pixel_sigma_px,
+                                    plane.sigma_m, sigma_att)
         return meas, plane
 
     def _start(self, t: float, meas: PositionMeasurement) -> None:
