@@ -26,6 +26,8 @@
 
   <test_depend>ament_index_python</test_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-yaml</test_depend>
+  <test_depend>rosgraph_msgs</test_depend>
   <test_depend>rover_sim</test_depend>
 
   <export>

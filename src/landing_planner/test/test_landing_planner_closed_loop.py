@@ -40,3 +40,25 @@ def test_paper_mode_reproduces_the_threshold_chatter():
 def test_ideal_tracking_lands_on_the_beacon():
     result = run(LandingPlanner(PlannerParams()), SimConfig(rover_speed_mps=2.0))
     assert result.touchdown_error_m < 0.05
+
+
+def test_velocity_integral_removes_the_wind_offset():
+    """Steady 0.5 m/s^2 wind along x: without k_i the offset is a / (k_p k_v) = 0.5 / 3.6 = 13.9 cm."""
+    wind = SimConfig(rover_speed_mps=0.0, wind_accel_W_mps2=(0.5, 0.0))
+    params = PlannerParams(velocity_integral_gain_per_s2=0.0)
+    no_integral = run(LandingPlanner(params), wind)
+    expected = 0.5 / (params.position_gain_per_s * params.velocity_gain_per_s)
+    assert no_integral.touchdown_error_m == pytest.approx(expected, abs=0.01)
+    with_integral = run(LandingPlanner(PlannerParams(velocity_integral_gain_per_s2=1.0)), wind)
+    assert with_integral.touchdown_error_m < 0.04
+
+
+def test_velocity_filter_keeps_noisy_velocity_from_blocking_the_descent():
+    """0.3 m/s white velocity noise: the filtered lookahead still lets the improved mode land."""
+    noisy = dict(NOISY, noise_std_mps=0.3)
+    result = run(LandingPlanner(PlannerParams()), SimConfig(rover_speed_mps=2.0, **noisy),
+                 np.random.default_rng(1))
+    assert result.on_platform and result.touchdown_error_m < 0.25
+    unfiltered = run(LandingPlanner(PlannerParams(target_velocity_filter_tau_s=0.0)),
+                     SimConfig(rover_speed_mps=2.0, **noisy), np.random.default_rng(1))
+    assert unfiltered.touchdown_t_s is None or unfiltered.touchdown_t_s > result.touchdown_t_s

@@ -90,3 +90,23 @@ def test_step_yaw_is_rate_limited_and_takes_the_short_way():
     assert math.degrees(yaw) == pytest.approx(174.5)
     yaw = step_yaw(math.radians(179.0), math.radians(-179.0), 1.0, params)
     assert math.degrees(yaw) == pytest.approx(-179.0)
+
+
+def test_velocity_integral_accumulates_clamps_and_freezes_when_saturated():
+    params = PlannerParams(velocity_gain_per_s=2.0, velocity_integral_gain_per_s2=1.0,
+                           velocity_integral_max_mps2=0.05, rate_hz=100.0, accel_max_mps2=5.0)
+    here = np.zeros(3)
+    slow = np.array([-0.5, 0.0, 0.0])  # 0.5 m/s slower than the (zero) setpoint
+    cmd = horizontal_command(here, np.zeros(3), here, slow, 0.0, params, np.zeros(2))
+    assert cmd.a_sp_W_mps2 == pytest.approx([1.0, 0.0])  # the integral acts from the next step
+    assert cmd.integral_W_mps2 == pytest.approx([0.005, 0.0])  # k_i e_v dt
+    cmd = horizontal_command(here, np.zeros(3), here, slow, 0.0, params, cmd.integral_W_mps2)
+    assert cmd.a_sp_W_mps2 == pytest.approx([1.005, 0.0])
+    integral = cmd.integral_W_mps2
+    for _ in range(100):
+        integral = horizontal_command(here, np.zeros(3), here, slow, 0.0, params, integral).integral_W_mps2
+    assert np.linalg.norm(integral) == pytest.approx(0.05)  # clamped
+    fast = np.array([-10.0, 0.0, 0.0])  # the command saturates: no integration (anti-windup)
+    cmd = horizontal_command(here, np.zeros(3), here, fast, 0.0, params, np.zeros(2))
+    assert np.linalg.norm(cmd.a_sp_W_mps2) == pytest.approx(5.0)
+    assert cmd.integral_W_mps2 == pytest.approx([0.0, 0.0])

@@ -210,3 +210,31 @@ def test_nan_or_stale_target_never_produces_a_descent(start_node, peer, repo_roo
     peer.target, peer.target_nan = ([0.0, 0.0, -1.8], 0.04), False
     peer.wait_phase("DESCEND")
     assert peer.spin(peer.executor, lambda: peer.setpoints[-1].pose.position.z < 1.9, TIMEOUT_S)
+
+
+def test_sim_time_drives_the_timer_and_the_stamps(start_node, peer):
+    """With use_sim_time the 100 Hz timer runs on /clock and every setpoint carries that time."""
+    from rosgraph_msgs.msg import Clock
+
+    start_node("landing_planner", "landing_planner_node", "--ros-args", "-p", "use_sim_time:=true",
+               "-p", "autostart:=true")
+    clock_pub = peer.node.create_publisher(Clock, itf.CLOCK, 10)
+    sim = {"t_ns": 5_000_000_000}  # 5 s of sim time; the wall clock is decades later
+
+    def tick():
+        sim["t_ns"] += 10_000_000
+        stamp = rclpy.time.Time(nanoseconds=sim["t_ns"]).to_msg()
+        clock_pub.publish(Clock(clock=stamp))
+        odom = Odometry()
+        odom.header.stamp = stamp
+        odom.header.frame_id = itf.WORLD_FRAME
+        odom.pose.pose.position.z = 1.5
+        odom.pose.pose.orientation.w = 1.0
+        peer.odom_pub.publish(odom)
+
+    peer.node.create_timer(0.01, tick)
+    batch = peer.wait_setpoints(30)
+    stamps = [s.header.stamp.sec + 1e-9 * s.header.stamp.nanosec for s in batch]
+    assert all(5.0 < t < sim["t_ns"] * 1e-9 + 1e-9 for t in stamps)
+    assert all(b > a for a, b in zip(stamps, stamps[1:]))
+    assert batch[-1].pose.position.z == pytest.approx(1.5)

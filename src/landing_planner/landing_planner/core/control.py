@@ -3,10 +3,14 @@
 Cascade (PX4 style), world ENU axes:
 
     v_sp = v_ff + sat(k_p e_p, approach_speed_max)        e_p = p_aim - p_vehicle
-    a_sp = sat(k_v (v_sp - v_vehicle), a_max, tilt_max)
+    a_sp = sat(k_v e_v + i, a_max, tilt_max)              e_v = v_sp - v_vehicle
+    i   <- sat(i + k_i e_v dt, integral_max)              only while a_sp is not saturated
 
-with v_ff the target's velocity (feedforward; zero for a fixed aim point), so a
-target moving at constant velocity is tracked with zero steady-state error.
+with v_ff the target's velocity (feedforward; zero for a fixed aim point), so
+a target moving at constant velocity is tracked with zero steady-state error,
+and the integral i removes the offset that a steady horizontal force would
+leave (wind: the DOB controller rejects disturbances in the altitude and
+attitude channels, not in x/y).
 The acceleration is turned into attitude by inverting eq. (2) with
 u1 = m (g + a_z) / (cos(phi) cos(theta)):
 
@@ -65,21 +69,28 @@ class HorizontalCommand:
     v_sp_W_mps: np.ndarray
     roll_rad: float
     pitch_rad: float
+    integral_W_mps2: np.ndarray  # the velocity-loop integral after this step
 
 
 def horizontal_command(p_aim_W_m: np.ndarray, v_ff_W_mps: np.ndarray, p_W_m: np.ndarray,
                        v_W_mps: np.ndarray, yaw_rad: float, params: PlannerParams,
+                       integral_W_mps2: np.ndarray | None = None,
                        a_z_mps2: float = 0.0) -> HorizontalCommand:
-    """The cascade of the module docstring on the horizontal (x, y) components."""
+    """The cascade of the module docstring on the horizontal (x, y) components, one step of dt_s."""
     e_p = np.asarray(p_aim_W_m, dtype=float)[:2] - np.asarray(p_W_m, dtype=float)[:2]
     v_ff = np.asarray(v_ff_W_mps, dtype=float)[:2]
     v_sp = v_ff + saturate_norm(params.position_gain_per_s * e_p, params.approach_speed_max_mps)
     v_sp = saturate_norm(v_sp, params.horizontal_speed_max_mps)
-    a_sp = params.velocity_gain_per_s * (v_sp - np.asarray(v_W_mps, dtype=float)[:2])
+    e_v = v_sp - np.asarray(v_W_mps, dtype=float)[:2]
+    integral = np.zeros(2) if integral_W_mps2 is None else np.asarray(integral_W_mps2, dtype=float)[:2]
+    a_raw = params.velocity_gain_per_s * e_v + integral
     a_limit = min(params.accel_max_mps2, (GRAVITY_MPS2 + a_z_mps2) * math.tan(params.tilt_max_rad))
-    a_sp = saturate_norm(a_sp, a_limit)
+    a_sp = saturate_norm(a_raw, a_limit)
+    if float(np.linalg.norm(a_raw)) <= a_limit:  # anti-windup: integrate only when not saturated
+        integral = saturate_norm(integral + params.velocity_integral_gain_per_s2 * e_v * params.dt_s,
+                                 params.velocity_integral_max_mps2)
     roll, pitch = attitude_from_acceleration(a_sp[0], a_sp[1], yaw_rad, a_z_mps2)
-    return HorizontalCommand(a_sp, v_sp, roll, pitch)
+    return HorizontalCommand(a_sp, v_sp, roll, pitch, integral)
 
 
 def step_yaw(yaw_sp_rad: float, yaw_goal_rad: float, dt_s: float, params: PlannerParams) -> float:

@@ -42,6 +42,9 @@ class SimConfig:
     noise_std_m: float = 0.0
     noise_std_mps: float = 0.0
     gps_period_s: float = 0.2
+    camera_period_steps: int = 2  # 50 Hz tracker at a 100 Hz step
+    dropout_probability: float = 0.0  # per camera frame (needs a Generator)
+    wind_accel_W_mps2: tuple = (0.0, 0.0)  # steady horizontal disturbance
     gps_noise_std_m: float = 0.0
     duration_s: float = 40.0
     rate_hz: float = 100.0
@@ -76,7 +79,7 @@ def run(planner: LandingPlanner, cfg: SimConfig, rng: np.random.Generator | None
     planner.update_gps(GpsFix(t, rover.copy()))
     planner.request_start(t)
     result.phases.append((t, planner.phase))
-    for _ in range(int(cfg.duration_s * cfg.rate_hz)):
+    for k in range(int(cfg.duration_s * cfg.rate_hz)):
         t += dt
         rover = rover + v_rover * dt
         rel_xy = rover[:2] - p[:2]
@@ -96,11 +99,15 @@ def run(planner: LandingPlanner, cfg: SimConfig, rng: np.random.Generator | None
         while history and history[0][0] < t - cfg.latency_s - 1e-9:
             history.pop(0)
         t_m, rel_m, vrel_m = history[0]
-        if seen:
+        frame = k % cfg.camera_period_steps == 0
+        if rng is not None and cfg.dropout_probability > 0.0 and frame:
+            seen = seen and rng.uniform() >= cfg.dropout_probability
+        if seen and frame:
             noise_p = rng.normal(0.0, cfg.noise_std_m, 3) if rng is not None else 0.0
             noise_v = rng.normal(0.0, cfg.noise_std_mps, 3) if rng is not None else 0.0
             planner.update_target(TargetEstimate(t_m, rel_m + noise_p, vrel_m + noise_v))
-        planner.update_visibility(t, seen)
+        if frame:
+            planner.update_visibility(t, seen)
         step = planner.step(t)
         if step.changed:
             result.phases.append((t, step.phase))
@@ -125,7 +132,7 @@ def run(planner: LandingPlanner, cfg: SimConfig, rng: np.random.Generator | None
         roll += k * (sp.roll_rad - roll)
         pitch += k * (sp.pitch_rad - pitch)
         yaw += k * (sp.yaw_rad - yaw)
-        ax, ay = acceleration_from_attitude(roll, pitch, yaw)
+        ax, ay = np.array(acceleration_from_attitude(roll, pitch, yaw)) + cfg.wind_accel_W_mps2
         wn = cfg.altitude_wn_radps
         az = wn * wn * (sp.z_sp_m - p[2]) - 2.0 * wn * v[2]
         az = max(-GRAVITY_MPS2, az)
@@ -135,7 +142,8 @@ def run(planner: LandingPlanner, cfg: SimConfig, rng: np.random.Generator | None
             landed = True
             result.touchdown_t_s = t
             result.on_platform = over
-            result.touchdown_error_m = float(math.hypot(*(rover[:2] - p[:2])))
+            rover_next = rover + v_rover * dt  # p is already at t + dt
+            result.touchdown_error_m = float(math.hypot(*(rover_next[:2] - p[:2])))
             p[2] = surface
             v = v_rover.copy() if over else np.zeros(3)
             v[2] = 0.0

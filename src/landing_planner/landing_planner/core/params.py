@@ -36,6 +36,7 @@ class PlannerParams:
     gps_timeout_s: float = 2.0
     target_stale_s: float = 0.3  # an estimate older than this counts as not visible
     target_lost_timeout_s: float = 1.0  # not visible this long -> target lost
+    target_velocity_filter_tau_s: float = 0.2
     range_min_m: float = 0.0
     range_max_m: float = 40.0
 
@@ -59,8 +60,8 @@ class PlannerParams:
     step_distance_min_m: float = 0.1  # floor of Delta d_i: eq. (26) never descends when aligned
 
     # Improved mode.
-    descent_rate_max_mps: float = 1.0
-    descent_stop_error_m: float = 0.5  # descent rate falls linearly to 0 at this miss distance
+    descent_rate_max_mps: float = 1.0  # PX4 MPC_Z_V_AUTO_DN
+    descent_stop_error_m: float = 0.3  # descent rate falls linearly to 0 at this miss distance
     touchdown_lookahead_max_s: float = 1.0
     final_descent_rate_mps: float = 0.5
     setpoint_lead_max_m: float = 0.5  # altitude setpoint never runs further below the vehicle
@@ -68,6 +69,8 @@ class PlannerParams:
     # Horizontal position control.
     position_gain_per_s: float = 1.2
     velocity_gain_per_s: float = 3.0
+    velocity_integral_gain_per_s2: float = 1.0
+    velocity_integral_max_mps2: float = 2.0
     approach_speed_max_mps: float = 3.0
     horizontal_speed_max_mps: float = 8.0
     accel_max_mps2: float = 5.0
@@ -108,12 +111,14 @@ class PlannerParams:
                      "step_distance_min_m",
                      "descent_rate_max_mps", "descent_stop_error_m", "final_descent_rate_mps",
                      "setpoint_lead_max_m", "position_gain_per_s", "velocity_gain_per_s",
+                     "velocity_integral_max_mps2",
                      "approach_speed_max_mps", "horizontal_speed_max_mps", "accel_max_mps2",
                      "yaw_rate_max_degps", "landed_range_max_m", "landed_range_std_max_m",
                      "landed_vz_max_mps", "landed_hold_s", "landed_push_down_m"):
             require_positive(name, getattr(self, name))
-        for name in ("range_min_m", "horizontal_close_hold_s", "touchdown_lookahead_max_s",
-                     "heading_min_speed_mps", "done_delay_s"):
+        for name in ("range_min_m", "horizontal_close_hold_s", "target_velocity_filter_tau_s",
+                     "velocity_integral_gain_per_s2", "touchdown_lookahead_max_s", "heading_min_speed_mps",
+                     "done_delay_s"):
             require_non_negative(name, getattr(self, name))
         for name in ("fallback_x_m", "fallback_y_m"):
             require_finite(name, getattr(self, name))
@@ -194,6 +199,7 @@ DESCRIPTIONS = {
     "gps_timeout_s": "a /rover/gps fix older than this counts as no GPS (s)",
     "target_stale_s": "a target estimate older than this (stamp vs now) counts as not visible (s)",
     "target_lost_timeout_s": "target not visible this long -> target lost (s)",
+    "target_velocity_filter_tau_s": "low-pass time constant of the target's world velocity, 0 = off (s)",
     "range_min_m": "range readings below this are rejected (m)",
     "range_max_m": "range readings above this are rejected (m)",
     "horizontal_close_radius_m": "horizontal-close radius: descent starts inside it (m)",
@@ -218,6 +224,8 @@ DESCRIPTIONS = {
     "setpoint_lead_max_m": "the altitude setpoint never runs further than this below the vehicle (m)",
     "position_gain_per_s": "horizontal position gain k_p: v_sp = v_ff + k_p e (1/s)",
     "velocity_gain_per_s": "horizontal velocity gain k_v: a_sp = k_v (v_sp - v) (1/s)",
+    "velocity_integral_gain_per_s2": "horizontal velocity-loop integral gain k_i, 0 = off (1/s^2)",
+    "velocity_integral_max_mps2": "limit of the velocity-loop integral (m/s^2)",
     "approach_speed_max_mps": "limit of the closing speed k_p e relative to the target (m/s)",
     "horizontal_speed_max_mps": "limit of the horizontal velocity setpoint (m/s)",
     "accel_max_mps2": "limit of the horizontal acceleration setpoint (m/s^2)",

@@ -2,7 +2,9 @@
 
 The planner keeps the target in the world frame: an estimate stamped at
 exposure time t_m gives p_T(t_m) = p_V(t_m) + p_rel (p_V(t_m) interpolated
-from the odometry history) and v_T = v_V(t_m) + v_rel. It is predicted to the
+from the odometry history) and v_T = v_V(t_m) + v_rel (low-passed with
+target_velocity_filter_tau_s: the rover's velocity changes slowly, the
+tracker's velocity estimate is the noisiest thing we get). It is predicted to the
 present at constant velocity, which compensates the tracker's 20-60 ms
 latency and carries the vehicle through short dropouts (and through the final
 approach, where the camera is too close to see the beacon).
@@ -101,6 +103,7 @@ class LandingPlanner:
         self._approach_z_m: float | None = None
         self._paper: PaperSchedule | None = None
         self._touchdown_z_m: float | None = None
+        self._integral_W_mps2 = np.zeros(2)
 
     def update_vehicle(self, state: VehicleState) -> None:
         if not all_finite(state.t_s, state.p_W_m, state.v_W_mps, state.q_WB_xyzw, state.yaw_rad):
@@ -135,9 +138,16 @@ class LandingPlanner:
             raise InputRejected("target_nan", "target estimate has NaN/inf")
         if not self._odom:
             raise InputRejected("target_without_odom", "target estimate before any odometry")
+        prev = self._target
+        if prev is not None and est.t_s <= prev.t_s:
+            raise InputRejected("target_out_of_order", "target estimate not newer than the previous one")
         p_V, v_V = self._vehicle_at(est.t_s)
-        self._target = _TargetTrack(est.t_s, p_V + np.asarray(est.p_rel_W_m, dtype=float),
-                                    v_V + np.asarray(est.v_rel_W_mps, dtype=float))
+        v_T = v_V + np.asarray(est.v_rel_W_mps, dtype=float)
+        tau = self.params.target_velocity_filter_tau_s
+        if prev is not None and tau > 0.0 and est.t_s - prev.t_s <= self.params.target_lost_timeout_s:
+            dt = est.t_s - prev.t_s
+            v_T = prev.v_T_W_mps + dt / (tau + dt) * (v_T - prev.v_T_W_mps)
+        self._target = _TargetTrack(est.t_s, p_V + np.asarray(est.p_rel_W_m, dtype=float), v_T)
 
     def update_visibility(self, t_s: float, visible: bool) -> None:
         self._visible_flag = (float(t_s), bool(visible))
@@ -320,6 +330,7 @@ class LandingPlanner:
             self._hold_W_m = p_V.copy()
             self._last_visible_t_s = None
             self._close, self._close_since_t_s = False, None
+            self._integral_W_mps2 = np.zeros(2)
         elif tr.phase is Phase.VISION_APPROACH:
             if previous is not Phase.DESCEND or self._approach_z_m is None:
                 self._approach_z_m = self._z_sp_m  # z_sp|0 of eq. (27)
@@ -385,7 +396,8 @@ class LandingPlanner:
             v_T = self._target.v_T_W_mps
             if math.hypot(v_T[0], v_T[1]) >= p.heading_min_speed_mps:
                 self._yaw_sp_rad = step_yaw(self._yaw_sp_rad, math.atan2(v_T[1], v_T[0]), p.dt_s, p)
-        cmd = horizontal_command(aim, v_ff, p_V, vehicle.v_W_mps, self._yaw_sp_rad, p)
+        cmd = horizontal_command(aim, v_ff, p_V, vehicle.v_W_mps, self._yaw_sp_rad, p, self._integral_W_mps2)
+        self._integral_W_mps2 = cmd.integral_W_mps2
         return Setpoint(t_s, float(self._z_sp_m), cmd.roll_rad, cmd.pitch_rad, self._yaw_sp_rad,
                         np.asarray(aim, dtype=float)[:2].copy(), alpha)
 

@@ -1,0 +1,105 @@
+"""Messages <-> core types: frames, rotation of the body-frame twist, rejection of bad messages."""
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from dob_controller.core.rotations import euler_from_quat, quat_from_euler
+from geometry_msgs.msg import PointStamped
+from landing_planner.core.params import PlannerParams
+from landing_planner.core.phases import Phase
+from landing_planner.core.types import InputRejected, Setpoint
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import Range
+
+from landing_planner import conversions as conv
+
+
+def odom(frame="map", q=(0.0, 0.0, 0.0, 1.0), v_B=(0.0, 0.0, 0.0), p=(1.0, 2.0, 3.0), stamp_s=12.25):
+    msg = Odometry()
+    msg.header.frame_id = frame
+    msg.header.stamp.sec, msg.header.stamp.nanosec = int(stamp_s), int(round((stamp_s % 1) * 1e9))
+    msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = p
+    o = msg.pose.pose.orientation
+    o.x, o.y, o.z, o.w = (float(v) for v in q)
+    msg.twist.twist.linear.x, msg.twist.twist.linear.y, msg.twist.twist.linear.z = v_B
+    return msg
+
+
+def test_vehicle_twist_is_rotated_to_map_axes():
+    # Yawed 90 deg left and pitched 10 deg nose down, flying forward at 2 m/s in the body frame.
+    q = quat_from_euler(0.0, math.radians(10.0), math.radians(90.0))
+    state = conv.vehicle_from_odom(odom(q=q, v_B=(2.0, 0.0, 0.0)))
+    c, s = math.cos(math.radians(10.0)), math.sin(math.radians(10.0))
+    assert state.v_W_mps == pytest.approx([0.0, 2.0 * c, -2.0 * s], abs=1e-12)
+    assert state.yaw_rad == pytest.approx(math.pi / 2)
+    assert state.t_s == pytest.approx(12.25)
+    assert state.p_W_m == pytest.approx([1.0, 2.0, 3.0])
+
+
+@pytest.mark.parametrize(("msg", "reason"), [
+    (odom(frame="odom"), "odom_frame"),
+    (odom(p=(math.nan, 0.0, 0.0)), "odom_nan"),
+    (odom(v_B=(0.0, math.inf, 0.0)), "odom_nan"),
+    (odom(q=(0.0, 0.0, 0.0, 0.0)), "odom_quaternion"),
+    (odom(q=(0.0, 0.0, 0.5, 1.0)), "odom_quaternion"),
+])
+def test_bad_odometry_is_rejected(msg, reason):
+    with pytest.raises(InputRejected) as err:
+        conv.vehicle_from_odom(msg)
+    assert err.value.reason == reason
+
+
+def test_target_frame_and_nan():
+    est = conv.target_from_odom(odom(frame="quad_enu", p=(0.5, -0.2, -1.8), v_B=(1.0, 0.0, 0.0)))
+    assert est.p_rel_W_m == pytest.approx([0.5, -0.2, -1.8]) and est.v_rel_W_mps == pytest.approx([1, 0, 0])
+    for msg, reason in ((odom(frame="map"), "target_frame"), (odom(frame="quad_enu", v_B=(math.nan, 0, 0)),
+                                                              "target_nan")):
+        with pytest.raises(InputRejected) as err:
+            conv.target_from_odom(msg)
+        assert err.value.reason == reason
+
+
+def test_range_limits_and_gps():
+    msg = Range()
+    msg.min_range, msg.max_range = 0.05, 40.0
+    msg.range = 1.5
+    assert conv.range_from_msg(msg).range_m == 1.5
+    for value, reason in ((math.inf, "range_nan"), (math.nan, "range_nan"), (0.01, "range_out_of_limits")):
+        msg.range = value
+        with pytest.raises(InputRejected) as err:
+            conv.range_from_msg(msg)
+        assert err.value.reason == reason
+    gps = PointStamped()
+    gps.header.frame_id = "map"
+    gps.point.x = 7.0
+    assert conv.gps_from_msg(gps).p_W_m == pytest.approx([7.0, 0.0, 0.0])
+    gps.header.frame_id = "wgs84"
+    with pytest.raises(InputRejected):
+        conv.gps_from_msg(gps)
+
+
+def test_setpoint_message():
+    sp = Setpoint(1.0, 1.7, math.radians(-5.0), math.radians(8.0), math.radians(120.0), np.array([3.0, 4.0]))
+    msg = conv.setpoint_to_pose(sp, odom().header.stamp)
+    assert msg.header.frame_id == "map" and msg.header.stamp.sec == 12
+    assert (msg.pose.position.x, msg.pose.position.y, msg.pose.position.z) == (3.0, 4.0, 1.7)
+    o = msg.pose.orientation
+    assert euler_from_quat([o.x, o.y, o.z, o.w]) == pytest.approx(
+        [math.radians(-5.0), math.radians(8.0), math.radians(120.0)])
+
+
+def test_state_json():
+    data = json.loads(conv.state_json(Phase.DESCEND, 2, "horizontally close", 12.3456, "improved"))
+    assert data == {"phase": "DESCEND", "attempt": 2, "reason": "horizontally close", "t": 12.346,
+                    "mode": "improved"}
+
+
+def test_shipped_config_is_valid_and_matches_the_defaults():
+    path = Path(__file__).resolve().parents[1] / "config" / "landing_planner.yaml"
+    values = yaml.safe_load(path.read_text())["landing_planner"]["ros__parameters"]
+    assert values.pop("autostart") is False
+    assert PlannerParams(**values) == PlannerParams()
