@@ -112,11 +112,17 @@ class MavrosBridge(Node):
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._t0 = self._now()
         self.counters: Counter[str] = Counter()
+        key = None
+        if self.p.signing_key_file:
+            try:
+                key = load_signing_key(self.p.signing_key_file)
+            except (OSError, ValueError) as exc:
+                raise ParameterError("signing_key_file", str(exc)) from exc
         self._link = MavlinkLink(self.p.connection_url, self.p.system_id, self.p.component_id,
                                  self.p.serial_baud)
-        if self.p.signing_key_file:
-            self._link.enable_signing(load_signing_key(self.p.signing_key_file), self.p.signing_link_id,
-                                      self.p.signing_accept_unsigned, time.time())
+        if key is not None:
+            self._link.enable_signing(key, self.p.signing_link_id, self.p.signing_accept_unsigned,
+                                      time.time())
         self._fcu = FcuMonitor(self.p.link_timeout_s, self.p.target_system_id)
         self._tracker = CommandTracker()
         self._telemetry = TelemetryAssembler(self.p.telemetry_timeout_s, self.p.range_field_of_view_rad)

@@ -3,11 +3,12 @@
 import ast
 import hashlib
 import math
+import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-from dob_controller.core.rotations import euler_from_quat, quat_from_euler
+from dob_controller.core.rotations import euler_from_quat, quat_from_euler, rotation_from_quat
 from dob_controller.core.validation import ParameterError
 from mavros_bridge.core import commands, frames
 from mavros_bridge.core.fcu import ACK_TIMEOUT, CommandTracker, FcuMonitor, mode_command, mode_name
@@ -123,7 +124,7 @@ def test_odometry_from_attitude_and_local_position():
     assert np.allclose(euler_from_quat(s.q_WB_xyzw), [roll, -pitch, math.pi / 2 - yaw])
     assert np.allclose(s.w_B_radps, [0.1, -0.2, -0.3])
     # Body velocity: v_B = R_WB^T v_W with v_W = (0.5, 1.0, 0.2) ENU; FRD view must agree.
-    r_nf = np.array(__import__("dob_controller.core.rotations", fromlist=["x"]).rotation_from_quat(q_NF))
+    r_nf = rotation_from_quat(q_NF)
     v_frd = r_nf.T @ np.array([1.0, 0.5, -0.2])
     assert np.allclose(s.v_B_mps, frames.flu_from_frd(v_frd))
     assert np.allclose(s.v_W_mps, [0.5, 1.0, 0.2])
@@ -399,6 +400,38 @@ def test_signing_accept_unsigned_still_refuses_wrong_signatures():
         assert len(link.feed(telemetry_bytes(fcu_encoder(KEY, ts_offset=100), 2))) == 2
     finally:
         link.close()
+
+
+def test_tcp_transport_both_ways():
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    fcu = MavlinkLink(f"tcpin:127.0.0.1:{port}", 1, 1)
+    bridge = MavlinkLink(f"tcp:127.0.0.1:{port}", 1, 191)
+    try:
+        got_fcu, got_bridge = [], []
+        deadline = time.monotonic() + 5.0
+        while (not got_fcu or not got_bridge) and time.monotonic() < deadline:
+            bridge.send_heartbeat()
+            got_fcu += fcu.read()  # tcpin accepts the connection on its first read
+            fcu.send(fcu.mav.heartbeat_encode(2, 12, 0, 0, 3))
+            got_bridge += bridge.read()
+            time.sleep(0.01)  # real sockets: give the kernel a moment
+        assert any(m.get_type() == "HEARTBEAT" and m.type == 18 for m in got_fcu)
+        assert any(m.get_type() == "HEARTBEAT" and m.autopilot == 12 for m in got_bridge)
+    finally:
+        bridge.close()
+        fcu.close()
+
+
+def test_serial_url_parsing():
+    from mavros_bridge.core.link import device_and_baud
+
+    assert device_and_baud("serial:/dev/ttyACM0:57600", 921600) == ("/dev/ttyACM0", 57600)
+    assert device_and_baud("serial:/dev/ttyACM0", 921600) == ("/dev/ttyACM0", 921600)
+    assert device_and_baud("udpin:0.0.0.0:14540", 921600) == ("udpin:0.0.0.0:14540", 921600)
 
 
 def test_load_signing_key_formats(tmp_path):

@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pytest
 import rclpy
-from dob_controller.core.rotations import euler_from_quat, quat_from_euler
+from dob_controller.core.rotations import euler_from_quat, quat_from_euler, rotation_from_quat
 from dob_controller.interfaces import (
     COMMAND_QOS,
     LANDING_TARGET_ODOM,
@@ -147,7 +147,6 @@ def test_px4_end_to_end(start_node, rclpy_context, executor, spin, peer_factory)
     assert euler_from_quat([q.x, q.y, q.z, q.w]) == pytest.approx([0.1, 0.2, math.pi / 2 - 0.3], abs=1e-6)
     w = odom.twist.twist.angular
     assert (w.x, w.y, w.z) == pytest.approx((0.1, -0.2, -0.3), abs=1e-6)
-    from dob_controller.core.rotations import rotation_from_quat
     v_B = rotation_from_quat([q.x, q.y, q.z, q.w]).T @ np.array([0.5, 1.0, 0.2])
     v = odom.twist.twist.linear
     assert (v.x, v.y, v.z) == pytest.approx(tuple(v_B), abs=1e-5)
@@ -276,10 +275,15 @@ def test_ardupilot_signed_link(start_node, rclpy_context, executor, spin, peer_f
     assert proc.poll() is None
 
 
-def test_bad_parameter_exits_nonzero_naming_it(start_node):
-    proc = start_bridge(start_node, free_udp_port(), "thrust_mode:=throttle")
+@pytest.mark.parametrize("param,expected", [
+    ("thrust_mode:=throttle", "parameter 'thrust_mode'"),
+    ("signing_key_file:=/nonexistent/key", "parameter 'signing_key_file'"),
+    ("connection_url:=serial:/dev/nonexistent-fcu:57600", "cannot open the MAVLink link"),
+])
+def test_bad_start_up_exits_nonzero_with_a_clear_message(start_node, param, expected):
+    proc = start_bridge(start_node, free_udp_port(), param)
     deadline = time.monotonic() + 15.0
     while proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.05)  # waiting for process exit, not for ROS discovery
     assert proc.poll() == 1
-    assert "thrust_mode" in proc.output()
+    assert expected in proc.output()
