@@ -24,7 +24,7 @@ rover_sim:
     plant.vehicle.motor_force_max_n: 14.0
     plant.motor_time_constant_s: 0.03
     plant.linear_drag_per_s: 0.1
-    plant.physics_rate_hz: 800.0
+    plant.physics_rate_hz: 400.0
     plant.control_rate_hz: 400.0
     plant.crash_speed_mps: 3.0
     plant.tip_over_tilt_deg: 35.0

@@ -52,7 +52,10 @@ class PlantParams:
     vehicle: VehicleParams = field(default_factory=VehicleParams)
     motor_time_constant_s: float = 0.03  # rotor spin-up lag, typical 20-50 ms
     linear_drag_per_s: float = 0.1  # a_drag = -k (v - v_wind)
-    physics_rate_hz: float = 800.0
+    # One RK4 step per 400 Hz control step: with the rotor lag in closed form and the
+    # command held, 400 Hz is within 1e-5 m of 1600 Hz after 1 s of aggressive flight
+    # (test_rk4_substeps_converge) at half the cost of 800 Hz.
+    physics_rate_hz: float = 400.0
     control_rate_hz: float = 400.0
     crash_speed_mps: float = 3.0  # vertical touchdown speed above which gear fails
     tip_over_tilt_deg: float = 35.0
@@ -244,14 +247,17 @@ class QuadrotorPlant:
         """One RK4 substep; returns (x_next, motor forces at its end)."""
         h = self.dt_s
         eh, ef = self._decay_half, self._decay_full
+        hh = 0.5 * h
         w0 = self._wrench_B(f0)
-        wc = self._wrench_B(fc)
-        wh = tuple(c + (a - c) * eh for a, c in zip(w0, wc))
-        k1 = self._deriv(x, w0, d)
-        k2 = self._deriv([a + 0.5 * h * b for a, b in zip(x, k1)], wh, d)
-        k3 = self._deriv([a + 0.5 * h * b for a, b in zip(x, k2)], wh, d)
-        k4 = self._deriv([a + h * b for a, b in zip(x, k3)],
-                         tuple(c + (a - c) * ef for a, c in zip(w0, wc)), d)
+        t0, a0, b0, c0 = w0
+        t1, a1, b1, c1 = self._wrench_B(fc)
+        wh = (t1 + (t0 - t1) * eh, a1 + (a0 - a1) * eh, b1 + (b0 - b1) * eh, c1 + (c0 - c1) * eh)
+        we = (t1 + (t0 - t1) * ef, a1 + (a0 - a1) * ef, b1 + (b0 - b1) * ef, c1 + (c0 - c1) * ef)
+        deriv = self._deriv
+        k1 = deriv(x, w0, d)
+        k2 = deriv([a + hh * b for a, b in zip(x, k1)], wh, d)
+        k3 = deriv([a + hh * b for a, b in zip(x, k2)], wh, d)
+        k4 = deriv([a + h * b for a, b in zip(x, k3)], we, d)
         h6 = h / 6.0
         xn = [a + h6 * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
         n = 1.0 / math.sqrt(xn[6] * xn[6] + xn[7] * xn[7] + xn[8] * xn[8] + xn[9] * xn[9])
