@@ -81,6 +81,15 @@ def range_msg(sample: RangeSample, stamp: Time) -> Range:
     return msg
 
 
+def require_recent(stamp: Time, now_s: float, max_age_s: float) -> float:
+    """Stamp in seconds; BadInput('stale') if it is further than max_age_s from now (either side)."""
+    t_s = seconds_from_stamp(stamp)
+    age_s = now_s - t_s
+    if not -max_age_s <= age_s <= max_age_s:
+        raise BadInput("stale", f"stamp {age_s:+.3f} s from now (limit {max_age_s} s)")
+    return t_s
+
+
 def _finite(values, what: str) -> np.ndarray:
     arr = np.asarray(values, dtype=float)
     if not np.all(np.isfinite(arr)):

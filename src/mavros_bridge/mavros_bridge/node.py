@@ -297,6 +297,7 @@ class MavrosBridge(Node):
     def _on_setpoint(self, msg: PoseStamped) -> None:
         try:
             q, z = conv.setpoint_from_pose(msg)
+            conv.require_recent(msg.header.stamp, self._ros_now(), self.p.setpoint_timeout_s)
         except conv.BadInput as exc:
             return self._reject("setpoint", exc)
         self._stream.set_setpoint(q, z, self._now())
@@ -304,6 +305,7 @@ class MavrosBridge(Node):
     def _on_wrench(self, msg: WrenchStamped) -> None:
         try:
             u1 = conv.thrust_from_wrench(msg)
+            conv.require_recent(msg.header.stamp, self._ros_now(), self.p.setpoint_timeout_s)
         except conv.BadInput as exc:
             return self._reject("wrench", exc)
         self._stream.set_thrust(u1, self._now())
@@ -335,10 +337,7 @@ class MavrosBridge(Node):
     def _on_landing_target(self, msg: Odometry) -> None:
         try:
             r_W = conv.target_from_odom(msg)
-            stamp_s = conv.seconds_from_stamp(msg.header.stamp)
-            age = self._ros_now() - stamp_s
-            if not -self.p.landing_target_max_age_s <= age <= self.p.landing_target_max_age_s:
-                raise conv.BadInput("stale", f"stamp {age:.3f} s from now")
+            stamp_s = conv.require_recent(msg.header.stamp, self._ros_now(), self.p.landing_target_max_age_s)
             q_WB = self._telemetry.q_WB_xyzw
             position = self._telemetry.latest_position
             if not self._fcu.state.connected or q_WB is None or position is None:

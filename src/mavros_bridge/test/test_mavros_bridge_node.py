@@ -26,6 +26,7 @@ from mavros_bridge.core import frames
 from mavros_bridge.fcu_peer import FcuPeer
 from nav_msgs.msg import Odometry
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from rclpy.duration import Duration
 from sensor_msgs.msg import Imu, Range
 from std_msgs.msg import Bool, String
 from std_srvs.srv import SetBool, Trigger
@@ -61,20 +62,22 @@ class Harness:
         self.setpoint_q = quat_from_euler(0.17, 0.0, 0.0)
         self.altitude_sp = 2.0
         self.sending = False
+        self.stamp_offset_s = 0.0  # added to the stamps of setpoint and wrench
         self.target_r = None
         n.create_timer(0.02, self._publish)
 
     def _publish(self):
         now = self.node.get_clock().now().to_msg()
         if self.sending:
+            stamp = (self.node.get_clock().now() + Duration(seconds=self.stamp_offset_s)).to_msg()
             sp = PoseStamped()
-            sp.header.stamp, sp.header.frame_id = now, "map"
+            sp.header.stamp, sp.header.frame_id = stamp, "map"
             sp.pose.position.z = self.altitude_sp
             q = sp.pose.orientation
             q.x, q.y, q.z, q.w = (float(c) for c in self.setpoint_q)
             self.pub_sp.publish(sp)
             w = WrenchStamped()
-            w.header.stamp, w.header.frame_id = now, "base_link"
+            w.header.stamp, w.header.frame_id = stamp, "base_link"
             w.wrench.force.z = HOVER_N
             self.pub_wrench.publish(w)
         if self.target_r is not None:
@@ -207,7 +210,14 @@ def test_px4_end_to_end(start_node, rclpy_context, executor, spin, peer_factory)
     h.sending = True
     assert spin(executor, lambda: h.last_status().get("counters", {}).get("setpoint.not_finite", 0) > 10, 5)
     assert len(peer.messages("SET_ATTITUDE_TARGET")) == n_before
+    # Valid values with stamps 1 s old: stale, refused, counted.
+    h.setpoint_q = quat_from_euler(0.17, 0.0, 0.0)
+    h.stamp_offset_s = -1.0
+    assert spin(executor, lambda: h.last_status().get("counters", {}).get("setpoint.stale", 0) > 10, 5)
+    assert h.last_status()["counters"].get("wrench.stale", 0) > 10
+    assert len(peer.messages("SET_ATTITUDE_TARGET")) == n_before
     h.sending = False
+    h.stamp_offset_s = 0.0
 
     # Fuzzed, truncated and wrong-CRC datagrams: counted, survived, telemetry continues.
     rng_fuzz = np.random.default_rng(3)
