@@ -36,6 +36,7 @@ landing_planner:
     velocity_gain_per_s: 3.0  # horizontal velocity gain k_v: a_sp = k_v (v_sp - v) (1/s)
     velocity_integral_gain_per_s2: 1.0  # horizontal velocity-loop integral gain k_i, 0 = off (1/s^2)
     velocity_integral_max_mps2: 2.0  # limit of the velocity-loop integral (m/s^2)
+    velocity_integral_zone_m: 0.5  # the integral only runs within this distance of the aim point (m)
     approach_speed_max_mps: 3.0  # limit of the closing speed k_p e relative to the target (m/s)
     horizontal_speed_max_mps: 8.0  # limit of the horizontal velocity setpoint (m/s)
     accel_max_mps2: 5.0  # limit of the horizontal acceleration setpoint (m/s^2)

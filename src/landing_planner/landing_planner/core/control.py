@@ -5,6 +5,7 @@ Cascade (PX4 style), world ENU axes:
     v_sp = v_ff + sat(k_p e_p, approach_speed_max)        e_p = p_aim - p_vehicle
     a_sp = sat(k_v e_v + i, a_max, tilt_max)              e_v = v_sp - v_vehicle
     i   <- sat(i + k_i e_v dt, integral_max)              only while a_sp is not saturated
+                                                          and |e_p| <= integral_zone
 
 with v_ff the target's velocity (feedforward; zero for a fixed aim point), so
 a target moving at constant velocity is tracked with zero steady-state error,
@@ -86,7 +87,8 @@ def horizontal_command(p_aim_W_m: np.ndarray, v_ff_W_mps: np.ndarray, p_W_m: np.
     a_raw = params.velocity_gain_per_s * e_v + integral
     a_limit = min(params.accel_max_mps2, (GRAVITY_MPS2 + a_z_mps2) * math.tan(params.tilt_max_rad))
     a_sp = saturate_norm(a_raw, a_limit)
-    if float(np.linalg.norm(a_raw)) <= a_limit:  # anti-windup: integrate only when not saturated
+    near = float(np.linalg.norm(e_p)) <= params.velocity_integral_zone_m
+    if near and float(np.linalg.norm(a_raw)) <= a_limit:  # anti-windup: near the aim and not saturated
         integral = saturate_norm(integral + params.velocity_integral_gain_per_s2 * e_v * params.dt_s,
                                  params.velocity_integral_max_mps2)
     roll, pitch = attitude_from_acceleration(a_sp[0], a_sp[1], yaw_rad, a_z_mps2)

@@ -71,6 +71,7 @@ class PlannerParams:
     velocity_gain_per_s: float = 3.0
     velocity_integral_gain_per_s2: float = 1.0
     velocity_integral_max_mps2: float = 2.0
+    velocity_integral_zone_m: float = 0.5
     approach_speed_max_mps: float = 3.0
     horizontal_speed_max_mps: float = 8.0
     accel_max_mps2: float = 5.0
@@ -111,7 +112,7 @@ class PlannerParams:
                      "step_distance_min_m",
                      "descent_rate_max_mps", "descent_stop_error_m", "final_descent_rate_mps",
                      "setpoint_lead_max_m", "position_gain_per_s", "velocity_gain_per_s",
-                     "velocity_integral_max_mps2",
+                     "velocity_integral_max_mps2", "velocity_integral_zone_m",
                      "approach_speed_max_mps", "horizontal_speed_max_mps", "accel_max_mps2",
                      "yaw_rate_max_degps", "landed_range_max_m", "landed_range_std_max_m",
                      "landed_vz_max_mps", "landed_hold_s", "landed_push_down_m"):
@@ -226,6 +227,7 @@ DESCRIPTIONS = {
     "velocity_gain_per_s": "horizontal velocity gain k_v: a_sp = k_v (v_sp - v) (1/s)",
     "velocity_integral_gain_per_s2": "horizontal velocity-loop integral gain k_i, 0 = off (1/s^2)",
     "velocity_integral_max_mps2": "limit of the velocity-loop integral (m/s^2)",
+    "velocity_integral_zone_m": "the integral only runs within this distance of the aim point (m)",
     "approach_speed_max_mps": "limit of the closing speed k_p e relative to the target (m/s)",
     "horizontal_speed_max_mps": "limit of the horizontal velocity setpoint (m/s)",
     "accel_max_mps2": "limit of the horizontal acceleration setpoint (m/s^2)",
