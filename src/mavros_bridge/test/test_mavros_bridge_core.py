@@ -174,9 +174,12 @@ def test_distance_sensor_down_only_cm_to_m():
     limits = (s.range_m, s.min_range_m, s.max_range_m, s.field_of_view_rad)
     assert limits == pytest.approx((1.53, 0.1, 12.0, 0.05))
     assert tel.handle(enc.distance_sensor_encode(500, 10, 1200, 153, 0, 0, 0, 0)) is None  # forward
-    assert tel.handle(enc.distance_sensor_encode(500, 10, 1200, 5, 0, 0, 25, 0)) is None  # below min
-    assert tel.handle(enc.distance_sensor_encode(500, 10, 1200, 65535, 0, 0, 25, 0)) is None
-    assert tel.rejected["range_out_of_limits"] == 2
+    # Like the simulator's lidar: saturates at the minimum, +inf beyond the maximum (REP 117).
+    assert tel.handle(enc.distance_sensor_encode(500, 10, 1200, 5, 0, 0, 25, 0)).range_m == pytest.approx(0.1)
+    assert tel.handle(enc.distance_sensor_encode(500, 10, 1200, 1300, 0, 0, 25, 0)).range_m == math.inf
+    assert tel.handle(enc.distance_sensor_encode(500, 10, 1200, 65535, 0, 0, 25, 0)) is None  # unknown
+    assert tel.handle(enc.distance_sensor_encode(500, 10, 10, 10, 0, 0, 25, 0)) is None  # bad limits
+    assert tel.rejected["range_invalid"] == 2
     s = tel.handle(enc.distance_sensor_encode(500, 10, 1200, 153, 0, 0, 25, 0, horizontal_fov=0.04))
     assert s.field_of_view_rad == pytest.approx(0.04)
 
@@ -211,7 +214,8 @@ def test_valid_frames_with_hostile_values_never_raise_and_never_give_non_finite_
                                            horizontal_fov=f())
         sample = tel.handle(decoder.decode(bytearray(m.pack(enc))))  # through the wire format
         if sample is not None:
-            values = [v for v in vars(sample).values() if v is not None]
+            values = [v for k, v in vars(sample).items() if v is not None and k != "range_m"]
+            assert not math.isnan(getattr(sample, "range_m", 0.0))  # +inf is REP 117's "no return"
             assert all(np.all(np.isfinite(np.asarray(v, dtype=float))) for v in values), sample
     assert sum(tel.rejected.values()) > 100
 

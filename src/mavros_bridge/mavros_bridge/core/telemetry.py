@@ -10,10 +10,12 @@ local position and turns each incoming message into at most one sample:
   streams both does not publish odometry twice.
 * HIGHRES_IMU (preferred) or SCALED_IMU -> :class:`ImuSample` (specific force
   in FLU: +9.81 m/s^2 on z at rest, like the simulator's IMU).
-* DISTANCE_SENSOR facing down (orientation 25) -> :class:`RangeSample` (m).
+* DISTANCE_SENSOR facing down (orientation 25) -> :class:`RangeSample` (m);
+  below the minimum -> the minimum, beyond the maximum -> +inf, like the
+  simulator's lidar.
 
-Malformed values (NaN, a zero quaternion, an out-of-range distance) are
-rejected and counted in ``rejected`` by reason; they never raise.
+Malformed values (NaN, a zero quaternion, an unknown distance) are rejected
+and counted in ``rejected`` by reason; they never raise.
 """
 
 from __future__ import annotations
@@ -151,8 +153,14 @@ class TelemetryAssembler:
     def _on_distance_sensor(self, m):
         if m.orientation != MAV_SENSOR_ROTATION_PITCH_270:
             return None  # another rangefinder (obstacle sensing): not ours
-        if m.current_distance == UINT16_MAX or not m.min_distance <= m.current_distance <= m.max_distance:
-            return self._reject("range_out_of_limits")
+        if m.current_distance == UINT16_MAX or m.min_distance >= m.max_distance:
+            return self._reject("range_invalid")  # "unknown" reading, or nonsense limits
+        # As the simulator's lidar: a reading below the minimum saturates at the
+        # minimum (touchdown), one beyond the maximum is +inf (REP 117: no return).
+        if m.current_distance > m.max_distance:
+            range_m = math.inf
+        else:
+            range_m = max(m.current_distance, m.min_distance) * 1e-2
         fov = m.horizontal_fov if _finite(m.horizontal_fov) and m.horizontal_fov > 0.0 else self._fov_rad
-        return RangeSample(m.time_boot_ms * 1e-3, m.current_distance * 1e-2, m.min_distance * 1e-2,
-                           m.max_distance * 1e-2, float(fov))
+        return RangeSample(m.time_boot_ms * 1e-3, range_m, m.min_distance * 1e-2, m.max_distance * 1e-2,
+                           float(fov))
