@@ -72,15 +72,45 @@ class _SubscriptionWaiter:
 
 
 class _Barrier:
-    """Latest stamp received on one topic the lockstep waits for."""
+    """What lockstep has received on one topic it waits for.
 
-    def __init__(self, name: str):
+    'wrench' and 'setpoint' are stamped: the barrier for step k holds once a
+    message stamped >= t_k has arrived. /landing_target/visible is a
+    std_msgs/Bool without a header, so its barrier counts: one Bool per
+    published image. A peer that legitimately goes quiet (the planner before
+    start_landing, the tracker without camera_info) would cost a timeout per
+    step; after one timeout a 'visible'/'setpoint' barrier is *stalled* and
+    skipped until that topic delivers again (messages are still taken while
+    waiting for the wrench). The wrench barrier never stalls: the controller
+    answers every /quad/odom, so each missing answer is a counted timeout.
+    """
+
+    def __init__(self, name: str, can_stall: bool):
         self.name = name
+        self.can_stall = can_stall
         self.stamp_ns = -1
+        self.count = 0
+        self.expected = 0  # 'visible': images published that await an answer
+        self.stalled_at: int | None = None  # count when it stalled
         self.sub = None
 
     def present(self) -> bool:
         return self.sub is not None and self.sub.get_publisher_count() > 0
+
+    def received(self, stamp_ns: int | None) -> None:
+        self.count += 1
+        if stamp_ns is not None and stamp_ns > self.stamp_ns:
+            self.stamp_ns = stamp_ns
+
+    def active(self) -> bool:
+        """False while stalled; un-stalls (re-syncing the image count) once messages flow again."""
+        if self.stalled_at is None:
+            return True
+        if self.count > self.stalled_at:
+            self.stalled_at = None
+            self.expected = self.count
+            return True
+        return False
 
 
 class RoverSimNode(Node):
@@ -120,17 +150,18 @@ class RoverSimNode(Node):
         self._odom_msg = self._imu_msg = None
         self.rejected: dict[str, int] = {}
         self.lockstep_timeouts: dict[str, int] = {b: 0 for b in ("visible", "setpoint", "wrench")}
-        self._barriers = {b: _Barrier(b) for b in ("visible", "setpoint", "wrench")}
+        self._barriers = {"visible": _Barrier("visible", True), "setpoint": _Barrier("setpoint", True),
+                          "wrench": _Barrier("wrench", False)}
         self._barriers["wrench"].sub = self.create_subscription(
             WrenchStamped, itf.WRENCH_CMD, self._on_wrench, itf.COMMAND_QOS)
         if self._lockstep:
             active = self.node_params.lockstep_barriers
             if "visible" in active:
                 self._barriers["visible"].sub = self.create_subscription(
-                    Bool, itf.LANDING_TARGET_VISIBLE, self._stamp_cb("visible"), itf.COMMAND_QOS)
+                    Bool, itf.LANDING_TARGET_VISIBLE, self._on_visible, itf.COMMAND_QOS)
             if "setpoint" in active:
                 self._barriers["setpoint"].sub = self.create_subscription(
-                    PoseStamped, itf.SETPOINT_ATT_ALT, self._stamp_cb("setpoint"), itf.COMMAND_QOS)
+                    PoseStamped, itf.SETPOINT_ATT_ALT, self._on_setpoint, itf.COMMAND_QOS)
         self._waiter = _SubscriptionWaiter(self, [b.sub for b in self._barriers.values()])
         self._info = conv.camera_info_msg(0, self.sim_params.camera)
         self._stamp_offset_ns = 0 if self._lockstep else self.get_clock().now().nanoseconds
@@ -160,15 +191,14 @@ class RoverSimNode(Node):
             self._reject("wrench", str(exc))
             return
         self._u = u
-        self._barriers["wrench"].stamp_ns = max(self._barriers["wrench"].stamp_ns,
-                                                conv.stamp_ns(msg.header.stamp))
+        self._barriers["wrench"].received(conv.stamp_ns(msg.header.stamp))
 
-    def _stamp_cb(self, name: str):
-        barrier = self._barriers[name]
+    def _on_setpoint(self, msg: PoseStamped) -> None:
+        # Only its stamp matters here (the controller consumes the setpoint itself).
+        self._barriers["setpoint"].received(conv.stamp_ns(msg.header.stamp))
 
-        def cb(msg) -> None:
-            barrier.stamp_ns = max(barrier.stamp_ns, conv.stamp_ns(msg.header.stamp))
-        return cb
+    def _on_visible(self, _msg: Bool) -> None:
+        self._barriers["visible"].received(None)
 
     # -- outputs ------------------------------------------------------------------------
     def _stamp(self, t_ns: int) -> int:
@@ -250,19 +280,31 @@ class RoverSimNode(Node):
 
     # -- lockstep -------------------------------------------------------------------------
     def _wait(self, executor, name: str, stamp_ns: int) -> None:
+        """Block (wall clock, bounded) until barrier ``name`` holds for the output stamped stamp_ns."""
         barrier = self._barriers[name]
-        if name not in self.node_params.lockstep_barriers or not barrier.present():
+        if name not in self.node_params.lockstep_barriers or not barrier.present() or not barrier.active():
             return
+        if name == "visible":
+            barrier.expected += 1
+
+            def held() -> bool:
+                return barrier.count >= barrier.expected
+        else:
+            def held() -> bool:
+                return barrier.stamp_ns >= stamp_ns
         deadline = time.monotonic() + self.node_params.lockstep_timeout_s
-        while barrier.stamp_ns < stamp_ns:
+        while not held():
             left = deadline - time.monotonic()
             if left <= 0.0:
                 self.lockstep_timeouts[name] += 1
                 self._events_dirty = True
+                if barrier.can_stall:
+                    barrier.stalled_at = barrier.count
                 self.get_logger().warning(
-                    f"lockstep: no {name} stamped {stamp_ns * 1e-9:.4f} s within "
-                    f"{self.node_params.lockstep_timeout_s} s ({self.lockstep_timeouts[name]} timeouts); "
-                    "going on with the last command", throttle_duration_sec=2.0)
+                    f"lockstep: no {name} for the output stamped {stamp_ns * 1e-9:.4f} s within "
+                    f"{self.node_params.lockstep_timeout_s} s ({self.lockstep_timeouts[name]} timeouts)"
+                    + ("; not waiting for it until it publishes again" if barrier.can_stall
+                       else "; going on with the last command"), throttle_duration_sec=2.0)
                 return
             self._waiter.wait(executor, left)
 

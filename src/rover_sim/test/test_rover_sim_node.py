@@ -269,3 +269,82 @@ def test_invalid_parameter_exits_non_zero_naming_it(start_node, spin):
         time.sleep(0.05)
     assert proc.poll() not in (None, 0)
     assert "camera.rate_hz" in proc.output()
+
+
+class SlowPeers:
+    """Stand-in planner and tracker that answer late (wall clock), and optionally fall silent.
+
+    Planner: a PoseStamped stamped t_k for every /clock t_k on the 100 Hz grid.
+    Tracker: one Bool per image. Both answer ``delay_s`` after the trigger, so
+    a simulator that did not wait would publish the odometry first.
+    """
+
+    def __init__(self, node, delay_s=0.005, planner_until_s=math.inf, tracker_skip=()):
+        from geometry_msgs.msg import PoseStamped
+        from std_msgs.msg import Bool
+
+        self.pending = []
+        self.delay_s, self.planner_until_s, self.tracker_skip = delay_s, planner_until_s, set(tracker_skip)
+        self.sent_setpoints, self.images = set(), 0
+        self.odom_before_setpoint = 0
+        self.sp_pub = node.create_publisher(PoseStamped, itf.SETPOINT_ATT_ALT, itf.COMMAND_QOS)
+        self.vis_pub = node.create_publisher(Bool, itf.LANDING_TARGET_VISIBLE, itf.COMMAND_QOS)
+        self._pose, self._bool = PoseStamped, Bool
+        node.create_subscription(Clock, itf.CLOCK, self._on_clock, itf.SENSOR_QOS)
+        node.create_subscription(Image, itf.CAMERA_IMAGE, self._on_image, itf.SENSOR_QOS)
+        node.create_subscription(Odometry, itf.QUAD_ODOM, self._on_odom, itf.SENSOR_QOS)
+        from rclpy.clock import Clock as RosClock
+        from rclpy.clock import ClockType
+        node.create_timer(0.001, self._flush, clock=RosClock(clock_type=ClockType.STEADY_TIME))
+        import time
+        self._now = time.monotonic
+
+    def _on_clock(self, msg):
+        t = stamp_ns(msg.clock)
+        if t % 10_000_000 == 0 and t * 1e-9 < self.planner_until_s:
+            sp = self._pose()
+            sp.header.stamp = msg.clock
+            sp.header.frame_id = "map"
+            sp.pose.orientation.w = 1.0
+            self.pending.append((self._now() + self.delay_s, self.sp_pub, sp, t))
+
+    def _on_image(self, _msg):
+        self.images += 1
+        if self.images not in self.tracker_skip:
+            self.pending.append((self._now() + self.delay_s, self.vis_pub, self._bool(data=False), None))
+
+    def _on_odom(self, msg):
+        t = stamp_ns(msg.header.stamp)
+        if t % 10_000_000 == 0 and t * 1e-9 < self.planner_until_s and t not in self.sent_setpoints:
+            self.odom_before_setpoint += 1
+
+    def _flush(self):
+        now = self._now()
+        while self.pending and self.pending[0][0] <= now:
+            _, pub, msg, t = self.pending.pop(0)
+            pub.publish(msg)
+            if t is not None:
+                self.sent_setpoints.add(t)
+
+
+def test_lockstep_waits_for_late_setpoints_and_tracker_answers(start_node, rclpy_context, executor, spin):
+    node = __import__("rclpy").create_node("rover_sim_slow_peers", context=rclpy_context)
+    executor.add_node(node)
+    peers = SlowPeers(node)
+    _, rec, _ = run_sim(start_node, rclpy_context, executor, spin, idle, (
+        "-p", "duration_s:=0.4", "-p", "lockstep_wait_for:=['wrench', 'setpoint', 'visible']"))
+    ev = rec.events[-1]
+    assert ev["lockstep_timeouts"] == 0
+    assert len(peers.sent_setpoints) == 40 and peers.images == 19
+    assert peers.odom_before_setpoint == 0  # every odom t_k on the 100 Hz grid came after setpoint t_k
+
+
+def test_silent_planner_and_skipped_frame_stall_barriers_once(start_node, rclpy_context, executor, spin):
+    node = __import__("rclpy").create_node("rover_sim_quiet_peers", context=rclpy_context)
+    executor.add_node(node)
+    SlowPeers(node, delay_s=0.0, planner_until_s=0.2, tracker_skip=(5,))
+    _, rec, _ = run_sim(start_node, rclpy_context, executor, spin, idle, (
+        "-p", "duration_s:=0.6", "-p", "lockstep_timeout_s:=0.1",
+        "-p", "lockstep_wait_for:=['wrench', 'setpoint', 'visible']"))
+    by = rec.events[-1]["lockstep_timeouts_by_barrier"]
+    assert by == {"setpoint": 1, "visible": 1, "wrench": 0}
