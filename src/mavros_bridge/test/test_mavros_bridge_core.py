@@ -430,6 +430,42 @@ def test_tcp_transport_both_ways():
         fcu.close()
 
 
+def test_tcp_link_reconnects_after_the_fcu_restarts():
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+
+    def exchange(fcu, bridge, timeout_s=5.0):
+        got = []
+        deadline = time.monotonic() + timeout_s
+        while not got and time.monotonic() < deadline:
+            bridge.send_heartbeat()
+            fcu.read()
+            fcu.send(fcu.mav.heartbeat_encode(2, 12, 0, 0, 3))
+            got += [m for m in bridge.read() if m.get_type() == "HEARTBEAT"]
+            time.sleep(0.01)
+        return got
+
+    fcu = MavlinkLink(f"tcpin:127.0.0.1:{port}", 1, 1)
+    bridge = MavlinkLink(f"tcp:127.0.0.1:{port}", 1, 191)
+    try:
+        assert exchange(fcu, bridge)
+        fcu.close()  # FCU reboots: the connection drops and nothing listens
+        t0 = time.monotonic()
+        for _ in range(60):
+            bridge.read()  # EOF, then refused reconnects: counted, never raised, spaced out
+        assert time.monotonic() - t0 < 1.0  # and no blocking retry sleeps
+        assert 1 <= bridge.stats["transport_errors"] <= 3
+        fcu = MavlinkLink(f"tcpin:127.0.0.1:{port}", 1, 1)
+        assert exchange(fcu, bridge)
+        assert bridge.fileno() is not None
+    finally:
+        bridge.close()
+        fcu.close()
+
+
 def test_serial_url_parsing():
     from mavros_bridge.core.link import device_and_baud
 

@@ -25,6 +25,7 @@ from mavros_bridge.core.commands import AttitudeTarget, LandingTarget
 
 SIGNING_EPOCH_UNIX_S = 1420070400  # 2015-01-01T00:00:00Z
 MAX_READS_PER_POLL = 500
+READS_SKIPPED_AFTER_ERROR = 25  # ~0.5 s at the default 50 Hz poll
 
 
 def load_signing_key(path: str | Path) -> bytes:
@@ -66,10 +67,16 @@ class MavlinkLink:
         # autoreconnect: serial and TCP links reopen after an FCU reboot or cable glitch.
         self._conn = mavutil.mavlink_connection(device, baud=baud, source_system=system_id,
                                                 source_component=component_id, autoreconnect=True)
+        if hasattr(self._conn, "retries"):
+            # pymavlink retries a TCP reconnect 6 times with 1 s sleeps inside
+            # recv(): that would freeze the node. One quick attempt per read
+            # instead; a failure is a counted transport error.
+            self._conn.retries = 0
         self._src = (system_id, component_id)
         self.mav = self._new_protocol()
         self.stats: Counter[str] = Counter()
         self._badsig_seen = 0
+        self._skip_reads = 0
 
     def _new_protocol(self, signing=None, seq: int = 0):
         mav = mavlink.MAVLink(self._conn, srcSystem=self._src[0], srcComponent=self._src[1])
@@ -125,13 +132,22 @@ class MavlinkLink:
         return good
 
     def read(self) -> list:
-        """Drain what the transport has now (non-blocking) and parse it."""
+        """Drain what the transport has now (non-blocking) and parse it.
+
+        After a transport error (a TCP peer gone, a serial port unplugged) the
+        next ``READS_SKIPPED_AFTER_ERROR`` calls do nothing, so reconnect
+        attempts are spaced out instead of made on every poll.
+        """
+        if self._skip_reads > 0:
+            self._skip_reads -= 1
+            return []
         out = []
         for _ in range(MAX_READS_PER_POLL):
             try:
                 data = self._conn.recv(4096)
             except OSError:
                 self.stats["transport_errors"] += 1
+                self._skip_reads = READS_SKIPPED_AFTER_ERROR
                 break
             if not data:
                 break
@@ -172,7 +188,11 @@ class MavlinkLink:
 
     def fileno(self) -> int | None:
         """The transport's file descriptor, for select() (None if it has none right now)."""
-        fd = getattr(self._conn, "fd", None)
+        port = getattr(self._conn, "port", None)  # the socket / serial port, replaced on reconnect
+        try:
+            fd = port.fileno() if hasattr(port, "fileno") else getattr(self._conn, "fd", None)
+        except (OSError, ValueError):
+            return None
         return fd if isinstance(fd, int) and fd >= 0 else None
 
     def close(self) -> None:
