@@ -28,6 +28,7 @@
 
   <test_depend>ament_index_python</test_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-yaml</test_depend>
   <test_depend>rover_sim</test_depend>
 
   <export>
