@@ -16,7 +16,7 @@ wandering offset and rolls/pitches +-5 deg):
     the filter and of the single-frame measurement;
   * target 2 and 5 m/s at 3 m altitude, 10 s: target_vel_rmse_mps after 2 s;
   * 3 m altitude, 2 m/s, 12 beacon-like IR sources on the ground around the path and
-    the beacon hidden 0.6 s in every 3 s: detection_rate (frames with the beacon in
+    the beacon hidden 0.8 s in every 3 s: detection_rate (frames with the beacon in
     view in which the fused blob is the beacon, within 3 px) and false_detection_rate
     (processed frames in which the fused blob is not the beacon);
   * frame_time_ms: BeaconTracker.process_frame per 320 x 200 frame (detection, geometry,
@@ -201,7 +201,7 @@ def distractor_case(kind, times_ms):
     sources = np.column_stack((along * math.cos(h) - across * math.sin(h),
                                along * math.sin(h) + across * math.cos(h), np.zeros(12)))
     results, renderer = run(kind, 3.0, 2.0, 5, 10.0, times_ms, distractors_W_m=sources,
-                            hidden=lambda t: (t % 3.0) > 2.4)
+                            hidden=lambda t: (t % 3.0) > 2.2)
     in_view = tp = fp = multi = 0
     for r, tr in results:
         uv = renderer.truth_uv.get(tr.t_s)

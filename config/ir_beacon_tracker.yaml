@@ -54,8 +54,8 @@ ir_beacon_tracker:
     initial_target_speed_sigma_mps: 3.0
     # chi-square gate on the 3-dof innovation d^2 (11.34 = 99 %) [-]
     gate_chi2: 11.34
-    # frames in a row with only gated-out blobs before the filter restarts [-]
-    max_consecutive_rejections: 25
+    # consistent detections of a gated-out source before the filter may switch to it [-]
+    switch_detections: 25
     # fused detections needed before the first estimate is published [-]
     init_detections: 5
     # time allowed to collect init_detections [s]

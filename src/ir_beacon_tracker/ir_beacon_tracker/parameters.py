@@ -59,7 +59,7 @@ DESCRIPTIONS: dict[str, str] = {
     "vehicle_velocity_sigma_mps": "error of the odometry velocity, each axis [m/s]",
     "initial_target_speed_sigma_mps": "prior sigma of the target velocity at filter start [m/s]",
     "gate_chi2": "chi-square gate on the 3-dof innovation d^2 (11.34 = 99 %) [-]",
-    "max_consecutive_rejections": "frames in a row with only gated-out blobs before the filter restarts [-]",
+    "switch_detections": "consistent detections of a gated-out source before the filter may switch to it [-]",
     "init_detections": "fused detections needed before the first estimate is published [-]",
     "init_window_s": "time allowed to collect init_detections [s]",
     "reset_timeout_s": "filter reset (estimate stops) after this long without a fused detection [s]",

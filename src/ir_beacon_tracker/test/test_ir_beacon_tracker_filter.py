@@ -1,5 +1,6 @@
 """Kalman filter and the tracker pipeline on synthetic scenarios with known truth."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -177,6 +178,42 @@ def test_the_predicted_position_picks_the_beacon_among_beacon_like_distractors()
     assert all(r.visible for r, _ in late)
     err = max(np.linalg.norm(r.estimate.p_rel_W_m - tr.p_rel_W_m) for r, tr in late)
     assert err < 0.05
+
+
+def test_a_persistent_jump_is_followed_after_switch_detections_frames():
+    # At t = 1.5 s the beacon is 1.2 m away from where the filter expects it, and stays there
+    # (the first lock was on the wrong source): the filter switches after switch_detections frames.
+    base, jump_t, shift = _chase(), 1.5, np.array([0.0, 1.2, 0.0])
+
+    def truth_at(t):
+        tr = base(t)
+        return dataclasses.replace(tr, p_T_W_m=tr.p_T_W_m + (shift if t >= jump_t else 0.0))
+
+    tracker = _tracker(switch_detections=25)
+    results = run_scenario(tracker, truth_at, 2.5, _render(np.random.default_rng(9)), CAM, lidar=_lidar)
+    after = [(r, tr) for r, tr in results if tr.t_s >= jump_t - 1e-9]
+    k = next(i for i, (r, _) in enumerate(after) if r.frame_note == "switched")
+    assert 24 <= k <= 26  # switch_detections consistent frames (the first one starts the candidate)
+    assert all(r.frame_note == "gated" and not r.visible for r, _ in after[:k])
+    assert after[k][0].visible
+    err = [np.linalg.norm(r.estimate.p_rel_W_m - tr.p_rel_W_m) for r, tr in after[k:]]
+    assert max(err) < 0.05
+
+
+def test_flickering_sources_never_take_over_a_hidden_beacon():
+    rng_spots = np.random.default_rng(10)
+
+    def extra(truth):  # one bright source at a new random place every frame from t = 1 s
+        return [tuple(rng_spots.uniform([20, 20], [300, 180]))] if truth.t_s >= 1.0 else []
+
+    render = _render(np.random.default_rng(11), hide=lambda t: t >= 1.0, extra=extra)
+    results = run_scenario(_tracker(), _chase(), 2.5, render, CAM, lidar=_lidar)
+    late = [r for r, tr in results if 1.0 <= tr.t_s]
+    assert all(len(r.blobs) == 1 for r in late)
+    assert not any(r.frame_note == "switched" for r in late)
+    # Known limit: the coasting gate grows, and a flicker that lands inside it is fused (which
+    # also restarts the reset timeout); most are gated out.
+    assert sum(r.visible for r in late) <= 0.15 * len(late)
 
 
 def test_estimate_is_predicted_while_unseen_then_reset_after_the_timeout():

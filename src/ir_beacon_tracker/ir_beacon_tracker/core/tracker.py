@@ -11,14 +11,19 @@ Per camera frame (time t = the exposure stamp):
    displacement since the previous frame.
 3. Each blob is back-projected with the plane height (lidar or altitude) and
    its measurement covariance. Tracking: the blob with the smallest innovation
-   d^2 inside the chi-square gate is fused. Nothing inside the gate for
-   ``max_consecutive_rejections`` frames in a row: the filter restarts from the
-   most confident blob (we were locked on something else, or the target
-   manoeuvred). Empty filter: the most confident blob starts it.
-4. Initialisation window: after a (re)start the filter publishes nothing until
+   d^2 inside the chi-square gate is fused. Empty filter: the most confident
+   blob starts it.
+4. Switching: while the main filter gates every blob out, a candidate filter
+   tracks them (the most confident one starts it, later ones are gated against
+   it, a miss restarts it). Once it has fused ``switch_detections`` detections
+   in a row it becomes the main filter: we were locked on the wrong source, or
+   the first lock was poor. A source that does not move consistently never
+   takes over; a static IR source seen for longer than switch_detections
+   frames while the beacon is hidden does (see the README's benchmark).
+5. Initialisation window: after a (re)start the filter publishes nothing until
    ``init_detections`` detections are fused within ``init_window_s``; a window
    that runs out restarts it.
-5. An estimate is output while tracking, also for frames without a fused
+6. An estimate is output while tracking, also for frames without a fused
    detection (prediction only) until the reset timeout.
 """
 
@@ -71,7 +76,7 @@ class TrackerParams:
     initial_target_speed_sigma_mps: float = 3.0
     # Gating, initialisation, reset.
     gate_chi2: float = 11.34  # 3 dof, 99 %
-    max_consecutive_rejections: int = 25
+    switch_detections: int = 25  # consistent detections of a gated-out source before switching to it
     init_detections: int = 5
     init_window_s: float = 0.5
     reset_timeout_s: float = 1.0
@@ -91,10 +96,12 @@ class TrackerParams:
                      "vehicle_velocity_sigma_mps"):
             require_non_negative(name, getattr(self, name))
         require_in_range("beacon_plane_z_m", self.beacon_plane_z_m, -1000.0, 10000.0)
-        for name in ("max_consecutive_rejections", "init_detections", "max_pending_frames"):
+        for name in ("switch_detections", "init_detections", "max_pending_frames"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ParameterError(name, f"must be an integer >= 1, got {value!r}")
+        if self.switch_detections < self.init_detections:
+            raise ParameterError("switch_detections", "must be >= init_detections")
         if self.init_window_s >= self.reset_timeout_s:
             raise ParameterError("init_window_s", "must be shorter than reset_timeout_s")
 
@@ -145,8 +152,7 @@ class _FilterState:
     phase: Phase = Phase.EMPTY
     t_last_fused_s: float = -math.inf
     t_init_start_s: float = -math.inf
-    n_init: int = 0
-    n_rejected_in_row: int = 0
+    n_init: int = 0  # detections fused since the start
 
 
 class BeaconTracker:
@@ -160,6 +166,7 @@ class BeaconTracker:
         self.ranges = RangeHistory(params.range_max_age_s * 4.0 + 0.1)
         self._pending: list[CameraFrame] = []
         self._f = _FilterState()
+        self._cand: _FilterState | None = None  # track of what the main filter gates out
         self._t_last_frame_s = -math.inf
 
     # --- inputs -----------------------------------------------------------------------------
@@ -194,6 +201,7 @@ class BeaconTracker:
 
     def reset(self) -> None:
         self._f = _FilterState()
+        self._cand = None
 
     # --- processing -------------------------------------------------------------------------
     def _check_frame(self, frame: CameraFrame) -> str | None:
@@ -252,28 +260,18 @@ class BeaconTracker:
                 self._start(t, meas)
                 visible, note = True, "started"
             else:
-                best = None
-                for blob, meas, plane_b in measurements:
-                    _, _, d2 = kalman.innovation(f.x, f.P, meas.p_rel_W_m, meas.R_m2)
-                    if d2 <= p.gate_chi2 and (best is None or d2 < best[0]):
-                        best = (d2, meas, plane_b, blob)
+                best = self._best_in_gate(f, measurements)
                 if best is not None:
-                    f.x, f.P = kalman.update(f.x, f.P, best[1].p_rel_W_m, best[1].R_m2)
-                    plane, fused = best[2], best[3]
-                    f.t_last_fused_s = t
-                    f.n_rejected_in_row = 0
+                    self._fuse(f, t, best[1])
+                    fused, _, plane = best
+                    self._cand = None
                     visible = True
-                    if f.phase is Phase.INITIALISING:
-                        f.n_init += 1
-                        if f.n_init >= p.init_detections:
-                            f.phase = Phase.TRACKING
                 else:
-                    f.n_rejected_in_row += 1
                     note = "gated"
-                    if f.n_rejected_in_row >= p.max_consecutive_rejections:
-                        fused, meas, plane = measurements[0]
-                        self._start(t, meas)
-                        visible, note = True, "restarted"
+                    switched = self._feed_candidate(t, vehicle, measurements)
+                    if switched is not None:
+                        fused, _, plane = switched
+                        visible, note = True, "switched"
         f = self._f
         estimate = self._estimate(t, vehicle) if f.phase is Phase.TRACKING else None
         return FrameResult(t, None, visible, estimate, f.phase, detection.blobs, note, plane, frame.key,
@@ -325,16 +323,56 @@ class BeaconTracker:
                                     plane.sigma_m, sigma_att)
         return meas, plane
 
-    def _start(self, t: float, meas: PositionMeasurement) -> None:
+    def _new_state(self, t: float, meas: PositionMeasurement) -> _FilterState:
         p = self.params
         P = np.zeros((6, 6))
         P[0:3, 0:3] = meas.R_m2
         P[3:6, 3:6] = np.eye(3) * p.initial_target_speed_sigma_mps ** 2
         P[5, 5] = (p.target_accel_sigma_vertical_mps2 * p.init_window_s) ** 2 + 0.01
-        self._f = _FilterState(x=np.concatenate((meas.p_rel_W_m, np.zeros(3))), P=P, t_s=t,
-                               phase=Phase.INITIALISING, t_last_fused_s=t, t_init_start_s=t, n_init=1)
+        state = _FilterState(x=np.concatenate((meas.p_rel_W_m, np.zeros(3))), P=P, t_s=t,
+                             phase=Phase.INITIALISING, t_last_fused_s=t, t_init_start_s=t, n_init=1)
         if p.init_detections <= 1:
-            self._f.phase = Phase.TRACKING
+            state.phase = Phase.TRACKING
+        return state
+
+    def _start(self, t: float, meas: PositionMeasurement) -> None:
+        self._f = self._new_state(t, meas)
+        self._cand = None
+
+    def _best_in_gate(self, state: _FilterState, measurements: list) -> tuple | None:
+        """(blob, measurement, plane) with the smallest innovation d^2 inside the gate, or None."""
+        best, best_d2 = None, self.params.gate_chi2
+        for item in measurements:
+            _, _, d2 = kalman.innovation(state.x, state.P, item[1].p_rel_W_m, item[1].R_m2)
+            if d2 <= best_d2:
+                best, best_d2 = item, d2
+        return best
+
+    def _fuse(self, state: _FilterState, t: float, meas: PositionMeasurement) -> None:
+        state.x, state.P = kalman.update(state.x, state.P, meas.p_rel_W_m, meas.R_m2)
+        state.t_last_fused_s = t
+        state.n_init += 1
+        if state.phase is Phase.INITIALISING and state.n_init >= self.params.init_detections:
+            state.phase = Phase.TRACKING
+
+    def _feed_candidate(self, t: float, vehicle: VehicleSample, measurements: list) -> tuple | None:
+        """Track what the main filter gates out; switch to it once it is a consistent track.
+        Returns the fused item on a switch."""
+        p, c = self.params, self._cand
+        best = None
+        if c is not None and t - c.t_last_fused_s <= p.init_window_s:
+            c.x, c.P = self._propagate(c.x, c.P, c.t_s, t, vehicle.v_W_mps)
+            c.t_s = t
+            best = self._best_in_gate(c, measurements)
+        if best is None:
+            self._cand = self._new_state(t, measurements[0][1])
+            return None
+        self._fuse(c, t, best[1])
+        if c.n_init >= p.switch_detections:
+            c.phase = Phase.TRACKING
+            self._f, self._cand = c, None
+            return best
+        return None
 
     def _propagate(self, x: np.ndarray, P: np.ndarray, t0_s: float, t1_s: float,
                    v_fallback_W_mps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
