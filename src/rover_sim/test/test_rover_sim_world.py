@@ -143,3 +143,17 @@ def test_core_never_imports_rclpy():
     code = ("import sys, rover_sim.core.sim, rover_sim.core.camera, rover_sim.core.sensors; "
             "sys.exit(1 if 'rclpy' in sys.modules else 0)")
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
+
+
+def test_rover_driving_into_a_parked_vehicle_is_a_crash():
+    from rover_sim.core.rover import RoverParams
+    rover = RoverParams(straight_only=True, speed_variation_mps=0.0)
+    sim = Simulation(SimParams(initial_x_m=2.0, rover=rover))
+    assert sim.plant.on_surface == "ground"
+    for _ in range(2 * 400):
+        sim.step(np.zeros(4))
+        if sim.crash:
+            break
+    assert sim.crash is not None and "struck by the side of the platform" in sim.crash.reason
+    # the platform's leading edge reached x = 2 m: centre 0.125 + 2 t, half length 0.475
+    assert sim.crash.t_s == pytest.approx((2.0 - 0.125 - 0.475) / 2.0, abs=0.01)

@@ -31,7 +31,8 @@ it (no penetration, no bounce) and moves with the surface's point velocity
 force is upward. Touchdown records the vertical speed and tilt; a touchdown
 faster than ``crash_speed_mps`` or more tilted than ``tip_over_tilt_deg``, a
 horizontal slip faster than ``crash_slip_speed_mps`` relative to the surface,
-flying into the side of a raised surface (the platform), or being inverted in
+flying into the side of a raised surface (the platform) or being run into by
+it while standing beside it, or being inverted in
 the air near the ground, is a crash: the plant freezes and reports it instead
 of integrating through it.
 """
@@ -328,6 +329,10 @@ class QuadrotorPlant:
         net_up = (1.0 - 2.0 * (qx * qx + qy * qy)) * thrust / self._m - GRAVITY_MPS2 + d[0]
         surface = self.surface_fn(t_next, np.array(x[0:3]))
         sv = surface.velocity_W_mps
+        if surface.height_m - x[2] > self.params.side_impact_depth_m:
+            # A raised surface (the platform) moved under a vehicle standing beside it.
+            self._record(t_next, surface, x, 0.0, True, f"struck by the side of the {surface.name}")
+            return x, f_next
         if net_up > 0.0:
             # Lift-off: free flight from the surface's velocity.
             self.on_surface = None
