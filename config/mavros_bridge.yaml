@@ -31,8 +31,8 @@ mavros_bridge:
     hover_thrust_n: 26.2908      # 2.68 kg * 9.81 m/s^2 (Table 2)
     hover_throttle: 0.5          # = MPC_THR_HOVER (PX4) or MOT_THST_HOVER (ArduCopter)
     climb_rate_gain_per_s: 1.0
-    max_climb_rate_mps: 2.5      # = PILOT_SPEED_UP / 100
-    max_descent_rate_mps: 2.5    # = PILOT_SPEED_DN / 100 (PILOT_SPEED_UP if 0)
+    max_climb_rate_mps: 2.5      # = ArduCopter WPNAV_SPEED_UP / 100
+    max_descent_rate_mps: 1.5    # = ArduCopter WPNAV_SPEED_DN / 100
     # LANDING_TARGET.
     landing_target_frame: "auto" # auto: local_ned on PX4, body_frd on ArduPilot
     landing_target_max_age_s: 0.5

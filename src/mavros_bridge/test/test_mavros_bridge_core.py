@@ -229,7 +229,7 @@ def test_normalized_thrust_through_hover_point_and_clamped():
 
 
 def test_climb_rate_thrust_matches_arducopter_mapping():
-    # 1 m below the setpoint, gain 1/s -> climb 1 m/s of PILOT_SPEED_UP 2.5 -> 0.5 + 0.2.
+    # 1 m below the setpoint, gain 1/s -> climb 1 m/s of WPNAV_SPEED_UP 2.5 -> 0.5 + 0.2.
     assert commands.climb_rate_thrust(3.0, 2.0, 1.0, 2.5, 1.5) == pytest.approx(0.7)
     assert commands.climb_rate_thrust(2.0, 3.0, 1.0, 2.5, 1.5) == pytest.approx(0.5 - 0.5 / 1.5)
     assert commands.climb_rate_thrust(2.0, 2.0, 1.0, 2.5, 1.5) == pytest.approx(0.5)

@@ -9,7 +9,7 @@ What ``thrust`` means depends on the autopilot (see the README):
   hover point: ``thrust = hover_throttle * u1 / hover_thrust_n``, clamped
   to [0, 1].
 * ``climb_rate`` (ArduCopter's default): 0.5 holds altitude, 1 climbs at
-  PILOT_SPEED_UP, 0 descends at PILOT_SPEED_DN. The FCU runs its own altitude
+  WPNAV_SPEED_UP, 0 descends at WPNAV_SPEED_DN. The FCU runs its own altitude
   loop; we send the climb rate that closes the altitude error of
   /setpoint/attitude_altitude, ``v = k (z_sp - z)``, clamped to the pilot
   speeds, and u1 is not used.

@@ -50,8 +50,8 @@ class BridgeParams:
     hover_thrust_n: float = VehicleParams().hover_thrust_n
     hover_throttle: float = 0.5  # FCU normalised thrust that hovers (MPC_THR_HOVER / MOT_THST_HOVER)
     climb_rate_gain_per_s: float = 1.0
-    max_climb_rate_mps: float = 2.5  # = ArduCopter PILOT_SPEED_UP (cm/s / 100)
-    max_descent_rate_mps: float = 2.5  # = ArduCopter PILOT_SPEED_DN (or PILOT_SPEED_UP if 0)
+    max_climb_rate_mps: float = 2.5  # = ArduCopter WPNAV_SPEED_UP (cm/s) / 100
+    max_descent_rate_mps: float = 1.5  # = ArduCopter WPNAV_SPEED_DN (cm/s) / 100
     # Landing target.
     landing_target_frame: str = "auto"
     landing_target_max_age_s: float = 0.5  # older /landing_target/odom (header stamp) is dropped
