@@ -62,6 +62,14 @@ def test_default_parameters_valid_and_hover_from_vehicle_model():
     assert p.hover_thrust_n == pytest.approx(2.68 * 9.81)
 
 
+def test_readme_documents_every_parameter():
+    import dataclasses
+
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    missing = [f.name for f in dataclasses.fields(BridgeParams) if f"`{f.name}`" not in text]
+    assert missing == []
+
+
 def test_config_yaml_lists_every_parameter_with_the_defaults():
     import dataclasses
 
