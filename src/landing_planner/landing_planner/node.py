@@ -81,7 +81,15 @@ class LandingPlannerNode(LifecycleNode):
                                                              itf.COMMAND_QOS)
         self._state_pub = self.create_lifecycle_publisher(String, itf.PLANNER_STATE, itf.STATE_QOS)
         self._pubs = [self._setpoint_pub, self._state_pub]
-        self._timers = [self.create_timer(self.params.dt_s, self._on_step, autostart=False),
+        # Wall clock: a timer at rate_hz. Sim time: a timer 10x faster that steps on the first
+        # /clock update at or after each multiple of dt (see _on_timer): a plain timer's phase
+        # is wherever the clock was at activation, and lockstep waits for a setpoint at exactly
+        # the multiples of dt.
+        self._sim_time = bool(self.get_parameter("use_sim_time").value)
+        self._dt_ns = round(1e9 * self.params.dt_s)
+        self._last_tick = None
+        period_s = self.params.dt_s / 10.0 if self._sim_time else self.params.dt_s
+        self._timers = [self.create_timer(period_s, self._on_timer, autostart=False),
                         self.create_timer(1.0, self._publish_state, autostart=False)]
         self.get_logger().info(f"configured: mode {self.params.schedule_mode}, {self.params.rate_hz:g} Hz")
         return TransitionCallbackReturn.SUCCESS
@@ -157,10 +165,18 @@ class LandingPlannerNode(LifecycleNode):
             self.planner.update_visibility(self._now_s(), msg.data)
 
     # ------------------------------------------------------------------- step
-    def _on_step(self) -> None:
+    def _on_timer(self) -> None:
         if not self._active or self.planner is None:
             return
         now = self.get_clock().now()
+        if self._sim_time:
+            tick = now.nanoseconds // self._dt_ns
+            if self._last_tick is not None and tick <= self._last_tick:
+                return
+            self._last_tick = tick
+        self._step(now)
+
+    def _step(self, now) -> None:
         result = self.planner.step(now.nanoseconds * 1e-9)
         if result.changed:
             self.get_logger().info(f"{result.phase.value} (attempt {result.attempt}): {result.reason}")

@@ -66,15 +66,25 @@ class Peer:
         """Publish odometry, range and (optionally) the tracker at 100 Hz from this node."""
         self.vehicle_timer = self.node.create_timer(0.01, self._publish_vehicle)
 
-    def _publish_vehicle(self):
-        now = self.node.get_clock().now()
+    def publish_odom(self, stamp):
         odom = Odometry()
-        odom.header.stamp = now.to_msg()
+        odom.header.stamp = stamp
         odom.header.frame_id = itf.WORLD_FRAME
         odom.child_frame_id = itf.BODY_FRAME
         odom.pose.pose.position.z = self.z_m
         odom.pose.pose.orientation.w = 1.0
         self.odom_pub.publish(odom)
+
+    def publish_clock_and_odom(self, clock_pub, t_ns):
+        from rosgraph_msgs.msg import Clock
+
+        stamp = rclpy.time.Time(nanoseconds=t_ns).to_msg()
+        clock_pub.publish(Clock(clock=stamp))
+        self.publish_odom(stamp)
+
+    def _publish_vehicle(self):
+        now = self.node.get_clock().now()
+        self.publish_odom(now.to_msg())
         rng = Range()
         rng.header.stamp = now.to_msg()
         rng.min_range, rng.max_range, rng.range = 0.05, 40.0, self.z_m - 0.2
@@ -212,6 +222,66 @@ def test_nan_or_stale_target_never_produces_a_descent(start_node, peer, repo_roo
     assert peer.spin(peer.executor, lambda: peer.setpoints[-1].pose.position.z < 1.9, TIMEOUT_S)
 
 
+def test_sim_time_lockstep_gets_a_setpoint_at_every_multiple_of_dt(start_node, peer):
+    """Lockstep as rover_sim runs it: /clock in 2.5 ms steps from an odd phase; at every 10 ms the
+    simulator waits for a setpoint stamped with exactly that time before it advances."""
+    from rosgraph_msgs.msg import Clock
+
+    start_node("landing_planner", "landing_planner_node", "--ros-args", "-p", "use_sim_time:=true")
+    clock_pub = peer.node.create_publisher(Clock, itf.CLOCK, 10)
+    peer.z_m = 1.5
+    assert peer.spin(peer.executor, lambda: clock_pub.get_subscription_count() > 0, TIMEOUT_S)
+    step_ns = 2_500_000
+    t_ns = 5_000_000_000 + 3 * step_ns
+    waited = []
+
+    def newest_ns():
+        if not peer.setpoints:
+            return -1
+        st = peer.setpoints[-1].header.stamp
+        return st.sec * 1_000_000_000 + st.nanosec
+
+    def publish(t):
+        peer.publish_clock_and_odom(clock_pub, t)
+
+    publish(t_ns)
+    peer.spin_for(0.2)
+    # Configured and activated while the clock stands at 5.0075 s: mid-period.
+    assert peer.transition(Transition.TRANSITION_CONFIGURE)
+    assert peer.transition(Transition.TRANSITION_ACTIVATE)
+    assert peer.spin(peer.executor, lambda: peer.odom_pub.get_subscription_count() > 0, TIMEOUT_S)
+    # Warm up until the planner answers at all (discovery, first odometry).
+    for _ in range(400):
+        t_ns += step_ns
+        publish(t_ns)
+        peer.spin_for(0.005)
+        if t_ns % 10_000_000 == 0 and newest_ns() == t_ns:
+            break
+    assert newest_ns() == t_ns, "the planner never answered on a multiple of 10 ms"
+    def barriers(n_steps):
+        nonlocal t_ns
+        for _ in range(n_steps):
+            t_ns += step_ns
+            publish(t_ns)
+            if t_ns % 10_000_000 == 0:
+                want = t_ns
+                ok = peer.spin(peer.executor, lambda: newest_ns() >= want, 2.0)  # noqa: B023
+                waited.append((want, ok, newest_ns()))
+
+    barriers(80)
+    # Reactivated while the clock stands mid-period: a plain timer would now fire 7.5 ms late.
+    assert peer.transition(Transition.TRANSITION_DEACTIVATE)
+    for _ in range(3):
+        t_ns += step_ns
+        publish(t_ns)
+        peer.spin_for(0.05)
+    assert peer.transition(Transition.TRANSITION_ACTIVATE)
+    barriers(81)
+    assert len(waited) >= 40
+    assert all(ok and got == want for want, ok, got in waited), waited
+    assert peer.setpoints[-1].pose.position.z == pytest.approx(1.5)
+
+
 def test_sim_time_drives_the_timer_and_the_stamps(start_node, peer):
     """With use_sim_time the 100 Hz timer runs on /clock and every setpoint carries that time."""
     from rosgraph_msgs.msg import Clock
@@ -219,18 +289,12 @@ def test_sim_time_drives_the_timer_and_the_stamps(start_node, peer):
     start_node("landing_planner", "landing_planner_node", "--ros-args", "-p", "use_sim_time:=true",
                "-p", "autostart:=true")
     clock_pub = peer.node.create_publisher(Clock, itf.CLOCK, 10)
+    peer.z_m = 1.5
     sim = {"t_ns": 5_000_000_000}  # 5 s of sim time; the wall clock is decades later
 
     def tick():
         sim["t_ns"] += 10_000_000
-        stamp = rclpy.time.Time(nanoseconds=sim["t_ns"]).to_msg()
-        clock_pub.publish(Clock(clock=stamp))
-        odom = Odometry()
-        odom.header.stamp = stamp
-        odom.header.frame_id = itf.WORLD_FRAME
-        odom.pose.pose.position.z = 1.5
-        odom.pose.pose.orientation.w = 1.0
-        peer.odom_pub.publish(odom)
+        peer.publish_clock_and_odom(clock_pub, sim["t_ns"])
 
     peer.node.create_timer(0.01, tick)
     batch = peer.wait_setpoints(30)
