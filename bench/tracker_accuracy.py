@@ -14,7 +14,8 @@ Scenarios (target = beacon on a rover; the vehicle follows it with a bounded,
 wandering offset and rolls/pitches +-5 deg):
   * altitude 1, 2, 5, 10 m, target 2 m/s, 10 s: rel_pos_rmse_m (3-D and horizontal) of
     the filter and of the single-frame measurement;
-  * target 2 and 5 m/s at 3 m altitude, 10 s: target_vel_rmse_mps after 2 s;
+  * target 2 and 5 m/s at 3 m altitude, 10 s: target_vel_rmse_mps after 2 s; also a
+    manoeuvring target (2 m/s +- 25 % at 0.2 Hz, turning at 0.2 rad/s);
   * 3 m altitude, 2 m/s, 12 beacon-like IR sources on the ground around the path and
     the beacon hidden 0.8 s in every 3 s: detection_rate (frames with the beacon in
     view in which the fused blob is the beacon, within 3 px) and false_detection_rate
@@ -47,14 +48,32 @@ ATT_NOISE_RAD, VEL_NOISE_MPS, RANGE_NOISE_M = 0.005, 0.03, 0.02
 PLATFORM_TOP_Z_M = 0.2
 
 
-def follow(altitude_m: float, speed_mps: float):
-    """Target along a straight line (x, with a 20 deg heading); vehicle follows it."""
-    heading = math.radians(20.0)
-    v_T = speed_mps * np.array([math.cos(heading), math.sin(heading), 0.0])
+def target_path(speed_mps: float, manoeuvre: bool, duration_s: float = 15.0):
+    """p_T(t), v_T(t): straight at 20 deg heading, or (manoeuvre) speed 2 +- 25 % at 0.2 Hz
+    while turning at 0.2 rad/s (peak accelerations ~0.6 m/s^2 along, ~0.4 m/s^2 across)."""
+    if not manoeuvre:
+        v = speed_mps * np.array([math.cos(math.radians(20.0)), math.sin(math.radians(20.0)), 0.0])
+        return lambda t: (np.array([0.0, 0.0, PLATFORM_TOP_Z_M]) + v * t, v)
+    ts = np.linspace(0.0, duration_s, int(duration_s * 1000) + 1)
+    speed = speed_mps * (1.0 + 0.25 * np.sin(2 * math.pi * 0.2 * ts))
+    heading = math.radians(20.0) + 0.2 * ts
+    vs = np.column_stack((speed * np.cos(heading), speed * np.sin(heading), np.zeros_like(ts)))
+    ps = np.vstack((np.zeros(3), np.cumsum(0.5 * (vs[1:] + vs[:-1]) * np.diff(ts)[:, None], axis=0)))
+    ps[:, 2] = PLATFORM_TOP_Z_M
+
+    def at(t):
+        return (np.array([np.interp(t, ts, ps[:, k]) for k in range(3)]),
+                np.array([np.interp(t, ts, vs[:, k]) for k in range(3)]))
+    return at
+
+
+def follow(altitude_m: float, speed_mps: float, manoeuvre: bool = False):
+    """Target on ``target_path``; the vehicle follows it with a wandering offset."""
+    path = target_path(speed_mps, manoeuvre)
     amp = 0.15 * (altitude_m - PLATFORM_TOP_Z_M)
 
     def truth_at(t: float) -> Truth:
-        p_T = np.array([0.0, 0.0, PLATFORM_TOP_Z_M]) + v_T * t
+        p_T, v_T = path(t)
         offset = amp * np.array([math.sin(0.5 * t), math.cos(0.7 * t), 0.0])
         d_offset = amp * np.array([0.5 * math.cos(0.5 * t), -0.7 * math.sin(0.7 * t), 0.0])
         p_V = p_T - offset
@@ -152,10 +171,11 @@ def rmse(errors: np.ndarray) -> float:
 
 
 def run(kind: str, altitude_m: float, speed_mps: float, seed: int, duration_s: float, times_ms: list,
-        distractors_W_m=None, hidden=lambda t: False):
+        distractors_W_m=None, hidden=lambda t: False, manoeuvre=False):
     renderer = Renderer(kind, seed, distractors_W_m, hidden)
     rng = np.random.default_rng(seed + 1000)
-    results = run_scenario(timed_tracker(times_ms), follow(altitude_m, speed_mps), duration_s, renderer, CAM,
+    results = run_scenario(timed_tracker(times_ms), follow(altitude_m, speed_mps, manoeuvre), duration_s,
+                           renderer, CAM,
                            lidar=noisy_lidar(rng), odom=noisy_odom(rng))
     return results, renderer
 
@@ -183,11 +203,11 @@ def altitude_case(kind, altitude_m, times_ms):
     }
 
 
-def velocity_case(kind, speed_mps, times_ms):
-    results, renderer = run(kind, 3.0, speed_mps, int(speed_mps * 100), 10.0, times_ms)
+def velocity_case(kind, speed_mps, times_ms, manoeuvre=False):
+    results, renderer = run(kind, 3.0, speed_mps, int(speed_mps * 100), 10.0, times_ms, manoeuvre=manoeuvre)
     late = [(r, tr) for r, tr in results if r.estimate is not None and tr.t_s >= 2.0]
     err = np.array([r.estimate.v_target_W_mps - tr.v_T_W_mps for r, tr in late])
-    return {"target_speed_mps": speed_mps, "target_vel_rmse_mps": rmse(err),
+    return {"target_speed_mps": speed_mps, "manoeuvre": manoeuvre, "target_vel_rmse_mps": rmse(err),
             "target_vel_horizontal_rmse_mps": rmse(err[:, :2]) if len(err) else math.nan,
             "frames_scored": len(late), "renderer": renderer.kind}
 
@@ -235,6 +255,7 @@ def main(argv=None) -> int:
     times_ms: list[float] = []
     altitudes = [altitude_case(args.renderer, h, times_ms) for h in (1.0, 2.0, 5.0, 10.0)]
     velocities = [velocity_case(args.renderer, v, times_ms) for v in (2.0, 5.0)]
+    manoeuvring = velocity_case(args.renderer, 2.0, times_ms, manoeuvre=True)
     distract = distractor_case(args.renderer, times_ms)
     t = np.array(times_ms)
     out = {
@@ -246,7 +267,8 @@ def main(argv=None) -> int:
         "false_detection_rate": distract["false_detection_rate"],
         "frame_time_ms": {"mean": float(t.mean()), "median": float(np.median(t)),
                           "p99": float(np.percentile(t, 99)), "frames": len(t)},
-        "details": {"altitude": altitudes, "velocity": velocities, "distractors": distract},
+        "target_vel_rmse_mps_manoeuvring_2mps": manoeuvring["target_vel_rmse_mps"],
+        "details": {"altitude": altitudes, "velocity": velocities + [manoeuvring], "distractors": distract},
     }
     with open(args.json, "w") as fh:
         json.dump(out, fh, indent=2)
@@ -259,6 +281,8 @@ def main(argv=None) -> int:
     for v in velocities:
         print(f"target {v['target_speed_mps']:g} m/s: target_vel_rmse_mps {v['target_vel_rmse_mps']:.4f} "
               f"(horizontal {v['target_vel_horizontal_rmse_mps']:.4f})")
+    print(f"manoeuvring target 2 m/s +- 25 %, turning 0.2 rad/s: target_vel_rmse_mps "
+          f"{manoeuvring['target_vel_rmse_mps']:.4f}")
     print(f"detection_rate {distract['detection_rate']:.4f}, false_detection_rate "
           f"{distract['false_detection_rate']:.4f} ({distract['frames_with_several_blobs']} of "
           f"{distract['frames']} frames with several blobs)")

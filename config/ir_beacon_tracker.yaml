@@ -45,7 +45,7 @@ ir_beacon_tracker:
     # target speed above which its direction orients the platform rectangle [m/s]
     heading_min_speed_mps: 0.3
     # target acceleration process noise, horizontal [m/s^2]
-    target_accel_sigma_horizontal_mps2: 1.0
+    target_accel_sigma_horizontal_mps2: 0.5
     # target acceleration process noise, vertical [m/s^2]
     target_accel_sigma_vertical_mps2: 0.1
     # error of the odometry velocity, each axis [m/s]

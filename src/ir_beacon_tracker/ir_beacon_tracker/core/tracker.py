@@ -70,7 +70,7 @@ class TrackerParams:
     platform_width_m: float = 0.75
     heading_min_speed_mps: float = 0.3  # target speed above which its heading orients the platform
     # Process model.
-    target_accel_sigma_horizontal_mps2: float = 1.0
+    target_accel_sigma_horizontal_mps2: float = 0.5
     target_accel_sigma_vertical_mps2: float = 0.1
     vehicle_velocity_sigma_mps: float = 0.05
     initial_target_speed_sigma_mps: float = 3.0
