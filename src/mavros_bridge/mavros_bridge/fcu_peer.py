@@ -8,6 +8,10 @@ receives with its arrival time. It runs in its own thread:
 
     peer = FcuPeer("udpout:127.0.0.1:14540", autopilot="px4")
     peer.start(); ...; peer.stop()
+
+or from a shell, as a stand-in FCU for a dry run of the bridge:
+
+    python -m mavros_bridge.fcu_peer udpout:127.0.0.1:14540 --autopilot ardupilot
 """
 
 from __future__ import annotations
@@ -165,3 +169,28 @@ class FcuPeer:
             self.mav_type, AUTOPILOT_IDS[self.autopilot], mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
             self.state.custom_mode, 0)
         return mode_name(hb)
+
+
+def main(argv=None) -> int:
+    import argparse
+
+    ap = argparse.ArgumentParser(description="Pretend flight controller on a MAVLink link.")
+    ap.add_argument("url", nargs="?", default="udpout:127.0.0.1:14540")
+    ap.add_argument("--autopilot", choices=sorted(AUTOPILOT_IDS), default="px4")
+    args = ap.parse_args(argv)
+    peer = FcuPeer(args.url, autopilot=args.autopilot).start()
+    print(f"pretend {args.autopilot} FCU on {args.url}; Ctrl-C to stop", flush=True)
+    try:
+        while True:
+            time.sleep(1.0)
+            counts = {k: len(v) for k, v in sorted(peer.received.items())}
+            print(f"mode {peer.mode()}, armed {peer.state.armed}, received {counts}", flush=True)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        peer.stop()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
