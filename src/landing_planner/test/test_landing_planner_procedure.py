@@ -367,3 +367,54 @@ def test_setpoint_never_runs_away_below_the_vehicle():
     b.rel = [0.0, 0.0, -2.0]
     b.run_for(3.0)  # the vehicle does not follow
     assert b.z_sp == pytest.approx(2.2 - 0.5)
+
+
+def test_latency_is_compensated_with_the_odometry_history():
+    """Vehicle flying at 2 m/s, target standing at x = 5 m, estimates 50 ms late: aim exactly at x = 5."""
+    params = PlannerParams()
+    planner = LandingPlanner(params)
+    v = np.array([2.0, 0.0, 0.0])
+    q = quat_from_euler(0.0, 0.0, 0.0)
+
+    def p_at(t):
+        return np.array([2.0 * t, 0.0, 2.2])
+
+    for k in range(100):
+        t = k * DT
+        planner.update_vehicle(VehicleState(t, p_at(t), v, q, 0.0))
+    t_now, t_exposure = 0.99, 0.94
+    target = np.array([5.0, 0.0, 0.2])
+    planner.update_target(TargetEstimate(t_exposure, target - p_at(t_exposure), -v))
+    planner.update_visibility(t_now, True)
+    planner.request_start(t_now)
+    result = planner.step(t_now)
+    assert result.phase is Phase.VISION_APPROACH
+    assert result.setpoint.aim_W_m == pytest.approx([5.0, 0.0], abs=1e-9)
+    # The naive use (rel added to the *current* position) would aim 0.1 m too far.
+    assert abs((p_at(t_now) + target - p_at(t_exposure))[0] - 5.0) == pytest.approx(0.1)
+
+
+def test_target_velocity_is_low_passed():
+    params = PlannerParams(target_velocity_filter_tau_s=0.2)
+    planner = LandingPlanner(params)
+    q = quat_from_euler(0.0, 0.0, 0.0)
+    planner.update_vehicle(VehicleState(0.0, np.zeros(3), np.zeros(3), q, 0.0))
+    planner.update_target(TargetEstimate(0.0, np.zeros(3), np.zeros(3)))
+    planner.update_target(TargetEstimate(0.02, np.zeros(3), np.array([1.0, 0.0, 0.0])))  # a velocity step
+    assert planner._target.v_T_W_mps[0] == pytest.approx(0.02 / (0.2 + 0.02))
+
+
+def test_yaw_turns_towards_the_target_heading_at_the_rate_limit():
+    b = Bench(yaw_mode="target_heading", yaw_rate_max_degps=45.0, heading_min_speed_mps=0.5)
+    b.rel = [1.0, 0.0, -2.0]
+    b.v_rel = np.array([0.0, 2.0, 0.0])  # rover driving north (+y), vehicle at rest
+    b.start().tick()
+    yaw0 = b.last.setpoint.yaw_rad
+    b.run_for(1.0)
+    assert math.degrees(b.last.setpoint.yaw_rad - yaw0) == pytest.approx(45.0, abs=0.5)
+    b.run_for(2.0)
+    assert math.degrees(b.last.setpoint.yaw_rad) == pytest.approx(90.0, abs=0.5)
+    slow = Bench(yaw_mode="target_heading", heading_min_speed_mps=0.5)
+    slow.rel, slow.v_rel = [1.0, 0.0, -2.0], np.array([0.0, 0.3, 0.0])
+    slow.start().run_for(1.0)
+    assert slow.last.setpoint.yaw_rad == 0.0  # too slow to have a heading: held
