@@ -2,7 +2,7 @@
 # Defaults match the dataclasses in ir_beacon_tracker.core; values are validated at start-up.
 ir_beacon_tracker:
   ros__parameters:
-    # mono8 level (0-255) a beacon pixel must exceed
+    # mono8 level a beacon pixel must exceed (0-255) [DN]
     detector.threshold_dn: 40
     # smallest accepted blob area [px]
     detector.min_blob_area_px: 2

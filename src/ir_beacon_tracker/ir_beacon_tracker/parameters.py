@@ -33,7 +33,7 @@ GROUPS: tuple[tuple[str, type], ...] = (
 )
 
 DESCRIPTIONS: dict[str, str] = {
-    "detector.threshold_dn": "mono8 level (0-255) a beacon pixel must exceed",
+    "detector.threshold_dn": "mono8 level a beacon pixel must exceed (0-255) [DN]",
     "detector.min_blob_area_px": "smallest accepted blob area [px]",
     "detector.max_blob_area_px": "largest accepted blob area [px]",
     "detector.min_fill_ratio": "smallest blob area / bounding-box area (disc 0.785) [-]",
