@@ -22,7 +22,6 @@ import json
 import math
 import sys
 
-import numpy as np
 import rclpy
 import rclpy.exceptions
 from geometry_msgs.msg import AccelStamped, PoseStamped, WrenchStamped
@@ -39,6 +38,7 @@ from dob_controller.core.dob import DobController, DobGains
 from dob_controller.core.model import VehicleParams
 from dob_controller.core.pid import PidController, PidGains
 from dob_controller.core.reference_filter import ReferenceFilter, ReferenceFilterParams
+from dob_controller.core.supervisor import HOLD, IDLE, TRACK, ControlSupervisor
 from dob_controller.core.validation import (
     ParameterError,
     require_in_range,
@@ -100,11 +100,10 @@ class DobControllerNode(Node):
         self.create_timer(1.0, self._publish_status, clock=self._steady)  # and on every change
 
         self._setpoint = None  # (xi_sp, stamp Time)
-        self._hold_xi = None
         self._last_step_stamp = None
         self._last_state_wall = None
         self._state_stale = False
-        self._mode = "idle"
+        self._mode = IDLE
         self.get_logger().info(
             f"{self.params['controller']} controller at {self.params['rate_hz']:.0f} Hz, "
             f"state timeout {self.params['state_timeout_s']} s, "
@@ -140,7 +139,6 @@ class DobControllerNode(Node):
         rate = values["rate_hz"]
         require_positive("rate_hz", rate)
         require_positive("state_timeout_s", values["state_timeout_s"])
-        require_positive("setpoint_timeout_s", values["setpoint_timeout_s"])
         require_in_range("setpoint_max_tilt_deg", values["setpoint_max_tilt_deg"], 1.0, 80.0)
         vehicle = build_dataclass(VehicleParams, values, "vehicle.")
         dob = build_dataclass(DobGains, values, "dob.", rate_hz=rate)
@@ -148,9 +146,9 @@ class DobControllerNode(Node):
         ref = build_dataclass(ReferenceFilterParams, values, "reference.", rate_hz=rate)
         self.params = values
         self.vehicle = vehicle
-        self.controller = (DobController(vehicle, dob) if values["controller"] == "dob"
-                           else PidController(vehicle, pid))
-        self.reference = ReferenceFilter(ref)
+        controller = (DobController(vehicle, dob) if values["controller"] == "dob"
+                      else PidController(vehicle, pid))
+        self.supervisor = ControlSupervisor(controller, ReferenceFilter(ref), values["setpoint_timeout_s"])
         self._max_tilt_rad = math.radians(values["setpoint_max_tilt_deg"])
 
     def _on_set_parameters(self, params) -> SetParametersResult:
@@ -202,39 +200,29 @@ class DobControllerNode(Node):
 
     # -- control step -------------------------------------------------------------
     def _step(self, state, stamp: Time, stamp_msg) -> None:
-        if self._setpoint is None:
-            self._set_mode("idle", "no setpoint yet: motors idle")
-            self.controller.reset()
-            self.reference.reset()
-            self._pub_wrench.publish(conversions.wrench_message(stamp_msg, np.zeros(4)))
-            return
-        xi_sp, sp_stamp = self._setpoint
-        sp_age_s = (stamp - sp_stamp).nanoseconds * 1e-9
-        if sp_age_s > self.params["setpoint_timeout_s"]:
-            if self._hold_xi is None:
-                self._hold_xi = np.array([xi_sp[0], 0.0, 0.0, xi_sp[3]])
-            self._set_mode("hold", f"setpoint {sp_age_s:.2f} s old: holding level attitude at "
-                                   f"z = {xi_sp[0]:.2f} m")
+        sp_xi, sp_t = (None, None) if self._setpoint is None else (
+            self._setpoint[0], self._setpoint[1].nanoseconds * 1e-9)
+        step = self.supervisor.step(state, stamp.nanoseconds * 1e-9, sp_xi, sp_t)
+        if step.mode == IDLE:
+            self._set_mode(IDLE, "no setpoint yet: motors idle")
+        elif step.mode == HOLD:
             self.counts["stale_setpoint_steps"] += 1
-            target = self._hold_xi
+            self._set_mode(HOLD, f"setpoint {step.setpoint_age_s:.2f} s old: holding level attitude "
+                                 f"at z = {sp_xi[0]:.2f} m")
         else:
-            self._hold_xi = None
-            self._set_mode("track", "tracking setpoints")
-            target = xi_sp
-        if not self.reference.initialised:
-            self.reference.reset(state.xi)  # start from where the vehicle is, not a jump
-        ref = self.reference.update(target)
-        out = self.controller.update(state, ref)
-        self.counts["steps"] += 1
-        if out.allocation.saturated:
-            self.counts["saturated_steps"] += 1
-        self._pub_wrench.publish(conversions.wrench_message(stamp_msg, out.u))
-        self._pub_dist.publish(conversions.disturbance_message(stamp_msg, out.disturbance_estimate))
+            self._set_mode(TRACK, "tracking setpoints")
+        if step.output is not None:
+            self.counts["steps"] += 1
+            if step.output.allocation.saturated:
+                self.counts["saturated_steps"] += 1
+        self._pub_wrench.publish(conversions.wrench_message(stamp_msg, step.u))
+        if step.output is not None:
+            self._pub_dist.publish(conversions.disturbance_message(stamp_msg, step.disturbance_estimate))
 
     def _set_mode(self, mode: str, why: str) -> None:
         if mode != self._mode:
             # One call site per severity: rclpy refuses to change it between calls.
-            if mode == "hold":
+            if mode == HOLD:
                 self.get_logger().warning(why)
             else:
                 self.get_logger().info(why)

@@ -185,3 +185,28 @@ def test_invalid_vehicle_names_the_parameter(field):
     with pytest.raises(ParameterError) as err:
         VehicleParams(**{field: 0.0})
     assert err.value.name == field
+
+
+def test_supervisor_idle_hold_track():
+    from dob_controller.core.reference_filter import ReferenceFilter, ReferenceFilterParams
+    from dob_controller.core.supervisor import HOLD, IDLE, TRACK, ControlSupervisor
+
+    sup = ControlSupervisor(DobController(VehicleParams(), DobGains()),
+                            ReferenceFilter(ReferenceFilterParams()), setpoint_timeout_s=0.5)
+    state = AltAttState(np.array([1.0, 0.05, -0.02, 0.3]), np.zeros(4))
+    idle = sup.step(state, 0.0, None, None)
+    assert idle.mode == IDLE and np.all(idle.u == 0.0)
+    sp = np.array([2.0, 0.2, 0.1, 0.5])
+    track = sup.step(state, 0.1, sp, 0.1)
+    assert track.mode == TRACK
+    # The reference starts at the measured state: no jump to the setpoint.
+    assert abs(sup.reference.current().xi[0] - 1.0) < 1e-3
+    hold = sup.step(state, 0.7, sp, 0.1)
+    assert hold.mode == HOLD and hold.setpoint_age_s == pytest.approx(0.6)
+    for _ in range(4000):
+        out = sup.step(state, 1.0, sp, 0.1)
+    # Held target: last altitude and yaw, level attitude.
+    np.testing.assert_allclose(sup.reference.current().xi, [2.0, 0.0, 0.0, 0.5], atol=1e-6)
+    assert out.mode == HOLD
+    with pytest.raises(ParameterError, match="setpoint_timeout_s"):
+        ControlSupervisor(sup.controller, sup.reference, 0.0)

@@ -219,6 +219,6 @@ def test_invalid_parameter_change_is_refused_at_runtime(rclpy_context):
         assert node.get_parameter("dob.gamma_per_s").value[3] == 120.0
         result = node.set_parameters([Parameter("dob.k_per_s", value=[10.0, 25.0, 25.0, 20.0])])[0]
         assert result.successful
-        assert node.controller.gains.k_per_s == (10.0, 25.0, 25.0, 20.0)
+        assert node.supervisor.controller.gains.k_per_s == (10.0, 25.0, 25.0, 20.0)
     finally:
         node.destroy_node()

@@ -1,0 +1,62 @@
+"""What the controller flies when its setpoint is missing or stale (no ROS).
+
+The node and the in-process closed loop (rover_sim.closed_loop) both run
+one :class:`ControlSupervisor` step per state sample:
+
+* no setpoint yet: mode ``idle``, zero wrench (motors idle), controller and
+  reference filter reset, so nothing is wound up on the ground;
+* setpoint older than ``setpoint_timeout_s``: mode ``hold``: level attitude,
+  the last yaw and the last altitude setpoint;
+* otherwise ``track``: the setpoint through the reference filter, which
+  starts from the measured state (never a jump).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dob_controller.core.reference_filter import ReferenceFilter
+from dob_controller.core.types import AltAttState, ControlOutput
+from dob_controller.core.validation import require_positive
+
+IDLE, HOLD, TRACK = "idle", "hold", "track"
+
+
+@dataclass(frozen=True)
+class SupervisorStep:
+    mode: str
+    u: np.ndarray
+    disturbance_estimate: np.ndarray
+    output: ControlOutput | None  # None when idle
+    setpoint_age_s: float
+
+
+class ControlSupervisor:
+    def __init__(self, controller, reference: ReferenceFilter, setpoint_timeout_s: float):
+        require_positive("setpoint_timeout_s", setpoint_timeout_s)
+        self.controller = controller
+        self.reference = reference
+        self.setpoint_timeout_s = setpoint_timeout_s
+        self._hold_xi = None
+
+    def step(self, state: AltAttState, t_s: float, setpoint_xi: np.ndarray | None,
+             setpoint_t_s: float | None) -> SupervisorStep:
+        if setpoint_xi is None:
+            self.controller.reset()
+            self.reference.reset()
+            self._hold_xi = None
+            return SupervisorStep(IDLE, np.zeros(4), np.zeros(4), None, float("inf"))
+        age_s = t_s - setpoint_t_s
+        if age_s > self.setpoint_timeout_s:
+            if self._hold_xi is None:
+                self._hold_xi = np.array([setpoint_xi[0], 0.0, 0.0, setpoint_xi[3]])
+            mode, target = HOLD, self._hold_xi
+        else:
+            self._hold_xi = None
+            mode, target = TRACK, setpoint_xi
+        if not self.reference.initialised:
+            self.reference.reset(state.xi)
+        out = self.controller.update(state, self.reference.update(target))
+        return SupervisorStep(mode, out.u, out.disturbance_estimate, out, age_s)
