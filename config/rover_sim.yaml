@@ -12,7 +12,7 @@ rover_sim:
     duration_s: 0.0
     publish_ground_truth: true
     realtime_max_catchup_steps: 40
-    linger_s: 2.0
+    linger_s: 10.0
     # --- plant
     plant.vehicle.mass_kg: 2.68
     plant.vehicle.inertia_x_kgm2: 0.0175

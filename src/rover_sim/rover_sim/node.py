@@ -32,6 +32,7 @@ from rover_sim.params import DOCS, NodeParams, build, defaults
 
 SIM_EVENTS = "/sim/events"  # std_msgs/String, JSON, STATE_QOS
 _NO_EVENTS = PublisherEventCallbacks(use_default_callbacks=False)
+LINGER_GRACE_S = 0.5  # after a /sim/events subscriber matched: time to deliver the outcome
 SERVICE_EVERY_STEPS = 100  # lockstep: let the executor run the node's other entities this often
 
 
@@ -342,6 +343,20 @@ class RoverSimNode(Node):
         self._advance()
         self._publish_events(force=False)
 
+    def linger(self, executor) -> None:
+        """After the run: serve until a /sim/events subscriber has been matched for
+        LINGER_GRACE_S (it then has the transient-local outcome), at most linger_s."""
+        start = time.monotonic()
+        matched_since = None
+        while rclpy.ok() and time.monotonic() - start < self.node_params.linger_s:
+            if self._pub_events.get_subscription_count() > 0:
+                matched_since = matched_since or time.monotonic()
+                if time.monotonic() - matched_since >= LINGER_GRACE_S:
+                    return
+            else:
+                matched_since = None
+            executor.spin_once(timeout_sec=0.05)
+
     # -- real time -----------------------------------------------------------------------
     def _on_realtime_tick(self) -> None:
         due = int((time.monotonic() - self._wall0) * 1e9) // self._dt_ns
@@ -378,9 +393,7 @@ def main(args=None) -> int:
             while rclpy.ok() and not node.finished:
                 executor.spin_once(timeout_sec=0.1)
         node.get_logger().info(f"finished at t = {node.sim.t_s:.3f} s: {json.dumps(node._summary())}")
-        linger_until = time.monotonic() + node.node_params.linger_s
-        while rclpy.ok() and time.monotonic() < linger_until:
-            executor.spin_once(timeout_sec=0.05)
+        node.linger(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

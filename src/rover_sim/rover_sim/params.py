@@ -31,7 +31,7 @@ class NodeParams:
     duration_s: float = 0.0
     publish_ground_truth: bool = True
     realtime_max_catchup_steps: int = 40
-    linger_s: float = 2.0
+    linger_s: float = 10.0
 
     def __post_init__(self):
         if self.mode not in ("lockstep", "realtime"):
@@ -62,8 +62,8 @@ DOCS = {
     "duration_s": "stop after this much simulated time and exit 0 (0 = run until Ctrl-C)",
     "publish_ground_truth": "publish /sim/quad/ground_truth and /sim/rover/ground_truth",
     "realtime_max_catchup_steps": "realtime mode: most steps one timer tick runs to catch up the wall clock",
-    "linger_s": "after duration_s, keep serving this long (wall clock) so late /sim/events "
-                "subscribers still get the outcome (transient local), then exit 0",
+    "linger_s": "after duration_s, keep serving until a /sim/events subscriber has been matched for "
+                "0.5 s (it then has the transient-local outcome), at most this long; then exit 0",
     # scenario
     "seed": "seed of every random draw (sensor noise, rover path, wind, eq. (28) noise)",
     "initial_x_m": "vehicle start position, map x (east)",

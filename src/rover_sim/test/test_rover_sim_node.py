@@ -251,7 +251,7 @@ def test_runs_without_peers_and_in_real_time(start_node, rclpy_context, executor
     # nobody to wait for: it starts at once and is done before discovery; the outcome
     # still reaches a late subscriber (transient local) while it lingers
     _, rec, proc = run_sim(start_node, rclpy_context, executor, spin, None, (
-        "-p", "duration_s:=0.5", "-p", "lockstep_startup_timeout_s:=0.0", "-p", "linger_s:=3.0"))
+        "-p", "duration_s:=0.5", "-p", "lockstep_startup_timeout_s:=0.0"))
     assert rec.events[-1]["lockstep_timeouts"] == 0 and rec.events[-1]["realtime_factor"] > 1.0
     assert proc.stop() == 0
     _, rec, _ = run_sim(start_node, rclpy_context, executor, spin, None, (
