@@ -34,17 +34,14 @@ from rclpy.time import Time
 from std_msgs.msg import String
 
 from dob_controller import conversions, interfaces
-from dob_controller.core.dob import DobController, DobGains
+from dob_controller.core.dob import DobGains
 from dob_controller.core.model import VehicleParams
-from dob_controller.core.pid import PidController, PidGains
-from dob_controller.core.reference_filter import ReferenceFilter, ReferenceFilterParams
-from dob_controller.core.supervisor import HOLD, IDLE, TRACK, ControlSupervisor
-from dob_controller.core.validation import (
-    ParameterError,
-    require_in_range,
-    require_positive,
-)
-from dob_controller.ros_params import build_dataclass, declare_dataclass
+from dob_controller.core.pid import PidGains
+from dob_controller.core.reference_filter import ReferenceFilterParams
+from dob_controller.core.supervisor import HOLD, IDLE, TRACK
+from dob_controller.core.validation import ParameterError
+from dob_controller.ros_params import declare_dataclass
+from dob_controller.settings import TOP_LEVEL_DEFAULTS, build_supervisor
 
 DOCS_VEHICLE = {
     "mass_kg": "vehicle mass m (kg), Table 2",
@@ -67,7 +64,13 @@ DOCS_PID = {
     "integrator_limit": "clamp of each I term (m/s^2 or rad/s^2)",
 }
 DOCS_REF = {"bandwidth_radps": "reference filter bandwidth w per channel (rad/s); lag 3/w"}
-CONTROLLERS = ("dob", "pid")
+DOCS_TOP = {
+    "controller": "dob (eq. (13)-(18)) or pid (cascaded baseline)",
+    "rate_hz": "control rate (Hz); also the observer's integration step",
+    "state_timeout_s": "state older than this (s) is stale: stop commanding",
+    "setpoint_timeout_s": "setpoint older than this (s): hold level attitude and last altitude",
+    "setpoint_max_tilt_deg": "setpoints tilted more than this are rejected (deg)",
+}
 
 
 class ConfigError(RuntimeError):
@@ -111,16 +114,8 @@ class DobControllerNode(Node):
 
     # -- parameters ---------------------------------------------------------------
     def _declare(self) -> None:
-        self.declare_parameter("controller", "dob", ParameterDescriptor(
-            description="dob (eq. (13)-(18)) or pid (cascaded baseline)"))
-        self.declare_parameter("rate_hz", 400.0, ParameterDescriptor(
-            description="control rate (Hz); also the observer's integration step"))
-        self.declare_parameter("state_timeout_s", 0.1, ParameterDescriptor(
-            description="state older than this (s) is stale: stop commanding"))
-        self.declare_parameter("setpoint_timeout_s", 0.5, ParameterDescriptor(
-            description="setpoint older than this (s): hold level attitude and last altitude"))
-        self.declare_parameter("setpoint_max_tilt_deg", 45.0, ParameterDescriptor(
-            description="setpoints tilted more than this are rejected (deg)"))
+        for name, default in TOP_LEVEL_DEFAULTS.items():
+            self.declare_parameter(name, default, ParameterDescriptor(description=DOCS_TOP[name]))
         declare_dataclass(self, "vehicle.", VehicleParams(), DOCS_VEHICLE)
         declare_dataclass(self, "dob.", DobGains(), DOCS_DOB, skip=("rate_hz",))
         declare_dataclass(self, "pid.", PidGains(), DOCS_PID, skip=("rate_hz",))
@@ -134,21 +129,8 @@ class DobControllerNode(Node):
 
     def _configure(self, values: dict) -> None:
         """Build every core object from parameter values; raises ParameterError."""
-        if values["controller"] not in CONTROLLERS:
-            raise ParameterError("controller", f"must be one of {CONTROLLERS}, got {values['controller']!r}")
-        rate = values["rate_hz"]
-        require_positive("rate_hz", rate)
-        require_positive("state_timeout_s", values["state_timeout_s"])
-        require_in_range("setpoint_max_tilt_deg", values["setpoint_max_tilt_deg"], 1.0, 80.0)
-        vehicle = build_dataclass(VehicleParams, values, "vehicle.")
-        dob = build_dataclass(DobGains, values, "dob.", rate_hz=rate)
-        pid = build_dataclass(PidGains, values, "pid.", rate_hz=rate)
-        ref = build_dataclass(ReferenceFilterParams, values, "reference.", rate_hz=rate)
+        self.supervisor, self.vehicle = build_supervisor(values)
         self.params = values
-        self.vehicle = vehicle
-        controller = (DobController(vehicle, dob) if values["controller"] == "dob"
-                      else PidController(vehicle, pid))
-        self.supervisor = ControlSupervisor(controller, ReferenceFilter(ref), values["setpoint_timeout_s"])
         self._max_tilt_rad = math.radians(values["setpoint_max_tilt_deg"])
 
     def _on_set_parameters(self, params) -> SetParametersResult:
