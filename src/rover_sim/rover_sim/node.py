@@ -238,9 +238,10 @@ class RoverSimNode(Node):
         stamps = []
         for stamp, frame in frames:
             s = self._stamp(stamp)
-            self._pub_image.publish(conv.image_msg(s, frame.image))
+            # CameraInfo first: a tracker needs the intrinsics to use the image.
             self._info.header.stamp = conv.stamp_msg(s)
             self._pub_info.publish(self._info)
+            self._pub_image.publish(conv.image_msg(s, frame.image))
             stamps.append(s)
         return stamps
 
@@ -325,6 +326,11 @@ class RoverSimNode(Node):
             self.get_logger().warning(f"lockstep: starting without publishers for {wanted} "
                                       f"after {self.node_params.lockstep_startup_timeout_s} s")
             return False
+        # Matching is per endpoint: our writer seeing their reader does not mean their
+        # reader has seen our writer yet (a best-effort first odometry would be lost).
+        settle_until = time.monotonic() + self.node_params.lockstep_startup_settle_s
+        while time.monotonic() < settle_until:
+            executor.spin_once(timeout_sec=0.05)
         return True
 
     def lockstep_step(self, executor) -> None:

@@ -27,6 +27,7 @@ class NodeParams:
     lockstep_timeout_s: float = 0.5
     lockstep_startup_timeout_s: float = 10.0
     lockstep_wait_for: tuple[str, ...] = ("wrench",)
+    lockstep_startup_settle_s: float = 0.5
     setpoint_rate_hz: float = 100.0
     duration_s: float = 0.0
     publish_ground_truth: bool = True
@@ -42,6 +43,7 @@ class NodeParams:
                 raise ParameterError(name, f"unknown barrier(s) {bad}; known: {list(BARRIERS)}")
         require_positive("lockstep_timeout_s", self.lockstep_timeout_s)
         require_non_negative("lockstep_startup_timeout_s", self.lockstep_startup_timeout_s)
+        require_non_negative("lockstep_startup_settle_s", self.lockstep_startup_settle_s)
         require_positive("setpoint_rate_hz", self.setpoint_rate_hz)
         require_non_negative("duration_s", self.duration_s)
         require_positive("realtime_max_catchup_steps", self.realtime_max_catchup_steps)
@@ -58,6 +60,8 @@ DOCS = {
     "lockstep_timeout_s": "wall-clock wait per barrier before the step goes on (counted, reported)",
     "lockstep_startup_timeout_s": "wall-clock wait before the first step for publishers of lockstep_wait_for",
     "lockstep_wait_for": "barrier topics that must have a publisher before the first step",
+    "lockstep_startup_settle_s": "once they have, wait this much longer (wall clock) so both sides of "
+                                 "every connection have matched before the first (best-effort) odometry",
     "setpoint_rate_hz": "rate of the planner's /setpoint/attitude_altitude the 'setpoint' barrier expects",
     "duration_s": "stop after this much simulated time and exit 0 (0 = run until Ctrl-C)",
     "publish_ground_truth": "publish /sim/quad/ground_truth and /sim/rover/ground_truth",
