@@ -117,9 +117,11 @@ class _Barrier:
 class RoverSimNode(Node):
     def __init__(self, **kwargs):
         super().__init__("rover_sim", **kwargs)
+        # dynamic_typing: `-p rover.speed_mps:=4` (an integer) is fine; types are checked
+        # (and ints widened) by params.build, which names the parameter on error.
         for name, value in defaults().items():
             self.declare_parameter(name, list(value) if isinstance(value, tuple) else value,
-                                   ParameterDescriptor(description=DOCS[name]))
+                                   ParameterDescriptor(description=DOCS[name], dynamic_typing=True))
         values = {name: self.get_parameter(name).value for name in defaults()}
         # Raises ParameterError naming the parameter; main() reports it and exits non-zero.
         self.node_params: NodeParams = build(NodeParams(), values)
@@ -383,7 +385,7 @@ def main(args=None) -> int:
     try:
         node = RoverSimNode()
     except ParameterError as exc:
-        rclpy.logging.get_logger("rover_sim").error(f"invalid parameter '{exc.name}': {exc}")
+        rclpy.logging.get_logger("rover_sim").error(f"refusing to start: {exc}")
         rclpy.try_shutdown()
         return 2
     executor = SingleThreadedExecutor()

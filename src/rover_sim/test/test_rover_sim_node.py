@@ -262,13 +262,16 @@ def test_runs_without_peers_and_in_real_time(start_node, rclpy_context, executor
 
 
 def test_invalid_parameter_exits_non_zero_naming_it(start_node, spin):
-    proc = start_node("rover_sim", "rover_sim_node", "--ros-args", "-p", "camera.rate_hz:=30.0")
     import time
-    deadline = time.monotonic() + 15.0
-    while proc.poll() is None and time.monotonic() < deadline:
+    bad = {"camera.rate_hz": "30.0", "rover.speed_mps": "fast"}
+    procs = {name: start_node("rover_sim", "rover_sim_node", "--ros-args", "-p", f"{name}:={value}")
+             for name, value in bad.items()}
+    deadline = time.monotonic() + 20.0
+    while any(p.poll() is None for p in procs.values()) and time.monotonic() < deadline:
         time.sleep(0.05)
-    assert proc.poll() not in (None, 0)
-    assert "camera.rate_hz" in proc.output()
+    for name, proc in procs.items():
+        assert proc.poll() == 2, proc.output()
+        assert f"parameter '{name}'" in proc.output()
 
 
 class SlowPeers:
