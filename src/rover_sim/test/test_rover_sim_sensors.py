@@ -186,3 +186,36 @@ def test_delay_line_delivers_after_latency_with_original_stamp():
     assert d.pop_due(19) == []
     assert d.pop_due(20) == [(0, "a")]
     assert d.pop_due(100) == [(10, "b")]
+
+
+def test_wind_mean_turbulence_and_gust_shape():
+    from rover_sim.core.disturbances import WindModel, WindParams
+
+    p = WindParams(enabled=True, mean_speed_mps=3.0, mean_direction_deg=90.0, turbulence_std_mps=0.5,
+                   turbulence_time_constant_s=0.5, gust_rate_per_s=0.0)
+    wind = WindModel(p, np.random.default_rng(8))
+    w = np.array([wind.sample(k * 0.0025, 0.0025) for k in range(200_000)])  # 500 s
+    assert w[:, 1].mean() == pytest.approx(3.0, abs=0.05)  # blowing north
+    assert w[:, 0].mean() == pytest.approx(0.0, abs=0.05)
+    assert w[:, 0].std() == pytest.approx(0.5, rel=0.1)
+    # one (1 - cos) gust, no turbulence: peak gust_peak_mps at half its duration
+    p = WindParams(enabled=True, turbulence_std_mps=0.0, gust_rate_per_s=1e6, gust_peak_mps=2.0,
+                   gust_duration_s=2.0)
+    wind = WindModel(p, np.random.default_rng(9))
+    speeds = [np.linalg.norm(wind.sample(k * 0.01, 0.01)) for k in range(201)]
+    assert speeds[0] == pytest.approx(0.0, abs=1e-12)
+    assert speeds[100] == pytest.approx(2.0, rel=1e-9)
+    assert speeds[50] == pytest.approx(1.0, rel=1e-6)
+    assert not WindModel(WindParams(), np.random.default_rng(0)).sample(0.0, 0.01).any()
+
+
+def test_rover_gps_error_is_metre_level_and_slow():
+    from rover_sim.core.sensors import RoverGpsModel, RoverGpsParams
+
+    p = RoverGpsParams()
+    first = np.array([RoverGpsModel(p, np.random.default_rng(s)).sample(np.zeros(3)) for s in range(400)])
+    assert first[:, 0].std() == pytest.approx(math.hypot(p.drift_std_m, p.noise_std_m), rel=0.12)
+    m = RoverGpsModel(p, np.random.default_rng(3))
+    a = np.array([m.sample(np.zeros(3)) for _ in range(50)])  # 10 s at 5 Hz
+    # the slow part barely moves in 10 s: consecutive fixes differ by ~ the white noise only
+    assert np.diff(a[:, 0]).std() == pytest.approx(math.sqrt(2) * p.noise_std_m, rel=0.3)

@@ -157,3 +157,16 @@ def test_rover_driving_into_a_parked_vehicle_is_a_crash():
     assert sim.crash is not None and "struck by the side of the platform" in sim.crash.reason
     # the platform's leading edge reached x = 2 m: centre 0.125 + 2 t, half length 0.475
     assert sim.crash.t_s == pytest.approx((2.0 - 0.125 - 0.475) / 2.0, abs=0.01)
+
+
+def test_simulated_lidar_drops_by_the_platform_height_over_the_rover():
+    from rover_sim.core.rover import RoverParams
+    from rover_sim.core.sensors import LidarParams
+    params = SimParams(rover=RoverParams(speed_mps=0.0, speed_variation_mps=0.0),
+                       lidar=LidarParams(noise_std_m=0.0), initial_z_m=2.2, initial_x_m=0.125)
+    sim = Simulation(params)
+    over = sim.sense().range_m[0][1]
+    sim.plant.state = QuadState(p_W_m=np.array([3.0, 0.0, 2.2]))
+    sim.k = 4  # next lidar sample
+    beside = sim.sense().range_m[0][1]
+    assert over == pytest.approx(2.0) and beside == pytest.approx(2.2)
