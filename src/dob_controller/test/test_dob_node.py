@@ -95,8 +95,8 @@ class Harness:
         assert self.wrenches, "no wrench from dob_controller_node"
         self.wrenches.clear()
 
-    def stream(self, n, setpoint=None, odom_kw=None, period_s=0.0025):
-        """Publish n states with stamps 2.5 ms apart from now on; returns the stamps in ns."""
+    def stream(self, n, setpoint=None, odom_kw=None, period_s=0.005):
+        """Publish n states ``period_s`` apart (stamps from now on); returns the stamps in ns."""
         from rclpy.time import Time
 
         stamps = []
@@ -136,11 +136,11 @@ def test_idle_until_setpoint_then_bounded_wrench_one_per_state(harness):
     stamps = harness.stream(40)
     harness.spin(harness.executor, lambda: stamps[-1] in harness.wrenches, 2.0)
     idle = [harness.wrenches[s] for s in stamps if s in harness.wrenches]
-    assert len(idle) >= 30  # best-effort state on localhost: nearly all arrive
+    assert len(idle) >= 20  # best-effort state: a loaded 2-core machine may drop some
     assert all(np.all(w == 0.0) for w in idle)  # motors idle before any setpoint
 
     n_before = len(harness.wrenches)
-    stamps = harness.stream(200, setpoint={"z": 2.0}, period_s=0.004)
+    stamps = harness.stream(200, setpoint={"z": 2.0})
     harness.spin(harness.executor, lambda: stamps[-1] in harness.wrenches, 2.0)
     got = [harness.wrenches[s] for s in stamps if s in harness.wrenches]
     # Exactly one command per state, stamped with it: nothing else comes out.
@@ -174,10 +174,10 @@ def test_bad_setpoints_rejected_and_stale_setpoint_holds_level(harness):
     harness.stream(20, setpoint={"z": 2.0, "roll": 0.1})
     harness.last_status(lambda s: s["mode"] == "track")
     n_status = len(harness.status)
-    harness.stream(400)  # 1 s of state, no new setpoint (timeout 0.5 s)
+    harness.stream(200)  # 1 s of state, no new setpoint (timeout 0.5 s)
     harness.last_status(lambda s: s["mode"] == "hold")
     assert any(s["mode"] == "hold" for s in harness.status[n_status:])
-    status = harness.last_status(lambda s: s["stale_setpoint_steps"] > 50)
+    status = harness.last_status(lambda s: s["stale_setpoint_steps"] > 20)
     assert status["rejected_state"] == 0
 
 

@@ -147,6 +147,14 @@ def model_terms(state: AltAttState, vehicle: VehicleParams, attitude_model: str
     return f, b
 
 
+def _solve_block(b: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """B^-1 rhs for B = diag(b00, B_att): altitude alone, attitude as a 3x3 block."""
+    u = np.empty(4)
+    u[0] = rhs[0] / b[0, 0]
+    u[1:] = np.linalg.solve(b[1:, 1:], rhs[1:])
+    return u
+
+
 class DobController:
     """Eq. (13)-(18) at a fixed rate. ``update`` takes one control step."""
 
@@ -172,7 +180,7 @@ class DobController:
         sigma, zeta = sliding_terms(e, e_dot, self._lam, self.gains.normalisation)
         f, b = model_terms(state, self.vehicle, self.gains.attitude_model)
         d_hat = self._obs.mu + self._gamma * sigma
-        u_req = np.linalg.solve(b, -self._k * sigma - zeta - f + ref.xi_ddot - d_hat)
+        u_req = _solve_block(b, -self._k * sigma - zeta - f + ref.xi_ddot - d_hat)
         alloc = self.mixer.allocate(u_req)
         # What the rotors produce during this step: the achieved command, or its
         # first-order lag when the observer models the actuator.

@@ -14,6 +14,7 @@ motor 1 front (+x), 2 left (+y), 3 back (-x), 4 right (-y).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -96,22 +97,39 @@ def rigid_body_attitude_model(xi: np.ndarray, xi_dot: np.ndarray,
     Returns (f_att, B_att) with B_att = W J^-1 (3x3). Near hover W = I and this
     reduces to eq. (3); at the 15-20 deg of eq. (29) the off-diagonal terms
     reach 0.36, which eq. (3) leaves to the disturbance observer.
+    (Scalar arithmetic: this runs at 400 Hz in every node and campaign step.)
     """
-    _, phi, theta, _ = xi
-    dphi, dtheta, _ = xi_dot[1:]
-    cf, sf = np.cos(phi), np.sin(phi)
-    ct, st = np.cos(theta), np.sin(theta)
+    phi, theta = float(xi[1]), float(xi[2])
+    dphi, dtheta, dpsi = float(xi_dot[1]), float(xi_dot[2]), float(xi_dot[3])
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
     tt = st / ct
-    w_mat = np.array([[1.0, sf * tt, cf * tt], [0.0, cf, -sf], [0.0, sf / ct, cf / ct]])
-    w_B = np.linalg.solve(w_mat, xi_dot[1:])
-    _, q, r = w_B
-    # d(W w)/dphi and d(W w)/dtheta at fixed w, times the Euler rates: W_dot w.
-    d_dphi = np.array([cf * tt * q - sf * tt * r, -sf * q - cf * r, (cf * q - sf * r) / ct])
-    d_dtheta = np.array([(sf * q + cf * r) / ct ** 2, 0.0, (sf * q + cf * r) * st / ct ** 2])
-    w_dot_w = d_dphi * dphi + d_dtheta * dtheta
-    inertia = params.inertia_kgm2
-    b_att = w_mat / inertia  # W @ diag(1/J)
-    f_att = b_att @ (-np.cross(w_B, inertia * w_B)) + w_dot_w
+    # w = W^-1 eta_dot
+    p = dphi - st * dpsi
+    q = cf * dtheta + sf * ct * dpsi
+    r = -sf * dtheta + cf * ct * dpsi
+    # W_dot w = d(W w)/dphi * phi_dot + d(W w)/dtheta * theta_dot at fixed w.
+    a = (sf * q + cf * r) / (ct * ct)
+    wdw = (
+        (cf * tt * q - sf * tt * r) * dphi + a * dtheta,
+        (-sf * q - cf * r) * dphi,
+        (cf * q - sf * r) / ct * dphi + a * st * dtheta,
+    )
+    jx, jy, jz = params.inertia_x_kgm2, params.inertia_y_kgm2, params.inertia_z_kgm2
+    # -(w x J w) / J, per axis
+    ax = -(q * jz * r - r * jy * q) / jx
+    ay = -(r * jx * p - p * jz * r) / jy
+    az = -(p * jy * q - q * jx * p) / jz
+    f_att = np.array([
+        ax + sf * tt * ay + cf * tt * az + wdw[0],
+        cf * ay - sf * az + wdw[1],
+        (sf * ay + cf * az) / ct + wdw[2],
+    ])
+    b_att = np.array([
+        [1.0 / jx, sf * tt / jy, cf * tt / jz],
+        [0.0, cf / jy, -sf / jz],
+        [0.0, sf / (ct * jy), cf / (ct * jz)],
+    ])
     return f_att, b_att
 
 
