@@ -56,6 +56,8 @@ ir_beacon_tracker:
     gate_chi2: 11.34
     # consistent detections of a gated-out source before the filter may switch to it [-]
     switch_detections: 25
+    # largest target braking; a switch implying harder braking is refused [m/s^2]
+    target_max_accel_mps2: 1.0
     # fused detections needed before the first estimate is published [-]
     init_detections: 5
     # time allowed to collect init_detections [s]
@@ -66,6 +68,8 @@ ir_beacon_tracker:
     odom_history_s: 1.0
     # no interpolation across odometry gaps longer than this [s]
     odom_max_gap_s: 0.1
+    # frames up to this much newer than the newest odometry are processed [s]
+    odom_max_extrapolation_s: 0.005
     # frames kept waiting for odometry that covers their stamp [-]
     max_pending_frames: 3
     # image older than this (node clock, honours use_sim_time) is stale; 0 disables [s]

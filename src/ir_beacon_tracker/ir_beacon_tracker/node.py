@@ -7,6 +7,7 @@ warnings. Every output carries the stamp of the image it was computed from.
 
 from __future__ import annotations
 
+import math
 import sys
 from collections import Counter
 
@@ -51,6 +52,8 @@ class IrBeaconTrackerNode(Node):
         self._stamps: dict[int, object] = {}
         self.rejections: Counter[str] = Counter()
         self._loggers: dict[str, object] = {}
+        self._held_image: Image | None = None
+        self.range_no_return = 0
         self.frame_notes: Counter[str] = Counter()
         self.n_frames_out = 0
 
@@ -94,10 +97,17 @@ class IrBeaconTrackerNode(Node):
     # --- callbacks ----------------------------------------------------------------------------
     def _on_camera_info(self, msg: CameraInfo) -> None:
         self.camera = self._convert(camera_model_from_info, msg)
+        held, self._held_image = self._held_image, None
+        if held is not None and self.camera is not None:
+            self._on_image(held)
 
     def _on_image(self, msg: Image) -> None:
         if self.camera is None:
-            self._reject("no_camera_info", f"no valid {itf.CAMERA_INFO} received yet")
+            # Held until the next CameraInfo: a simulator may publish a frame's image before
+            # its CameraInfo, and waits for our answer to the image (lockstep barrier).
+            if self._held_image is not None:
+                self._reject("no_camera_info", f"no valid {itf.CAMERA_INFO} received yet")
+            self._held_image = msg
             return
         if msg.header.frame_id != itf.CAMERA_OPTICAL_FRAME:
             self._reject("image_frame_id",
@@ -130,6 +140,11 @@ class IrBeaconTrackerNode(Node):
 
     def _on_range(self, msg: Range) -> None:
         sample, low, high = range_sample_from_msg(msg)
+        if math.isinf(sample.range_m):
+            # REP-117: +inf = no return within max_range, -inf = closer than min_range. Valid
+            # messages with no usable distance: the altitude fallback is used, no warning.
+            self.range_no_return += 1
+            return
         if not self.tracker.add_range(sample, low, high):
             self._reject("range_invalid", f"range {sample.range_m} outside [{low}, {high}] or not finite")
 

@@ -60,11 +60,13 @@ DESCRIPTIONS: dict[str, str] = {
     "initial_target_speed_sigma_mps": "prior sigma of the target velocity at filter start [m/s]",
     "gate_chi2": "chi-square gate on the 3-dof innovation d^2 (11.34 = 99 %) [-]",
     "switch_detections": "consistent detections of a gated-out source before the filter may switch to it [-]",
+    "target_max_accel_mps2": "largest target braking; a switch implying harder braking is refused [m/s^2]",
     "init_detections": "fused detections needed before the first estimate is published [-]",
     "init_window_s": "time allowed to collect init_detections [s]",
     "reset_timeout_s": "filter reset (estimate stops) after this long without a fused detection [s]",
     "odom_history_s": "length of the odometry history kept for stamp interpolation [s]",
     "odom_max_gap_s": "no interpolation across odometry gaps longer than this [s]",
+    "odom_max_extrapolation_s": "frames up to this much newer than the newest odometry are processed [s]",
     "max_pending_frames": "frames kept waiting for odometry that covers their stamp [-]",
     "max_image_age_s": "image older than this (node clock, honours use_sim_time) is stale; 0 disables [s]",
 }

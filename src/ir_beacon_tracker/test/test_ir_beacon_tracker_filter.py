@@ -10,6 +10,7 @@ from dob_controller.core.validation import ParameterError
 from ir_beacon_tracker.core import kalman
 from ir_beacon_tracker.core.camera import CameraModel, CameraMount
 from ir_beacon_tracker.core.detection import DetectorParams
+from ir_beacon_tracker.core.geometry import project_relative
 from ir_beacon_tracker.core.history import VehicleSample
 from ir_beacon_tracker.core.synth import (
     Truth,
@@ -200,6 +201,42 @@ def test_a_persistent_jump_is_followed_after_switch_detections_frames():
     assert max(err) < 0.05
 
 
+def _ground_source(p_W):
+    """extra() for _render: a beacon-like static IR source on the ground at p_W."""
+    def extra(truth):
+        uv = project_relative(np.asarray(p_W) - truth.p_V_W_m, truth.q_WB_xyzw, CAM, MOUNT)
+        return [uv] if uv is not None and CAM.contains(uv) else []
+    return extra
+
+
+def test_a_static_source_does_not_take_over_while_the_moving_beacon_is_hidden():
+    # Beacon (2 m/s) hidden 1.5-2.3 s; a static ground source stays in view all that time,
+    # longer than switch_detections frames: switching to it would mean braking from 2 m/s.
+    hidden = (1.5, 2.3)
+    source = _ground_source((3.2, 1.8, 0.0))
+    render = _render(np.random.default_rng(13), hide=lambda t: hidden[0] <= t < hidden[1], extra=source)
+    results = run_scenario(_tracker(), _chase(), 3.0, render, CAM, lidar=_lidar)
+    during = [(r, tr) for r, tr in results if hidden[0] <= tr.t_s < hidden[1]]
+    assert sum(len(r.blobs) == 1 for r, _ in during) >= 35  # seen far longer than 25 frames
+    assert not any(r.visible or r.frame_note == "switched" for r, _ in during)
+    after = [(r, tr) for r, tr in results if tr.t_s >= hidden[1] + 0.1]
+    assert after and all(r.visible for r, _ in after)
+    assert max(np.linalg.norm(r.estimate.p_rel_W_m - tr.p_rel_W_m) for r, tr in after) < 0.05
+
+
+def test_a_first_lock_on_a_static_source_gives_way_to_the_moving_beacon():
+    # Only a static source is in view until 1 s (the filter locks on it), then only the beacon.
+    source = _ground_source((0.7, 0.5, 0.0))
+    render = _render(np.random.default_rng(14), hide=lambda t: t < 1.0,
+                     extra=lambda truth: source(truth) if truth.t_s < 1.0 else [])
+    results = run_scenario(_tracker(), _chase(), 2.5, render, CAM, lidar=_lidar)
+    locked = [r for r, tr in results if 0.3 <= tr.t_s < 1.0 and r.phase is Phase.TRACKING and r.visible]
+    assert len(locked) >= 10  # the filter did lock on the source
+    k = next(i for i, (r, _) in enumerate(results) if r.frame_note == "switched")
+    assert 1.4 < results[k][1].t_s < 1.6  # ~switch_detections frames after the beacon appeared
+    assert max(np.linalg.norm(r.estimate.p_rel_W_m - tr.p_rel_W_m) for r, tr in results[k:]) < 0.05
+
+
 def test_flickering_sources_never_take_over_a_hidden_beacon():
     rng_spots = np.random.default_rng(10)
 
@@ -284,6 +321,33 @@ def test_frames_wait_for_odometry_covering_their_stamp():
     accepted, results = tracker.add_odom(_level(0.02))
     assert accepted and len(results) == 1 and results[0].rejected is None and results[0].visible
     assert results[0].key == 10
+
+
+def test_a_frame_just_newer_than_the_odometry_is_processed_with_the_state_carried_forward():
+    # Lockstep with zero camera latency: the image of step k comes before the odometry of step k.
+    tracker = _tracker(odom_max_extrapolation_s=0.005)
+    q = quat_from_euler(0.0, 0.0, 0.0)
+    w = np.array([0.0, 0.0, 2.0])  # yawing at 2 rad/s
+    tracker.add_odom(VehicleSample(0.0, np.array([0.0, 0.0, 2.2]), np.array([1.0, 0.0, 0.0]), q, w))
+    state = tracker.odom.at(0.004)
+    assert np.allclose(state.p_W_m, [0.004, 0.0, 2.2])
+    assert np.allclose(state.q_WB_xyzw, quat_from_euler(0.0, 0.0, 0.008), atol=1e-12)
+    assert tracker.odom.at(0.006) is None
+    results = tracker.submit_frame(_frame(0.004))
+    assert len(results) == 1 and results[0].rejected is None and results[0].visible
+    assert tracker.submit_frame(_frame(0.01)) == []  # beyond the limit: waits for odometry
+
+
+def test_run_scenario_without_camera_latency_matches_the_latency_case():
+    rng_a, rng_b = np.random.default_rng(12), np.random.default_rng(12)
+    late = run_scenario(_tracker(), _chase(), 1.0, _render(rng_a), CAM, lidar=_lidar)
+    now = run_scenario(_tracker(), _chase(), 1.0, _render(rng_b), CAM, lidar=_lidar, camera_latency_s=0.0)
+    assert len(late) == len(now) == 50
+    err_late = [np.linalg.norm(r.estimate.p_rel_W_m - tr.p_rel_W_m) for r, tr in late if r.estimate]
+    err_now = [np.linalg.norm(r.estimate.p_rel_W_m - tr.p_rel_W_m) for r, tr in now if r.estimate]
+    # 2.5 ms of carried-forward attitude costs nothing measurable at these rates.
+    assert abs(max(err_now) - max(err_late)) < 0.005  # the largest is the first estimate in both
+    assert max(err_now[10:]) < 0.01 and abs(np.mean(err_now) - np.mean(err_late)) < 0.002
 
 
 def test_bad_frames_and_nan_attitude_are_rejected_without_output():

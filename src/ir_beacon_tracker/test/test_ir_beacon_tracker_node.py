@@ -124,10 +124,14 @@ def test_node_rejects_bad_input_with_a_warning_and_no_output(start_node, harness
     proc = start_node("ir_beacon_tracker", "ir_beacon_tracker_node")
     harness.wait_connected(proc)
     harness.send_frames(10, _beacon_image, info=False)  # no CameraInfo yet
+    spin(harness.executor, lambda: False, 0.3)
+    assert harness.target == [] and harness.visible == []
     harness.send_frames(10, lambda t, rng: _beacon_image(t, rng, "bgr8"))  # wrong encoding
     harness.send_frames(10, _beacon_image, odom_q=(math.nan, 0.0, 0.0, 1.0))  # NaN attitude
     spin(harness.executor, lambda: False, 0.5)
-    assert harness.target == [] and harness.visible == []
+    # The last image without CameraInfo was held and processed when the first CameraInfo came
+    # (a simulator may publish an image before its CameraInfo); nothing else gave output.
+    assert harness.target == [] and [b.data for b in harness.visible] == [True]
     assert proc.poll() is None
     out = proc.output()
     for reason in ("no_camera_info", "encoding", "odom_attitude"):

@@ -13,6 +13,7 @@ import bisect
 from dataclasses import dataclass
 
 import numpy as np
+from dob_controller.core.rotations import quat_multiply
 
 
 @dataclass(frozen=True)
@@ -78,9 +79,14 @@ class _TimedBuffer:
 
 
 class OdomHistory(_TimedBuffer):
-    def __init__(self, span_s: float, max_gap_s: float):
+    def __init__(self, span_s: float, max_gap_s: float, max_extrapolation_s: float = 0.0):
         super().__init__(span_s)
         self.max_gap_s = max_gap_s
+        self.max_extrapolation_s = max_extrapolation_s
+
+    def covers(self, t_s: float) -> bool:
+        """True if :meth:`at` can answer for t_s now (or never will: t_s is older than the history)."""
+        return bool(self._t) and t_s <= self._t[-1] + self.max_extrapolation_s
 
     def add(self, sample: VehicleSample) -> bool:
         """Store a sample; False (and not stored) if it holds NaN/inf or a non-unit quaternion."""
@@ -90,7 +96,21 @@ class OdomHistory(_TimedBuffer):
         return True
 
     def at(self, t_s: float) -> VehicleSample | None:
-        """Interpolated state at t_s, None outside the history or across a gap > max_gap_s."""
+        """Interpolated state at t_s, None outside the history or across a gap > max_gap_s.
+
+        Up to ``max_extrapolation_s`` past the newest sample the state is carried forward with
+        its velocity and body rates (a lockstep simulator with zero camera latency publishes
+        the image before the odometry of the same step)."""
+        if self._t and self._t[-1] < t_s <= self._t[-1] + self.max_extrapolation_s:
+            last = self._items[-1]
+            dt = t_s - last.t_s
+            rot = last.w_B_radps * dt
+            angle = float(np.linalg.norm(rot))
+            axis = rot / angle if angle > 0.0 else np.zeros(3)
+            dq = np.array([*(axis * np.sin(0.5 * angle)), np.cos(0.5 * angle)])
+            q = quat_multiply(last.q_WB_xyzw, dq)
+            return VehicleSample(t_s, last.p_W_m + last.v_W_mps * dt, last.v_W_mps, q / np.linalg.norm(q),
+                                 last.w_B_radps)
         if not self._t or t_s < self._t[0] or t_s > self._t[-1]:
             return None
         i = bisect.bisect_left(self._t, t_s)

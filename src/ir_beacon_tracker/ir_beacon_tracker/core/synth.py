@@ -121,25 +121,32 @@ def run_scenario(tracker: BeaconTracker, truth_at: Callable[[float], Truth], t_e
                  render: Callable[[Truth], np.ndarray], camera: CameraModel,
                  camera_rate_hz: float = 50.0, odom_rate_hz: float = 400.0, range_rate_hz: float = 100.0,
                  lidar: Callable[[Truth], float | None] | None = None,
-                 odom: Callable[[Truth], VehicleSample] | None = None) -> list[tuple[FrameResult, Truth]]:
-    """Feed a tracker odometry, lidar and rendered frames in stamp order, as the node would.
+                 odom: Callable[[Truth], VehicleSample] | None = None,
+                 camera_latency_s: float = 0.02) -> list[tuple[FrameResult, Truth]]:
+    """Feed a tracker odometry, lidar and rendered frames as the simulator's lockstep loop does.
 
-    Returns each processed frame's result with the truth at its stamp. ``odom``
-    maps truth to the (possibly noisy) odometry sample; default exact.
+    Per odometry step k (time t_k): frames exposed ``camera_latency_s`` earlier are
+    delivered (stamped with their exposure), then the odometry of t_k, then the lidar.
+    Returns each processed frame's result with the truth at its stamp. ``odom`` maps
+    truth to the (possibly noisy) odometry sample; default exact.
     """
     odom = odom or (lambda tr: tr.vehicle_sample())
     n_odom = int(round(t_end_s * odom_rate_hz))
     range_every = max(1, int(round(odom_rate_hz / range_rate_hz)))
     camera_every = max(1, int(round(odom_rate_hz / camera_rate_hz)))
+    latency_steps = int(round(camera_latency_s * odom_rate_hz))
     out: list[tuple[FrameResult, Truth]] = []
     truths: dict[int, Truth] = {}
-    for k in range(n_odom + 1):
+    in_flight: list[tuple[int, CameraFrame]] = []
+    for k in range(n_odom + 1 + latency_steps):
         t = k / odom_rate_hz
         truth = truth_at(t)
-        results = []
-        if k % camera_every == 0 and k > 0:
+        if k % camera_every == 0 and 0 < k <= n_odom:
             truths[k] = truth
-            results += tracker.submit_frame(CameraFrame(t, render(truth), camera, key=k))
+            in_flight.append((k + latency_steps, CameraFrame(t, render(truth), camera, key=k)))
+        results = []
+        while in_flight and in_flight[0][0] <= k:
+            results += tracker.submit_frame(in_flight.pop(0)[1])
         _, more = tracker.add_odom(odom(truth))
         results += more
         if lidar is not None and k % range_every == 0:

@@ -4,7 +4,10 @@ Per camera frame (time t = the exposure stamp):
 
 1. The frame waits until the odometry history covers t (the image arrives
    after its exposure; odometry may still be in flight), then the vehicle
-   state at t is interpolated. Frames with no vehicle state, the wrong size or
+   state at t is interpolated (or carried forward from the newest sample by
+   up to ``odom_max_extrapolation_s``: a lockstep simulator with zero camera
+   latency publishes the image before that step's odometry and waits for our
+   answer). Frames with no vehicle state, the wrong size or
    type, or a stamp not after the previous frame are *rejected*: no output.
 2. The filter is reset when no detection has been accepted for
    ``reset_timeout_s``; otherwise it is predicted to t with the vehicle
@@ -16,10 +19,11 @@ Per camera frame (time t = the exposure stamp):
 4. Switching: while the main filter gates every blob out, a candidate filter
    tracks them (the most confident one starts it, later ones are gated against
    it, a miss restarts it). Once it has fused ``switch_detections`` detections
-   in a row it becomes the main filter: we were locked on the wrong source, or
-   the first lock was poor. A source that does not move consistently never
-   takes over; a static IR source seen for longer than switch_detections
-   frames while the beacon is hidden does (see the README's benchmark).
+   in a row it becomes the main filter (we were locked on the wrong source, or
+   the first lock was poor) - unless that means the target braked harder than
+   ``target_max_accel_mps2`` since the last fusion: the usual distractors
+   stand still, and a hidden moving beacon must not hand over to one of them.
+   A source that does not move consistently never takes over.
 5. Initialisation window: after a (re)start the filter publishes nothing until
    ``init_detections`` detections are fused within ``init_window_s``; a window
    that runs out restarts it.
@@ -77,23 +81,25 @@ class TrackerParams:
     # Gating, initialisation, reset.
     gate_chi2: float = 11.34  # 3 dof, 99 %
     switch_detections: int = 25  # consistent detections of a gated-out source before switching to it
+    target_max_accel_mps2: float = 1.0  # braking bound: a switch may not imply harder braking
     init_detections: int = 5
     init_window_s: float = 0.5
     reset_timeout_s: float = 1.0
     # Synchronisation with odometry.
     odom_history_s: float = 1.0
     odom_max_gap_s: float = 0.1
+    odom_max_extrapolation_s: float = 0.005  # frames newer than the odometry by up to this are processed
     max_pending_frames: int = 3
 
     def __post_init__(self):
         for name in ("pixel_sigma_px", "range_sigma_m", "range_max_age_s", "altitude_sigma_m",
                      "platform_length_m", "platform_width_m", "heading_min_speed_mps",
-                     "initial_target_speed_sigma_mps",
+                     "initial_target_speed_sigma_mps", "target_max_accel_mps2",
                      "gate_chi2", "init_window_s", "reset_timeout_s", "odom_history_s", "odom_max_gap_s",
                      "target_accel_sigma_horizontal_mps2", "target_accel_sigma_vertical_mps2"):
             require_positive(name, getattr(self, name))
         for name in ("attitude_sigma_rad", "timestamp_sigma_s", "platform_height_m",
-                     "vehicle_velocity_sigma_mps"):
+                     "vehicle_velocity_sigma_mps", "odom_max_extrapolation_s"):
             require_non_negative(name, getattr(self, name))
         require_in_range("beacon_plane_z_m", self.beacon_plane_z_m, -1000.0, 10000.0)
         for name in ("switch_detections", "init_detections", "max_pending_frames"):
@@ -153,6 +159,7 @@ class _FilterState:
     t_last_fused_s: float = -math.inf
     t_init_start_s: float = -math.inf
     n_init: int = 0  # detections fused since the start
+    P_v_fused: np.ndarray = field(default_factory=lambda: np.eye(3))  # velocity covariance at last fusion
 
 
 class BeaconTracker:
@@ -162,7 +169,7 @@ class BeaconTracker:
         self.params = params
         self.detector = detector
         self.mount = mount
-        self.odom = OdomHistory(params.odom_history_s, params.odom_max_gap_s)
+        self.odom = OdomHistory(params.odom_history_s, params.odom_max_gap_s, params.odom_max_extrapolation_s)
         self.ranges = RangeHistory(params.range_max_age_s * 4.0 + 0.1)
         self._pending: list[CameraFrame] = []
         self._f = _FilterState()
@@ -216,8 +223,7 @@ class BeaconTracker:
 
     def _drain(self) -> list[FrameResult]:
         results = []
-        latest = self.odom.latest_t_s
-        while self._pending and latest is not None and self._pending[0].t_s <= latest:
+        while self._pending and self.odom.covers(self._pending[0].t_s):
             results.append(self.process_frame(self._pending.pop(0)))
         return results
 
@@ -330,7 +336,8 @@ class BeaconTracker:
         P[3:6, 3:6] = np.eye(3) * p.initial_target_speed_sigma_mps ** 2
         P[5, 5] = (p.target_accel_sigma_vertical_mps2 * p.init_window_s) ** 2 + 0.01
         state = _FilterState(x=np.concatenate((meas.p_rel_W_m, np.zeros(3))), P=P, t_s=t,
-                             phase=Phase.INITIALISING, t_last_fused_s=t, t_init_start_s=t, n_init=1)
+                             phase=Phase.INITIALISING, t_last_fused_s=t, t_init_start_s=t, n_init=1,
+                             P_v_fused=P[3:6, 3:6].copy())
         if p.init_detections <= 1:
             state.phase = Phase.TRACKING
         return state
@@ -351,6 +358,7 @@ class BeaconTracker:
     def _fuse(self, state: _FilterState, t: float, meas: PositionMeasurement) -> None:
         state.x, state.P = kalman.update(state.x, state.P, meas.p_rel_W_m, meas.R_m2)
         state.t_last_fused_s = t
+        state.P_v_fused = state.P[3:6, 3:6].copy()
         state.n_init += 1
         if state.phase is Phase.INITIALISING and state.n_init >= self.params.init_detections:
             state.phase = Phase.TRACKING
@@ -368,11 +376,29 @@ class BeaconTracker:
             self._cand = self._new_state(t, measurements[0][1])
             return None
         self._fuse(c, t, best[1])
-        if c.n_init >= p.switch_detections:
+        if c.n_init >= p.switch_detections and not self._implausible_stop(c, t):
             c.phase = Phase.TRACKING
             self._f, self._cand = c, None
             return best
         return None
+
+    def _implausible_stop(self, cand: _FilterState, t: float) -> bool:
+        """True if switching to the candidate means the target braked harder than it can.
+
+        The common distractors (sun glints, lamps, hot ground) stand still; a moving beacon that
+        is hidden must not hand over to one of them. Only slowing down is tested: a faster
+        candidate passes, so a first lock on a static source can still give way to the beacon.
+        Bound: speed at the last fusion - target_max_accel * time since then, minus 3 sigma of
+        the two speed estimates."""
+        f, p = self._f, self.params
+        speed_main = float(np.linalg.norm(f.x[3:5]))
+        speed_cand = float(np.linalg.norm(cand.x[3:5]))
+        if speed_main <= 1e-6:
+            return False
+        u = f.x[3:5] / speed_main
+        sigma = math.sqrt(float(u @ (cand.P[3:5, 3:5] + f.P_v_fused[0:2, 0:2]) @ u))
+        slowest = speed_main - p.target_max_accel_mps2 * (t - f.t_last_fused_s) - 3.0 * sigma
+        return speed_cand < slowest
 
     def _propagate(self, x: np.ndarray, P: np.ndarray, t0_s: float, t1_s: float,
                    v_fallback_W_mps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
