@@ -3,7 +3,8 @@
 
     python bench/sim_speed.py --json out/sim_speed.json
 
-Figures (JSON keys):
+In-process figures are the best of --repeats runs (like timeit: the run least
+disturbed by other load on a shared machine). Figures (JSON keys):
   physics_steps_per_s       QuadrotorPlant.step calls per second: one 400 Hz control step each
                             (2 RK4 substeps at the default 800 Hz), airborne, a wrench that
                             changes every step (no mixer cache hit), no sensors
@@ -114,21 +115,27 @@ def bench_lockstep(sim_seconds: float, timeout_s: float) -> dict:
             "lockstep_timeouts": summary["lockstep_timeouts"]}
 
 
+def best_of(repeats: int, fn, n: int) -> float:
+    """Highest rate of ``repeats`` runs (like timeit's min): the run least disturbed by other load."""
+    return max(fn(n) for _ in range(repeats))
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--json", type=Path, default=Path("out/sim_speed.json"))
-    parser.add_argument("--physics-steps", type=int, default=40000)
-    parser.add_argument("--sim-steps", type=int, default=8000)
-    parser.add_argument("--camera-frames", type=int, default=2000)
+    parser.add_argument("--physics-steps", type=int, default=8000, help="per repeat")
+    parser.add_argument("--sim-steps", type=int, default=2000, help="per repeat")
+    parser.add_argument("--camera-frames", type=int, default=500, help="per repeat")
+    parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--lockstep-seconds", type=float, default=10.0)
     parser.add_argument("--lockstep-timeout-s", type=float, default=120.0)
     parser.add_argument("--skip-lockstep", action="store_true")
     args = parser.parse_args(argv)
     res = {}
-    res["physics_steps_per_s"] = bench_physics(args.physics_steps)
+    res["physics_steps_per_s"] = best_of(args.repeats, bench_physics, args.physics_steps)
     res["physics_realtime_factor"] = res["physics_steps_per_s"] / 400.0
-    res["sim_steps_per_s"] = bench_sim(args.sim_steps)
-    res["camera_frames_per_s"] = bench_camera(args.camera_frames)
+    res["sim_steps_per_s"] = best_of(args.repeats, bench_sim, args.sim_steps)
+    res["camera_frames_per_s"] = best_of(args.repeats, bench_camera, args.camera_frames)
     if args.skip_lockstep:
         res["lockstep_realtime_factor"] = None
     else:

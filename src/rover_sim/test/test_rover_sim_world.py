@@ -170,3 +170,14 @@ def test_simulated_lidar_drops_by_the_platform_height_over_the_rover():
     sim.k = 4  # next lidar sample
     beside = sim.sense().range_m[0][1]
     assert over == pytest.approx(2.0) and beside == pytest.approx(2.2)
+
+
+def test_plant_skips_surface_queries_high_above_the_rover():
+    sim = Simulation(SimParams(initial_z_m=5.0))
+    assert sim.plant._query_above_m == pytest.approx(0.2 + 1.0)
+    calls = []
+    real = sim.rover.surface
+    sim.plant.surface_fn = lambda t, p: calls.append(t) or real(t, p)
+    for _ in range(40):
+        sim.step([2.68 * GRAVITY_MPS2, 0, 0, 0])
+    assert calls == []

@@ -151,7 +151,8 @@ def flat_ground(_t_s: float, _p_W_m: np.ndarray) -> Surface:
 
 
 # A surface function may say how high its surfaces reach (an attribute
-# ``max_height_m``); the plant then skips querying it while clearly above.
+# ``max_height_m`` on it or on its object); the plant then skips querying it
+# while clearly above.
 flat_ground.max_height_m = 0.0
 
 _QUERY_MARGIN_M = 1.0  # query the surface below max_height_m + this (also the "near the ground" band)
@@ -168,7 +169,11 @@ class QuadrotorPlant:
         self.dt_s = 1.0 / params.physics_rate_hz
         self.substeps = params.substeps
         self.surface_fn = surface_fn
-        self._query_above_m = getattr(surface_fn, "max_height_m", math.inf) + _QUERY_MARGIN_M
+        # ``max_height_m`` on the function, or on the object a bound method belongs to (Rover.surface)
+        ceiling = getattr(surface_fn, "max_height_m", None)
+        if ceiling is None:
+            ceiling = getattr(getattr(surface_fn, "__self__", None), "max_height_m", math.inf)
+        self._query_above_m = ceiling + _QUERY_MARGIN_M
         self.t_s = t0_s
         v = params.vehicle
         self._m = v.mass_kg
