@@ -62,3 +62,13 @@ def test_velocity_filter_keeps_noisy_velocity_from_blocking_the_descent():
     unfiltered = run(LandingPlanner(PlannerParams(target_velocity_filter_tau_s=0.0)),
                      SimConfig(rover_speed_mps=2.0, **noisy), np.random.default_rng(1))
     assert unfiltered.touchdown_t_s is None or unfiltered.touchdown_t_s > result.touchdown_t_s
+
+
+def test_target_acceleration_feedforward_lands_on_a_turning_rover():
+    """Rover at 2 m/s turning at 0.5 rad/s (1 m/s^2 lateral) after 2 s."""
+    turning = SimConfig(rover_speed_mps=2.0, rover_turn_rate_radps=0.5, rover_turn_after_s=2.0, **NOISY)
+    with_ff = run(LandingPlanner(PlannerParams()), turning, np.random.default_rng(0))
+    assert with_ff.on_platform and with_ff.touchdown_error_m < 0.25
+    without = run(LandingPlanner(PlannerParams(target_accel_feedforward=False)), turning,
+                  np.random.default_rng(0))
+    assert not without.on_platform

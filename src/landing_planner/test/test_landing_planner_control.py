@@ -110,3 +110,12 @@ def test_velocity_integral_accumulates_clamps_and_freezes_when_saturated():
     cmd = horizontal_command(here, np.zeros(3), here, fast, 0.0, params, np.zeros(2))
     assert np.linalg.norm(cmd.a_sp_W_mps2) == pytest.approx(5.0)
     assert cmd.integral_W_mps2 == pytest.approx([0.0, 0.0])
+
+
+def test_acceleration_feedforward_passes_through_when_matched():
+    params = PlannerParams()
+    v = np.array([2.0, 0.0, 0.0])
+    a_ff = np.array([0.0, 1.5, 0.0])
+    cmd = horizontal_command(np.zeros(3), v, np.zeros(3), v, 0.0, params, np.zeros(2), a_ff_W_mps2=a_ff)
+    assert cmd.a_sp_W_mps2 == pytest.approx([0.0, 1.5])
+    assert (cmd.roll_rad, cmd.pitch_rad) == pytest.approx(attitude_from_acceleration(0.0, 1.5, 0.0))

@@ -418,3 +418,23 @@ def test_yaw_turns_towards_the_target_heading_at_the_rate_limit():
     slow.rel, slow.v_rel = [1.0, 0.0, -2.0], np.array([0.0, 0.3, 0.0])
     slow.start().run_for(1.0)
     assert slow.last.setpoint.yaw_rad == 0.0  # too slow to have a heading: held
+
+
+def test_target_acceleration_is_estimated_and_used_in_the_prediction():
+    """Target accelerating at 1 m/s^2 along y (a rover in a turn): the estimate converges to it."""
+    planner = LandingPlanner(PlannerParams(target_velocity_filter_tau_s=0.2, target_accel_filter_tau_s=0.3,
+                                           target_prediction_accel_horizon_s=0.5))
+    q = quat_from_euler(0.0, 0.0, 0.0)
+    for k in range(151):  # 3 s of 50 Hz estimates, vehicle hovering at the origin
+        t = 0.02 * k
+        planner.update_vehicle(VehicleState(t, np.zeros(3), np.zeros(3), q, 0.0))
+        planner.update_target(TargetEstimate(t, np.array([0.0, 0.5 * t * t, 0.0]), np.array([0.0, t, 0.0])))
+    track = planner._target
+    assert track.a_T_W_mps2 == pytest.approx([0.0, 1.0, 0.0], abs=0.02)
+    # The velocity low-pass lags a ramp by tau: v = a (t - tau).
+    assert track.v_T_W_mps[1] == pytest.approx(1.0 * (3.0 - 0.2), abs=0.03)
+    # Prediction: the acceleration acts for the horizon (0.5 s), then constant velocity.
+    dt = 1.0
+    expected = track.p_T_W_m[1] + track.v_T_W_mps[1] * dt + track.a_T_W_mps2[1] * (0.5 * dt - 0.125)
+    assert track.position_at(3.0 + dt)[1] == pytest.approx(expected)
+    assert track.velocity_at(3.0 + dt)[1] == pytest.approx(track.v_T_W_mps[1] + 0.5 * track.a_T_W_mps2[1])

@@ -3,12 +3,13 @@
 Cascade (PX4 style), world ENU axes:
 
     v_sp = v_ff + sat(k_p e_p, approach_speed_max)        e_p = p_aim - p_vehicle
-    a_sp = sat(k_v e_v + i, a_max, tilt_max)              e_v = v_sp - v_vehicle
+    a_sp = sat(a_ff + k_v e_v + i, a_max, tilt_max)       e_v = v_sp - v_vehicle
     i   <- sat(i + k_i e_v dt, integral_max)              only while a_sp is not saturated
                                                           and |e_p| <= integral_zone
 
-with v_ff the target's velocity (feedforward; zero for a fixed aim point), so
-a target moving at constant velocity is tracked with zero steady-state error,
+with v_ff and a_ff the target's velocity and acceleration (feedforward; zero
+for a fixed aim point), so a target moving at constant velocity, or turning
+at constant acceleration, is tracked with zero steady-state error,
 and the integral i removes the offset that a steady horizontal force would
 leave (wind: the DOB controller rejects disturbances in the altitude and
 attitude channels, not in x/y).
@@ -75,8 +76,8 @@ class HorizontalCommand:
 
 def horizontal_command(p_aim_W_m: np.ndarray, v_ff_W_mps: np.ndarray, p_W_m: np.ndarray,
                        v_W_mps: np.ndarray, yaw_rad: float, params: PlannerParams,
-                       integral_W_mps2: np.ndarray | None = None,
-                       a_z_mps2: float = 0.0) -> HorizontalCommand:
+                       integral_W_mps2: np.ndarray | None = None, a_z_mps2: float = 0.0,
+                       a_ff_W_mps2: np.ndarray | None = None) -> HorizontalCommand:
     """The cascade of the module docstring on the horizontal (x, y) components, one step of dt_s."""
     e_p = np.asarray(p_aim_W_m, dtype=float)[:2] - np.asarray(p_W_m, dtype=float)[:2]
     v_ff = np.asarray(v_ff_W_mps, dtype=float)[:2]
@@ -84,7 +85,8 @@ def horizontal_command(p_aim_W_m: np.ndarray, v_ff_W_mps: np.ndarray, p_W_m: np.
     v_sp = saturate_norm(v_sp, params.horizontal_speed_max_mps)
     e_v = v_sp - np.asarray(v_W_mps, dtype=float)[:2]
     integral = np.zeros(2) if integral_W_mps2 is None else np.asarray(integral_W_mps2, dtype=float)[:2]
-    a_raw = params.velocity_gain_per_s * e_v + integral
+    a_ff = np.zeros(2) if a_ff_W_mps2 is None else np.asarray(a_ff_W_mps2, dtype=float)[:2]
+    a_raw = a_ff + params.velocity_gain_per_s * e_v + integral
     a_limit = min(params.accel_max_mps2, (GRAVITY_MPS2 + a_z_mps2) * math.tan(params.tilt_max_rad))
     a_sp = saturate_norm(a_raw, a_limit)
     near = float(np.linalg.norm(e_p)) <= params.velocity_integral_zone_m

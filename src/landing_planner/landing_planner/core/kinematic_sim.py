@@ -4,8 +4,9 @@ Not the plant simulator (that is rover_sim, with full rigid-body dynamics):
 here the controller is idealised as first-order attitude tracking
 (time constant ``attitude_tau_s``) and a critically damped altitude loop of
 natural frequency ``altitude_wn_radps``; the horizontal dynamics are eq. (2)
-with thrust balancing gravity. The rover drives straight along +x at
-``rover_speed_mps`` carrying a platform of Table 4 size whose top is
+with thrust balancing gravity. The rover drives along +x at
+``rover_speed_mps``, turning left at ``rover_turn_rate_radps`` after
+``rover_turn_after_s`` (0 rad/s: straight), carrying a platform of Table 4 size whose top is
 ``platform_height_m`` above ground; the lidar sees the platform top when over
 it. The tracker is ideal but late (``latency_s``) and blind outside a conical
 field of view or below ``camera_min_height_m``; optional Gaussian noise comes
@@ -30,6 +31,8 @@ from landing_planner.core.types import GpsFix, RangeSample, TargetEstimate, Vehi
 @dataclass(frozen=True)
 class SimConfig:
     rover_speed_mps: float = 2.0
+    rover_turn_rate_radps: float = 0.0
+    rover_turn_after_s: float = 0.0
     platform_height_m: float = 0.2
     platform_length_m: float = 0.95
     platform_width_m: float = 0.75
@@ -66,6 +69,7 @@ def run(planner: LandingPlanner, cfg: SimConfig, rng: np.random.Generator | None
     dt = 1.0 / cfg.rate_hz
     rover = np.array([0.0, 0.0, 0.0])
     v_rover = np.array([cfg.rover_speed_mps, 0.0, 0.0])
+    heading = 0.0
     p = np.array(cfg.start_offset_W_m, dtype=float)
     v = np.zeros(3)
     roll = pitch = yaw = 0.0
@@ -81,9 +85,14 @@ def run(planner: LandingPlanner, cfg: SimConfig, rng: np.random.Generator | None
     result.phases.append((t, planner.phase))
     for k in range(int(cfg.duration_s * cfg.rate_hz)):
         t += dt
+        if t > cfg.rover_turn_after_s and not landed:
+            heading += cfg.rover_turn_rate_radps * dt
+            v_rover = cfg.rover_speed_mps * np.array([math.cos(heading), math.sin(heading), 0.0])
         rover = rover + v_rover * dt
         rel_xy = rover[:2] - p[:2]
-        over = abs(rel_xy[0]) <= cfg.platform_length_m / 2 and abs(rel_xy[1]) <= cfg.platform_width_m / 2
+        c, s = math.cos(heading), math.sin(heading)
+        fwd, left = c * rel_xy[0] + s * rel_xy[1], -s * rel_xy[0] + c * rel_xy[1]
+        over = abs(fwd) <= cfg.platform_length_m / 2 and abs(left) <= cfg.platform_width_m / 2
         surface = cfg.platform_height_m if over else 0.0
         planner.update_vehicle(VehicleState(t, p.copy(), v.copy(), quat_from_euler(roll, pitch, yaw), yaw))
         planner.update_range(RangeSample(t, max(p[2] - surface, 0.03)))

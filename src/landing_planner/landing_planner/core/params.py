@@ -37,6 +37,10 @@ class PlannerParams:
     target_stale_s: float = 0.3  # an estimate older than this counts as not visible
     target_lost_timeout_s: float = 1.0  # not visible this long -> target lost
     target_velocity_filter_tau_s: float = 0.2
+    target_accel_feedforward: bool = True
+    target_accel_filter_tau_s: float = 0.3
+    target_accel_max_mps2: float = 8.0
+    target_prediction_accel_horizon_s: float = 0.5
     range_min_m: float = 0.0
     range_max_m: float = 40.0
 
@@ -112,14 +116,15 @@ class PlannerParams:
                      "step_distance_min_m",
                      "descent_rate_max_mps", "descent_stop_error_m", "final_descent_rate_mps",
                      "setpoint_lead_max_m", "position_gain_per_s", "velocity_gain_per_s",
-                     "velocity_integral_max_mps2", "velocity_integral_zone_m",
+                     "velocity_integral_max_mps2", "velocity_integral_zone_m", "target_accel_filter_tau_s",
+                     "target_accel_max_mps2",
                      "approach_speed_max_mps", "horizontal_speed_max_mps", "accel_max_mps2",
                      "yaw_rate_max_degps", "landed_range_max_m", "landed_range_std_max_m",
                      "landed_vz_max_mps", "landed_hold_s", "landed_push_down_m"):
             require_positive(name, getattr(self, name))
         for name in ("range_min_m", "horizontal_close_hold_s", "target_velocity_filter_tau_s",
                      "velocity_integral_gain_per_s2", "touchdown_lookahead_max_s", "heading_min_speed_mps",
-                     "done_delay_s"):
+                     "done_delay_s", "target_prediction_accel_horizon_s"):
             require_non_negative(name, getattr(self, name))
         for name in ("fallback_x_m", "fallback_y_m"):
             require_finite(name, getattr(self, name))
@@ -201,6 +206,10 @@ DESCRIPTIONS = {
     "target_stale_s": "a target estimate older than this (stamp vs now) counts as not visible (s)",
     "target_lost_timeout_s": "target not visible this long -> target lost (s)",
     "target_velocity_filter_tau_s": "low-pass time constant of the target's world velocity, 0 = off (s)",
+    "target_accel_feedforward": "estimate the target's horizontal acceleration and feed it forward (turns)",
+    "target_accel_filter_tau_s": "low-pass time constant of the target acceleration estimate (s)",
+    "target_accel_max_mps2": "limit of the target acceleration estimate (m/s^2)",
+    "target_prediction_accel_horizon_s": "the prediction uses the acceleration for at most this long (s)",
     "range_min_m": "range readings below this are rejected (m)",
     "range_max_m": "range readings above this are rejected (m)",
     "horizontal_close_radius_m": "horizontal-close radius: descent starts inside it (m)",

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from landing_planner.core.control import horizontal_command, step_yaw
+from landing_planner.core.control import horizontal_command, saturate_norm, step_yaw
 from landing_planner.core.params import PlannerParams
 from landing_planner.core.phases import (
     FLYING_PHASES,
@@ -66,12 +66,21 @@ class StepResult:
 
 @dataclass(frozen=True)
 class _TargetTrack:
-    t_s: float  # exposure time
-    p_T_W_m: np.ndarray  # target position in map at t_s
-    v_T_W_mps: np.ndarray  # target velocity in map
+    """Target in map at exposure time t_s; predicted with its acceleration for at most horizon_s."""
+
+    t_s: float
+    p_T_W_m: np.ndarray
+    v_T_W_mps: np.ndarray
+    a_T_W_mps2: np.ndarray  # horizontal only (the platform stays at its height)
+    horizon_s: float
 
     def position_at(self, t_s: float) -> np.ndarray:
-        return self.p_T_W_m + self.v_T_W_mps * (t_s - self.t_s)
+        dt = t_s - self.t_s
+        h = min(max(dt, 0.0), self.horizon_s)
+        return self.p_T_W_m + self.v_T_W_mps * dt + self.a_T_W_mps2 * (h * dt - 0.5 * h * h)
+
+    def velocity_at(self, t_s: float) -> np.ndarray:
+        return self.v_T_W_mps + self.a_T_W_mps2 * min(max(t_s - self.t_s, 0.0), self.horizon_s)
 
 
 class LandingPlanner:
@@ -141,13 +150,23 @@ class LandingPlanner:
         prev = self._target
         if prev is not None and est.t_s <= prev.t_s:
             raise InputRejected("target_out_of_order", "target estimate not newer than the previous one")
+        p = self.params
         p_V, v_V = self._vehicle_at(est.t_s)
         v_T = v_V + np.asarray(est.v_rel_W_mps, dtype=float)
-        tau = self.params.target_velocity_filter_tau_s
-        if prev is not None and tau > 0.0 and est.t_s - prev.t_s <= self.params.target_lost_timeout_s:
+        a_T = np.zeros(3)
+        if prev is not None and est.t_s - prev.t_s <= p.target_lost_timeout_s:
             dt = est.t_s - prev.t_s
-            v_T = prev.v_T_W_mps + dt / (tau + dt) * (v_T - prev.v_T_W_mps)
-        self._target = _TargetTrack(est.t_s, p_V + np.asarray(est.p_rel_W_m, dtype=float), v_T)
+            tau = p.target_velocity_filter_tau_s
+            if tau > 0.0:
+                v_T = prev.v_T_W_mps + dt / (tau + dt) * (v_T - prev.v_T_W_mps)
+            if p.target_accel_feedforward:
+                a_new = (v_T - prev.v_T_W_mps) / dt
+                a_new[2] = 0.0
+                tau_a = p.target_accel_filter_tau_s
+                a_T = prev.a_T_W_mps2 + dt / (tau_a + dt) * (a_new - prev.a_T_W_mps2)
+                a_T = saturate_norm(a_T, p.target_accel_max_mps2)
+        self._target = _TargetTrack(est.t_s, p_V + np.asarray(est.p_rel_W_m, dtype=float), v_T, a_T,
+                                    p.target_prediction_accel_horizon_s)
 
     def update_visibility(self, t_s: float, visible: bool) -> None:
         self._visible_flag = (float(t_s), bool(visible))
@@ -227,7 +246,7 @@ class LandingPlanner:
         if self._target is None:
             return None, None
         rel = self._target.position_at(t_s) - vehicle.p_W_m
-        return rel, self._target.v_T_W_mps - vehicle.v_W_mps
+        return rel, self._target.velocity_at(t_s) - vehicle.v_W_mps
 
     def _fresh_range_m(self, t_s: float) -> float | None:
         if self._ranges and t_s - self._ranges[-1].t_s <= self.params.range_timeout_s:
@@ -360,12 +379,14 @@ class LandingPlanner:
         p = self.params
         phase = self.phase
         p_V, z_now = vehicle.p_W_m, float(vehicle.p_W_m[2])
-        aim, v_ff = self._hold_W_m, np.zeros(3)
+        aim, v_ff, a_ff = self._hold_W_m, np.zeros(3), np.zeros(3)
         alpha = 0.0
         track_target = phase in (Phase.VISION_APPROACH, Phase.DESCEND, Phase.FINAL_APPROACH)
         if track_target and rel is not None:
             aim = p_V + rel
-            v_ff = self._target.v_T_W_mps if p.target_velocity_feedforward else np.zeros(3)
+            if p.target_velocity_feedforward:
+                v_ff = self._target.velocity_at(t_s)
+                a_ff = self._target.a_T_W_mps2
         elif phase in (Phase.GPS_APPROACH, Phase.SEARCH):
             gps_pos, gps_vel = self._gps_estimate(t_s)
             if gps_pos is not None:
@@ -396,7 +417,8 @@ class LandingPlanner:
             v_T = self._target.v_T_W_mps
             if math.hypot(v_T[0], v_T[1]) >= p.heading_min_speed_mps:
                 self._yaw_sp_rad = step_yaw(self._yaw_sp_rad, math.atan2(v_T[1], v_T[0]), p.dt_s, p)
-        cmd = horizontal_command(aim, v_ff, p_V, vehicle.v_W_mps, self._yaw_sp_rad, p, self._integral_W_mps2)
+        cmd = horizontal_command(aim, v_ff, p_V, vehicle.v_W_mps, self._yaw_sp_rad, p, self._integral_W_mps2,
+                                 a_ff_W_mps2=a_ff)
         self._integral_W_mps2 = cmd.integral_W_mps2
         return Setpoint(t_s, float(self._z_sp_m), cmd.roll_rad, cmd.pitch_rad, self._yaw_sp_rad,
                         np.asarray(aim, dtype=float)[:2].copy(), alpha)
