@@ -180,6 +180,9 @@ class QuadrotorPlant:
         self._jx, self._jy, self._jz = v.inertia_x_kgm2, v.inertia_y_kgm2, v.inertia_z_kgm2
         self._arm = v.arm_length_m
         self._cd = v.force_to_torque_m
+        self._inv_m = 1.0 / v.mass_kg
+        jx, jy, jz = self._jx, self._jy, self._jz
+        self._euler_consts = (1.0 / jx, 1.0 / jy, 1.0 / jz, (jy - jz) / jx, (jz - jx) / jy, (jx - jy) / jz)
         self._f_lo, self._f_hi = v.motor_force_min_n, v.motor_force_max_n
         # Rows of M^-1 (eq. (1) inverse) as float tuples for the unsaturated fast path.
         m_inv = np.linalg.inv(mixing_matrix(v.arm_length_m, v.force_to_torque_m))
@@ -223,55 +226,77 @@ class QuadrotorPlant:
         self._state_cache = None
 
     # -- dynamics ---------------------------------------------------------------
-    def _wrench_B(self, f) -> tuple[float, float, float, float]:
-        f1, f2, f3, f4 = f
-        arm, cd = self._arm, self._cd
-        return (f1 + f2 + f3 + f4, arm * (f2 - f4), arm * (f3 - f1), cd * (-f1 + f2 - f3 + f4))
-
-    def _deriv(self, x, wr, d):
-        """Time derivative of the 13-state x under body wrench wr and disturbance tuple d."""
-        _, _, _, vx, vy, vz, qx, qy, qz, qw, wx, wy, wz = x
-        thrust, tx, ty, tz = wr
-        dz, d2, d3, d4, windx, windy, windz, kd = d
-        a = thrust / self._m
-        jx, jy, jz = self._jx, self._jy, self._jz
-        return (
-            vx, vy, vz,
-            2.0 * (qx * qz + qy * qw) * a - kd * (vx - windx),
-            2.0 * (qy * qz - qx * qw) * a - kd * (vy - windy),
-            (1.0 - 2.0 * (qx * qx + qy * qy)) * a - kd * (vz - windz) - GRAVITY_MPS2 + dz,
-            0.5 * (qw * wx + qy * wz - qz * wy),
-            0.5 * (qw * wy - qx * wz + qz * wx),
-            0.5 * (qw * wz + qx * wy - qy * wx),
-            -0.5 * (qx * wx + qy * wy + qz * wz),
-            (tx - (wy * jz * wz - wz * jy * wy)) / jx + d2,
-            (ty - (wz * jx * wx - wx * jz * wz)) / jy + d3,
-            (tz - (wx * jy * wy - wy * jx * wx)) / jz + d4,
-        )
-
     def _rk4(self, x, f0, fc, d):
-        """One RK4 substep; returns (x_next, motor forces at its end)."""
+        """One RK4 substep of the 13-state x; returns (x_next, motor forces at its end).
+
+        Hand-unrolled on plain floats: the derivative does not depend on the
+        position, so only v, q, w go through the stages and p is integrated
+        from the stage velocities. Euler's equations are written as
+        w_dot_x = tau_x / J_x + (J_y - J_z) / J_x w_y w_z + d2 (and cyclic).
+        """
         h = self.dt_s
-        eh, ef = self._decay_half, self._decay_full
         hh = 0.5 * h
-        w0 = self._wrench_B(f0)
-        t0, a0, b0, c0 = w0
-        t1, a1, b1, c1 = self._wrench_B(fc)
-        wh = (t1 + (t0 - t1) * eh, a1 + (a0 - a1) * eh, b1 + (b0 - b1) * eh, c1 + (c0 - c1) * eh)
-        we = (t1 + (t0 - t1) * ef, a1 + (a0 - a1) * ef, b1 + (b0 - b1) * ef, c1 + (c0 - c1) * ef)
-        deriv = self._deriv
-        k1 = deriv(x, w0, d)
-        k2 = deriv([a + hh * b for a, b in zip(x, k1)], wh, d)
-        k3 = deriv([a + hh * b for a, b in zip(x, k2)], wh, d)
-        k4 = deriv([a + h * b for a, b in zip(x, k3)], we, d)
+        eh, ef = self._decay_half, self._decay_full
+        dz, d2, d3, d4, wnx, wny, wnz, kd = d
+        inv_m = self._inv_m
+        ijx, ijy, ijz, cx, cy, cz = self._euler_consts
+        gz = dz - GRAVITY_MPS2
+        arm, cd = self._arm, self._cd
+        f1, f2, f3, f4 = f0
+        c1, c2, c3, c4 = fc
+        # body wrench at the stage times, from the closed-form rotor lag
+        t0, tc = f1 + f2 + f3 + f4, c1 + c2 + c3 + c4
+        x0, xc = arm * (f2 - f4), arm * (c2 - c4)
+        y0, yc = arm * (f3 - f1), arm * (c3 - c1)
+        z0, zc = cd * (-f1 + f2 - f3 + f4), cd * (-c1 + c2 - c3 + c4)
+        th, xh, yh, zh = tc + (t0 - tc) * eh, xc + (x0 - xc) * eh, yc + (y0 - yc) * eh, zc + (z0 - zc) * eh
+        te, xe, ye, ze = tc + (t0 - tc) * ef, xc + (x0 - xc) * ef, yc + (y0 - yc) * ef, zc + (z0 - zc) * ef
+
+        def deriv(vx, vy, vz, qx, qy, qz, qw, wx, wy, wz, thrust, tx, ty, tz):
+            a = thrust * inv_m
+            return (2.0 * (qx * qz + qy * qw) * a - kd * (vx - wnx),
+                    2.0 * (qy * qz - qx * qw) * a - kd * (vy - wny),
+                    (1.0 - 2.0 * (qx * qx + qy * qy)) * a - kd * (vz - wnz) + gz,
+                    0.5 * (qw * wx + qy * wz - qz * wy),
+                    0.5 * (qw * wy - qx * wz + qz * wx),
+                    0.5 * (qw * wz + qx * wy - qy * wx),
+                    -0.5 * (qx * wx + qy * wy + qz * wz),
+                    tx * ijx + cx * wy * wz + d2,
+                    ty * ijy + cy * wz * wx + d3,
+                    tz * ijz + cz * wx * wy + d4)
+
+        px, py, pz, vx, vy, vz, qx, qy, qz, qw, wx, wy, wz = x
+        a1, b1, c1_, d1, e1, g1, i1, j1, k1, l1 = deriv(
+            vx, vy, vz, qx, qy, qz, qw, wx, wy, wz, t0, x0, y0, z0)
+        vx2, vy2, vz2 = vx + hh * a1, vy + hh * b1, vz + hh * c1_
+        a2, b2, c2_, d2_, e2, g2, i2, j2, k2, l2 = deriv(
+            vx2, vy2, vz2, qx + hh * d1, qy + hh * e1, qz + hh * g1, qw + hh * i1,
+            wx + hh * j1, wy + hh * k1, wz + hh * l1, th, xh, yh, zh)
+        vx3, vy3, vz3 = vx + hh * a2, vy + hh * b2, vz + hh * c2_
+        a3, b3, c3_, d3_, e3, g3, i3, j3, k3, l3 = deriv(
+            vx3, vy3, vz3, qx + hh * d2_, qy + hh * e2, qz + hh * g2, qw + hh * i2,
+            wx + hh * j2, wy + hh * k2, wz + hh * l2, th, xh, yh, zh)
+        vx4, vy4, vz4 = vx + h * a3, vy + h * b3, vz + h * c3_
+        a4, b4, c4_, d4_, e4, g4, i4, j4, k4, l4 = deriv(
+            vx4, vy4, vz4, qx + h * d3_, qy + h * e3, qz + h * g3, qw + h * i3,
+            wx + h * j3, wy + h * k3, wz + h * l3, te, xe, ye, ze)
         h6 = h / 6.0
-        xn = [a + h6 * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
-        n = 1.0 / math.sqrt(xn[6] * xn[6] + xn[7] * xn[7] + xn[8] * xn[8] + xn[9] * xn[9])
-        xn[6] *= n
-        xn[7] *= n
-        xn[8] *= n
-        xn[9] *= n
-        return xn, [c + (a - c) * ef for a, c in zip(f0, fc)]
+        qx = qx + h6 * (d1 + 2.0 * (d2_ + d3_) + d4_)
+        qy = qy + h6 * (e1 + 2.0 * (e2 + e3) + e4)
+        qz = qz + h6 * (g1 + 2.0 * (g2 + g3) + g4)
+        qw = qw + h6 * (i1 + 2.0 * (i2 + i3) + i4)
+        n = 1.0 / math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+        xn = [px + h6 * (vx + 2.0 * (vx2 + vx3) + vx4),
+              py + h6 * (vy + 2.0 * (vy2 + vy3) + vy4),
+              pz + h6 * (vz + 2.0 * (vz2 + vz3) + vz4),
+              vx + h6 * (a1 + 2.0 * (a2 + a3) + a4),
+              vy + h6 * (b1 + 2.0 * (b2 + b3) + b4),
+              vz + h6 * (c1_ + 2.0 * (c2_ + c3_) + c4_),
+              qx * n, qy * n, qz * n, qw * n,
+              wx + h6 * (j1 + 2.0 * (j2 + j3) + j4),
+              wy + h6 * (k1 + 2.0 * (k2 + k3) + k4),
+              wz + h6 * (l1 + 2.0 * (l2 + l3) + l4)]
+        return xn, [c1 + (f1 - c1) * ef, c2 + (f2 - c2) * ef, c3 + (f3 - c3) * ef, c4 + (f4 - c4) * ef]
 
     # -- public -----------------------------------------------------------------
     def motor_commands(self, u: np.ndarray) -> np.ndarray:
