@@ -193,8 +193,13 @@ class RoverSimNode(Node):
         except conv.InvalidMessage as exc:
             self._reject("wrench", str(exc))
             return
+        stamp = conv.stamp_ns(msg.header.stamp)
+        if stamp < self._barriers["wrench"].stamp_ns:
+            self._reject("wrench_stale", f"stamped {stamp * 1e-9:.4f} s, older than the last command "
+                                         f"({self._barriers['wrench'].stamp_ns * 1e-9:.4f} s)")
+            return
         self._u = u
-        self._barriers["wrench"].received(conv.stamp_ns(msg.header.stamp))
+        self._barriers["wrench"].received(stamp)
 
     def _on_setpoint(self, msg: PoseStamped) -> None:
         # Only its stamp matters here (the controller consumes the setpoint itself).
