@@ -69,6 +69,7 @@ rover_sim:
     imu.accel_bias_std_mps2: 0.05
     imu.gyro_noise_std_radps: 0.002
     imu.gyro_bias_std_radps: 0.002
+    imu.latency_s: 0.0
     # --- estimate
     estimate.horizontal_drift_std_m: 0.5
     estimate.horizontal_drift_time_constant_s: 60.0
@@ -82,6 +83,7 @@ rover_sim:
     estimate.attitude_noise_time_constant_s: 0.5
     estimate.rate_noise_std_radps: 0.003
     estimate.rate_bias_std_radps: 0.001
+    estimate.latency_s: 0.0
     # --- lidar
     lidar.rate_hz: 100.0
     lidar.noise_std_m: 0.02

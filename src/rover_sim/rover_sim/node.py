@@ -252,16 +252,25 @@ class RoverSimNode(Node):
             stamps.append(s)
         return stamps
 
-    def _publish_state(self, m) -> None:
+    def _publish_state(self, m) -> int | None:
+        """Publish odom and imu (when delivered); returns the odom's stamp (None: none yet)."""
         p = self.sim_params
-        t = self._stamp(m.stamp_ns)
         # Refilled in place (publish serialises immediately): a fresh message per step costs
         # more than the physics.
+        if m.imu is not None:
+            self._imu_msg = conv.imu_msg(self._stamp(m.imu_stamp_ns), m.imu, p.estimate,
+                                         p.imu.accel_noise_std_mps2, p.imu.gyro_noise_std_radps,
+                                         self._imu_msg)
+        if m.estimate is None:
+            if m.imu is not None:
+                self._pub_imu.publish(self._imu_msg)
+            return None
+        t = self._stamp(m.estimate_stamp_ns)
         self._odom_msg = conv.odometry_msg(t, m.estimate, p.estimate, self._odom_msg)
         self._pub_odom.publish(self._odom_msg)
-        self._imu_msg = conv.imu_msg(t, m.imu, p.estimate, p.imu.accel_noise_std_mps2,
-                                     p.imu.gyro_noise_std_radps, self._imu_msg)
-        self._pub_imu.publish(self._imu_msg)
+        if m.imu is not None:
+            self._pub_imu.publish(self._imu_msg)
+        return m.estimate_stamp_ns
 
     def _publish_slow(self, m) -> None:
         p = self.sim_params
@@ -350,9 +359,10 @@ class RoverSimNode(Node):
             self._wait(executor, "visible", stamp)
         if self.sim.k % self._every_setpoint == 0:
             self._wait(executor, "setpoint", m.stamp_ns)
-        self._publish_state(m)
+        odom_stamp = self._publish_state(m)
         self._publish_slow(m)
-        self._wait(executor, "wrench", m.stamp_ns)
+        if odom_stamp is not None:  # the controller answers each odometry with its stamp
+            self._wait(executor, "wrench", odom_stamp)
         self._advance()
         self._publish_events(force=False)
 

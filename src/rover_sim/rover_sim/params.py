@@ -129,6 +129,7 @@ DOCS = {
     "imu.accel_bias_std_mps2": "accelerometer turn-on bias std (drawn once per run)",
     "imu.gyro_noise_std_radps": "gyro white noise per sample",
     "imu.gyro_bias_std_radps": "gyro turn-on bias std (drawn once per run)",
+    "imu.latency_s": "measurement to delivery delay of /quad/imu (whole steps; stamp = measurement time)",
     "estimate.horizontal_drift_std_m": "/quad/odom horizontal position error: slow GPS-grade wander std",
     "estimate.horizontal_drift_time_constant_s": "correlation time of the horizontal wander",
     "estimate.horizontal_noise_std_m": "/quad/odom horizontal position white noise",
@@ -141,6 +142,8 @@ DOCS = {
     "estimate.attitude_noise_time_constant_s": "correlation time of the attitude error (0 = white)",
     "estimate.rate_noise_std_radps": "/quad/odom body-rate white noise",
     "estimate.rate_bias_std_radps": "/quad/odom residual body-rate bias std (drawn once)",
+    "estimate.latency_s": "delay of /quad/odom (whole steps; stamp = the estimate's time; lockstep "
+                          "waits for the wrench stamped with the odometry it published)",
     "lidar.rate_hz": "/quad/range rate",
     "lidar.noise_std_m": "range white noise",
     "lidar.min_range_m": "readings below are reported as this value",

@@ -212,6 +212,14 @@ def test_missing_commands_are_counted_as_lockstep_timeouts(start_node, rclpy_con
     assert ev["lockstep_timeouts"] == 4
 
 
+def test_odometry_latency_keeps_the_lockstep_contract(start_node, rclpy_context, executor, spin):
+    responder, rec, _ = run_sim(start_node, rclpy_context, executor, spin, idle, (
+        "-p", "duration_s:=0.25", "-p", "estimate.latency_s:=0.01"))
+    assert rec.events[-1]["lockstep_timeouts"] == 0
+    stamps = [stamp_ns(m.header.stamp) for m in responder.odom]
+    assert stamps == [k * 2_500_000 for k in range(100 - 4)]  # 10 ms = 4 steps behind the clock
+
+
 def land(start_node, rclpy_context, executor, spin):
     args = ("-p", "duration_s:=2.5", "-p", "seed:=11", "-p", "rover.speed_mps:=0.0",
             "-p", "rover.speed_variation_mps:=0.0", "-p", "initial_x_m:=0.2", "-p", "initial_y_m:=-0.1",

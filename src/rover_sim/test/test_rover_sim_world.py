@@ -181,3 +181,22 @@ def test_plant_skips_surface_queries_high_above_the_rover():
     for _ in range(40):
         sim.step([2.68 * GRAVITY_MPS2, 0, 0, 0])
     assert calls == []
+
+
+def test_state_estimate_latency_delivers_the_same_samples_later():
+    from rover_sim.core.sensors import StateEstimateParams
+    base = Simulation(SimParams(initial_z_m=2.0))
+    late = Simulation(SimParams(initial_z_m=2.0, estimate=StateEstimateParams(latency_s=0.01)))
+    hover = [2.68 * GRAVITY_MPS2, 0.0, 0.0, 0.0]
+    ref = []
+    for k in range(12):
+        a, b = base.sense(), late.sense()
+        ref.append(a.estimate.p_W_m)
+        if k < 4:
+            assert b.estimate is None and b.estimate_stamp_ns is None
+        else:
+            assert b.estimate_stamp_ns == (k - 4) * 2_500_000 and b.stamp_ns == k * 2_500_000
+            np.testing.assert_array_equal(b.estimate.p_W_m, ref[k - 4])
+        assert b.imu is not None and b.imu_stamp_ns == b.stamp_ns  # IMU undelayed by default
+        base.step(hover)
+        late.step(hover)

@@ -43,10 +43,11 @@ class ImuParams:
     accel_bias_std_mps2: float = 0.05  # turn-on bias, drawn once
     gyro_noise_std_radps: float = 0.002  # white, per sample (0.005 deg/s/sqrt(Hz) over ~200 Hz)
     gyro_bias_std_radps: float = 0.002  # turn-on bias, drawn once
+    latency_s: float = 0.0  # measurement to delivery (whole steps)
 
     def __post_init__(self):
         _check(self, ("rate_hz",), ("accel_noise_std_mps2", "accel_bias_std_mps2",
-                                    "gyro_noise_std_radps", "gyro_bias_std_radps"))
+                                    "gyro_noise_std_radps", "gyro_bias_std_radps", "latency_s"))
 
 
 @dataclass(frozen=True)
@@ -96,6 +97,7 @@ class StateEstimateParams:
     attitude_noise_time_constant_s: float = 0.5
     rate_noise_std_radps: float = 0.003  # gyro noise after the FCU's filter, white
     rate_bias_std_radps: float = 0.001  # residual gyro bias, drawn once
+    latency_s: float = 0.0  # estimate time to delivery (whole steps); the stamp is the estimate's time
 
     def __post_init__(self):
         _check(self, (), tuple(self.__dataclass_fields__))

@@ -5,7 +5,7 @@ in-process tests drive. Time is an integer step count k (t_k = k dt, kept in
 integer nanoseconds so stamps never drift); per step:
 
 1. :meth:`Simulation.sense` returns the measurements stamped t_k: the state
-   estimate and IMU every step, lidar / truth / rover GPS / camera at their
+   estimate and IMU every step (optionally delayed), lidar / truth / rover GPS / camera at their
    rates (each rate must divide the control rate: checked at start-up), the
    delayed ones (camera, GPS, lidar) once their latency has passed, with
    the stamp of the instant they were taken;
@@ -83,7 +83,8 @@ class SimParams:
         if abs(self.imu.rate_hz - rate) > 1e-9:
             raise ParameterError("imu.rate_hz", f"the IMU runs at the control rate ({rate} Hz)")
         latencies = (("camera.latency_s", self.camera.latency_s), ("lidar.latency_s", self.lidar.latency_s),
-                     ("rover_gps.latency_s", self.rover_gps.latency_s))
+                     ("rover_gps.latency_s", self.rover_gps.latency_s), ("imu.latency_s", self.imu.latency_s),
+                     ("estimate.latency_s", self.estimate.latency_s))
         for name, lat in latencies:
             _whole_steps(name, lat * rate, f"{lat} s is not a whole number of {1.0 / rate} s steps",
                          zero_ok=True)
@@ -129,15 +130,27 @@ class Touchdown:
 
 @dataclass
 class Measurements:
-    """What the sensors deliver at t_k (None / empty when not due)."""
+    """What the sensors deliver at t_k (None / empty when not due).
+
+    ``estimate`` / ``imu`` are the samples delivered now, taken at
+    ``estimate_stamp_ns`` / ``imu_stamp_ns`` (= stamp_ns without latency;
+    None during the first latency after the start).
+    """
 
     stamp_ns: int
-    estimate: StateEstimate
-    imu: ImuSample
+    estimate: StateEstimate | None
+    imu: ImuSample | None
     range_m: list[tuple[int, float]]  # (stamp_ns, range)
     camera: list[tuple[int, Frame]]
     rover_gps: list[tuple[int, np.ndarray]]
     truth_due: bool
+    estimate_stamp_ns: int | None = None
+    imu_stamp_ns: int | None = None
+
+
+def _latest(delivered: list) -> tuple:
+    """(stamp, sample) of the newest delivered sample, (None, None) when none is due yet."""
+    return delivered[-1] if delivered else (None, None)
 
 
 class Simulation:
@@ -162,6 +175,8 @@ class Simulation:
         self._camera_delay = DelayLine(round(params.camera.latency_s * 1e9))
         self._lidar_delay = DelayLine(round(params.lidar.latency_s * 1e9))
         self._gps_delay = DelayLine(round(params.rover_gps.latency_s * 1e9))
+        self._estimate_delay = DelayLine(round(params.estimate.latency_s * 1e9))
+        self._imu_delay = DelayLine(round(params.imu.latency_s * 1e9))
         self._every_camera = params.every(params.camera.rate_hz)
         self._every_lidar = params.every(params.lidar.rate_hz)
         self._every_gps = params.every(params.rover_gps.rate_hz)
@@ -202,6 +217,13 @@ class Simulation:
         s = self.plant.state
         est = self.estimator.sample(s)
         imu = self.imu.sample(s, self.plant.last_accel_W_mps2, est.q_WB_xyzw)
+        est_stamp = imu_stamp = t
+        if self._estimate_delay.latency_ns:
+            self._estimate_delay.push(t, est)
+            est_stamp, est = _latest(self._estimate_delay.pop_due(t))
+        if self._imu_delay.latency_ns:
+            self._imu_delay.push(t, imu)
+            imu_stamp, imu = _latest(self._imu_delay.pop_due(t))
         if k % self._every_lidar == 0:
             self._lidar_delay.push(t, self.lidar.sample(s, self.rover.surface_height_m,
                                                         (self.params.rover.platform_height_m,)))
@@ -210,7 +232,7 @@ class Simulation:
         if k % self._every_gps == 0:
             self._gps_delay.push(t, self.rover_gps.sample(self.rover.platform_center_W_m()))
         return Measurements(t, est, imu, self._lidar_delay.pop_due(t), self._camera_delay.pop_due(t),
-                            self._gps_delay.pop_due(t), k % self._every_truth == 0)
+                            self._gps_delay.pop_due(t), k % self._every_truth == 0, est_stamp, imu_stamp)
 
     def disturbance(self) -> Disturbance:
         t = self.t_s
