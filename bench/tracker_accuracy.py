@@ -12,8 +12,8 @@ noise (0.02 m); 400 Hz odometry, 100 Hz lidar, 50 Hz camera, fixed seeds.
 
 Scenarios (target = beacon on a rover; the vehicle follows it with a bounded,
 wandering offset and rolls/pitches +-5 deg):
-  * altitude 1, 2, 5, 10 m, target 2 m/s, 10 s: rel_pos_rmse_m (3-D and horizontal) of
-    the filter and of the single-frame measurement;
+  * altitude 1, 2, 5, 10 (and 15) m, target 2 m/s, 10 s: rel_pos_rmse_m (3-D and
+    horizontal) of the filter and of the single-frame measurement, fraction of frames visible;
   * target 2 and 5 m/s at 3 m altitude, 10 s: target_vel_rmse_mps after 2 s; also a
     manoeuvring target (2 m/s +- 25 % at 0.2 Hz, turning at 0.2 rad/s);
   * 3 m altitude, 2 m/s, 12 beacon-like IR sources on the ground around the path and
@@ -200,6 +200,7 @@ def altitude_case(kind, altitude_m, times_ms):
         "measurement_horizontal_rmse_m": rmse(raw[:, :2]),
         "frames": len(results),
         "frames_with_estimate": len(est),
+        "visible_fraction": sum(r.visible for r, _ in results) / max(1, len(results)),
         "renderer": renderer.kind,
     }
 
@@ -268,7 +269,7 @@ def main(argv=None) -> int:
         overrides[name] = type(default)(float(value)) if not isinstance(default, int) else int(value)
     PARAMS = TrackerParams(**overrides)
     times_ms: list[float] = []
-    altitudes = [altitude_case(args.renderer, h, times_ms) for h in (1.0, 2.0, 5.0, 10.0)]
+    altitudes = [altitude_case(args.renderer, h, times_ms) for h in (1.0, 2.0, 5.0, 10.0, 15.0)]
     velocities = [velocity_case(args.renderer, v, times_ms) for v in (2.0, 5.0)]
     manoeuvring = velocity_case(args.renderer, 2.0, times_ms, manoeuvre=True)
     distract = distractor_case(args.renderer, times_ms)
@@ -290,11 +291,12 @@ def main(argv=None) -> int:
     with open(args.json, "w") as fh:
         json.dump(out, fh, indent=2)
     print(f"renderer: {out['renderer']}")
-    print("| altitude m | rel_pos_rmse_m (3-D) | horizontal | single frame, true attitude, horizontal |")
-    print("|---|---|---|---|")
+    print("| altitude m | rel_pos_rmse_m (3-D) | horizontal | single frame, true attitude, horizontal "
+          "| frames visible |")
+    print("|---|---|---|---|---|")
     for a in altitudes:
         print(f"| {a['altitude_m']:g} | {a['rel_pos_rmse_m']:.4f} | {a['rel_pos_horizontal_rmse_m']:.4f} "
-              f"| {a['measurement_horizontal_rmse_m']:.4f} |")
+              f"| {a['measurement_horizontal_rmse_m']:.4f} | {a['visible_fraction']:.3f} |")
     for v in velocities:
         print(f"target {v['target_speed_mps']:g} m/s: target_vel_rmse_mps {v['target_vel_rmse_mps']:.4f} "
               f"(horizontal {v['target_vel_horizontal_rmse_mps']:.4f})")

@@ -33,6 +33,21 @@ def test_centroid_of_a_noisy_beacon_is_subpixel_accurate(uv, radius_px):
     assert 0.5 < blob.confidence <= 1.0
 
 
+@pytest.mark.parametrize("block", [[[64, 100], [64, 93]], [[90, 120]], [[70], [110]], [[60, 90], [50, 70]]])
+def test_far_beacons_two_pixels_wide_are_found(block):
+    # A beacon at 12 m covers 2 x 2 pixels. (cv2.moments reads an N x 2 array as a point list:
+    # a first version lost every blob two pixels wide.)
+    img = np.full((200, 320), 8, np.uint8)
+    block = np.array(block, np.uint8)
+    img[91:91 + block.shape[0], 154:154 + block.shape[1]] = block
+    result = detect_blobs(img, PARAMS)
+    assert len(result.blobs) == 1
+    w = block.astype(float) - (PARAMS.threshold_dn - 1)
+    vs, us = np.mgrid[0:block.shape[0], 0:block.shape[1]]
+    expected = [154 + (w * us).sum() / w.sum(), 91 + (w * vs).sum() / w.sum()]
+    assert np.allclose(result.blobs[0].uv_px, expected, atol=1e-9)
+
+
 def test_shape_and_area_gates_remove_distractors_and_keep_the_beacon():
     rng = np.random.default_rng(2)
     beacon = ((120.3, 70.6), 3.0, 3.0, 250.0, 0.0)

@@ -7,9 +7,9 @@
 2. Binary threshold, 8-connected components with stats (one pass over the
    bounding box of the bright pixels).
 3. Per component: area gate, fill ratio (area / bounding box), elongation
-   sqrt(lambda_max / lambda_min) of the second central moments, all from
-   cv2.moments of the intensity-weighted component (weights I - threshold + 1),
-   whose first moments give the sub-pixel centroid.
+   sqrt(lambda_max / lambda_min) of the second central moments of its pixels;
+   the first moments of the intensity-weighted component (weights
+   I - threshold + 1) give the sub-pixel centroid.
 4. A confidence in [0, 1]: the product of a brightness score (mean weight over
    the component relative to 255 - threshold), a roundness score and a fill
    score, each 1 for an ideal disc and falling to 0 at the gate.
@@ -94,29 +94,33 @@ def detect_blobs(image: np.ndarray, params: DetectorParams) -> DetectionResult:
         fill = area / float(w * h)
         if fill < params.min_fill_ratio:
             continue
-        roi = image[y:y + h, x:x + w].astype(np.float32)
+        roi = image[y:y + h, x:x + w]
         mask = labels[y:y + h, x:x + w] == label
-        weights = np.where(mask, roi - (params.threshold_dn - 1.0), 0.0).astype(np.float32)
-        m = cv2.moments(weights)
-        if m["m00"] <= 0.0:
+        # Moments in numpy: cv2.moments reads an N x 2 (or 1 x N) array as a point list, so a
+        # blob two pixels wide would get the moments of a degenerate polygon (m00 = 0).
+        vs, us = np.nonzero(mask)
+        weights = roi[vs, us].astype(np.float64) - (params.threshold_dn - 1.0)
+        m00 = float(weights.sum())
+        if m00 <= 0.0:
             continue
-        # Second central moments of the component's shape (unweighted: shape, not brightness).
-        ms = cv2.moments(mask.astype(np.uint8), binaryImage=True)
-        a, b, c = ms["mu20"] / ms["m00"], ms["mu11"] / ms["m00"], ms["mu02"] / ms["m00"]
-        # Pixel-area regularisation (1/12) keeps single pixels and lines finite.
-        a, c = a + 1.0 / 12.0, c + 1.0 / 12.0
+        du, dv = us - us.mean(), vs - vs.mean()
+        # Second central moments of the component's shape (unweighted: shape, not brightness);
+        # the pixel-area term 1/12 keeps single pixels and lines finite.
+        a = float(du @ du) / area + 1.0 / 12.0
+        b = float(du @ dv) / area
+        c = float(dv @ dv) / area + 1.0 / 12.0
         root = np.sqrt(0.25 * (a - c) ** 2 + b * b)
         lam_max, lam_min = 0.5 * (a + c) + root, 0.5 * (a + c) - root
         elongation = float(np.sqrt(lam_max / lam_min))
         if elongation > params.max_elongation:
             continue
-        brightness = min(1.0, (m["m00"] / area) / span)
+        brightness = min(1.0, (m00 / area) / span)
         roundness = 1.0 - (elongation - 1.0) / (params.max_elongation - 1.0)
         fill_score = min(1.0, (fill - params.min_fill_ratio) / max(1e-6, 0.785 - params.min_fill_ratio))
         confidence = float(brightness * roundness * fill_score)
         if confidence < params.min_confidence:
             continue
-        uv = np.array([x0 + x + m["m10"] / m["m00"], y0 + y + m["m01"] / m["m00"]])
-        blobs.append(Blob(uv, area, fill, elongation, int(roi[mask].max()), confidence))
+        uv = np.array([x0 + x + float(weights @ us) / m00, y0 + y + float(weights @ vs) / m00])
+        blobs.append(Blob(uv, area, fill, elongation, int(roi[vs, us].max()), confidence))
     blobs.sort(key=lambda blob: -blob.confidence)
     return DetectionResult(tuple(blobs), None, n_components)
