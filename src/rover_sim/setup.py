@@ -22,6 +22,7 @@ setup(
     entry_points={
         "console_scripts": [
             "rover_sim_node = rover_sim.node:main",
+            "landing_run = rover_sim.landing_run:main",
         ],
     },
 )

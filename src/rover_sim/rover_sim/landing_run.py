@@ -1,0 +1,355 @@
+"""Start script: one simulated landing on the moving rover, every node in its own process.
+
+    ros2 run rover_sim landing_run --speed 2.0 --out out/landing      # or: ./dev land
+    ros2 run rover_sim landing_run --help
+
+What it does, in order:
+
+1. picks a free ROS domain (or ``--domain-id``), localhost discovery, sim time;
+2. starts dob_controller_node, ir_beacon_tracker_node and landing_planner_node
+   from the installed workspace as `ros2 run` finds them, each with its
+   config/<node>.yaml and the scenario's ``-p`` overrides, then
+   rover_sim_node in lockstep (it waits for the controller before stepping);
+3. records every topic of the topic table into a rosbag2 MCAP file;
+4. configures and activates the planner through its lifecycle services
+   (lifecycle_msgs/srv/ChangeState) and calls /landing_planner/start_landing;
+5. waits for the planner's DONE/ABORTED, a crash, a node that dies, or the
+   time limit (sim time, and a wall-clock guard);
+6. stops every node with SIGINT to its process group (then SIGTERM, SIGKILL),
+   closes the bag, and writes the report (Fig. 12-15 PNGs, Table-5 row).
+
+Ctrl-C or SIGTERM at any point goes through the same stop-and-close path,
+so no node outlives the script and the bag is always finished. A node that
+dies is named in the result and on stderr; the simulator's lockstep
+timeouts (commands that never came) are reported from /sim/events.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import random
+import signal
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from dob_controller import interfaces as itf
+from rover_sim.closed_loop import LandingScenario, params_file
+from rover_sim.processes import NodeProcess
+
+EXECUTABLES = {
+    "dob_controller": "dob_controller_node",
+    "ir_beacon_tracker": "ir_beacon_tracker_node",
+    "landing_planner": "landing_planner_node",
+    "rover_sim": "rover_sim_node",
+}
+START_AT_SIM_S = 1.0  # call start_landing once sim time passed this (every sensor has reported)
+
+
+class Stop(Exception):
+    """Raised by the SIGTERM handler to leave the run through the clean-up path."""
+
+
+def ros_arg(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (list, tuple)):
+        return "[" + ",".join(ros_arg(v) for v in value) + "]"
+    return str(value)
+
+
+@dataclass
+class RunResult:
+    outcome: str  # 'landed', 'failed', 'node_died', 'time_limit', 'interrupted'
+    success: bool
+    row: dict = field(default_factory=dict)  # Table-5 row (rover_sim.report.landing_row)
+    died: dict = field(default_factory=dict)  # node -> exit code
+    lockstep_timeouts: dict = field(default_factory=dict)
+    phases: list = field(default_factory=list)
+    bag: str | None = None
+    report_dir: str | None = None
+    logs: dict = field(default_factory=dict)
+    wall_time_s: float = 0.0
+    sim_time_s: float = 0.0
+    exit_codes: dict = field(default_factory=dict)  # node -> code after the stop
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+class LandingRun:
+    """One landing. ``run()`` blocks; tests may reach ``procs`` (e.g. to kill a node)."""
+
+    def __init__(self, scn: LandingScenario, out: Path, record: bool = True, domain_id: int | None = None,
+                 wall_limit_s: float | None = None, log=print):
+        self.scn = scn
+        self.out = Path(out)
+        self.record = record
+        self.domain_id = domain_id if domain_id is not None else random.Random(
+            os.getpid() ^ time.time_ns()).randint(101, 230)
+        self.wall_limit_s = wall_limit_s if wall_limit_s is not None else 60.0 + 10.0 * scn.time_limit_s
+        self.log = log
+        self.procs: dict[str, NodeProcess] = {}
+        self.states: list[dict] = []
+        self.events: list[dict] = []
+        self._sim_t_s = 0.0
+        self.hooks = []  # callables(run, sim_t_s) called every loop turn (tests use them)
+
+    # -- processes -------------------------------------------------------------------
+    def _env(self) -> dict:
+        env = dict(os.environ)
+        env.update(ROS_DOMAIN_ID=str(self.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+                   PYTHONUNBUFFERED="1", RCUTILS_LOGGING_BUFFERED_STREAM="0")
+        env.pop("ROS_STATIC_PEERS", None)
+        return env
+
+    def _start(self, node: str) -> None:
+        overrides = dict(self.scn.overrides()[node])
+        overrides["use_sim_time"] = node != "rover_sim"
+        if node == "rover_sim":
+            overrides["mode"] = "lockstep"
+            overrides["duration_s"] = float(self.scn.time_limit_s)
+        args = ["--ros-args", "--params-file", str(params_file(node))]
+        for name, value in overrides.items():
+            args += ["-p", f"{name}:={ros_arg(value)}"]
+        log_path = self.out / "logs" / f"{node}.log"
+        self.procs[node] = NodeProcess(node, EXECUTABLES[node], args, env=self._env(),
+                                       log_path=log_path, name=node)
+
+    def stop_all(self) -> dict:
+        codes = {}
+        for node in reversed(list(self.procs)):
+            codes[node] = self.procs[node].stop()
+        return codes
+
+    def _dead(self) -> dict:
+        return {n: p.poll() for n, p in self.procs.items() if p.poll() is not None}
+
+    # -- the run ---------------------------------------------------------------------
+    def run(self) -> RunResult:
+        self.out.mkdir(parents=True, exist_ok=True)
+        (self.out / "logs").mkdir(exist_ok=True)
+        (self.out / "scenario.json").write_text(json.dumps(self.scn.overrides(), indent=2))
+        wall0 = time.monotonic()
+        previous = signal.signal(signal.SIGTERM, self._on_sigterm)
+        import rclpy
+
+        context = rclpy.Context()
+        rclpy.init(context=context, domain_id=self.domain_id)
+        node = recorder = None
+        result = RunResult("interrupted", False)
+        try:
+            for name in ("dob_controller", "ir_beacon_tracker", "landing_planner"):
+                self._start(name)
+            node = self._make_node(rclpy, context)
+            if self.record:
+                from rover_sim.recorder import BagRecorder
+
+                recorder = BagRecorder(node, self.out / "bag")
+            self._activate_planner(rclpy, node)
+            self._start("rover_sim")
+            result = self._supervise(rclpy, node)
+        except (KeyboardInterrupt, Stop):
+            self.log("landing_run: interrupted: stopping every node", file=sys.stderr)
+            result = RunResult("interrupted", False)
+        finally:
+            codes = self.stop_all()
+            if recorder is not None:
+                recorder.close()
+            if node is not None:
+                node.destroy_node()
+            context.try_shutdown()
+            signal.signal(signal.SIGTERM, previous)
+        result.logs = {n: str(p.log_path) for n, p in self.procs.items()}
+        result.phases = [(s["t"], s["phase"], s["attempt"], s["reason"]) for s in self.states]
+        final = self.events[-1] if self.events else {}
+        result.lockstep_timeouts = final.get("lockstep_timeouts_by_barrier") or {}
+        result.sim_time_s = float(final.get("t_s") or self._sim_t_s)
+        result.wall_time_s = time.monotonic() - wall0
+        if recorder is not None:
+            result.bag = str(recorder.path)
+            from rover_sim.report import write_report
+
+            row = write_report(recorder.path, self.out / "report", title=self._title())
+            result.row, result.report_dir = row, str(self.out / "report")
+            result.success = result.outcome == "landed" and row["success"]
+        result.exit_codes = codes
+        (self.out / "result.json").write_text(json.dumps(result.as_dict(), indent=2, default=str))
+        return result
+
+    def _title(self) -> str:
+        s = self.scn
+        return f"(rover {s.rover_speed_mps:.1f} m/s, {s.planner_mode}, {s.controller}, seed {s.seed})"
+
+    def _on_sigterm(self, signum, frame):
+        raise Stop()
+
+    def _make_node(self, rclpy, context):
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.parameter import Parameter
+        from std_msgs.msg import String
+
+        node = rclpy.create_node("landing_run", context=context,
+                                 parameter_overrides=[Parameter("use_sim_time", value=True)])
+        self._executor = SingleThreadedExecutor(context=context)
+        self._executor.add_node(node)
+        node.create_subscription(String, itf.PLANNER_STATE, lambda m: self.states.append(json.loads(m.data)),
+                                 itf.STATE_QOS)
+        node.create_subscription(String, "/sim/events", lambda m: self.events.append(json.loads(m.data)),
+                                 itf.STATE_QOS)
+        return node
+
+    def _spin_until(self, rclpy, node, predicate, timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if predicate():
+                return True
+            self._executor.spin_once(timeout_sec=0.02)
+            if self._dead():
+                return bool(predicate())
+        return bool(predicate())
+
+    def _call(self, rclpy, node, client, request, timeout_s: float = 10.0):
+        if not self._spin_until(rclpy, node, client.service_is_ready, timeout_s):
+            raise RuntimeError(f"service {client.srv_name} not available after {timeout_s} s")
+        future = client.call_async(request)
+        self._spin_until(rclpy, node, future.done, timeout_s)
+        if not future.done():
+            raise RuntimeError(f"no answer from {client.srv_name}")
+        return future.result()
+
+    def _activate_planner(self, rclpy, node) -> None:
+        from lifecycle_msgs.msg import Transition
+        from lifecycle_msgs.srv import ChangeState
+
+        client = node.create_client(ChangeState, "/landing_planner/change_state")
+        for transition, label in ((Transition.TRANSITION_CONFIGURE, "configure"),
+                                  (Transition.TRANSITION_ACTIVATE, "activate")):
+            reply = self._call(rclpy, node, client, ChangeState.Request(transition=Transition(id=transition)),
+                               timeout_s=30.0)
+            if not reply.success:
+                raise RuntimeError(f"landing_planner refused to {label}: "
+                                   f"see {self.procs['landing_planner'].log_path}")
+            self.log(f"landing_run: landing_planner {label}d")
+
+    def _supervise(self, rclpy, node) -> RunResult:
+        from rosgraph_msgs.msg import Clock
+        from std_srvs.srv import Trigger
+
+        node.create_subscription(Clock, itf.CLOCK, self._on_clock, itf.SENSOR_QOS)
+        start = node.create_client(Trigger, itf.START_LANDING_SRV)
+        started = False
+        last_phase = None
+        deadline = time.monotonic() + self.wall_limit_s
+        while True:
+            self._executor.spin_once(timeout_sec=0.02)
+            for hook in self.hooks:
+                hook(self, self._sim_t_s)
+            if self.states and self.states[-1]["phase"] != last_phase:
+                s = self.states[-1]
+                last_phase = s["phase"]
+                self.log(f"t = {s['t']:7.2f} s  {last_phase:15s} attempt {s['attempt']}: {s['reason']}")
+            dead = self._dead()
+            if dead:
+                for name, code in dead.items():
+                    self.log(f"landing_run: {EXECUTABLES[name]} died (exit code {code}); "
+                             f"log: {self.procs[name].log_path}", file=sys.stderr)
+                self._spin_briefly(1.0)  # the simulator's last /sim/events (lost commands)
+                return RunResult("node_died", False, died=dead)
+            if not started and self._sim_t_s >= START_AT_SIM_S:
+                reply = self._call(rclpy, node, start, Trigger.Request())
+                if reply.success:
+                    started = True
+                    self.log(f"landing_run: start_landing: {reply.message}")
+                elif self._sim_t_s > START_AT_SIM_S + 5.0:
+                    raise RuntimeError(f"start_landing refused: {reply.message}")
+            final = self.events[-1] if self.events else {}
+            if final.get("crash"):
+                self.log(f"landing_run: crash: {final['crash']['reason']}", file=sys.stderr)
+                return RunResult("failed", False)
+            if last_phase in ("DONE", "ABORTED"):
+                self._spin_briefly(0.5)
+                return RunResult("landed" if last_phase == "DONE" else "failed", last_phase == "DONE")
+            if final.get("finished") or self._sim_t_s >= self.scn.time_limit_s:
+                self.log(f"landing_run: time limit {self.scn.time_limit_s} s (sim) reached", file=sys.stderr)
+                return RunResult("time_limit", False)
+            if time.monotonic() > deadline:
+                self.log(f"landing_run: wall-clock guard {self.wall_limit_s:.0f} s reached", file=sys.stderr)
+                return RunResult("time_limit", False)
+
+    def _spin_briefly(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self._executor.spin_once(timeout_sec=0.02)
+
+    def _on_clock(self, msg) -> None:
+        self._sim_t_s = msg.clock.sec + msg.clock.nanosec * 1e-9
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(description="one simulated landing on the moving rover (every node "
+                                "in its own process), with a rosbag2 recording and a report")
+    d = LandingScenario()
+    p.add_argument("--speed", type=float, default=d.rover_speed_mps, help="rover speed (m/s)")
+    p.add_argument("--straight", action="store_true", help="one straight leg instead of legs and turns")
+    p.add_argument("--no-wind", action="store_true")
+    p.add_argument("--wind-speed", type=float, default=d.wind_mean_mps, help="mean wind (m/s)")
+    p.add_argument("--wind-direction", type=float, default=d.wind_direction_deg, help="deg, ENU")
+    p.add_argument("--noise-scale", type=float, default=d.noise_scale, help="x sensor noise")
+    p.add_argument("--seed", type=int, default=d.seed)
+    p.add_argument("--planner-mode", choices=("paper", "improved"), default=d.planner_mode)
+    p.add_argument("--controller", choices=("dob", "pid"), default=d.controller)
+    p.add_argument("--start", type=float, nargs=3, metavar=("X", "Y", "Z"),
+                   default=(d.initial_x_m, d.initial_y_m, d.initial_z_m), help="vehicle start in map (m)")
+    p.add_argument("--time-limit", type=float, default=d.time_limit_s, help="sim seconds")
+    p.add_argument("--occlude", type=float, nargs=2, action="append", default=[], metavar=("T0", "T1"),
+                   help="hide the beacon between sim times T0 and T1 (repeatable)")
+    p.add_argument("--no-beacon", action="store_true", help="the camera never sees the beacon")
+    p.add_argument("--out", type=Path, default=Path("out/landing"), help="folder for bag, logs, report")
+    p.add_argument("--no-record", action="store_true", help="no bag and no report")
+    p.add_argument("--domain-id", type=int, default=None)
+    return p.parse_args(argv)
+
+
+def scenario_from_args(a) -> LandingScenario:
+    return LandingScenario(
+        rover_speed_mps=a.speed, straight_only=a.straight, wind=not a.no_wind, wind_mean_mps=a.wind_speed,
+        wind_direction_deg=a.wind_direction, noise_scale=a.noise_scale, seed=a.seed,
+        initial_x_m=a.start[0], initial_y_m=a.start[1], initial_z_m=a.start[2],
+        planner_mode=a.planner_mode, controller=a.controller, time_limit_s=a.time_limit,
+        beacon_visible=not a.no_beacon, occlusions_s=tuple(t for pair in a.occlude for t in pair))
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    scn = scenario_from_args(args)
+    run = LandingRun(scn, args.out, record=not args.no_record, domain_id=args.domain_id)
+    wind = f"{scn.wind_mean_mps} m/s" if scn.wind else "off"
+    print(f"landing_run: rover {scn.rover_speed_mps} m/s, wind {wind}, planner {scn.planner_mode}, "
+          f"controller {scn.controller}, seed {scn.seed}, ROS domain {run.domain_id}")
+    result = run.run()
+    row = result.row
+    if row.get("planar_error_m") is not None:
+        print(f"landing: {'SUCCESS' if result.success else 'FAILED'} on the {row['surface']}, "
+              f"planar error {100 * row['planar_error_m']:.1f} cm "
+              f"(x {100 * row['x_error_m']:.1f} cm, y {100 * row['y_error_m']:.1f} cm in platform axes), "
+              f"{row['time_to_land_s'] or float('nan'):.1f} s from descent start to touchdown")
+    else:
+        print(f"landing: FAILED ({result.outcome}); no touchdown")
+    if result.died:
+        print(f"nodes that died: {result.died}")
+    if any(result.lockstep_timeouts.values()):
+        print(f"simulator lockstep timeouts (commands that never came): {result.lockstep_timeouts}")
+    print(f"sim time {result.sim_time_s:.1f} s in {result.wall_time_s:.1f} s wall")
+    if result.bag:
+        print(f"bag: {result.bag}  (ros2 bag info {result.bag}; Foxglove opens it)")
+        print(f"report: {result.report_dir}/  (landing_table.md, fig12-15 PNGs)")
+    print(f"logs: {args.out / 'logs'}")
+    return 0 if result.success else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,106 @@
+"""Record topics into a rosbag2 MCAP file that `ros2 bag info/play` and Foxglove open.
+
+rosbag2 is not on PyPI; the pure-Python `rosbags` package writes the same
+format (MCAP storage + metadata.yaml, bag version 9). Messages are recorded
+as the serialized CDR bytes rclpy receives (``raw=True`` subscriptions), so
+nothing is decoded or re-encoded on the way, and stamped with the receiving
+node's clock (sim time under lockstep, like `ros2 bag record --use-sim-time`).
+"""
+
+from __future__ import annotations
+
+import threading
+from pathlib import Path
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+from dob_controller import interfaces as itf
+
+# Every topic of the README's topic table, plus the status topics.
+# (topic, ROS type name, QoS the publisher offers).
+RECORDED_TOPICS = (
+    (itf.QUAD_ODOM, "nav_msgs/msg/Odometry", itf.SENSOR_QOS),
+    (itf.QUAD_IMU, "sensor_msgs/msg/Imu", itf.SENSOR_QOS),
+    (itf.QUAD_RANGE, "sensor_msgs/msg/Range", itf.SENSOR_QOS),
+    (itf.CAMERA_IMAGE, "sensor_msgs/msg/Image", itf.SENSOR_QOS),
+    (itf.CAMERA_INFO, "sensor_msgs/msg/CameraInfo", itf.SENSOR_QOS),
+    (itf.ROVER_GPS, "geometry_msgs/msg/PointStamped", itf.SENSOR_QOS),
+    (itf.SIM_QUAD_TRUTH, "nav_msgs/msg/Odometry", itf.SENSOR_QOS),
+    (itf.SIM_ROVER_TRUTH, "nav_msgs/msg/Odometry", itf.SENSOR_QOS),
+    (itf.CLOCK, "rosgraph_msgs/msg/Clock", itf.SENSOR_QOS),
+    (itf.LANDING_TARGET_ODOM, "nav_msgs/msg/Odometry", itf.COMMAND_QOS),
+    (itf.LANDING_TARGET_VISIBLE, "std_msgs/msg/Bool", itf.COMMAND_QOS),
+    (itf.SETPOINT_ATT_ALT, "geometry_msgs/msg/PoseStamped", itf.COMMAND_QOS),
+    (itf.WRENCH_CMD, "geometry_msgs/msg/WrenchStamped", itf.COMMAND_QOS),
+    (itf.DISTURBANCE_ESTIMATE, "geometry_msgs/msg/AccelStamped", itf.COMMAND_QOS),
+    (itf.PLANNER_STATE, "std_msgs/msg/String", itf.STATE_QOS),
+    ("/dob_controller/status", "std_msgs/msg/String", itf.STATE_QOS),
+    ("/sim/events", "std_msgs/msg/String", itf.STATE_QOS),
+)
+
+
+def _python_type(ros_type: str):
+    pkg, _, name = ros_type.split("/")
+    module = __import__(f"{pkg}.msg", fromlist=[name])
+    return getattr(module, name)
+
+
+def _reader_qos(offered: QoSProfile) -> QoSProfile:
+    """A deep queue so a busy recorder drops nothing the publisher offers."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
+                      reliability=offered.reliability,
+                      durability=(DurabilityPolicy.TRANSIENT_LOCAL
+                                  if offered.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                                  else DurabilityPolicy.VOLATILE))
+
+
+class BagRecorder:
+    """Subscribes ``node`` to ``topics`` and writes them to ``path`` (a new folder)."""
+
+    def __init__(self, node, path: Path, topics=RECORDED_TOPICS):
+        self.path = Path(path)
+        self._node = node
+        self._lock = threading.Lock()
+        self._typestore = get_typestore(Stores.ROS2_JAZZY)
+        self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        self._writer.open()
+        self._closed = False
+        self.counts: dict[str, int] = {}
+        self._subs = []
+        for topic, ros_type, offered in topics:
+            conn = self._writer.add_connection(topic, ros_type, typestore=self._typestore)
+            self.counts[topic] = 0
+            self._subs.append(node.create_subscription(
+                _python_type(ros_type), topic, self._callback(topic, conn), _reader_qos(offered), raw=True))
+
+    def _callback(self, topic, conn):
+        def write(raw: bytes) -> None:
+            with self._lock:
+                if self._closed:
+                    return
+                self._writer.write(conn, self._node.get_clock().now().nanoseconds, raw)
+                self.counts[topic] += 1
+        return write
+
+    def close(self) -> None:
+        """Finish the file (metadata.yaml, MCAP summary); safe to call twice."""
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+        for sub in self._subs:
+            self._node.destroy_subscription(sub)
+        self._writer.close()
+
+
+def read_bag(path: Path, topics=None):
+    """Yield (topic, ros_type, t_ns, message) from a bag, decoded with the Jazzy type store."""
+    from rosbags.rosbag2 import Reader
+
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    with Reader(Path(path)) as reader:
+        conns = [c for c in reader.connections if topics is None or c.topic in topics]
+        for conn, t_ns, raw in reader.messages(connections=conns):
+            yield conn.topic, conn.msgtype, t_ns, typestore.deserialize_cdr(raw, conn.msgtype)

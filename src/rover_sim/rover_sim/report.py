@@ -1,0 +1,254 @@
+"""Landing report from a recording: plots like the paper's Fig. 12-15 and a Table-5 row.
+
+Everything comes from the bag (rosbags reader, no rclpy), so a report can be
+made again from any recorded run: ``python -m rover_sim.report BAG OUT``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from dob_controller.core.rotations import euler_from_quat
+
+from dob_controller import interfaces as itf
+from rover_sim.recorder import read_bag
+
+DESCENT_PHASES = ("DESCEND", "FINAL_APPROACH")
+
+
+def _t(msg) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+def _xyz(v) -> list:
+    return [v.x, v.y, v.z]
+
+
+@dataclass
+class Series:
+    t: list = field(default_factory=list)
+    v: list = field(default_factory=list)
+
+    def add(self, t, v):
+        self.t.append(t)
+        self.v.append(v)
+
+    def arrays(self):
+        return np.asarray(self.t, dtype=float), np.asarray(self.v, dtype=float)
+
+
+def load_run(bag: Path) -> dict:
+    """Time series of everything the report plots, keyed by name."""
+    s = {k: Series() for k in ("quad", "rover", "odom_euler", "odom_z", "rel_est", "rel_vel_est",
+                               "visible", "sp_z", "sp_euler", "wrench", "range")}
+    planner, events = [], []
+    for topic, _, t_ns, msg in read_bag(bag):
+        if topic == itf.SIM_QUAD_TRUTH:
+            s["quad"].add(_t(msg), _xyz(msg.pose.pose.position) + _quat(msg))
+        elif topic == itf.SIM_ROVER_TRUTH:
+            s["rover"].add(_t(msg), _xyz(msg.pose.pose.position) + _quat(msg))
+        elif topic == itf.QUAD_ODOM:
+            s["odom_euler"].add(_t(msg), list(euler_from_quat(np.array(_quat(msg)))))
+            s["odom_z"].add(_t(msg), msg.pose.pose.position.z)
+        elif topic == itf.LANDING_TARGET_ODOM:
+            s["rel_est"].add(_t(msg), _xyz(msg.pose.pose.position))
+            s["rel_vel_est"].add(_t(msg), _xyz(msg.twist.twist.linear))
+        elif topic == itf.LANDING_TARGET_VISIBLE:
+            s["visible"].add(t_ns * 1e-9, float(msg.data))
+        elif topic == itf.SETPOINT_ATT_ALT:
+            s["sp_z"].add(_t(msg), msg.pose.position.z)
+            o = msg.pose.orientation
+            s["sp_euler"].add(_t(msg), list(euler_from_quat(np.array([o.x, o.y, o.z, o.w]))))
+        elif topic == itf.WRENCH_CMD:
+            w = msg.wrench
+            s["wrench"].add(_t(msg), [w.force.z, w.torque.x, w.torque.y, w.torque.z])
+        elif topic == itf.QUAD_RANGE:
+            s["range"].add(_t(msg), msg.range)
+        elif topic == itf.PLANNER_STATE:
+            planner.append(json.loads(msg.data))
+        elif topic == "/sim/events":
+            events.append(json.loads(msg.data))
+    run = {k: v.arrays() for k, v in s.items()}
+    run["planner"] = planner
+    run["events"] = events
+    return run
+
+
+def _quat(msg) -> list:
+    o = msg.pose.pose.orientation
+    return [o.x, o.y, o.z, o.w]
+
+
+def landing_row(run: dict, success_radius_m: float | None = None) -> dict:
+    """Table 5 row: x, y and planar error at touchdown, time from descent start, success."""
+    final = run["events"][-1] if run["events"] else {}
+    td = final.get("touchdown")
+    descent_t = next((p["t"] for p in run["planner"] if p["phase"] in DESCENT_PHASES), None)
+    row = {"touchdown": td is not None, "surface": td["surface"] if td else None,
+           "x_error_m": td["x_platform_m"] if td else None,
+           "y_error_m": td["y_platform_m"] if td else None,
+           "planar_error_m": td["error_m"] if td else None,
+           "descent_start_t_s": descent_t,
+           "time_to_land_s": (td["t_s"] - descent_t) if td and descent_t is not None else None,
+           "crash": final.get("crash"),
+           "lockstep_timeouts": final.get("lockstep_timeouts"),
+           "final_phase": run["planner"][-1]["phase"] if run["planner"] else None}
+    row["success"] = bool(td and td["surface"] == "platform" and not td["crashed"]
+                          and final.get("crash") is None)
+    return row
+
+
+def _relative_truth(run):
+    tq, q = run["quad"]
+    tr, r = run["rover"]
+    if len(tq) == 0 or len(tr) == 0:
+        return tq, np.zeros((0, 3)), np.zeros((0, 3))
+    r_on_q = np.column_stack([np.interp(tq, tr, r[:, i]) for i in range(3)])
+    rel = r_on_q - q[:, :3]
+    dt = np.gradient(tq) if len(tq) > 1 else np.ones(1)
+    rel_vel = np.gradient(rel, axis=0) / dt[:, None]
+    return tq, rel, rel_vel
+
+
+def plot_report(run: dict, out: Path, title: str = "") -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+
+    def save(fig, name):
+        fig.tight_layout()
+        path = out / name
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+        paths.append(path)
+
+    tq, q = run["quad"]
+    tr, r = run["rover"]
+    t_rel, rel_truth, rel_vel_truth = _relative_truth(run)
+    te, rel_est = run["rel_est"]
+    tv_, rel_vel_est = run["rel_vel_est"]
+
+    fig, ax = plt.subplots(3, 2, figsize=(11, 8), sharex=True)
+    for i, axis in enumerate("xy"):
+        if len(tq):
+            ax[0, i].plot(tq, q[:, i], label="quadcopter")
+        if len(tr):
+            ax[0, i].plot(tr, r[:, i], label="landing target")
+        ax[0, i].set_ylabel(f"{axis} in map [m]")
+        ax[1, i].plot(t_rel, rel_truth[:, i], color="k", lw=0.8, label="truth")
+        if len(te):
+            ax[1, i].plot(te, rel_est[:, i], ".", ms=2, label="tracker")
+        ax[1, i].set_ylabel(f"relative {axis} [m]")
+        ax[2, i].plot(t_rel, rel_vel_truth[:, i], color="k", lw=0.8, label="truth")
+        if len(tv_):
+            ax[2, i].plot(tv_, rel_vel_est[:, i], ".", ms=2, label="tracker")
+        ax[2, i].set_ylabel(f"relative v{axis} [m/s]")
+        ax[2, i].set_xlabel("t [s]")
+        for a in ax[:, i]:
+            a.grid(alpha=0.3)
+    ax[0, 0].legend()
+    ax[1, 0].legend()
+    fig.suptitle(f"Fig. 12: approach of the landing target {title}")
+    save(fig, "fig12_approach.png")
+
+    fig, ax = plt.subplots(4, 1, figsize=(9, 9), sharex=True)
+    tsp, spz = run["sp_z"]
+    ax[0].plot(tsp, spz, label="altitude setpoint")
+    ax[0].set_ylabel("z setpoint [m]")
+    if len(t_rel):
+        horiz = np.hypot(rel_truth[:, 0], rel_truth[:, 1])
+        height = np.maximum(-rel_truth[:, 2], 0.0)
+        ax[1].plot(t_rel, np.degrees(np.arctan2(height, horiz)))
+    ax[1].set_ylabel("approach angle [deg]\n(atan height / horizontal)")
+    tz, z = run["odom_z"]
+    ax[2].plot(tz, z, label="state estimate z")
+    trg, rg = run["range"]
+    if len(trg):
+        ax[2].plot(trg, rg, label="lidar range", lw=0.8)
+    if len(tq):
+        ax[2].plot(tq, q[:, 2], label="truth z", lw=0.8)
+    ax[2].set_ylabel("altitude [m]")
+    ax[2].legend()
+    tvis, vis = run["visible"]
+    ax[3].step(tvis, vis, where="post")
+    ax[3].set_ylabel("target visible")
+    ax[3].set_xlabel("t [s]")
+    for a in ax:
+        a.grid(alpha=0.3)
+    fig.suptitle(f"Fig. 13: altitude setpoint, approach angle, altitude, visibility {title}")
+    save(fig, "fig13_altitude.png")
+
+    fig, ax = plt.subplots(4, 1, figsize=(9, 9), sharex=True)
+    tw, w = run["wrench"]
+    for i, label in enumerate(("u1 [N]", "u2 [N m]", "u3 [N m]", "u4 [N m]")):
+        if len(tw):
+            ax[i].plot(tw, w[:, i], lw=0.7)
+        ax[i].set_ylabel(label)
+        ax[i].grid(alpha=0.3)
+    ax[-1].set_xlabel("t [s]")
+    fig.suptitle(f"Fig. 14: control inputs {title}")
+    save(fig, "fig14_control.png")
+
+    fig, ax = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+    to, eul = run["odom_euler"]
+    ts_, sp_eul = run["sp_euler"]
+    for i, label in enumerate(("roll [deg]", "pitch [deg]", "yaw [deg]")):
+        if len(ts_):
+            ax[i].plot(ts_, np.degrees(sp_eul[:, i]), color="k", lw=0.8, label="setpoint")
+        if len(to):
+            ax[i].plot(to, np.degrees(eul[:, i]), lw=0.8, label="state estimate")
+        ax[i].set_ylabel(label)
+        ax[i].grid(alpha=0.3)
+    ax[0].legend()
+    ax[-1].set_xlabel("t [s]")
+    fig.suptitle(f"Fig. 15: attitude {title}")
+    save(fig, "fig15_attitude.png")
+    return paths
+
+
+def table_markdown(rows: list[dict]) -> str:
+    def cm(v):
+        return "-" if v is None else f"{100 * v:.1f}"
+
+    lines = ["| run | x error (cm) | y error (cm) | planar error (cm) | descent -> touchdown (s) | success |",
+             "|---|---|---|---|---|---|"]
+    for i, row in enumerate(rows, 1):
+        t = "-" if row["time_to_land_s"] is None else f"{row['time_to_land_s']:.1f}"
+        lines.append(f"| {i} | {cm(row['x_error_m'])} | {cm(row['y_error_m'])} | "
+                     f"{cm(row['planar_error_m'])} | {t} | {'yes' if row['success'] else 'no'} |")
+    return "\n".join(lines)
+
+
+def write_report(bag: Path, out: Path, title: str = "") -> dict:
+    run = load_run(bag)
+    row = landing_row(run)
+    paths = plot_report(run, Path(out), title)
+    (Path(out) / "landing.json").write_text(json.dumps(row, indent=2))
+    (Path(out) / "landing_table.md").write_text(table_markdown([row]) + "\n")
+    row["figures"] = [str(p) for p in paths]
+    return row
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description="landing report from a rosbag2 MCAP recording")
+    parser.add_argument("bag", type=Path)
+    parser.add_argument("out", type=Path)
+    args = parser.parse_args(argv)
+    row = write_report(args.bag, args.out)
+    print(table_markdown([row]))
+    for p in row["figures"]:
+        print(f"figure: {p}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
