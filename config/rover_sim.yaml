@@ -109,6 +109,9 @@ rover_sim:
     camera.noise_std_dn: 2.0
     camera.noise_bank_frames: 4
     camera.distractor_count: 0
+    camera.beacon_enabled: true
+    camera.occlusion_start_s: -1.0     # hide the beacon from this sim time (< 0: never) ...
+    camera.occlusion_duration_s: 0.0   # ... for this long
     camera.distractor_area_m: 30.0
     camera.distractor_flux_dn_at_1m: 40000.0
     # --- rover_gps

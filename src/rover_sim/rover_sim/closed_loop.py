@@ -81,7 +81,7 @@ class LandingScenario:
     controller: str = "dob"  # 'dob' or 'pid'
     time_limit_s: float = 90.0  # sim time after which the run is a failure
     beacon_visible: bool = True  # False: the camera never sees the beacon
-    occlusions_s: tuple = ()  # (start, end, start, end, ...) sim times when the beacon is hidden
+    occlusion_s: tuple = ()  # (start, duration): sim time window in which the beacon is hidden
     extra: dict = field(default_factory=dict)  # {node: {param: value}} for anything else
 
     def overrides(self) -> dict:
@@ -100,8 +100,9 @@ class LandingScenario:
         }
         if not self.beacon_visible:
             sim["camera.beacon_enabled"] = False
-        if self.occlusions_s:
-            sim["camera.occlusions_s"] = [float(t) for t in self.occlusions_s]
+        if self.occlusion_s:
+            sim["camera.occlusion_start_s"] = float(self.occlusion_s[0])
+            sim["camera.occlusion_duration_s"] = float(self.occlusion_s[1])
         if self.noise_scale != 1.0:
             base = load_params_file(params_file("rover_sim"), "rover_sim")
             for name in ("estimate.horizontal_noise_std_m", "estimate.vertical_noise_std_m",

@@ -305,8 +305,8 @@ def parse_args(argv=None):
     p.add_argument("--start", type=float, nargs=3, metavar=("X", "Y", "Z"),
                    default=(d.initial_x_m, d.initial_y_m, d.initial_z_m), help="vehicle start in map (m)")
     p.add_argument("--time-limit", type=float, default=d.time_limit_s, help="sim seconds")
-    p.add_argument("--occlude", type=float, nargs=2, action="append", default=[], metavar=("T0", "T1"),
-                   help="hide the beacon between sim times T0 and T1 (repeatable)")
+    p.add_argument("--occlude", type=float, nargs=2, default=None, metavar=("T0", "SECONDS"),
+                   help="hide the beacon from sim time T0 for SECONDS")
     p.add_argument("--no-beacon", action="store_true", help="the camera never sees the beacon")
     p.add_argument("--out", type=Path, default=Path("out/landing"), help="folder for bag, logs, report")
     p.add_argument("--no-record", action="store_true", help="no bag and no report")
@@ -320,7 +320,7 @@ def scenario_from_args(a) -> LandingScenario:
         wind_direction_deg=a.wind_direction, noise_scale=a.noise_scale, seed=a.seed,
         initial_x_m=a.start[0], initial_y_m=a.start[1], initial_z_m=a.start[2],
         planner_mode=a.planner_mode, controller=a.controller, time_limit_s=a.time_limit,
-        beacon_visible=not a.no_beacon, occlusions_s=tuple(t for pair in a.occlude for t in pair))
+        beacon_visible=not a.no_beacon, occlusion_s=tuple(a.occlude or ()))
 
 
 def main(argv=None) -> int:

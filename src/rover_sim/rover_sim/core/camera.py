@@ -65,6 +65,11 @@ class CameraParams:
     distractor_count: int = 0  # IR sources on the ground (sun glints, lamps) near the path
     distractor_area_m: float = 30.0  # scattered uniformly in a square of this side around the start
     distractor_flux_dn_at_1m: float = 40000.0
+    # Scenario switches for tests and campaigns: a beacon that is off, or hidden
+    # (occluded, e.g. by the vehicle's own shadow or a bridge) for a while.
+    beacon_enabled: bool = True
+    occlusion_start_s: float = -1.0  # sim time the beacon disappears; < 0: never
+    occlusion_duration_s: float = 0.0
 
     def __post_init__(self):
         for name in ("rate_hz", "width_px", "height_px", "fx_px", "fy_px", "beacon_radius_m",
@@ -74,6 +79,8 @@ class CameraParams:
         for name in ("latency_s", "background_dn", "noise_std_dn", "distractor_count"):
             require_non_negative(name, getattr(self, name))
         require_in_range("noise_bank_frames", self.noise_bank_frames, 1, 64)
+        require_finite("occlusion_start_s", self.occlusion_start_s)
+        require_non_negative("occlusion_duration_s", self.occlusion_duration_s)
         require_finite("cx_px", self.cx_px)
         require_finite("cy_px", self.cy_px)
         if len(self.mount_offset_B_m) != 3:
@@ -136,14 +143,24 @@ class CameraModel:
         inside = -0.5 <= u < p.width_px - 0.5 and -0.5 <= v < p.height_px - 0.5
         return Projection(u, v, z, dist, inside)
 
-    def render(self, p_W_m: np.ndarray, q_WB_xyzw: np.ndarray, beacon_W_m: np.ndarray) -> Frame:
+    def beacon_shown(self, t_s: float) -> bool:
+        """False while the beacon is switched off or inside the occlusion window."""
+        p = self.params
+        if not p.beacon_enabled:
+            return False
+        return not (p.occlusion_start_s >= 0.0
+                    and p.occlusion_start_s <= t_s < p.occlusion_start_s + p.occlusion_duration_s)
+
+    def render(self, p_W_m: np.ndarray, q_WB_xyzw: np.ndarray, beacon_W_m: np.ndarray,
+               beacon_shown: bool = True) -> Frame:
         """The mono8 image the camera sees with the vehicle at (p, q)."""
         p = self.params
         k = int(self._rng.integers(p.noise_bank_frames))
         shift = int(self._rng.integers(p.width_px * p.height_px))
         img = np.roll(self._bank[k].ravel(), shift).reshape(p.height_px, p.width_px)
         beacon = self.project(self.world_to_camera(p_W_m, q_WB_xyzw, beacon_W_m))
-        self._draw(img, beacon, p.beacon_flux_dn_at_1m, p.beacon_radius_m)
+        if beacon_shown:
+            self._draw(img, beacon, p.beacon_flux_dn_at_1m, p.beacon_radius_m)
         for src in self.distractors_W_m:
             self._draw(img, self.project(self.world_to_camera(p_W_m, q_WB_xyzw, src)),
                        p.distractor_flux_dn_at_1m, p.beacon_radius_m)

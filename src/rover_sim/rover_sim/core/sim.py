@@ -228,7 +228,8 @@ class Simulation:
             self._lidar_delay.push(t, self.lidar.sample(s, self.rover.surface_height_m,
                                                         (self.params.rover.platform_height_m,)))
         if k % self._every_camera == 0:
-            self._camera_delay.push(t, self.camera.render(s.p_W_m, s.q_WB_xyzw, self.rover.beacon_W_m()))
+            self._camera_delay.push(t, self.camera.render(s.p_W_m, s.q_WB_xyzw, self.rover.beacon_W_m(),
+                                                          self.camera.beacon_shown(t * 1e-9)))
         if k % self._every_gps == 0:
             self._gps_delay.push(t, self.rover_gps.sample(self.rover.platform_center_W_m()))
         return Measurements(t, est, imu, self._lidar_delay.pop_due(t), self._camera_delay.pop_due(t),
