@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 from dob_controller.core.validation import ParameterError
 from rover_sim.core.camera import CameraModel, CameraParams
 
