@@ -84,9 +84,9 @@ class Harness:
         return stamps
 
 
-def _beacon_image(t_s, rng, encoding="mono8"):
+def _beacon_image(t_s, rng, encoding="mono8", frame_id=itf.CAMERA_OPTICAL_FRAME):
     img, _ = render_beacon(P_REL_W, np.array([0.0, 0.0, 0.0, 1.0]), CAM, CameraMount(), rng)
-    msg = image_from_array(to_mono8(img), _stamp(t_s), itf.CAMERA_OPTICAL_FRAME)
+    msg = image_from_array(to_mono8(img), _stamp(t_s), frame_id)
     if encoding != "mono8":
         msg.encoding = encoding
     return msg
@@ -127,6 +127,7 @@ def test_node_rejects_bad_input_with_a_warning_and_no_output(start_node, harness
     spin(harness.executor, lambda: False, 0.3)
     assert harness.target == [] and harness.visible == []
     harness.send_frames(10, lambda t, rng: _beacon_image(t, rng, "bgr8"))  # wrong encoding
+    harness.send_frames(10, lambda t, rng: _beacon_image(t, rng, frame_id="camera"))  # wrong frame
     harness.send_frames(10, _beacon_image, odom_q=(math.nan, 0.0, 0.0, 1.0))  # NaN attitude
     spin(harness.executor, lambda: False, 0.5)
     # The last image without CameraInfo was held and processed when the first CameraInfo came
@@ -134,7 +135,7 @@ def test_node_rejects_bad_input_with_a_warning_and_no_output(start_node, harness
     assert harness.target == [] and [b.data for b in harness.visible] == [True]
     assert proc.poll() is None
     out = proc.output()
-    for reason in ("no_camera_info", "encoding", "odom_attitude"):
+    for reason in ("no_camera_info", "encoding", "image_frame_id", "odom_attitude"):
         assert reason in out, out
     # Good input afterwards is tracked: the node recovered without a restart.
     harness.send_frames(20, _beacon_image)
