@@ -206,7 +206,7 @@ DESCRIPTIONS = {
     "target_stale_s": "a target estimate older than this (stamp vs now) counts as not visible (s)",
     "target_lost_timeout_s": "target not visible this long -> target lost (s)",
     "target_velocity_filter_tau_s": "low-pass time constant of the target's world velocity, 0 = off (s)",
-    "target_accel_feedforward": "estimate the target's horizontal acceleration (turning rover), feed it forward",
+    "target_accel_feedforward": "estimate the target's horizontal acceleration (turns), feed it forward",
     "target_accel_filter_tau_s": "low-pass time constant of the target acceleration estimate (s)",
     "target_accel_max_mps2": "limit of the target acceleration estimate (m/s^2)",
     "target_prediction_accel_horizon_s": "the prediction uses the acceleration for at most this long (s)",
