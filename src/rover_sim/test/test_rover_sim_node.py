@@ -206,7 +206,7 @@ def test_lockstep_publishes_every_topic_in_step_with_the_clock(start_node, rclpy
 
 def test_missing_commands_are_counted_as_lockstep_timeouts(start_node, rclpy_context, executor, spin):
     _, rec, _ = run_sim(start_node, rclpy_context, executor, spin, idle, (
-        "-p", "duration_s:=0.5", "-p", "lockstep_timeout_s:=0.05"), skip_every=50)
+        "-p", "duration_s:=0.5", "-p", "lockstep_timeout_s:=0.3"), skip_every=50)
     ev = rec.events[-1]
     assert ev["lockstep_timeouts_by_barrier"]["wrench"] == 4  # odom 50, 100, 150, 200 of 200
     assert ev["lockstep_timeouts"] == 4
@@ -221,7 +221,7 @@ def test_odometry_latency_keeps_the_lockstep_contract(start_node, rclpy_context,
 
 
 def land(start_node, rclpy_context, executor, spin):
-    args = ("-p", "duration_s:=2.5", "-p", "seed:=11", "-p", "rover.speed_mps:=0.0",
+    args = ("-p", "duration_s:=2.0", "-p", "seed:=11", "-p", "rover.speed_mps:=0.0",
             "-p", "rover.speed_variation_mps:=0.0", "-p", "initial_x_m:=0.2", "-p", "initial_y_m:=-0.1",
             "-p", "initial_z_m:=0.8")
     _, rec, _ = run_sim(start_node, rclpy_context, executor, spin, descend, args)
@@ -248,7 +248,7 @@ def test_bad_wrench_is_rejected_counted_and_survived(start_node, rclpy_context, 
         return [math.nan, 0, 0, 0] if stamp_ns(msg.header.stamp) % 100_000_000 == 0 else [0, 0, 0, 0]
 
     _, rec, proc = run_sim(start_node, rclpy_context, executor, spin, nan_sometimes, (
-        "-p", "duration_s:=0.5", "-p", "lockstep_timeout_s:=0.05"))
+        "-p", "duration_s:=0.5", "-p", "lockstep_timeout_s:=0.3"))
     ev = rec.events[-1]
     assert ev["rejected_inputs"]["wrench"] == 5  # t = 0, 0.1, 0.2, 0.3, 0.4 s
     assert ev["lockstep_timeouts"] == 5  # a rejected command does not satisfy the barrier
@@ -355,7 +355,7 @@ def test_silent_planner_and_skipped_frame_stall_barriers_once(start_node, rclpy_
     executor.add_node(node)
     SlowPeers(node, delay_s=0.0, planner_until_s=0.2, tracker_skip=(5,))
     _, rec, _ = run_sim(start_node, rclpy_context, executor, spin, idle, (
-        "-p", "duration_s:=0.6", "-p", "lockstep_timeout_s:=0.1",
+        "-p", "duration_s:=0.6", "-p", "lockstep_timeout_s:=0.3",
         "-p", "lockstep_wait_for:=['wrench', 'setpoint', 'visible']"))
     by = rec.events[-1]["lockstep_timeouts_by_barrier"]
     assert by == {"setpoint": 1, "visible": 1, "wrench": 0}

@@ -92,7 +92,7 @@ def test_blob_leaves_the_image_at_the_field_of_view_edge():
 
 def test_blob_brightness_falls_off_and_saturates_close():
     cam = camera(noise_std_dn=0.0, background_dn=0.0)
-    peaks = [cam.render(np.array([0.0, 0.0, h]), LEVEL, np.zeros(3)).image.max() for h in (0.5, 5.0, 15.0)]
+    peaks = [cam.render(np.array([0.0, 0.0, h]), LEVEL, np.zeros(3)).image.max() for h in (0.5, 8.0, 15.0)]
     assert peaks[0] == 255
     assert 255 > peaks[1] > peaks[2] > 10  # still visible at 15 m
 

@@ -18,10 +18,12 @@ The beacon renders as a Gaussian blob: its total signal falls off with the
 inverse square of the distance (``beacon_flux_dn_at_1m`` DN px^2 at 1 m), its
 width is the projected emitter radius, never sharper than the optics' blur
 ``blob_min_sigma_px``; pixels saturate at 255. The background is a constant
-level plus Gaussian read noise taken from a bank of pre-drawn noise frames
-(a random frame of the bank at a random offset each time, all from the
-seeded Generator): drawing 64 000 normals per frame would cost more than the
-rest of the frame. Only a window of +-4 sigma around each blob is touched.
+level plus Gaussian read noise taken from a bank of pre-drawn, quantised
+noise frames of twice the image height (a random frame of the bank from a
+random row each time, all from the seeded Generator): drawing 64 000
+normals per frame would cost more than the rest of the frame. Only a window
+of +-4 sigma around each blob is touched (added in float, rounded, clipped
+at 255).
 """
 
 from __future__ import annotations
@@ -117,8 +119,11 @@ class CameraModel:
         self._rng = rng
         self._r_bc = np.array(params.mount_R_BC, dtype=float).reshape(3, 3)
         self._t_b = np.array(params.mount_offset_B_m, dtype=float)
-        shape = (params.noise_bank_frames, params.height_px, params.width_px)
-        self._bank = params.background_dn + params.noise_std_dn * rng.normal(size=shape)
+        # Background + read noise, pre-drawn and quantised, twice the image height: a frame
+        # is a random bank frame from a random row (a view, one 64 kB copy per image).
+        shape = (params.noise_bank_frames, 2 * params.height_px, params.width_px)
+        bank = params.background_dn + params.noise_std_dn * rng.normal(size=shape)
+        self._bank = np.clip(np.rint(bank), 0, 255).astype(np.uint8)
         if distractors_W_m is None:
             half = 0.5 * params.distractor_area_m
             n = int(params.distractor_count)
@@ -156,15 +161,15 @@ class CameraModel:
         """The mono8 image the camera sees with the vehicle at (p, q)."""
         p = self.params
         k = int(self._rng.integers(p.noise_bank_frames))
-        shift = int(self._rng.integers(p.width_px * p.height_px))
-        img = np.roll(self._bank[k].ravel(), shift).reshape(p.height_px, p.width_px)
+        row = int(self._rng.integers(p.height_px))
+        img = self._bank[k, row:row + p.height_px].copy()
         beacon = self.project(self.world_to_camera(p_W_m, q_WB_xyzw, beacon_W_m))
         if beacon_shown:
             self._draw(img, beacon, p.beacon_flux_dn_at_1m, p.beacon_radius_m)
         for src in self.distractors_W_m:
             self._draw(img, self.project(self.world_to_camera(p_W_m, q_WB_xyzw, src)),
                        p.distractor_flux_dn_at_1m, p.beacon_radius_m)
-        return Frame(np.clip(img, 0.0, 255.0).astype(np.uint8), beacon)
+        return Frame(img, beacon)
 
     def _draw(self, img: np.ndarray, proj: Projection, flux_at_1m: float, radius_m: float) -> None:
         if not proj.depth_m > 1e-6:
@@ -180,4 +185,5 @@ class CameraModel:
             return
         gu = np.exp(-0.5 * ((np.arange(u0, u1) - proj.u_px) / sigma) ** 2)
         gv = np.exp(-0.5 * ((np.arange(v0, v1) - proj.v_px) / sigma) ** 2)
-        img[v0:v1, u0:u1] += peak * np.outer(gv, gu)
+        win = img[v0:v1, u0:u1] + peak * np.outer(gv, gu)
+        img[v0:v1, u0:u1] = np.clip(np.rint(win), 0.0, 255.0)
