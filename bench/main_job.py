@@ -1,32 +1,19 @@
 #!/usr/bin/env python3
-"""`./dev land`: the main job.
+"""`./dev land`: the main job, one simulated landing on the moving rover.
 
-Until the end-to-end landing on the rover lands (issue 6), the main job is
-the paper's Section IV-A simulation: DOB controller and PID baseline on the
-rigid-body plant, writing Fig. 6-8 and the metrics table.
+Every node in its own process (rover_sim.landing_run, what
+`ros2 run rover_sim landing_run` starts): the rover at 2 m/s with the
+default wind (2 m/s mean, turbulence, gusts), the improved planner and the
+DOB controller. Prints the landing error and where the bag, the plots and
+the logs are. Any option of landing_run may be added, e.g.
+`./dev land --speed 4 --planner-mode paper --out out/paper_4mps`.
 """
 
 from __future__ import annotations
 
-import argparse
 import sys
-from pathlib import Path
 
-import dob_paper_sim
-
-
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--out", type=Path, default=Path("out/paper_sim"),
-                        help="folder for the report (default out/paper_sim)")
-    parser.add_argument("--seed", type=int, default=1)
-    args = parser.parse_args(argv)
-    print("Section IV-A: DOB vs PID on the rigid-body plant (eq. (28) disturbance, eq. (29) setpoints)")
-    code = dob_paper_sim.main(["--json", str(args.out / "dob_paper_sim.json"),
-                               "--figures", str(args.out), "--seed", str(args.seed)])
-    print(f"report: {args.out}/")
-    return code
-
+from rover_sim.landing_run import main
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(sys.argv[1:]))

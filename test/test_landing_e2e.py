@@ -1,0 +1,130 @@
+"""End-to-end landings with every node in its own process (rover_sim.landing_run).
+
+These are what a user runs before flying: the simulator in lockstep, the
+tracker, the planner (driven through its lifecycle services) and the DOB
+controller as separate processes, started as `ros2 run` starts them.
+"""
+
+from __future__ import annotations
+
+import os
+from collections import Counter
+
+import pytest
+
+from rover_sim.closed_loop import LandingScenario
+from rover_sim.landing_run import LandingRun
+from rover_sim.recorder import read_bag
+
+
+def _quiet(*args, **kwargs):
+    pass
+
+
+def _run(tmp_path, ros_domain_id, scn, record=False, hooks=()):
+    run = LandingRun(scn, tmp_path / "run", record=record, domain_id=ros_domain_id, log=_quiet)
+    run.hooks.extend(hooks)
+    return run, run.run()
+
+
+def _pids_gone(run) -> bool:
+    for proc in run.procs.values():
+        try:
+            os.killpg(proc.pid, 0)
+            return False
+        except ProcessLookupError:
+            continue
+    return True
+
+
+@pytest.fixture(scope="module")
+def landed(tmp_path_factory):
+    """One recorded landing on the rover at 2 m/s with the default wind, shared by the tests below."""
+    import random
+
+    tmp = tmp_path_factory.mktemp("landing")
+    domain = random.Random(os.getpid()).randint(201, 230)
+    scn = LandingScenario(rover_speed_mps=2.0, wind=True, seed=11, time_limit_s=60.0)
+    return _run(tmp, domain, scn, record=True)
+
+
+def test_lands_on_the_rover_at_2mps_with_wind_within_10cm(landed):
+    run, result = landed
+    assert result.outcome == "landed", result.as_dict()
+    assert result.success
+    assert result.row["surface"] == "platform"
+    assert result.row["planar_error_m"] < 0.10
+    assert not result.died
+    assert _pids_gone(run)  # every node and its children stopped
+
+
+def test_recording_reads_back_with_counts_and_types(landed):
+    _, result = landed
+    types, counts = {}, Counter()
+    for topic, ros_type, _t, _msg in read_bag(result.bag):
+        types[topic] = ros_type
+        counts[topic] += 1
+    sim_s = result.sim_time_s
+    assert types["/quad/odom"] == "nav_msgs/msg/Odometry"
+    assert types["/camera/image_raw"] == "sensor_msgs/msg/Image"
+    assert types["/quad/wrench_cmd"] == "geometry_msgs/msg/WrenchStamped"
+    assert types["/landing_planner/state"] == "std_msgs/msg/String"
+    # Rates of the topic table, over the recorded sim time (best-effort topics may lose a few).
+    assert counts["/quad/odom"] == pytest.approx(400 * sim_s, rel=0.1)
+    assert counts["/quad/wrench_cmd"] == pytest.approx(400 * sim_s, rel=0.1)
+    assert counts["/setpoint/attitude_altitude"] == pytest.approx(100 * sim_s, rel=0.15)
+    assert counts["/camera/image_raw"] == pytest.approx(50 * sim_s, rel=0.1)
+    assert counts["/landing_target/visible"] == pytest.approx(50 * sim_s, rel=0.15)
+    report = result.report_dir
+    for name in ("fig12_approach.png", "fig13_altitude.png", "fig14_control.png", "fig15_attitude.png"):
+        assert os.path.getsize(os.path.join(report, name)) > 10_000
+    table = open(os.path.join(report, "landing_table.md")).read()
+    assert f"{100 * result.row['planar_error_m']:.1f}" in table and "| yes |" in table
+
+
+def test_beacon_occluded_during_descent_climbs_searches_and_lands(tmp_path, ros_domain_id):
+    # Seed 2 starts its descent near t = 6 s; hide the beacon for 3 s from t = 8 s.
+    scn = LandingScenario(rover_speed_mps=2.0, seed=2, occlusion_s=(8.0, 3.0), time_limit_s=60.0)
+    run, result = _run(tmp_path, ros_domain_id, scn)
+    phases = [p[1] for p in result.phases]
+    assert "DESCEND" in phases and "SEARCH" in phases
+    first_search = phases.index("SEARCH")
+    assert "DESCEND" in phases[:first_search]
+    assert "VISION_APPROACH" in phases[first_search:]  # re-acquired
+    assert result.outcome == "landed" and phases[-1] == "DONE"
+    assert _pids_gone(run)
+
+
+def test_beacon_never_visible_falls_back_to_the_alternative_spot(tmp_path, ros_domain_id):
+    spot = (-8.0, 4.0)
+    scn = LandingScenario(rover_speed_mps=2.0, seed=3, beacon_visible=False, time_limit_s=120.0,
+                          extra={"landing_planner": {"fallback_mode": "alternative", "fallback_x_m": spot[0],
+                                                     "fallback_y_m": spot[1], "search_timeout_s": 4.0,
+                                                     "max_search_attempts": 2}})
+    run, result = _run(tmp_path, ros_domain_id, scn)
+    phases = [p[1] for p in result.phases]
+    assert "FALLBACK" in phases and phases[-1] == "DONE", phases
+    final = run.events[-1]
+    assert final["crash"] is None
+    td = final["touchdown"]
+    assert td["surface"] == "ground"
+    assert _pids_gone(run)
+
+
+def test_controller_killed_mid_flight_is_reported_and_everything_stops(tmp_path, ros_domain_id):
+    killed = {}
+
+    def kill_controller(run, sim_t_s):
+        if sim_t_s > 3.0 and not killed:
+            killed["t"] = sim_t_s
+            os.killpg(run.procs["dob_controller"].pid, 9)
+
+    scn = LandingScenario(rover_speed_mps=2.0, seed=4, time_limit_s=60.0)
+    run, result = _run(tmp_path, ros_domain_id, scn, hooks=[kill_controller])
+    assert killed
+    assert result.outcome == "node_died"
+    assert "dob_controller" in result.died
+    assert not result.success
+    # The simulator noticed the commands that never came.
+    assert result.lockstep_timeouts.get("wrench", 0) >= 1
+    assert _pids_gone(run)
