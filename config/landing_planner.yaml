@@ -13,7 +13,8 @@ landing_planner:
     target_accel_feedforward: true  # estimate the target's horizontal acceleration (turns), feed it forward
     target_accel_filter_tau_s: 0.3  # low-pass time constant of the target acceleration estimate (s)
     target_accel_max_mps2: 8.0  # limit of the target acceleration estimate (m/s^2)
-    target_prediction_accel_horizon_s: 0.5  # the prediction uses the acceleration for at most this long (s)
+    target_prediction_accel_horizon_s: 1.0  # the prediction uses the acceleration for at most this long (s)
+    ignore_blind_estimates: true  # ignore /landing_target/odom while /landing_target/visible is false
     range_min_m: 0.0  # range readings below this are rejected (m)
     range_max_m: 40.0  # range readings above this are rejected (m)
     horizontal_close_radius_m: 0.3  # horizontal-close radius: descent starts inside it (m)
@@ -31,10 +32,10 @@ landing_planner:
     approach_angles_deg: [30.0, 45.0, 60.0, 70.0, 75.0, 80.0]  # paper mode: approach angles alpha_1..alpha_N of eq. (26), N = list length (deg)
     step_reached_tolerance_m: 0.1  # paper mode: next step once |z - z_sp| is below this (m)
     step_distance_min_m: 0.1  # paper mode: floor of Delta d_i in eq. (26) (m)
-    descent_rate_max_mps: 1.0  # improved mode: descent rate at zero predicted miss (m/s)
-    descent_stop_error_m: 0.3  # improved mode: predicted touchdown miss at which the descent rate reaches 0 (m)
+    descent_rate_max_mps: 1.5  # improved mode: descent rate at zero predicted miss (m/s)
+    descent_stop_error_m: 0.5  # improved mode: predicted touchdown miss at which the descent rate reaches 0 (m)
     touchdown_lookahead_max_s: 1.0  # improved mode: cap of the time-to-touchdown used to predict the miss (s)
-    final_descent_rate_mps: 0.5  # descent rate of the final approach (m/s)
+    final_descent_rate_mps: 0.7  # descent rate of the final approach (m/s)
     setpoint_lead_max_m: 0.5  # the altitude setpoint never runs further than this below the vehicle (m)
     position_gain_per_s: 1.2  # horizontal position gain k_p: v_sp = v_ff + k_p e (1/s)
     velocity_gain_per_s: 3.0  # horizontal velocity gain k_v: a_sp = k_v (v_sp - v) (1/s)

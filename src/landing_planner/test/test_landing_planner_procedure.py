@@ -46,10 +46,10 @@ class Bench:
         if self.gps is not None and self.t - self._gps_t >= 0.2 - 1e-9:  # 5 Hz
             self._gps_t = self.t
             pl.update_gps(GpsFix(self.t, np.asarray(self.gps, dtype=float)))
+        flag = self.rel is not None if self.visible_flag is None else self.visible_flag
+        pl.update_visibility(self.t, flag)  # the tracker publishes the flag first, then the estimate
         if self.rel is not None and self.send_estimates:
             pl.update_target(TargetEstimate(self.t - 0.04, np.asarray(self.rel, float), self.v_rel))
-        flag = self.rel is not None if self.visible_flag is None else self.visible_flag
-        pl.update_visibility(self.t, flag)
 
     def tick(self, n=1):
         for _ in range(n):
@@ -438,3 +438,24 @@ def test_target_acceleration_is_estimated_and_used_in_the_prediction():
     expected = track.p_T_W_m[1] + track.v_T_W_mps[1] * dt + track.a_T_W_mps2[1] * (0.5 * dt - 0.125)
     assert track.position_at(3.0 + dt)[1] == pytest.approx(expected)
     assert track.velocity_at(3.0 + dt)[1] == pytest.approx(track.v_T_W_mps[1] + 0.5 * track.a_T_W_mps2[1])
+
+
+def test_blind_estimates_are_ignored_after_the_grace_time():
+    """While the tracker says not visible it dead-reckons; the planner keeps its own prediction."""
+    planner = LandingPlanner(PlannerParams())
+    q = quat_from_euler(0.0, 0.0, 0.0)
+    planner.update_vehicle(VehicleState(0.0, np.zeros(3), np.zeros(3), q, 0.0))
+    planner.update_visibility(0.0, True)
+    assert planner.update_target(TargetEstimate(0.0, np.array([1.0, 0.0, -2.0]), np.zeros(3)))
+    planner.update_visibility(0.02, False)
+    assert planner.update_target(TargetEstimate(0.02, np.array([1.1, 0.0, -2.0]), np.zeros(3)))  # grace
+    planner.update_visibility(0.08, False)
+    assert not planner.update_target(TargetEstimate(0.08, np.array([9.0, 0.0, -2.0]), np.zeros(3)))
+    assert planner._target.p_T_W_m[0] == pytest.approx(1.1)
+    planner.update_visibility(0.10, True)
+    assert planner.update_target(TargetEstimate(0.10, np.array([1.2, 0.0, -2.0]), np.zeros(3)))
+    keep = LandingPlanner(PlannerParams(ignore_blind_estimates=False))
+    keep.update_vehicle(VehicleState(0.0, np.zeros(3), np.zeros(3), q, 0.0))
+    keep.update_visibility(0.0, False)
+    keep.update_visibility(0.5, False)
+    assert keep.update_target(TargetEstimate(0.5, np.array([9.0, 0.0, -2.0]), np.zeros(3)))

@@ -111,12 +111,12 @@ def run(planner: LandingPlanner, cfg: SimConfig, rng: np.random.Generator | None
         frame = k % cfg.camera_period_steps == 0
         if rng is not None and cfg.dropout_probability > 0.0 and frame:
             seen = seen and rng.uniform() >= cfg.dropout_probability
+        if frame:  # like ir_beacon_tracker: the flag first, then the estimate when seen
+            planner.update_visibility(t, seen)
         if seen and frame:
             noise_p = rng.normal(0.0, cfg.noise_std_m, 3) if rng is not None else 0.0
             noise_v = rng.normal(0.0, cfg.noise_std_mps, 3) if rng is not None else 0.0
             planner.update_target(TargetEstimate(t_m, rel_m + noise_p, vrel_m + noise_v))
-        if frame:
-            planner.update_visibility(t, seen)
         step = planner.step(t)
         if step.changed:
             result.phases.append((t, step.phase))

@@ -40,7 +40,8 @@ class PlannerParams:
     target_accel_feedforward: bool = True
     target_accel_filter_tau_s: float = 0.3
     target_accel_max_mps2: float = 8.0
-    target_prediction_accel_horizon_s: float = 0.5
+    target_prediction_accel_horizon_s: float = 1.0
+    ignore_blind_estimates: bool = True
     range_min_m: float = 0.0
     range_max_m: float = 40.0
 
@@ -64,10 +65,10 @@ class PlannerParams:
     step_distance_min_m: float = 0.1  # floor of Delta d_i: eq. (26) never descends when aligned
 
     # Improved mode.
-    descent_rate_max_mps: float = 1.0  # PX4 MPC_Z_V_AUTO_DN
-    descent_stop_error_m: float = 0.3  # descent rate falls linearly to 0 at this miss distance
+    descent_rate_max_mps: float = 1.5  # PX4 MPC_Z_VEL_MAX_DN
+    descent_stop_error_m: float = 0.5  # descent rate falls linearly to 0 at this miss distance
     touchdown_lookahead_max_s: float = 1.0
-    final_descent_rate_mps: float = 0.5
+    final_descent_rate_mps: float = 0.7  # PX4 MPC_LAND_SPEED
     setpoint_lead_max_m: float = 0.5  # altitude setpoint never runs further below the vehicle
 
     # Horizontal position control.
@@ -210,6 +211,7 @@ DESCRIPTIONS = {
     "target_accel_filter_tau_s": "low-pass time constant of the target acceleration estimate (s)",
     "target_accel_max_mps2": "limit of the target acceleration estimate (m/s^2)",
     "target_prediction_accel_horizon_s": "the prediction uses the acceleration for at most this long (s)",
+    "ignore_blind_estimates": "ignore /landing_target/odom while /landing_target/visible is false",
     "range_min_m": "range readings below this are rejected (m)",
     "range_max_m": "range readings above this are rejected (m)",
     "horizontal_close_radius_m": "horizontal-close radius: descent starts inside it (m)",

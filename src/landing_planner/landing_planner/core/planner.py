@@ -51,6 +51,9 @@ from landing_planner.core.types import (
 
 HISTORY_S = 1.0  # odometry kept for latency compensation (the tracker is 20-60 ms late)
 GPS_VELOCITY_WINDOW_S = 1.5  # fixes used for the GPS velocity fit
+# An estimate is ignored once /landing_target/visible has said false this long: the flag and
+# the estimate of one image arrive in either order, so the first blind frame is not dropped.
+BLIND_GRACE_S = 0.05
 _NO_FLOOR_M = -math.inf
 
 
@@ -93,6 +96,7 @@ class LandingPlanner:
         self._gps: deque[GpsFix] = deque()
         self._target: _TargetTrack | None = None
         self._visible_flag: tuple[float, bool] | None = None
+        self._blind_since_t_s: float | None = None
         self.reset()
 
     # ----------------------------------------------------------------- inputs
@@ -142,11 +146,19 @@ class LandingPlanner:
         while self._gps and self._gps[0].t_s < fix.t_s - GPS_VELOCITY_WINDOW_S:
             self._gps.popleft()
 
-    def update_target(self, est: TargetEstimate) -> None:
+    def update_target(self, est: TargetEstimate) -> bool:
+        """Take a tracker estimate; returns False (ignored) while the tracker says not visible.
+
+        While the beacon is out of view the tracker keeps publishing its own dead-reckoned
+        estimate; the planner predicts from the last seen one instead (with the target's
+        acceleration), so a rover that turns during the blind final approach is followed.
+        """
         if not all_finite(est.t_s, est.p_rel_W_m, est.v_rel_W_mps):
             raise InputRejected("target_nan", "target estimate has NaN/inf")
         if not self._odom:
             raise InputRejected("target_without_odom", "target estimate before any odometry")
+        if self.params.ignore_blind_estimates and self._blind_for_s() >= BLIND_GRACE_S:
+            return False
         prev = self._target
         if prev is not None and est.t_s <= prev.t_s:
             raise InputRejected("target_out_of_order", "target estimate not newer than the previous one")
@@ -167,9 +179,20 @@ class LandingPlanner:
                 a_T = saturate_norm(a_T, p.target_accel_max_mps2)
         self._target = _TargetTrack(est.t_s, p_V + np.asarray(est.p_rel_W_m, dtype=float), v_T, a_T,
                                     p.target_prediction_accel_horizon_s)
+        return True
 
     def update_visibility(self, t_s: float, visible: bool) -> None:
+        if visible:
+            self._blind_since_t_s = None
+        elif self._blind_since_t_s is None:
+            self._blind_since_t_s = float(t_s)
         self._visible_flag = (float(t_s), bool(visible))
+
+    def _blind_for_s(self) -> float:
+        """How long /landing_target/visible has said false (0 when it says true or never came)."""
+        if self._blind_since_t_s is None or self._visible_flag is None:
+            return 0.0
+        return self._visible_flag[0] - self._blind_since_t_s
 
     # --------------------------------------------------------------- requests
     def request_start(self, t_s: float) -> tuple[bool, str]:
