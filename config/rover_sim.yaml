@@ -42,6 +42,7 @@ rover_sim:
     rover.turn_angle_max_deg: 60.0
     rover.turn_steering_deg: 4.0
     rover.max_steering_deg: 30.0
+    rover.turn_lateral_accel_max_mps2: 1.5
     rover.platform_length_m: 0.95
     rover.platform_width_m: 0.75
     rover.platform_height_m: 0.2

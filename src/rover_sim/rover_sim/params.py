@@ -103,6 +103,7 @@ DOCS = {
     "rover.turn_angle_max_deg": "largest heading change of a turn between legs",
     "rover.turn_steering_deg": "steering angle delta_r held during turns (radius L_r / tan(delta_r))",
     "rover.max_steering_deg": "steering limit (bounds rover.turn_steering_deg)",
+    "rover.turn_lateral_accel_max_mps2": "turns are widened so v^2 / R stays below this (m/s^2)",
     "rover.platform_length_m": "platform length along the heading (Table 4)",
     "rover.platform_width_m": "platform width (Table 4)",
     "rover.platform_height_m": "platform top height (Table 4)",

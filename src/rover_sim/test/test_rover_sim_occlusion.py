@@ -1,5 +1,7 @@
 """Beacon switches of the camera: off, or hidden for a time window."""
 
+import math
+
 import numpy as np
 import pytest
 from dob_controller.core.validation import ParameterError
@@ -30,3 +32,20 @@ def test_beacon_disabled_never_shows():
 def test_negative_occlusion_duration_is_refused():
     with pytest.raises(ParameterError, match="occlusion_duration_s"):
         CameraParams(occlusion_duration_s=-1.0)
+
+
+def test_fast_rover_turns_wider_to_bound_lateral_acceleration():
+    from rover_sim.core.rover import Rover, RoverParams
+
+    for speed, expect_radius_m in ((2.0, 0.25 / math.tan(math.radians(4.0))), (5.0, 25.0 / 1.5)):
+        params = RoverParams(speed_mps=speed, speed_variation_mps=0.0, leg_length_min_m=1.0,
+                             leg_length_max_m=1.0)
+        rover = Rover(params, np.random.default_rng(0))
+        radii = []
+        for _ in range(4000):
+            s = rover.step(0.0025)
+            if abs(s.steering_rad) > 0:
+                radii.append(params.wheelbase_m / math.tan(abs(s.steering_rad)))
+                lateral = s.speed_mps ** 2 / radii[-1]
+                assert lateral <= params.turn_lateral_accel_max_mps2 + 1e-9
+        assert radii and min(radii) == pytest.approx(expect_radius_m, rel=1e-6)

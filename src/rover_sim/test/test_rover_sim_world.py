@@ -32,7 +32,8 @@ def start_over_platform(sim, offset_fwd, offset_left, height):
 @pytest.mark.parametrize("turning", [False, True])
 def test_touchdown_on_moving_platform_is_scored_and_the_vehicle_rides_along(turning):
     rover = dict(speed_variation_mps=0.0, speed_mps=2.0, initial_heading_deg=25.0)
-    rover.update(dict(leg_length_min_m=0.5, leg_length_max_m=0.6, turn_steering_deg=10.0)
+    rover.update(dict(leg_length_min_m=0.5, leg_length_max_m=0.6, turn_steering_deg=10.0,
+                      turn_lateral_accel_max_mps2=10.0)
                  if turning else dict(straight_only=True))
     from rover_sim.core.rover import RoverParams
     sim = Simulation(SimParams(plant=PlantParams(linear_drag_per_s=0.0), rover=RoverParams(**rover)))

@@ -45,6 +45,9 @@ class RoverParams:
     turn_angle_max_deg: float = 60.0
     turn_steering_deg: float = 4.0  # steering angle while turning: radius L_r / tan(4 deg) = 3.6 m
     max_steering_deg: float = 30.0
+    # A driver turns wider when faster: the steering angle is reduced so the
+    # lateral acceleration v^2 / R stays below this (at 5 m/s: R >= 16.7 m).
+    turn_lateral_accel_max_mps2: float = 1.5
     platform_length_m: float = 0.95  # Table 4, along the rover's heading
     platform_width_m: float = 0.75
     platform_height_m: float = 0.2
@@ -69,6 +72,7 @@ class RoverParams:
         require_in_range("turn_angle_max_deg", self.turn_angle_max_deg, self.turn_angle_min_deg, 180.0)
         require_in_range("max_steering_deg", self.max_steering_deg, 0.0, 60.0)
         require_in_range("turn_steering_deg", self.turn_steering_deg, 0.1, self.max_steering_deg)
+        require_positive("turn_lateral_accel_max_mps2", self.turn_lateral_accel_max_mps2)
         for name in ("platform_offset_x_m", "initial_x_m", "initial_y_m", "initial_heading_deg"):
             require_finite(name, getattr(self, name))
 
@@ -122,6 +126,15 @@ class Rover:
             return math.inf
         return float(self._rng.uniform(p.leg_length_min_m, p.leg_length_max_m))
 
+    def _turn_steering_rad(self, speed_mps: float) -> float:
+        """turn_steering_deg, reduced so that v^2 tan(delta) / L_r <= turn_lateral_accel_max_mps2."""
+        p = self.params
+        steering = math.radians(p.turn_steering_deg)
+        if speed_mps > 0.0:
+            limit = math.atan(p.turn_lateral_accel_max_mps2 * p.wheelbase_m / speed_mps ** 2)
+            steering = min(steering, limit)
+        return steering
+
     def step(self, dt_s: float) -> RoverState:
         """Advance dt_s; a leg or turn that ends inside the step continues with the next one."""
         p, s = self.params, self.state
@@ -133,7 +146,7 @@ class Rover:
             if v <= 0.0:
                 break
             if self._turning:
-                steering = self._turn_sign * math.radians(p.turn_steering_deg)
+                steering = self._turn_sign * self._turn_steering_rad(v)
                 rate = v * math.tan(abs(steering)) / p.wheelbase_m
                 dt = min(left, self._remaining / rate)
                 x, y, th = arc_step(x, y, th, v, steering, p.wheelbase_m, dt)
@@ -150,7 +163,7 @@ class Rover:
                     self._turn_sign = 1.0 if self._rng.random() < 0.5 else -1.0
                     self._remaining = math.radians(float(self._rng.uniform(p.turn_angle_min_deg,
                                                                            p.turn_angle_max_deg)))
-                    steering = self._turn_sign * math.radians(p.turn_steering_deg)
+                    steering = self._turn_sign * self._turn_steering_rad(v)
             left -= dt
         t1 = s.t_s + dt_s
         v1 = self._speed(t1)
