@@ -172,6 +172,7 @@ class RoverSimNode(Node):
         self._last_events_wall = -math.inf
         self.finished = False
         self._wall_start: float | None = None
+        self._clock_sent_k = -1
         self._publish_events()
         if not self._lockstep:
             self._wall0 = self._wall_start = time.monotonic()
@@ -352,8 +353,9 @@ class RoverSimNode(Node):
     def lockstep_step(self, executor) -> None:
         if self._wall_start is None:
             self._wall_start = time.monotonic()
-        m_clock = self.sim.t_ns
-        self._pub_clock.publish(conv.clock_msg(m_clock))
+        if self._clock_sent_k != self.sim.k:
+            self._pub_clock.publish(conv.clock_msg(self.sim.t_ns))
+            self._clock_sent_k = self.sim.k
         m = self.sim.sense()
         for stamp in self._publish_camera(m.camera):
             self._wait(executor, "visible", stamp)
@@ -363,6 +365,10 @@ class RoverSimNode(Node):
         self._publish_slow(m)
         if odom_stamp is not None:  # the controller answers each odometry with its stamp
             self._wait(executor, "wrench", odom_stamp)
+        # /clock t_{k+1} goes out before integrating [t_k, t_{k+1}): nothing of step k+1 is
+        # observable yet, and the peers' handling of the clock overlaps our physics and sensing.
+        self._pub_clock.publish(conv.clock_msg(self.sim.t_ns + self._dt_ns))
+        self._clock_sent_k = self.sim.k + 1
         self._advance()
         self._publish_events(force=False)
 
