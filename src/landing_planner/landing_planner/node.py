@@ -140,25 +140,27 @@ class LandingPlannerNode(LifecycleNode):
         self.get_logger().warning(f"rejected input ({err.reason}, {self.rejected[err.reason]} so far): {err}",
                                   throttle_duration_sec=WARN_THROTTLE_S)
 
-    def _feed(self, update: str, convert, msg) -> None:
+    def _feed(self, update: str, convert, msg, kind: str) -> None:
         if self.planner is None:
             return
         try:
-            getattr(self.planner, update)(convert(msg))
+            item = convert(msg)
+            self.planner.check_age(kind, item.t_s, self._now_s())
+            getattr(self.planner, update)(item)
         except InputRejected as err:
             self._reject(err)
 
     def _on_odom(self, msg: Odometry) -> None:
-        self._feed("update_vehicle", conv.vehicle_from_odom, msg)
+        self._feed("update_vehicle", conv.vehicle_from_odom, msg, "odom")
 
     def _on_range(self, msg: Range) -> None:
-        self._feed("update_range", conv.range_from_msg, msg)
+        self._feed("update_range", conv.range_from_msg, msg, "range")
 
     def _on_gps(self, msg: PointStamped) -> None:
-        self._feed("update_gps", conv.gps_from_msg, msg)
+        self._feed("update_gps", conv.gps_from_msg, msg, "gps")
 
     def _on_target(self, msg: Odometry) -> None:
-        self._feed("update_target", conv.target_from_odom, msg)
+        self._feed("update_target", conv.target_from_odom, msg, "target")
 
     def _on_visible(self, msg: Bool) -> None:
         if self.planner is not None:

@@ -214,8 +214,8 @@ def test_nan_or_stale_target_never_produces_a_descent(start_node, peer, repo_roo
     batch = peer.wait_setpoints(150)
     assert min(s.pose.position.z for s in batch) >= 2.0 - 1e-9
     assert {s["phase"] for s in peer.states} <= {"IDLE", "START", "SEARCH"}
-    if bad == "nan":
-        assert peer.spin(peer.executor, lambda: "rejected input (target_nan" in proc.output(), TIMEOUT_S)
+    reason = "target_nan" if bad == "nan" else "target_stale"
+    assert peer.spin(peer.executor, lambda: f"rejected input ({reason}" in proc.output(), TIMEOUT_S)
     # The same geometry with a good estimate does descend (the check above can fail).
     peer.target, peer.target_nan = ([0.0, 0.0, -1.8], 0.04), False
     peer.wait_phase("DESCEND")

@@ -459,3 +459,19 @@ def test_blind_estimates_are_ignored_after_the_grace_time():
     keep.update_visibility(0.0, False)
     keep.update_visibility(0.5, False)
     assert keep.update_target(TargetEstimate(0.5, np.array([9.0, 0.0, -2.0]), np.zeros(3)))
+
+
+@pytest.mark.parametrize(("kind", "age_s", "reason"), [
+    ("odom", 0.05, None), ("odom", 0.15, "odom_stale"), ("range", 0.25, "range_stale"),
+    ("gps", 1.9, None), ("gps", 2.1, "gps_stale"), ("target", 0.29, None), ("target", 0.31, "target_stale"),
+    ("target", -0.1, None), ("target", -0.3, "target_future"), ("odom", -5.0, "odom_future"),
+])
+def test_inputs_are_checked_for_age_at_arrival(kind, age_s, reason):
+    planner = LandingPlanner(PlannerParams(odom_timeout_s=0.1, range_timeout_s=0.2, gps_timeout_s=2.0,
+                                           target_stale_s=0.3))
+    if reason is None:
+        planner.check_age(kind, 10.0 - age_s, 10.0)
+        return
+    with pytest.raises(InputRejected) as err:
+        planner.check_age(kind, 10.0 - age_s, 10.0)
+    assert err.value.reason == reason

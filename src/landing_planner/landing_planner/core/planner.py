@@ -54,6 +54,7 @@ GPS_VELOCITY_WINDOW_S = 1.5  # fixes used for the GPS velocity fit
 # An estimate is ignored once /landing_target/visible has said false this long: the flag and
 # the estimate of one image arrive in either order, so the first blind frame is not dropped.
 BLIND_GRACE_S = 0.05
+FUTURE_TOLERANCE_S = 0.2
 _NO_FLOOR_M = -math.inf
 
 
@@ -117,6 +118,23 @@ class LandingPlanner:
         self._paper: PaperSchedule | None = None
         self._touchdown_z_m: float | None = None
         self._integral_W_mps2 = np.zeros(2)
+
+    def check_age(self, kind: str, t_s: float, t_now_s: float) -> None:
+        """Reject an input stamped too long ago (or in the future) for its use, at arrival.
+
+        kind is 'odom', 'range', 'gps' or 'target'; the limits are odom_timeout_s,
+        range_timeout_s, gps_timeout_s and target_stale_s. A stamp more than
+        FUTURE_TOLERANCE_S ahead of now means unsynchronised clocks: it would look fresh forever.
+        """
+        p = self.params
+        max_age_s = {"odom": p.odom_timeout_s, "range": p.range_timeout_s, "gps": p.gps_timeout_s,
+                     "target": p.target_stale_s}[kind]
+        age_s = t_now_s - t_s
+        if age_s > max_age_s:
+            raise InputRejected(f"{kind}_stale", f"{kind} stamped {age_s:.3f} s ago (limit {max_age_s} s)")
+        if age_s < -FUTURE_TOLERANCE_S:
+            raise InputRejected(f"{kind}_future",
+                                f"{kind} stamped {-age_s:.3f} s in the future: clocks differ?")
 
     def update_vehicle(self, state: VehicleState) -> None:
         if not all_finite(state.t_s, state.p_W_m, state.v_W_mps, state.q_WB_xyzw, state.yaw_rad):
