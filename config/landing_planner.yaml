@@ -36,6 +36,7 @@ landing_planner:
     descent_stop_error_m: 0.5  # improved mode: predicted touchdown miss at which the descent rate reaches 0 (m)
     touchdown_lookahead_max_s: 1.0  # improved mode: cap of the time-to-touchdown used to predict the miss (s)
     final_descent_rate_mps: 0.7  # descent rate of the final approach (m/s)
+    edge_jump_m: 0.12  # final approach: a range rise of this much means the vehicle left the platform (m)
     setpoint_lead_max_m: 0.5  # the altitude setpoint never runs further than this below the vehicle (m)
     position_gain_per_s: 1.2  # horizontal position gain k_p: v_sp = v_ff + k_p e (1/s)
     velocity_gain_per_s: 3.0  # horizontal velocity gain k_v: a_sp = k_v (v_sp - v) (1/s)

@@ -475,3 +475,20 @@ def test_inputs_are_checked_for_age_at_arrival(kind, age_s, reason):
     with pytest.raises(InputRejected) as err:
         planner.check_age(kind, 10.0 - age_s, 10.0)
     assert err.value.reason == reason
+
+
+def test_final_approach_goes_around_when_the_lidar_crosses_the_platform_edge():
+    b = descend_bench(edge_jump_m=0.12, search_altitude_m=4.0)
+    b.p = np.array([0.0, 0.0, PLATFORM_M + 0.25])
+    b.rel = [0.0, 0.0, -0.25]
+    b.until(Phase.FINAL_APPROACH, 0.1)
+    b.rel = None
+    for i in range(50):  # lidar noise and a slow descent: no go-around
+        b.range_override = 0.20 - 0.001 * i + 0.03 * (-1) ** i
+        b.tick()
+    assert b.phase is Phase.FINAL_APPROACH
+    b.range_override = 0.15 + PLATFORM_M  # the beam now hits the ground beside the platform
+    b.tick()
+    assert (b.phase, b.planner.attempt) == (Phase.SEARCH, 1)
+    assert "slid off the platform edge" in b.last.reason
+    assert b.z_sp == pytest.approx(4.0)

@@ -41,6 +41,9 @@ TABLE = [
     (P.FINAL_APPROACH, 0, dict(target_lost=True), P.FINAL_APPROACH, 0, ""),
     (P.FINAL_APPROACH, 0, dict(target_visible=True), P.FINAL_APPROACH, 0, ""),
     (P.FINAL_APPROACH, 0, dict(landed=True), P.LANDED, 0, "touchdown"),
+    (P.FINAL_APPROACH, 0, dict(off_platform=True), P.SEARCH, 1, "slid off the platform edge"),
+    (P.FINAL_APPROACH, 3, dict(off_platform=True), P.FALLBACK, 3, "fallback"),
+    (P.FINAL_APPROACH, 0, dict(off_platform=True, landed=True), P.LANDED, 0, "touchdown"),
     # Step 7/8: search, time out, attempts, fallback.
     (P.SEARCH, 1, dict(target_lost=True), P.SEARCH, 1, ""),
     (P.SEARCH, 1, dict(target_visible=True), P.VISION_APPROACH, 1, "found during search"),

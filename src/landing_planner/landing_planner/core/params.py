@@ -69,6 +69,7 @@ class PlannerParams:
     descent_stop_error_m: float = 0.5  # descent rate falls linearly to 0 at this miss distance
     touchdown_lookahead_max_s: float = 1.0
     final_descent_rate_mps: float = 0.7  # PX4 MPC_LAND_SPEED
+    edge_jump_m: float = 0.12  # 0 = off; the platform is 0.2 m high, the lidar noise 0.02 m
     setpoint_lead_max_m: float = 0.5  # altitude setpoint never runs further below the vehicle
 
     # Horizontal position control.
@@ -125,7 +126,7 @@ class PlannerParams:
             require_positive(name, getattr(self, name))
         for name in ("range_min_m", "horizontal_close_hold_s", "target_velocity_filter_tau_s",
                      "velocity_integral_gain_per_s2", "touchdown_lookahead_max_s", "heading_min_speed_mps",
-                     "done_delay_s", "target_prediction_accel_horizon_s"):
+                     "done_delay_s", "target_prediction_accel_horizon_s", "edge_jump_m"):
             require_non_negative(name, getattr(self, name))
         for name in ("fallback_x_m", "fallback_y_m"):
             require_finite(name, getattr(self, name))
@@ -233,6 +234,7 @@ DESCRIPTIONS = {
     "descent_stop_error_m": "improved mode: predicted touchdown miss at which the descent rate reaches 0 (m)",
     "touchdown_lookahead_max_s": "improved mode: cap of the time-to-touchdown used to predict the miss (s)",
     "final_descent_rate_mps": "descent rate of the final approach (m/s)",
+    "edge_jump_m": "final approach: a range rise of this much means the vehicle left the platform (m)",
     "setpoint_lead_max_m": "the altitude setpoint never runs further than this below the vehicle (m)",
     "position_gain_per_s": "horizontal position gain k_p: v_sp = v_ff + k_p e (1/s)",
     "velocity_gain_per_s": "horizontal velocity gain k_v: a_sp = k_v (v_sp - v) (1/s)",

@@ -7,7 +7,7 @@ Paper step -> phase:
 3 vision-based horizontal approach        VISION_APPROACH
 4 descend over the landing target         DESCEND
 5/6 target lost: vertically close?        DESCEND -> FINAL_APPROACH or SEARCH
-6 final approach of the target surface    FINAL_APPROACH
+6 final approach of the target surface    FINAL_APPROACH (-> SEARCH when the lidar sees the edge)
 7 attempts left? climb and search         SEARCH (attempt + 1) or FALLBACK
 8 visible -> step 3, else land here       FALLBACK
 9 fully landed?                           LANDED
@@ -60,6 +60,7 @@ class Conditions:
     search_timed_out: bool = False
     landed: bool = False
     landed_settled: bool = False  # done_delay_s spent in LANDED
+    off_platform: bool = False  # the lidar range jumped up by the platform height: beside it
 
 
 @dataclass(frozen=True)
@@ -127,9 +128,12 @@ def transition(phase: Phase, attempt: int, c: Conditions, max_attempts: int) -> 
         return _stay(phase, attempt)
 
     if phase is Phase.FINAL_APPROACH:
-        # Committed: below the final-approach height the camera loses the beacon anyway.
+        # Committed to the target (the camera is blind this low), except when the lidar shows
+        # the vehicle has slid off the platform's edge: go around rather than land beside it.
         if c.landed:
             return _go(Phase.LANDED, attempt, "touchdown detected")
+        if c.off_platform:
+            return _search_or_fallback(attempt, max_attempts, "slid off the platform edge")
         return _stay(phase, attempt)
 
     if phase is Phase.SEARCH:

@@ -55,6 +55,7 @@ GPS_VELOCITY_WINDOW_S = 1.5  # fixes used for the GPS velocity fit
 # the estimate of one image arrive in either order, so the first blind frame is not dropped.
 BLIND_GRACE_S = 0.05
 FUTURE_TOLERANCE_S = 0.2
+EDGE_WINDOW_S = 0.3  # the lidar history the platform-edge test looks back over
 _NO_FLOOR_M = -math.inf
 
 
@@ -376,7 +377,21 @@ class LandingPlanner:
             search_timed_out=self.phase is Phase.SEARCH and in_phase_s >= p.search_timeout_s,
             landed=landing and self._update_landed(t_s, vehicle),
             landed_settled=self.phase is Phase.LANDED and in_phase_s >= p.done_delay_s,
+            off_platform=self.phase is Phase.FINAL_APPROACH and self._range_jumped_up(t_s),
         )
+
+    def _range_jumped_up(self, t_s: float) -> bool:
+        """The fresh range is edge_jump_m above the lowest range of the last EDGE_WINDOW_S.
+
+        Descending over the platform the range only falls; crossing its edge it rises by the
+        platform height (0.2 m, Fig. 13c seen from the other side).
+        """
+        p = self.params
+        rng = self._fresh_range_m(t_s)
+        if rng is None or p.edge_jump_m <= 0.0:
+            return False
+        window = [r.range_m for r in self._ranges if t_s - EDGE_WINDOW_S <= r.t_s]
+        return bool(window) and rng - min(window) >= p.edge_jump_m
 
     def _enter(self, tr: Transition, t_s: float, vehicle: VehicleState) -> None:
         """Apply a transition: per-phase state that starts when a phase is (re-)entered."""
