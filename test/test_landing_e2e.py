@@ -11,7 +11,6 @@ import os
 from collections import Counter
 
 import pytest
-
 from rover_sim.closed_loop import LandingScenario
 from rover_sim.landing_run import LandingRun
 from rover_sim.recorder import read_bag

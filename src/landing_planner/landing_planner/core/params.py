@@ -52,6 +52,9 @@ class PlannerParams:
     final_approach_height_m: float = 0.3
     search_altitude_m: float = 4.0
     search_timeout_s: float = 10.0
+    gps_arrival_radius_m: float = 3.0  # GPS approach: this close to the GPS position ...
+    gps_arrival_timeout_s: float = 5.0  # ... this long without seeing the target -> search
+    takeoff_height_m: float = 1.5  # START from below this height: climb vertically first
     max_search_attempts: int = 3
     fallback_mode: str = "current_position"
     fallback_x_m: float = 0.0
@@ -114,6 +117,7 @@ class PlannerParams:
         for name in ("rate_hz", "odom_timeout_s", "range_timeout_s", "gps_timeout_s", "target_stale_s",
                      "target_lost_timeout_s", "range_max_m", "horizontal_close_radius_m",
                      "final_approach_height_m", "search_altitude_m", "search_timeout_s",
+                     "gps_arrival_radius_m", "gps_arrival_timeout_s", "takeoff_height_m",
                      "fallback_radius_m", "fallback_descent_rate_mps", "step_reached_tolerance_m",
                      "step_distance_min_m",
                      "descent_rate_max_mps", "descent_stop_error_m", "final_descent_rate_mps",
@@ -221,6 +225,9 @@ DESCRIPTIONS = {
     "final_approach_height_m": "height above the surface below which the final approach starts (m)",
     "search_altitude_m": "map z to climb to when searching for the target, and after an abort (m)",
     "search_timeout_s": "one search attempt lasts at most this long (s)",
+    "gps_arrival_radius_m": "GPS approach: within this distance of the GPS position ... (m)",
+    "gps_arrival_timeout_s": "... this long without seeing the target: search (s)",
+    "takeoff_height_m": "START below this height above the surface: climb vertically first (m)",
     "max_search_attempts": "searches before the fallback landing (0 = fallback at once)",
     "fallback_mode": "fallback spot: 'current_position' or 'alternative' (fallback_x_m, fallback_y_m)",
     "fallback_x_m": "alternative landing spot, map x (m)",

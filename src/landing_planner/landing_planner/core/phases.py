@@ -61,6 +61,8 @@ class Conditions:
     landed: bool = False
     landed_settled: bool = False  # done_delay_s spent in LANDED
     off_platform: bool = False  # the lidar range jumped up by the platform height: beside it
+    below_takeoff_height: bool = False  # START on (or near) the ground: climb before approaching
+    gps_arrived_blind: bool = False  # gps_arrival_timeout_s near the GPS position, target unseen
 
 
 @dataclass(frozen=True)
@@ -94,6 +96,8 @@ def transition(phase: Phase, attempt: int, c: Conditions, max_attempts: int) -> 
         return _go(Phase.START, 0, "start requested") if c.start_requested else _stay(phase, attempt)
 
     if phase is Phase.START:
+        if c.below_takeoff_height:
+            return _stay(phase, attempt)  # climbing vertically; nothing horizontal near the ground
         if c.target_visible:
             return _go(Phase.VISION_APPROACH, attempt, "target visible at start")
         if c.gps_fresh:
@@ -105,6 +109,8 @@ def transition(phase: Phase, attempt: int, c: Conditions, max_attempts: int) -> 
             return _go(Phase.VISION_APPROACH, attempt, "target found during GPS approach")
         if not c.gps_fresh:
             return _search_or_fallback(attempt, max_attempts, "GPS fix lost during GPS approach")
+        if c.gps_arrived_blind:
+            return _search_or_fallback(attempt, max_attempts, "GPS position reached, target not seen")
         return _stay(phase, attempt)
 
     if phase is Phase.VISION_APPROACH:

@@ -119,6 +119,7 @@ class LandingPlanner:
         self._paper: PaperSchedule | None = None
         self._touchdown_z_m: float | None = None
         self._integral_W_mps2 = np.zeros(2)
+        self._gps_near_since_t_s: float | None = None
 
     def check_age(self, kind: str, t_s: float, t_now_s: float) -> None:
         """Reject an input stamped too long ago (or in the future) for its use, at arrival.
@@ -368,6 +369,13 @@ class LandingPlanner:
         in_phase_s = t_s - self._phase_t_s
         landing = self.phase in (Phase.DESCEND, Phase.FINAL_APPROACH, Phase.FALLBACK)
         gps_pos, _ = self._gps_estimate(t_s)
+        near_gps = (self.phase is Phase.GPS_APPROACH and gps_pos is not None
+                    and float(np.linalg.norm(gps_pos[:2] - vehicle.p_W_m[:2])) <= p.gps_arrival_radius_m)
+        if not near_gps:
+            self._gps_near_since_t_s = None
+        elif self._gps_near_since_t_s is None:
+            self._gps_near_since_t_s = t_s
+        range_m = self._fresh_range_m(t_s)
         return Conditions(
             target_visible=visible,
             target_lost=lost,
@@ -378,6 +386,10 @@ class LandingPlanner:
             landed=landing and self._update_landed(t_s, vehicle),
             landed_settled=self.phase is Phase.LANDED and in_phase_s >= p.done_delay_s,
             off_platform=self.phase is Phase.FINAL_APPROACH and self._range_jumped_up(t_s),
+            below_takeoff_height=(self.phase is Phase.START and range_m is not None
+                                  and range_m < p.takeoff_height_m),
+            gps_arrived_blind=(self._gps_near_since_t_s is not None
+                               and t_s - self._gps_near_since_t_s >= p.gps_arrival_timeout_s),
         )
 
     def _range_jumped_up(self, t_s: float) -> bool:
@@ -449,6 +461,14 @@ class LandingPlanner:
                 aim = gps_pos
                 v_ff = gps_vel if p.target_velocity_feedforward else np.zeros(3)
 
+        range_m = self._fresh_range_m(t_s)
+        if phase is Phase.IDLE and range_m is not None and range_m <= p.landed_range_max_m:
+            # Standing on a surface, no landing asked for: motors idle (as after touchdown).
+            return Setpoint(t_s, z_now - p.landed_push_down_m, 0.0, 0.0, self._yaw_sp_rad, p_V[:2].copy())
+        if phase is Phase.START:
+            # Take-off: straight up to takeoff_height_m (+0.5 m) before anything horizontal.
+            surface_z = z_now - range_m if range_m is not None else z_now
+            self._z_sp_m = max(self._z_sp_m, surface_z + p.takeoff_height_m + 0.5)
         if phase is Phase.SEARCH:
             self._z_sp_m = p.search_altitude_m
         elif phase is Phase.DESCEND and visible:
