@@ -203,6 +203,9 @@ class InProcessLanding:
             m = sim.sense()
             t = m.stamp_ns * 1e-9
             est = m.estimate
+            if est is None:  # a state estimate with latency: nothing yet, motors idle
+                sim.step(np.zeros(4))
+                continue
             yaw = float(euler_from_quat(est.q_WB_xyzw)[2])
             self._feed(planner.update_vehicle, VehicleState(t, est.p_W_m, est.v_W_mps, est.q_WB_xyzw, yaw))
             _, results = self.tracker.add_odom(

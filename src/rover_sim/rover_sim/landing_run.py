@@ -112,6 +112,9 @@ class LandingRun:
         if node == "rover_sim":
             overrides["mode"] = "lockstep"
             overrides["duration_s"] = float(self.scn.time_limit_s)
+            # Do not step before the planner and the tracker are there too: a vehicle
+            # started in the air falls while nobody commands it.
+            overrides["lockstep_wait_for"] = ["wrench", "setpoint", "visible"]
         args = ["--ros-args", "--params-file", str(params_file(node))]
         for name, value in overrides.items():
             args += ["-p", f"{name}:={ros_arg(value)}"]
