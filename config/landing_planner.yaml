@@ -14,7 +14,7 @@ landing_planner:
     target_accel_filter_tau_s: 0.3  # low-pass time constant of the target acceleration estimate (s)
     target_accel_max_mps2: 8.0  # limit of the target acceleration estimate (m/s^2)
     target_prediction_accel_horizon_s: 1.0  # the prediction uses the acceleration for at most this long (s)
-    ignore_blind_estimates: true  # ignore /landing_target/odom while /landing_target/visible is false
+    ignore_blind_estimates: false  # ignore /landing_target/odom while /landing_target/visible is false
     range_min_m: 0.0  # range readings below this are rejected (m)
     range_max_m: 40.0  # range readings above this are rejected (m)
     horizontal_close_radius_m: 0.3  # horizontal-close radius: descent starts inside it (m)
@@ -38,11 +38,11 @@ landing_planner:
     descent_rate_max_mps: 1.5  # improved mode: descent rate at zero predicted miss (m/s)
     descent_stop_error_m: 0.5  # improved mode: predicted touchdown miss at which the descent rate reaches 0 (m)
     touchdown_lookahead_max_s: 1.0  # improved mode: cap of the time-to-touchdown used to predict the miss (s)
-    final_descent_rate_mps: 0.7  # descent rate of the final approach (m/s)
+    final_descent_rate_mps: 1.0  # descent rate of the final approach (m/s)
     edge_jump_m: 0.12  # final approach: a range rise of this much means the vehicle left the platform (m)
     setpoint_lead_max_m: 0.5  # the altitude setpoint never runs further than this below the vehicle (m)
-    position_gain_per_s: 1.2  # horizontal position gain k_p: v_sp = v_ff + k_p e (1/s)
-    velocity_gain_per_s: 3.0  # horizontal velocity gain k_v: a_sp = k_v (v_sp - v) (1/s)
+    position_gain_per_s: 2.5  # horizontal position gain k_p: v_sp = v_ff + k_p e (1/s)
+    velocity_gain_per_s: 6.0  # horizontal velocity gain k_v: a_sp = k_v (v_sp - v) (1/s)
     velocity_integral_gain_per_s2: 1.0  # horizontal velocity-loop integral gain k_i, 0 = off (1/s^2)
     velocity_integral_max_mps2: 2.0  # limit of the velocity-loop integral (m/s^2)
     velocity_integral_zone_m: 0.5  # the integral only runs within this distance of the aim point (m)

@@ -67,8 +67,11 @@ def test_velocity_filter_keeps_noisy_velocity_from_blocking_the_descent():
 def test_target_acceleration_feedforward_lands_on_a_turning_rover():
     """Rover at 2 m/s turning at 0.5 rad/s (1 m/s^2 lateral) after 2 s."""
     turning = SimConfig(rover_speed_mps=2.0, rover_turn_rate_radps=0.5, rover_turn_after_s=2.0, **NOISY)
-    with_ff = run(LandingPlanner(PlannerParams()), turning, np.random.default_rng(0))
+    # The softer position loop of the first tuning, where the lag in a turn is a/(k_p k_v) = 0.28 m:
+    # the stiffer defaults hide most of what the feedforward removes.
+    soft = dict(position_gain_per_s=1.2, velocity_gain_per_s=3.0)
+    with_ff = run(LandingPlanner(PlannerParams(**soft)), turning, np.random.default_rng(0))
     assert with_ff.on_platform and with_ff.touchdown_error_m < 0.25
-    without = run(LandingPlanner(PlannerParams(target_accel_feedforward=False)), turning,
+    without = run(LandingPlanner(PlannerParams(target_accel_feedforward=False, **soft)), turning,
                   np.random.default_rng(0))
     assert without.touchdown_error_m is None or without.touchdown_error_m > 0.3  # lags in the turn

@@ -441,8 +441,8 @@ def test_target_acceleration_is_estimated_and_used_in_the_prediction():
 
 
 def test_blind_estimates_are_ignored_after_the_grace_time():
-    """While the tracker says not visible it dead-reckons; the planner keeps its own prediction."""
-    planner = LandingPlanner(PlannerParams())
+    """ignore_blind_estimates: the planner keeps its own prediction while the tracker dead-reckons."""
+    planner = LandingPlanner(PlannerParams(ignore_blind_estimates=True))
     q = quat_from_euler(0.0, 0.0, 0.0)
     planner.update_vehicle(VehicleState(0.0, np.zeros(3), np.zeros(3), q, 0.0))
     planner.update_visibility(0.0, True)

@@ -41,7 +41,7 @@ class PlannerParams:
     target_accel_filter_tau_s: float = 0.3
     target_accel_max_mps2: float = 8.0
     target_prediction_accel_horizon_s: float = 1.0
-    ignore_blind_estimates: bool = True
+    ignore_blind_estimates: bool = False  # campaign: the tracker's dead reckoning beats ours
     range_min_m: float = 0.0
     range_max_m: float = 40.0
 
@@ -71,13 +71,13 @@ class PlannerParams:
     descent_rate_max_mps: float = 1.5  # PX4 MPC_Z_VEL_MAX_DN
     descent_stop_error_m: float = 0.5  # descent rate falls linearly to 0 at this miss distance
     touchdown_lookahead_max_s: float = 1.0
-    final_descent_rate_mps: float = 0.7  # PX4 MPC_LAND_SPEED
+    final_descent_rate_mps: float = 1.0  # short blind phase (PX4 MPC_LAND_SPEED is 0.7)
     edge_jump_m: float = 0.12  # 0 = off; the platform is 0.2 m high, the lidar noise 0.02 m
     setpoint_lead_max_m: float = 0.5  # altitude setpoint never runs further below the vehicle
 
     # Horizontal position control.
-    position_gain_per_s: float = 1.2
-    velocity_gain_per_s: float = 3.0
+    position_gain_per_s: float = 2.5  # campaign sweep, see README
+    velocity_gain_per_s: float = 6.0
     velocity_integral_gain_per_s2: float = 1.0
     velocity_integral_max_mps2: float = 2.0
     velocity_integral_zone_m: float = 0.5
