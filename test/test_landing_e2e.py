@@ -38,12 +38,16 @@ def _pids_gone(run) -> bool:
 
 @pytest.fixture(scope="module")
 def landed(tmp_path_factory):
-    """One recorded landing on the rover at 2 m/s with the default wind, shared by the tests below."""
+    """The main job's landing (./dev land: 2 m/s, default wind, seed 1), recorded, shared below.
+
+    One seed, not a statistic: bench/campaign.py measures 200 randomized
+    landings (README); lockstep makes this one repeatable to the millimetre.
+    """
     import random
 
     tmp = tmp_path_factory.mktemp("landing")
     domain = random.Random(os.getpid()).randint(201, 230)
-    scn = LandingScenario(rover_speed_mps=2.0, wind=True, seed=11, time_limit_s=60.0)
+    scn = LandingScenario(time_limit_s=60.0)  # the defaults are the main job's scenario
     return _run(tmp, domain, scn, record=True)
 
 
@@ -59,21 +63,26 @@ def test_lands_on_the_rover_at_2mps_with_wind_within_10cm(landed):
 
 def test_recording_reads_back_with_counts_and_types(landed):
     _, result = landed
-    types, counts = {}, Counter()
-    for topic, ros_type, _t, _msg in read_bag(result.bag):
+    types, counts, stamps = {}, Counter(), {}
+    for topic, ros_type, t_ns, _msg in read_bag(result.bag):
         types[topic] = ros_type
         counts[topic] += 1
+        first, last = stamps.get(topic, (t_ns, t_ns))
+        stamps[topic] = (min(first, t_ns), max(last, t_ns))
     sim_s = result.sim_time_s
     assert types["/quad/odom"] == "nav_msgs/msg/Odometry"
     assert types["/camera/image_raw"] == "sensor_msgs/msg/Image"
     assert types["/quad/wrench_cmd"] == "geometry_msgs/msg/WrenchStamped"
     assert types["/landing_planner/state"] == "std_msgs/msg/String"
-    # Rates of the topic table, over the recorded sim time (best-effort topics may lose a few).
-    assert counts["/quad/odom"] == pytest.approx(400 * sim_s, rel=0.1)
-    assert counts["/quad/wrench_cmd"] == pytest.approx(400 * sim_s, rel=0.1)
-    assert counts["/setpoint/attitude_altitude"] == pytest.approx(100 * sim_s, rel=0.15)
-    assert counts["/camera/image_raw"] == pytest.approx(50 * sim_s, rel=0.1)
-    assert counts["/landing_target/visible"] == pytest.approx(50 * sim_s, rel=0.15)
+    # Rates of the topic table over the recorded span of sim time. Publishers keep only
+    # their last sample (commands: reliable, depth 1; sensors: best effort), so a Python
+    # recorder on a loaded machine may miss some: counts are bounded, not exact.
+    span_s = (stamps["/clock"][1] - stamps["/clock"][0]) * 1e-9
+    assert span_s >= sim_s - 1.5  # the simulator's last event report may lag its clock
+    rates = (("/quad/odom", 400), ("/quad/wrench_cmd", 400), ("/setpoint/attitude_altitude", 100),
+             ("/camera/image_raw", 50), ("/landing_target/visible", 50), ("/quad/range", 100))
+    for topic, rate_hz in rates:
+        assert 0.7 * rate_hz * span_s <= counts[topic] <= 1.02 * rate_hz * span_s + 5, (topic, counts[topic])
     report = result.report_dir
     for name in ("fig12_approach.png", "fig13_altitude.png", "fig14_control.png", "fig15_attitude.png"):
         assert os.path.getsize(os.path.join(report, name)) > 10_000

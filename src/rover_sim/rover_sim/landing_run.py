@@ -248,7 +248,7 @@ class LandingRun:
         last_phase = None
         deadline = time.monotonic() + self.wall_limit_s
         while True:
-            self._executor.spin_once(timeout_sec=0.02)
+            self._spin_batch()
             for hook in self.hooks:
                 hook(self, self._sim_t_s)
             if self.states and self.states[-1]["phase"] != last_phase:
@@ -283,10 +283,17 @@ class LandingRun:
                 self.log(f"landing_run: wall-clock guard {self.wall_limit_s:.0f} s reached", file=sys.stderr)
                 return RunResult("time_limit", False)
 
+    def _spin_batch(self, max_callbacks: int = 500) -> None:
+        """Wait up to 20 ms for work, then run what is ready (spin_once runs one callback):
+        the recorder sees ~2,000 messages per second of sim time."""
+        self._executor.spin_once(timeout_sec=0.02)
+        for _ in range(max_callbacks):
+            self._executor.spin_once(timeout_sec=0.0)
+
     def _spin_briefly(self, seconds: float) -> None:
         end = time.monotonic() + seconds
         while time.monotonic() < end:
-            self._executor.spin_once(timeout_sec=0.02)
+            self._spin_batch()
 
     def _on_clock(self, msg) -> None:
         self._sim_t_s = msg.clock.sec + msg.clock.nanosec * 1e-9
