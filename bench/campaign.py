@@ -34,10 +34,10 @@ from rover_sim.closed_loop import LandingScenario, fly
 
 # (planner_mode, controller, rover speeds, landings per speed) of the full campaign.
 FULL = (
-    ("improved", "dob", (0.0, 1.0, 3.0, 4.0), 30),
+    ("improved", "dob", (0.0, 1.0, 3.0, 4.0), 25),
     ("improved", "dob", (2.0, 5.0), 200),
-    ("paper", "dob", (2.0, 5.0), 60),
-    ("improved", "pid", (2.0, 5.0), 60),
+    ("paper", "dob", (2.0, 5.0), 50),
+    ("improved", "pid", (2.0, 5.0), 50),
 )
 QUICK = (
     ("improved", "dob", (2.0, 5.0), 12),

@@ -487,8 +487,15 @@ def test_final_approach_goes_around_when_the_lidar_crosses_the_platform_edge():
         b.range_override = 0.20 - 0.001 * i + 0.03 * (-1) ** i
         b.tick()
     assert b.phase is Phase.FINAL_APPROACH
-    b.range_override = 0.15 + PLATFORM_M  # the beam now hits the ground beside the platform
+    b.range_override = 0.50  # one outlier reading: no go-around
     b.tick()
+    b.range_override = 0.15
+    b.tick()
+    assert b.phase is Phase.FINAL_APPROACH
+    b.range_override = 0.15 + PLATFORM_M  # the beam now hits the ground beside the platform ...
+    b.tick(2)
+    assert b.phase is Phase.FINAL_APPROACH
+    b.tick()  # ... and keeps hitting it: three readings (30 ms)
     assert (b.phase, b.planner.attempt) == (Phase.SEARCH, 1)
     assert "slid off the platform edge" in b.last.reason
     assert b.z_sp == pytest.approx(4.0)

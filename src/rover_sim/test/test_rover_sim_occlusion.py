@@ -49,3 +49,15 @@ def test_fast_rover_turns_wider_to_bound_lateral_acceleration():
                 lateral = s.speed_mps ** 2 / radii[-1]
                 assert lateral <= params.turn_lateral_accel_max_mps2 + 1e-9
         assert radii and min(radii) == pytest.approx(expect_radius_m, rel=1e-6)
+
+
+def test_lidar_on_the_platform_top_reads_zero_not_the_ground():
+    from rover_sim.core.sensors import lidar_true_range_m
+
+    def surface(p):
+        return 0.2 if abs(p[0]) < 0.475 and abs(p[1]) < 0.375 else 0.0
+
+    level = np.array([0.0, 0.0, 0.0, 1.0])
+    for z in (0.2, 0.2 - 1e-12, 0.2 + 1e-12):  # resting on the top, up to rounding
+        assert lidar_true_range_m(np.array([0.05, 0.0, z]), level, surface, (0.2,)) < 1e-6
+    assert lidar_true_range_m(np.array([1.0, 0.0, 0.2]), level, surface, (0.2,)) == pytest.approx(0.2)

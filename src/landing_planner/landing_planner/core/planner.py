@@ -56,6 +56,7 @@ GPS_VELOCITY_WINDOW_S = 1.5  # fixes used for the GPS velocity fit
 BLIND_GRACE_S = 0.05
 FUTURE_TOLERANCE_S = 0.2
 EDGE_WINDOW_S = 0.3  # the lidar history the platform-edge test looks back over
+EDGE_CONFIRM_SAMPLES = 3  # the rise must hold this many readings (30 ms at 100 Hz): no single outlier
 _NO_FLOOR_M = -math.inf
 
 
@@ -403,7 +404,11 @@ class LandingPlanner:
         if rng is None or p.edge_jump_m <= 0.0:
             return False
         window = [r.range_m for r in self._ranges if t_s - EDGE_WINDOW_S <= r.t_s]
-        return bool(window) and rng - min(window) >= p.edge_jump_m
+        if len(window) <= EDGE_CONFIRM_SAMPLES:
+            return False
+        before, recent = window[:-EDGE_CONFIRM_SAMPLES], window[-EDGE_CONFIRM_SAMPLES:]
+        # A single lidar outlier (or the vehicle rocking on its gear at touchdown) is not an edge.
+        return min(recent) - min(before) >= p.edge_jump_m
 
     def _enter(self, tr: Transition, t_s: float, vehicle: VehicleState) -> None:
         """Apply a transition: per-phase state that starts when a phase is (re-)entered."""

@@ -181,8 +181,10 @@ def lidar_true_range_m(p_W_m: np.ndarray, q_WB_xyzw: np.ndarray, surface_height_
     if d[2] >= -1e-9:
         return math.inf
     for height in sorted(raised_heights_m, reverse=True):
-        if 0.0 < height <= p_W_m[2]:
-            t = (p_W_m[2] - height) / -d[2]
+        # 1 mm of slack: a vehicle resting on the top sits at its height up to rounding,
+        # and must not see the ground 0.2 m below through it.
+        if 0.0 < height <= p_W_m[2] + 1e-3:
+            t = max(0.0, (p_W_m[2] - height) / -d[2])
             if surface_height_fn(p_W_m + d * t) >= height - 1e-9:
                 return float(t)
     return float(max(p_W_m[2], 0.0) / -d[2])

@@ -208,8 +208,12 @@ class Simulation:
 
     @property
     def landing(self) -> Touchdown | None:
-        """The first touchdown after flight (what a landing is scored on)."""
-        return self.touchdowns[0] if self.touchdowns else None
+        """The last touchdown: where the vehicle came to rest (what a landing is scored on).
+
+        A vehicle that touches, lifts off (a hop on the gear, or a go-around) and
+        touches again is scored where it stays, not where it first touched.
+        """
+        return self.touchdowns[-1] if self.touchdowns else None
 
     def sense(self) -> Measurements:
         """Measurements at t_k; call once per step, before :meth:`step`."""
