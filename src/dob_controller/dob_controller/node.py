@@ -28,7 +28,6 @@ from geometry_msgs.msg import AccelStamped, PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.time import Time
 from std_msgs.msg import String
@@ -40,6 +39,7 @@ from dob_controller.core.pid import PidGains
 from dob_controller.core.reference_filter import ReferenceFilterParams
 from dob_controller.core.supervisor import HOLD, IDLE, TRACK
 from dob_controller.core.validation import ParameterError
+from dob_controller.node_main import spin_until_shutdown
 from dob_controller.ros_params import declare_dataclass
 from dob_controller.settings import TOP_LEVEL_DEFAULTS, build_supervisor
 
@@ -230,23 +230,16 @@ class DobControllerNode(Node):
 
 def main(args=None) -> int:
     rclpy.init(args=args)
-    node = None
-    code = 0
     try:
         node = DobControllerNode()
-        rclpy.spin(node)
-    except ConfigError:
-        code = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+    except ConfigError:  # already logged, naming the parameter
+        rclpy.try_shutdown()
+        return 2
     except rclpy.exceptions.InvalidParameterTypeException as exc:
         print(f"dob_controller: refusing to start: {exc}", file=sys.stderr)
-        code = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
         rclpy.try_shutdown()
-    return code
+        return 2
+    return spin_until_shutdown(node)
 
 
 if __name__ == "__main__":

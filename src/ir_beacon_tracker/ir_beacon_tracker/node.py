@@ -13,10 +13,10 @@ from collections import Counter
 
 import rclpy
 from dob_controller.core.validation import ParameterError
+from dob_controller.node_main import spin_until_shutdown
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image, Range
 from std_msgs.msg import Bool
@@ -174,14 +174,7 @@ def main(args=None) -> int:
         rclpy.logging.get_logger(NODE_NAME).fatal(f"invalid parameters, not starting: {exc}")
         rclpy.try_shutdown()
         return 2
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_until_shutdown(node)
 
 
 if __name__ == "__main__":

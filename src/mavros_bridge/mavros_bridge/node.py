@@ -28,13 +28,13 @@ from dob_controller.interfaces import (
     STATE_QOS,
     WRENCH_CMD,
 )
+from dob_controller.node_main import spin_until_shutdown
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.task import Future
 from sensor_msgs.msg import Imu, Range
@@ -409,14 +409,7 @@ def main(args=None) -> int:
         rclpy.logging.get_logger("mavros_bridge").error(f"cannot open the MAVLink link: {exc}")
         rclpy.try_shutdown()
         return 1
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_until_shutdown(node)
 
 
 if __name__ == "__main__":

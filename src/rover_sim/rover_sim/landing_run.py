@@ -147,14 +147,14 @@ class LandingRun:
         try:
             for name in ("dob_controller", "ir_beacon_tracker", "landing_planner"):
                 self._start(name)
-            node = self._make_node(rclpy, context)
+            node = self._make_node(context)
             if self.record:
                 from rover_sim.recorder import BagRecorder
 
                 recorder = BagRecorder(node, self.out / "bag")
-            self._activate_planner(rclpy, node)
+            self._activate_planner(node)
             self._start("rover_sim")
-            result = self._supervise(rclpy, node)
+            result = self._supervise(node)
         except (KeyboardInterrupt, Stop):
             self.log("landing_run: interrupted: stopping every node", file=sys.stderr)
             result = RunResult("interrupted", False)
@@ -190,7 +190,8 @@ class LandingRun:
     def _on_sigterm(self, signum, frame):
         raise Stop()
 
-    def _make_node(self, rclpy, context):
+    def _make_node(self, context):
+        import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.parameter import Parameter
         from std_msgs.msg import String
@@ -205,7 +206,7 @@ class LandingRun:
                                  itf.STATE_QOS)
         return node
 
-    def _spin_until(self, rclpy, node, predicate, timeout_s: float) -> bool:
+    def _spin_until(self, predicate, timeout_s: float) -> bool:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             if predicate():
@@ -215,30 +216,30 @@ class LandingRun:
                 return bool(predicate())
         return bool(predicate())
 
-    def _call(self, rclpy, node, client, request, timeout_s: float = 10.0):
-        if not self._spin_until(rclpy, node, client.service_is_ready, timeout_s):
+    def _call(self, client, request, timeout_s: float = 10.0):
+        if not self._spin_until(client.service_is_ready, timeout_s):
             raise RuntimeError(f"service {client.srv_name} not available after {timeout_s} s")
         future = client.call_async(request)
-        self._spin_until(rclpy, node, future.done, timeout_s)
+        self._spin_until(future.done, timeout_s)
         if not future.done():
             raise RuntimeError(f"no answer from {client.srv_name}")
         return future.result()
 
-    def _activate_planner(self, rclpy, node) -> None:
+    def _activate_planner(self, node) -> None:
         from lifecycle_msgs.msg import Transition
         from lifecycle_msgs.srv import ChangeState
 
         client = node.create_client(ChangeState, "/landing_planner/change_state")
         for transition, label in ((Transition.TRANSITION_CONFIGURE, "configure"),
                                   (Transition.TRANSITION_ACTIVATE, "activate")):
-            reply = self._call(rclpy, node, client, ChangeState.Request(transition=Transition(id=transition)),
+            reply = self._call(client, ChangeState.Request(transition=Transition(id=transition)),
                                timeout_s=30.0)
             if not reply.success:
                 raise RuntimeError(f"landing_planner refused to {label}: "
                                    f"see {self.procs['landing_planner'].log_path}")
             self.log(f"landing_run: landing_planner {label}d")
 
-    def _supervise(self, rclpy, node) -> RunResult:
+    def _supervise(self, node) -> RunResult:
         from rosgraph_msgs.msg import Clock
         from std_srvs.srv import Trigger
 
@@ -263,7 +264,7 @@ class LandingRun:
                 self._spin_briefly(1.0)  # the simulator's last /sim/events (lost commands)
                 return RunResult("node_died", False, died=dead)
             if not started and self._sim_t_s >= START_AT_SIM_S:
-                reply = self._call(rclpy, node, start, Trigger.Request())
+                reply = self._call(start, Trigger.Request())
                 if reply.success:
                     started = True
                     self.log(f"landing_run: start_landing: {reply.message}")
