@@ -6,8 +6,10 @@ ir_beacon_tracker:
     detector.threshold_dn: 40
     # smallest accepted blob area [px]
     detector.min_blob_area_px: 2
-    # largest accepted blob area [px]
+    # largest accepted blob area, far field or height unknown [px]
     detector.max_blob_area_px: 2500
+    # close range: largest blob area x camera height^2, 0 = fixed [px m^2]
+    detector.max_blob_area_px_m2: 1000.0
     # smallest blob area / bounding-box area (disc 0.785) [-]
     detector.min_fill_ratio: 0.35
     # largest sqrt(lambda_max/lambda_min) of the blob's second moments [-]
@@ -44,12 +46,16 @@ ir_beacon_tracker:
     platform_width_m: 0.75
     # target speed above which its direction orients the platform rectangle [m/s]
     heading_min_speed_mps: 0.3
-    # target acceleration process noise, horizontal [m/s^2]
-    target_accel_sigma_horizontal_mps2: 0.5
-    # target acceleration process noise, vertical [m/s^2]
+    # std of the target acceleration (Singer model), horizontal [m/s^2]
+    target_accel_sigma_horizontal_mps2: 1.0
+    # std of the target acceleration (Singer model), vertical [m/s^2]
     target_accel_sigma_vertical_mps2: 0.1
-    # error of the odometry velocity, each axis [m/s]
+    # correlation time of the target acceleration (how long a turn lasts) [s]
+    target_accel_time_constant_s: 1.0
+    # std of the odometry velocity error, each axis [m/s]
     vehicle_velocity_sigma_mps: 0.05
+    # correlation time of the odometry velocity error [s]
+    vehicle_velocity_time_constant_s: 0.2
     # prior sigma of the target velocity at filter start [m/s]
     initial_target_speed_sigma_mps: 3.0
     # chi-square gate on the 3-dof innovation d^2 (11.34 = 99 %) [-]

@@ -55,6 +55,10 @@ CAMERA_OPTICAL_FRAME = "camera_optical"
 # /landing_target/odom: header.frame_id = TARGET_RELATIVE_FRAME, a frame whose
 # origin is the vehicle and whose axes are those of map (ENU); pose.position
 # is p_target - p_vehicle, twist.linear is v_target - v_vehicle (both ENU
-# axes, m and m/s), child_frame_id = TARGET_FRAME.
+# axes, m and m/s), child_frame_id = TARGET_FRAME. twist.angular.z is the rate
+# at which the target's own velocity turns (a rover's yaw rate in a turn, rad/s)
+# when covariance[35] is below UNKNOWN_VARIANCE; orientation and the other
+# angular rates carry UNKNOWN_VARIANCE (not estimated).
 TARGET_RELATIVE_FRAME = "quad_enu"
 TARGET_FRAME = "landing_target"
+UNKNOWN_VARIANCE = 1.0e6

@@ -7,19 +7,19 @@ used.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from builtin_interfaces.msg import Time
 from dob_controller.core.rotations import rotation_from_quat
 from dob_controller.core.validation import ParameterError
-from dob_controller.interfaces import TARGET_FRAME, TARGET_RELATIVE_FRAME
+from dob_controller.interfaces import TARGET_FRAME, TARGET_RELATIVE_FRAME, UNKNOWN_VARIANCE
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import CameraInfo, Image, Range
 
 from ir_beacon_tracker.core.camera import SUPPORTED_DISTORTION_MODELS, CameraModel
 from ir_beacon_tracker.core.history import RangeSample, VehicleSample
 from ir_beacon_tracker.core.tracker import TargetEstimate
-
-UNKNOWN_VARIANCE = 1.0e6  # orientation / angular-rate blocks: not estimated
 
 
 class InvalidMessage(ValueError):
@@ -126,4 +126,7 @@ def target_odom_msg(estimate: TargetEstimate, stamp: Time) -> Odometry:
     lin = msg.twist.twist.linear
     lin.x, lin.y, lin.z = (float(v) for v in estimate.v_rel_W_mps)
     msg.twist.covariance = _cov6(estimate.P_v_rel_m2ps2)
+    if estimate.turn_rate_radps is not None and math.isfinite(estimate.turn_rate_var_rad2ps2):
+        msg.twist.twist.angular.z = float(estimate.turn_rate_radps)
+        msg.twist.covariance[35] = min(float(estimate.turn_rate_var_rad2ps2), 0.5 * UNKNOWN_VARIANCE)
     return msg

@@ -109,3 +109,19 @@ def test_target_odometry_layout_matches_the_contract():
     cov_v = np.array(msg.twist.covariance).reshape(6, 6)
     assert np.array_equal(cov_p[:3, :3], P_p) and np.array_equal(cov_v[:3, :3], P_v)
     assert np.all(np.diag(cov_p)[3:] == 1e6) and np.all(cov_p[:3, 3:] == 0.0)
+
+
+@pytest.mark.parametrize("turn_rate, var", [(0.6, 0.01), (None, math.inf)])
+def test_turn_rate_goes_in_angular_z_and_the_planner_reads_it_back(turn_rate, var):
+    from landing_planner.conversions import target_from_odom
+
+    est = TargetEstimate(1.0, np.array([1.0, -2.0, -3.0]), np.array([0.5, 0.0, 0.0]),
+                         np.array([2.5, 1.0, 0.0]), np.eye(3) * 0.01, np.eye(3) * 0.1,
+                         turn_rate_radps=turn_rate, turn_rate_var_rad2ps2=var)
+    msg = target_odom_msg(est, Time(sec=1))
+    cov_v = np.array(msg.twist.covariance).reshape(6, 6)
+    if turn_rate is None:
+        assert msg.twist.twist.angular.z == 0.0 and cov_v[5, 5] == itf.UNKNOWN_VARIANCE
+    else:
+        assert msg.twist.twist.angular.z == turn_rate and cov_v[5, 5] == var
+    assert target_from_odom(msg).turn_rate_radps == turn_rate

@@ -123,3 +123,17 @@ def test_invalid_detector_parameters_are_refused(field, value):
     with pytest.raises(ParameterError) as info:
         DetectorParams(**{field: value})
     assert info.value.name == field
+
+
+def test_a_close_beacon_is_accepted_with_its_height_and_refused_without():
+    # The beacon 0.2 m under the camera: a disc of radius ~70 px (~15,000 px, > max_blob_area_px).
+    rng = np.random.default_rng(5)
+    img = _image(rng, [((160.0, 100.0), 70.0, 70.0, 250.0, 0.0)])
+    assert PARAMS.area_limit_px(None) == PARAMS.max_blob_area_px
+    assert detect_blobs(img, PARAMS).blobs == ()
+    close = detect_blobs(img, PARAMS, height_m=0.2)
+    assert close.refused is None and len(close.blobs) == 1
+    assert np.hypot(*(close.blobs[0].uv_px - [160.0, 100.0])) < 0.2
+    # Far up, the same blob is too big for a beacon (a lamp on the ground, say).
+    assert detect_blobs(img, PARAMS, height_m=3.0).blobs == ()
+    assert PARAMS.area_limit_px(3.0) == PARAMS.max_blob_area_px

@@ -68,8 +68,12 @@ def _render(rng, hide=lambda t: False, extra=lambda truth: ()):
 
 # --- pure Kalman functions -------------------------------------------------------------------
 
+MODEL = kalman.ProcessModel(1.0, 0.1, 1.0, 0.05, 0.2)
+
+
 def test_update_with_equal_prior_and_measurement_noise_averages_and_halves():
-    x, P = np.array([1.0, 2.0, 3.0, 0.0, 0.0, 0.0]), np.eye(6) * 0.04
+    x, P = np.zeros(kalman.N), np.eye(kalman.N) * 0.04
+    x[:3] = [1.0, 2.0, 3.0]
     z, R = np.array([1.2, 1.8, 3.4]), np.eye(3) * 0.04
     x2, P2 = kalman.update(x, P, z, R)
     assert np.allclose(x2[:3], [1.1, 1.9, 3.2])
@@ -79,34 +83,49 @@ def test_update_with_equal_prior_and_measurement_noise_averages_and_halves():
 
 def test_joseph_update_equals_the_textbook_form():
     rng = np.random.default_rng(0)
-    A = rng.normal(size=(6, 6))
-    P = A @ A.T + np.eye(6)
+    A = rng.normal(size=(kalman.N, kalman.N))
+    P = A @ A.T + np.eye(kalman.N)
     B = rng.normal(size=(3, 3))
     R = B @ B.T + 0.1 * np.eye(3)
-    x, z = rng.normal(size=6), rng.normal(size=3)
+    x, z = rng.normal(size=kalman.N), rng.normal(size=3)
     x2, P2 = kalman.update(x, P, z, R)
     S = kalman.H @ P @ kalman.H.T + R
     K = P @ kalman.H.T @ np.linalg.inv(S)
     assert np.allclose(x2, x + K @ (z - kalman.H @ x), atol=1e-12)
-    assert np.allclose(P2, (np.eye(6) - K @ kalman.H) @ P, atol=1e-12)
+    assert np.allclose(P2, (np.eye(kalman.N) - K @ kalman.H) @ P, atol=1e-12)
 
 
-def test_process_noise_is_the_integral_of_white_acceleration():
-    dt, sa, sv = 0.02, 1.5, 0.05
-    Q = kalman.process_noise(dt, sa, 0.1, sv)
-    # Q = int_0^dt F(s) G q G^T F(s)^T ds, with G = [0; I]; numerically, per axis.
-    s = np.linspace(0.0, dt, 20001)
-    for axis, q in ((0, sa ** 2), (2, 0.1 ** 2)):
-        assert Q[axis, axis] == pytest.approx(np.trapezoid(q * s ** 2, s) + (sv * dt) ** 2, rel=1e-6)
-        assert Q[axis, axis + 3] == pytest.approx(np.trapezoid(q * s, s), rel=1e-6)
-        assert Q[axis + 3, axis + 3] == pytest.approx(q * dt, rel=1e-12)
+@pytest.mark.parametrize("dt", [0.0025, 0.02, 0.5])
+def test_gauss_markov_blocks_keep_their_stationary_variance(dt):
+    # Started at the stationary variance, the acceleration and odometry-error blocks stay there.
+    F, Q = kalman.transition(dt, MODEL), kalman.process_noise(dt, MODEL)
+    for block, var in ((kalman.A_T, MODEL.sigma_a() ** 2), (kalman.B_V, np.full(3, MODEL.sigma_b_mps ** 2))):
+        P = np.zeros((kalman.N, kalman.N))
+        P[block, block] = np.diag(var)
+        _, P2 = kalman.predict(np.zeros(kalman.N), P, F, Q)
+        assert np.allclose(np.diag(P2[block, block]), var, rtol=1e-12)
 
 
-def test_predict_moves_the_relative_position_by_target_minus_vehicle_displacement():
-    x = np.array([1.0, 0.0, -3.0, 2.0, 0.0, 0.0])
-    x2, _ = kalman.predict(x, np.eye(6), kalman.transition(0.1), np.zeros((6, 6)),
-                           np.array([-0.15, 0.0, 0.0, 0.0, 0.0, 0.0]))
-    assert np.allclose(x2, [1.0 + 0.2 - 0.15, 0.0, -3.0, 2.0, 0.0, 0.0])
+def test_predict_moves_the_relative_position_by_target_minus_true_vehicle_displacement():
+    dt = 0.1
+    x = np.zeros(kalman.N)
+    x[kalman.P_REL] = [1.0, 0.0, -3.0]
+    x[kalman.V_T] = [2.0, 0.0, 0.0]
+    x[kalman.A_T] = [0.0, 1.0, 0.0]
+    x[kalman.B_V] = [0.0, 0.0, 0.1]  # the odometry reads 0.1 m/s too much upwards
+    d_V = np.array([0.15, 0.0, 0.0])
+    x2, _ = kalman.predict(x, np.eye(kalman.N), kalman.transition(dt, MODEL), np.zeros((kalman.N, kalman.N)),
+                           kalman.input_vector(d_V))
+    b_integral = 0.1 * MODEL.tau_b_s * (1.0 - math.exp(-dt / MODEL.tau_b_s))
+    assert np.allclose(x2[kalman.P_REL], [1.0 + 0.2 - 0.15, 0.5 * dt * dt, -3.0 + b_integral])
+    assert np.allclose(x2[kalman.V_T], [2.0, 0.1, 0.0])
+    assert np.allclose(x2[kalman.A_T], [0.0, math.exp(-dt / MODEL.tau_a_s), 0.0])
+
+
+def test_turn_rate_is_zero_straight_and_v_cross_a_over_v_squared_in_a_turn():
+    assert kalman.turn_rate_radps(np.array([2.0, 0.0]), np.array([0.5, 0.0]), 0.3) == pytest.approx(0.0)
+    assert kalman.turn_rate_radps(np.array([2.0, 0.0]), np.array([0.0, 1.2]), 0.3) == pytest.approx(0.6)
+    assert kalman.turn_rate_radps(np.array([0.1, 0.0]), np.array([0.0, 1.2]), 0.3) is None
 
 
 # --- the tracker -----------------------------------------------------------------------------
@@ -126,9 +145,11 @@ def test_filter_converges_to_a_constant_target_velocity(v_T):
     p_err = np.array([r.estimate.p_rel_W_m - tr.p_rel_W_m for r, tr in late])
     assert np.sqrt(np.mean(np.sum(v_err[:, :2] ** 2, axis=1))) < 0.08
     assert np.max(np.abs(p_err)) < 0.05
-    # Published relative velocity = v_T - v_vehicle, here 0.1 v_T.
     r, tr = late[-1]
-    assert np.allclose(r.estimate.v_rel_W_mps, r.estimate.v_target_W_mps - tr.v_V_W_mps)
+    # Published relative velocity = v_T - v_vehicle, the vehicle's velocity corrected by the
+    # filter's estimate of the odometry error (v_true = v_odom - b).
+    v_true_V = tr.v_V_W_mps - r.estimate.b_odom_W_mps
+    assert np.allclose(r.estimate.v_rel_W_mps, r.estimate.v_target_W_mps - v_true_V)
     assert np.linalg.norm(r.estimate.v_rel_W_mps - 0.1 * np.array(v_T)) < 0.1
     # The covariance is consistent with the error (no over-confidence): NEES of position.
     nees = [e @ np.linalg.solve(r.estimate.P_p_m2, e) for e, (r, _) in zip(p_err, late)]
@@ -372,3 +393,70 @@ def test_invalid_tracker_parameters_are_refused(field, value):
     with pytest.raises(ParameterError) as info:
         TrackerParams(**{field: value})
     assert info.value.name in (field, "init_window_s")
+
+
+def _turning(v_mps=2.0, w_radps=0.6, offset=(0.05, -0.03), altitude_m=2.0):
+    """Target on a circle (a rover in a steady turn); the vehicle flies the same circle, offset."""
+    r = v_mps / w_radps
+
+    def truth_at(t):
+        th = w_radps * t
+        p_T = np.array([r * math.sin(th), r * (1.0 - math.cos(th)), 0.2])
+        v_T = np.array([v_mps * math.cos(th), v_mps * math.sin(th), 0.0])
+        p_V = np.array([p_T[0] - offset[0], p_T[1] - offset[1], altitude_m])
+        return Truth(t, p_V, v_T.copy(), quat_from_euler(0.0, 0.0, 0.0), np.zeros(3), p_T, v_T)
+
+    return truth_at
+
+
+def test_a_turning_target_gives_its_acceleration_and_turn_rate_and_is_predicted_through_a_dropout():
+    # Centripetal acceleration v w = 1.2 m/s^2; the beacon is hidden for the last 0.6 s.
+    hide_after = 3.0
+    render = _render(np.random.default_rng(8), hide=lambda t: t > hide_after)
+    results = run_scenario(_tracker(), _turning(), hide_after + 0.6, render, CAM, lidar=_lidar)
+    seen = [(r, tr) for r, tr in results if r.estimate is not None and 2.0 < tr.t_s <= hide_after]
+    for r, tr in seen[-10:]:
+        a_true = 0.6 * np.array([-tr.v_T_W_mps[1], tr.v_T_W_mps[0]])
+        # The Singer model pulls the acceleration towards zero: a steady turn reads ~20 % low.
+        assert np.linalg.norm(r.estimate.a_target_W_mps2[:2] - a_true) < 0.4
+        assert r.estimate.turn_rate_radps == pytest.approx(0.6, abs=0.2)
+    r, tr = results[-1]
+    assert not r.visible
+    # Straight-line coasting would be 0.5 a t^2 = 0.22 m off after 0.6 s; with the (low, and
+    # decaying with tau = 1 s) acceleration estimate about half of that remains.
+    assert np.linalg.norm(r.estimate.p_rel_W_m[:2] - tr.p_rel_W_m[:2]) < 0.13
+
+
+def test_a_coloured_odometry_velocity_error_is_not_taken_for_target_velocity():
+    """The odometry velocity is off by a Gauss-Markov error (0.1 m/s, 0.2 s); target straight.
+
+    Over several dropouts of 0.5 s, the coasting drift of the filter that models the error is
+    smaller than that of one treating it as white (the earlier model), on the same frames. Most
+    of the drift is the odometry error itself during the dropout (~0.05 m), which no filter can
+    know; what the model removes is the part the white filter had read as target velocity.
+    """
+    def drift(tau_b_s, seed):
+        rng = np.random.default_rng(seed)
+        state = {"b": np.zeros(3), "t": 0.0}
+
+        def odom(tr):
+            dt = tr.t_s - state["t"]
+            phi = math.exp(-dt / 0.2)
+            state["b"] = phi * state["b"] + 0.1 * math.sqrt(1.0 - phi * phi) * rng.normal(size=3) * [1, 1, 0]
+            state["t"] = tr.t_s
+            s = tr.vehicle_sample()
+            return VehicleSample(s.t_s, s.p_W_m, s.v_W_mps + state["b"], s.q_WB_xyzw, s.w_B_radps)
+
+        hidden = lambda t: (t % 2.0) > 1.5  # noqa: E731
+        tracker = _tracker(vehicle_velocity_sigma_mps=0.1, vehicle_velocity_time_constant_s=tau_b_s)
+        results = run_scenario(tracker, _chase(v_V=(2.0, 0.5, 0.0)), 8.0,
+                               _render(np.random.default_rng(seed + 100), hide=hidden), CAM, lidar=_lidar,
+                               odom=odom)
+        ends = [(r, tr) for r, tr in results if r.estimate is not None and abs(tr.t_s % 2.0 - 1.98) < 1e-6]
+        return [np.linalg.norm(r.estimate.p_rel_W_m[:2] - tr.p_rel_W_m[:2]) for r, tr in ends]
+
+    modelled = np.concatenate([drift(0.2, s) for s in range(3)])
+    white = np.concatenate([drift(0.003, s) for s in range(3)])
+    assert len(modelled) == len(white) >= 9
+    assert np.mean(modelled) < 0.95 * np.mean(white)
+    assert np.sum(modelled < white) >= 0.75 * len(white)

@@ -14,6 +14,14 @@
    the component relative to 255 - threshold), a roundness score and a fill
    score, each 1 for an ideal disc and falling to 0 at the gate.
 
+The area gate grows at close range: an emitter of fixed size covers an area
+that scales with 1 / depth^2 (the simulator's beacon: ~3,400 px at 0.35 m,
+~19,000 px at 0.15 m, area x depth^2 ~ 430 px m^2). Given the camera's height
+above the beacon plane (the tracker passes the lidar range), the limit is
+max(max_blob_area_px, max_blob_area_px_m2 / height^2), and the whole-frame
+bright limit grows with it. Without a height the fixed far-field limit holds,
+so a lamp close to the camera is still refused during the search.
+
 Choosing among the surviving blobs needs the predicted position and lives in
 :mod:`ir_beacon_tracker.core.tracker`.
 """
@@ -31,7 +39,8 @@ from dob_controller.core.validation import ParameterError, require_in_range, req
 class DetectorParams:
     threshold_dn: int = 40  # mono8 level a beacon pixel must exceed (dark IR background ~10)
     min_blob_area_px: int = 2
-    max_blob_area_px: int = 2500
+    max_blob_area_px: int = 2500  # far field, and whenever the height is unknown
+    max_blob_area_px_m2: float = 1000.0  # close range: area limit x height^2 (0 = fixed limit)
     min_fill_ratio: float = 0.35  # area / bounding-box area (disc: 0.785)
     max_elongation: float = 3.0  # sqrt of second-moment eigenvalue ratio (disc: 1)
     max_bright_fraction: float = 0.05  # of the frame above threshold -> frame refused
@@ -51,6 +60,13 @@ class DetectorParams:
         require_in_range("max_bright_fraction", self.max_bright_fraction, 1e-6, 1.0)
         require_positive("max_candidates", self.max_candidates)
         require_in_range("min_confidence", self.min_confidence, 0.0, 1.0)
+        require_in_range("max_blob_area_px_m2", self.max_blob_area_px_m2, 0.0, 1e9)
+
+    def area_limit_px(self, height_m: float | None) -> float:
+        """Largest accepted blob area with the camera height_m above the beacon plane (None: unknown)."""
+        if height_m is None or not height_m > 0.0 or self.max_blob_area_px_m2 <= 0.0:
+            return float(self.max_blob_area_px)
+        return max(float(self.max_blob_area_px), self.max_blob_area_px_m2 / (height_m * height_m))
 
 
 @dataclass(frozen=True)
@@ -70,13 +86,14 @@ class DetectionResult:
     n_components: int
 
 
-def detect_blobs(image: np.ndarray, params: DetectorParams) -> DetectionResult:
-    """Beacon candidates in a (H, W) uint8 image."""
+def detect_blobs(image: np.ndarray, params: DetectorParams, height_m: float | None = None) -> DetectionResult:
+    """Beacon candidates in a (H, W) uint8 image; height_m: camera above the beacon plane, if known."""
     _, binary = cv2.threshold(image, params.threshold_dn, 255, cv2.THRESH_BINARY)
     n_bright = cv2.countNonZero(binary)
     if n_bright == 0:
         return DetectionResult((), None, 0)
-    if n_bright > params.max_bright_fraction * image.size:
+    max_area = params.area_limit_px(height_m)
+    if n_bright > max(params.max_bright_fraction * image.size, 1.2 * max_area):
         return DetectionResult((), "saturated", 0)
     # Label only the bounding box of the bright pixels (usually a few hundred pixels).
     x0, y0, bw, bh = cv2.boundingRect(binary)
@@ -89,7 +106,7 @@ def detect_blobs(image: np.ndarray, params: DetectorParams) -> DetectionResult:
     blobs = []
     for label in range(1, n_labels):
         x, y, w, h, area = (int(s) for s in stats[label])
-        if not params.min_blob_area_px <= area <= params.max_blob_area_px:
+        if not params.min_blob_area_px <= area <= max_area:
             continue
         fill = area / float(w * h)
         if fill < params.min_fill_ratio:

@@ -73,10 +73,12 @@ class TrackerParams:
     platform_length_m: float = 0.95
     platform_width_m: float = 0.75
     heading_min_speed_mps: float = 0.3  # target speed above which its heading orients the platform
-    # Process model.
-    target_accel_sigma_horizontal_mps2: float = 0.5
+    # Process model (core/kalman.py).
+    target_accel_sigma_horizontal_mps2: float = 1.0  # std of the target's acceleration (turns: ~1 m/s^2)
     target_accel_sigma_vertical_mps2: float = 0.1
-    vehicle_velocity_sigma_mps: float = 0.05
+    target_accel_time_constant_s: float = 1.0  # how long a manoeuvre lasts (Singer model)
+    vehicle_velocity_sigma_mps: float = 0.05  # std of the odometry velocity error
+    vehicle_velocity_time_constant_s: float = 0.2  # its correlation time (EKF velocity errors are coloured)
     initial_target_speed_sigma_mps: float = 3.0
     # Gating, initialisation, reset.
     gate_chi2: float = 11.34  # 3 dof, 99 %
@@ -96,7 +98,8 @@ class TrackerParams:
                      "platform_length_m", "platform_width_m", "heading_min_speed_mps",
                      "initial_target_speed_sigma_mps", "target_max_accel_mps2",
                      "gate_chi2", "init_window_s", "reset_timeout_s", "odom_history_s", "odom_max_gap_s",
-                     "target_accel_sigma_horizontal_mps2", "target_accel_sigma_vertical_mps2"):
+                     "target_accel_sigma_horizontal_mps2", "target_accel_sigma_vertical_mps2",
+                     "target_accel_time_constant_s", "vehicle_velocity_time_constant_s"):
             require_positive(name, getattr(self, name))
         for name in ("attitude_sigma_rad", "timestamp_sigma_s", "platform_height_m",
                      "vehicle_velocity_sigma_mps", "odom_max_extrapolation_s"):
@@ -130,10 +133,14 @@ class CameraFrame:
 class TargetEstimate:
     t_s: float
     p_rel_W_m: np.ndarray  # target - vehicle, ENU axes
-    v_rel_W_mps: np.ndarray  # v_target - v_vehicle, ENU axes
-    v_target_W_mps: np.ndarray  # = v_rel + vehicle velocity
+    v_rel_W_mps: np.ndarray  # v_target - v_vehicle (true), ENU axes
+    v_target_W_mps: np.ndarray  # the target's own velocity
     P_p_m2: np.ndarray  # 3x3
-    P_v_rel_m2ps2: np.ndarray  # 3x3, v_target covariance + vehicle-velocity noise
+    P_v_rel_m2ps2: np.ndarray  # 3x3
+    a_target_W_mps2: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    b_odom_W_mps: np.ndarray = field(default_factory=lambda: np.zeros(3))  # odometry velocity error
+    turn_rate_radps: float | None = None  # (v x a)_z / |v|^2; None while the target is too slow
+    turn_rate_var_rad2ps2: float = math.inf
 
 
 @dataclass(frozen=True)
@@ -152,8 +159,8 @@ class FrameResult:
 
 @dataclass
 class _FilterState:
-    x: np.ndarray = field(default_factory=lambda: np.zeros(6))
-    P: np.ndarray = field(default_factory=lambda: np.eye(6))
+    x: np.ndarray = field(default_factory=lambda: np.zeros(kalman.N))
+    P: np.ndarray = field(default_factory=lambda: np.eye(kalman.N))
     t_s: float = -math.inf
     phase: Phase = Phase.EMPTY
     t_last_fused_s: float = -math.inf
@@ -175,6 +182,11 @@ class BeaconTracker:
         self._f = _FilterState()
         self._cand: _FilterState | None = None  # track of what the main filter gates out
         self._t_last_frame_s = -math.inf
+        self.model = kalman.ProcessModel(params.target_accel_sigma_horizontal_mps2,
+                                         params.target_accel_sigma_vertical_mps2,
+                                         params.target_accel_time_constant_s,
+                                         params.vehicle_velocity_sigma_mps,
+                                         params.vehicle_velocity_time_constant_s)
 
     # --- inputs -----------------------------------------------------------------------------
     def add_odom(self, sample: VehicleSample) -> tuple[bool, list[FrameResult]]:
@@ -250,7 +262,7 @@ class BeaconTracker:
         if f.phase is not Phase.EMPTY:
             self._predict(t, vehicle)
 
-        detection = detect_blobs(frame.image, self.detector)
+        detection = detect_blobs(frame.image, self.detector, self._camera_height_m(t))
         note = detection.refused
         R_WB = rotation_from_quat(vehicle.q_WB_xyzw)
         measurements = []
@@ -282,6 +294,17 @@ class BeaconTracker:
         estimate = self._estimate(t, vehicle) if f.phase is Phase.TRACKING else None
         return FrameResult(t, None, visible, estimate, f.phase, detection.blobs, note, plane, frame.key,
                            None if fused is None else fused.uv_px)
+
+    def _camera_height_m(self, t: float) -> float | None:
+        """Camera above the surface under the vehicle (lidar, no tilt correction), for the blob-size gate.
+
+        Where the lidar sees the ground beside the platform this is the larger height,
+        so the area limit errs on the strict side.
+        """
+        rng = self.ranges.nearest(t, self.params.range_max_age_s)
+        if rng is None:
+            return None
+        return max(float(rng.range_m) + float(self.mount.p_BC_B[2]), 0.05)
 
     def _plane_height(self, t: float, vehicle: VehicleSample, R_WB: np.ndarray,
                       beacon_xy: np.ndarray | None) -> PlaneHeight | None:
@@ -331,11 +354,15 @@ class BeaconTracker:
 
     def _new_state(self, t: float, meas: PositionMeasurement) -> _FilterState:
         p = self.params
-        P = np.zeros((6, 6))
-        P[0:3, 0:3] = meas.R_m2
-        P[3:6, 3:6] = np.eye(3) * p.initial_target_speed_sigma_mps ** 2
+        P = np.zeros((kalman.N, kalman.N))
+        P[kalman.P_REL, kalman.P_REL] = meas.R_m2
+        P[kalman.V_T, kalman.V_T] = np.eye(3) * p.initial_target_speed_sigma_mps ** 2
         P[5, 5] = (p.target_accel_sigma_vertical_mps2 * p.init_window_s) ** 2 + 0.01
-        state = _FilterState(x=np.concatenate((meas.p_rel_W_m, np.zeros(3))), P=P, t_s=t,
+        P[kalman.A_T, kalman.A_T] = np.diag(self.model.sigma_a() ** 2)
+        P[kalman.B_V, kalman.B_V] = np.eye(3) * p.vehicle_velocity_sigma_mps ** 2
+        x = np.zeros(kalman.N)
+        x[kalman.P_REL] = meas.p_rel_W_m
+        state = _FilterState(x=x, P=P, t_s=t,
                              phase=Phase.INITIALISING, t_last_fused_s=t, t_init_start_s=t, n_init=1,
                              P_v_fused=P[3:6, 3:6].copy())
         if p.init_detections <= 1:
@@ -402,15 +429,12 @@ class BeaconTracker:
 
     def _propagate(self, x: np.ndarray, P: np.ndarray, t0_s: float, t1_s: float,
                    v_fallback_W_mps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        p = self.params
         dt = t1_s - t0_s
         d_V = self.odom.displacement(t0_s, t1_s)
         if d_V is None:
             d_V = v_fallback_W_mps * dt
-        F = kalman.transition(dt)
-        Q = kalman.process_noise(dt, p.target_accel_sigma_horizontal_mps2,
-                                 p.target_accel_sigma_vertical_mps2, p.vehicle_velocity_sigma_mps)
-        return kalman.predict(x, P, F, Q, np.concatenate((-d_V, np.zeros(3))))
+        return kalman.predict(x, P, kalman.transition(dt, self.model), kalman.process_noise(dt, self.model),
+                              kalman.input_vector(d_V))
 
     def _predict(self, t: float, vehicle: VehicleSample) -> None:
         f = self._f
@@ -420,9 +444,22 @@ class BeaconTracker:
 
     def _estimate(self, t: float, vehicle: VehicleSample) -> TargetEstimate:
         f = self._f
-        v_T = f.x[3:6].copy()
-        P_v_rel = f.P[3:6, 3:6] + np.eye(3) * self.params.vehicle_velocity_sigma_mps ** 2
-        return TargetEstimate(t, f.x[0:3].copy(), v_T - vehicle.v_W_mps, v_T, f.P[0:3, 0:3].copy(), P_v_rel)
+        return self._estimate_from(t, f.x, f.P, vehicle.v_W_mps)
+
+    def _estimate_from(self, t: float, x: np.ndarray, P: np.ndarray,
+                       v_odom_W_mps: np.ndarray) -> TargetEstimate:
+        v_T, a_T, b_V = x[kalman.V_T].copy(), x[kalman.A_T].copy(), x[kalman.B_V].copy()
+        # True relative velocity: v_T - (v_odom - b_V); its covariance adds the b_V block.
+        P_vb = P[kalman.V_T, kalman.B_V]
+        P_v_rel = P[kalman.V_T, kalman.V_T] + P[kalman.B_V, kalman.B_V] + P_vb + P_vb.T
+        omega = kalman.turn_rate_radps(v_T[:2], a_T[:2], self.params.heading_min_speed_mps)
+        omega_var = math.inf
+        if omega is not None:
+            # Only the acceleration across the velocity turns it: var = n^T P_aa n / |v|^2.
+            n = np.array([-v_T[1], v_T[0]]) / float(v_T[0] ** 2 + v_T[1] ** 2)
+            omega_var = float(n @ P[6:8, 6:8] @ n)
+        return TargetEstimate(t, x[kalman.P_REL].copy(), v_T + b_V - v_odom_W_mps, v_T,
+                              P[kalman.P_REL, kalman.P_REL].copy(), P_v_rel, a_T, b_V, omega, omega_var)
 
     def extrapolate(self, estimate: TargetEstimate, t_now_s: float) -> TargetEstimate | None:
         """Latency compensation for a consumer: the estimate carried from its stamp to t_now
@@ -430,8 +467,9 @@ class BeaconTracker:
         now = self.odom.at(t_now_s)
         if now is None or t_now_s < estimate.t_s:
             return None
-        x = np.concatenate((estimate.p_rel_W_m, estimate.v_target_W_mps))
-        P = np.zeros((6, 6))
-        P[0:3, 0:3], P[3:6, 3:6] = estimate.P_p_m2, estimate.P_v_rel_m2ps2
+        x = np.concatenate((estimate.p_rel_W_m, estimate.v_target_W_mps, estimate.a_target_W_mps2,
+                            estimate.b_odom_W_mps))
+        P = np.zeros((kalman.N, kalman.N))
+        P[kalman.P_REL, kalman.P_REL], P[kalman.V_T, kalman.V_T] = estimate.P_p_m2, estimate.P_v_rel_m2ps2
         x, P = self._propagate(x, P, estimate.t_s, t_now_s, now.v_W_mps)
-        return TargetEstimate(t_now_s, x[0:3], x[3:6] - now.v_W_mps, x[3:6], P[0:3, 0:3], P[3:6, 3:6])
+        return self._estimate_from(t_now_s, x, P, now.v_W_mps)
