@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 from dob_controller.core.rotations import euler_from_quat, quat_from_euler, rotation_from_quat
-from dob_controller.interfaces import TARGET_RELATIVE_FRAME, WORLD_FRAME
+from dob_controller.interfaces import TARGET_RELATIVE_FRAME, UNKNOWN_VARIANCE, WORLD_FRAME
 from geometry_msgs.msg import PointStamped, PoseStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Range
@@ -87,7 +87,11 @@ def target_from_odom(msg: Odometry) -> TargetEstimate:
     v_rel = _vec3(msg.twist.twist.linear)
     if not all_finite(p_rel, v_rel):
         raise InputRejected("target_nan", "target: NaN/inf in relative position or velocity")
-    return TargetEstimate(stamp_to_s(msg.header.stamp), p_rel, v_rel)
+    # twist.angular.z: the target's turn rate, given when its variance (covariance[35]) is finite
+    # and below the "not estimated" marker.
+    turn_rate, turn_var = float(msg.twist.twist.angular.z), float(msg.twist.covariance[35])
+    known = math.isfinite(turn_rate) and math.isfinite(turn_var) and 0.0 <= turn_var < UNKNOWN_VARIANCE
+    return TargetEstimate(stamp_to_s(msg.header.stamp), p_rel, v_rel, turn_rate if known else None)
 
 
 def setpoint_to_pose(sp: Setpoint, stamp) -> PoseStamped:

@@ -29,6 +29,7 @@ class Bench:
         self.v = np.zeros(3)
         self.rel = None
         self.v_rel = np.zeros(3)
+        self.turn_rate = None  # the tracker's twist.angular.z, when it gives one
         self.visible_flag = None  # None: follow rel
         self.send_estimates = True
         self.gps = None
@@ -49,7 +50,8 @@ class Bench:
         flag = self.rel is not None if self.visible_flag is None else self.visible_flag
         pl.update_visibility(self.t, flag)  # the tracker publishes the flag first, then the estimate
         if self.rel is not None and self.send_estimates:
-            pl.update_target(TargetEstimate(self.t - 0.04, np.asarray(self.rel, float), self.v_rel))
+            pl.update_target(TargetEstimate(self.t - 0.04, np.asarray(self.rel, float), self.v_rel,
+                                            self.turn_rate))
 
     def tick(self, n=1):
         for _ in range(n):
@@ -499,3 +501,46 @@ def test_final_approach_goes_around_when_the_lidar_crosses_the_platform_edge():
     assert (b.phase, b.planner.attempt) == (Phase.SEARCH, 1)
     assert "slid off the platform edge" in b.last.reason
     assert b.z_sp == pytest.approx(4.0)
+
+
+def test_a_given_turn_rate_sets_the_target_acceleration_to_w_cross_v():
+    planner = LandingPlanner(PlannerParams(target_velocity_filter_tau_s=0.0))
+    q = quat_from_euler(0.0, 0.0, 0.0)
+    for k in range(3):
+        t = 0.02 * k
+        planner.update_vehicle(VehicleState(t, np.zeros(3), np.zeros(3), q, 0.0))
+        planner.update_target(TargetEstimate(t, np.array([1.0, 0.0, -2.0]), np.array([2.0, 0.0, 0.0]), 0.5))
+    # Velocity (2, 0) turning left at 0.5 rad/s: centripetal acceleration 1 m/s^2 along +y.
+    assert planner._target.a_T_W_mps2 == pytest.approx([0.0, 1.0, 0.0])
+
+
+def turning_descent(turn_rate_radps, **overrides):
+    """In DESCEND 1 m above the platform, aligned, flying with the target at 2 m/s while it turns."""
+    b = descend_bench(setpoint_lead_max_m=0.5, target_velocity_filter_tau_s=0.0, **overrides)
+    b.p = np.array([0.0, 0.0, PLATFORM_M + 1.0])
+    b.v = np.array([2.0, 0.0, 0.0])
+    b.rel, b.v_rel, b.turn_rate = [0.0, 0.0, -1.0], np.zeros(3), turn_rate_radps
+    b.tick(10)  # the estimates are 40 ms old: the odometry history must hold the new velocity
+    return b
+
+
+def test_the_descent_waits_out_a_turn_below_the_hold_height():
+    b = turning_descent(0.5, turn_hold_height_m=1.2, turn_hold_accel_mps2=0.3, turn_hold_max_s=3.0)
+    assert b.planner._target.a_T_W_mps2 == pytest.approx([0.0, 1.0, 0.0])
+    z0 = b.z_sp
+    b.run_for(0.5)
+    assert b.phase is Phase.DESCEND and b.z_sp >= z0  # the setpoint stops going down
+    # Driving straight, the same descent goes on down.
+    c = turning_descent(0.0, turn_hold_height_m=1.2, turn_hold_accel_mps2=0.3, turn_hold_max_s=3.0)
+    z0 = c.z_sp
+    c.run_for(0.5)
+    assert c.z_sp < z0 - 0.3
+
+
+def test_the_turn_hold_gives_up_after_its_time_limit():
+    b = turning_descent(0.5, turn_hold_height_m=1.2, turn_hold_accel_mps2=0.3, turn_hold_max_s=0.5)
+    z0 = b.z_sp
+    b.run_for(0.3)
+    assert b.z_sp >= z0
+    b.run_for(1.0)  # the rover keeps turning (a circuit): it is landed on anyway
+    assert b.z_sp < z0 - 0.1

@@ -71,6 +71,9 @@ class PlannerParams:
     descent_rate_max_mps: float = 1.5  # PX4 MPC_Z_VEL_MAX_DN
     descent_stop_error_m: float = 0.5  # descent rate falls linearly to 0 at this miss distance
     touchdown_lookahead_max_s: float = 1.0
+    turn_hold_height_m: float = 1.2  # improved mode: below this height the descent waits out a turn ...
+    turn_hold_accel_mps2: float = 0.3  # ... while the target's horizontal acceleration exceeds this (0 = off)
+    turn_hold_max_s: float = 3.0  # ... for at most this long per descent
     final_descent_rate_mps: float = 1.0  # short blind phase (PX4 MPC_LAND_SPEED is 0.7)
     edge_jump_m: float = 0.12  # 0 = off; the platform is 0.2 m high, the lidar noise 0.02 m
     setpoint_lead_max_m: float = 0.5  # altitude setpoint never runs further below the vehicle
@@ -130,7 +133,8 @@ class PlannerParams:
             require_positive(name, getattr(self, name))
         for name in ("range_min_m", "horizontal_close_hold_s", "target_velocity_filter_tau_s",
                      "velocity_integral_gain_per_s2", "touchdown_lookahead_max_s", "heading_min_speed_mps",
-                     "done_delay_s", "target_prediction_accel_horizon_s", "edge_jump_m"):
+                     "done_delay_s", "target_prediction_accel_horizon_s", "edge_jump_m",
+                     "turn_hold_height_m", "turn_hold_accel_mps2", "turn_hold_max_s"):
             require_non_negative(name, getattr(self, name))
         for name in ("fallback_x_m", "fallback_y_m"):
             require_finite(name, getattr(self, name))
@@ -240,6 +244,9 @@ DESCRIPTIONS = {
     "descent_rate_max_mps": "improved mode: descent rate at zero predicted miss (m/s)",
     "descent_stop_error_m": "improved mode: predicted touchdown miss at which the descent rate reaches 0 (m)",
     "touchdown_lookahead_max_s": "improved mode: cap of the time-to-touchdown used to predict the miss (s)",
+    "turn_hold_height_m": "improved mode: below this height the descent stops while the target turns ... (m)",
+    "turn_hold_accel_mps2": "... i.e. its horizontal acceleration exceeds this, 0 = off (m/s^2)",
+    "turn_hold_max_s": "... for at most this long per descent (a rover that keeps turning is landed on) (s)",
     "final_descent_rate_mps": "descent rate of the final approach (m/s)",
     "edge_jump_m": "final approach: a range rise of this much means the vehicle left the platform (m)",
     "setpoint_lead_max_m": "the altitude setpoint never runs further than this below the vehicle (m)",

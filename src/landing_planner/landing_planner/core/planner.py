@@ -121,6 +121,7 @@ class LandingPlanner:
         self._touchdown_z_m: float | None = None
         self._integral_W_mps2 = np.zeros(2)
         self._gps_near_since_t_s: float | None = None
+        self._turn_held_s = 0.0  # time the current descent has waited for turns
 
     def check_age(self, kind: str, t_s: float, t_now_s: float) -> None:
         """Reject an input stamped too long ago (or in the future) for its use, at arrival.
@@ -192,7 +193,12 @@ class LandingPlanner:
             tau = p.target_velocity_filter_tau_s
             if tau > 0.0:
                 v_T = prev.v_T_W_mps + dt / (tau + dt) * (v_T - prev.v_T_W_mps)
-            if p.target_accel_feedforward:
+            if p.target_accel_feedforward and est.turn_rate_radps is not None:
+                # The tracker's turn rate: a = w z x v_T (a turn; the tracker filters it already).
+                w = float(est.turn_rate_radps)
+                a_T = saturate_norm(np.array([-w * v_T[1], w * v_T[0], 0.0]), p.target_accel_max_mps2)
+            elif p.target_accel_feedforward:
+                # No turn rate given: differentiate the filtered velocity.
                 a_new = (v_T - prev.v_T_W_mps) / dt
                 a_new[2] = 0.0
                 tau_a = p.target_accel_filter_tau_s
@@ -410,6 +416,23 @@ class LandingPlanner:
         # A single lidar outlier (or the vehicle rocking on its gear at touchdown) is not an edge.
         return min(recent) - min(before) >= p.edge_jump_m
 
+    def _turn_hold(self, t_s: float, vehicle: VehicleState) -> bool:
+        """Improved mode: the target turns (accelerates) and we are low: wait before the blind part.
+
+        Below the camera's last metre the rest of the descent is short and partly blind; a rover
+        that turns meanwhile moves 0.5 a t^2 off the straight-line prediction.
+        """
+        p = self.params
+        if self._target is None or p.turn_hold_accel_mps2 <= 0.0 or self._turn_held_s >= p.turn_hold_max_s:
+            return False  # a rover that never stops turning (a circuit) is landed on anyway
+        height = self._height_above_target_m(t_s, vehicle)
+        if height is None or height > p.turn_hold_height_m:
+            return False
+        if float(np.linalg.norm(self._target.a_T_W_mps2[:2])) <= p.turn_hold_accel_mps2:
+            return False
+        self._turn_held_s += p.dt_s
+        return True
+
     def _enter(self, tr: Transition, t_s: float, vehicle: VehicleState) -> None:
         """Apply a transition: per-phase state that starts when a phase is (re-)entered."""
         previous = self.phase
@@ -432,6 +455,7 @@ class LandingPlanner:
             self._paper = PaperSchedule.start(self._approach_z_m if self.params.schedule_mode == "paper"
                                               else self._z_sp_m)
             self._landed_since_t_s = None
+            self._turn_held_s = 0.0
         elif tr.phase in (Phase.SEARCH, Phase.ABORTED, Phase.FALLBACK):
             self._hold_W_m = p_V.copy()
             self._close, self._close_since_t_s = False, None
@@ -483,7 +507,10 @@ class LandingPlanner:
                 self._z_sp_m = self._paper.update(z_now, distance, self._close, floor, p)
                 alpha = self._paper.approach_angle_rad
             else:
-                self._z_sp_m = ramp_down(self._z_sp_m, descent_rate_mps(miss, p), z_now, floor, p)
+                if self._turn_hold(t_s, vehicle):
+                    self._z_sp_m = max(self._z_sp_m, z_now)  # stop here (not where the ramp had got to)
+                else:
+                    self._z_sp_m = ramp_down(self._z_sp_m, descent_rate_mps(miss, p), z_now, floor, p)
         elif phase is Phase.FINAL_APPROACH:
             self._z_sp_m = ramp_down(self._z_sp_m, p.final_descent_rate_mps, z_now, _NO_FLOOR_M, p)
         elif phase is Phase.FALLBACK:

@@ -49,6 +49,7 @@ class TargetEstimate:
     t_s: float
     p_rel_W_m: np.ndarray  # p_target - p_vehicle
     v_rel_W_mps: np.ndarray  # v_target - v_vehicle
+    turn_rate_radps: float | None = None  # rate the target's velocity turns at (twist.angular.z), if given
 
 
 @dataclass(frozen=True)
