@@ -14,6 +14,10 @@ start position (4-10 m behind and up to 3 m beside the rover). The seed of
 landing i is i for every configuration, so the paper/improved planner modes
 and the DOB/PID controllers are compared on identical landings.
 
+Each row also splits the successful landings by whether the rover was turning
+(|yaw rate| > 0.05 rad/s, simulator truth) at the first contact: the turns are
+where the error comes from.
+
 A landing succeeds when the vehicle touches down on the platform, upright,
 without a crash, and the planner reaches DONE within the time limit.
 """
@@ -79,6 +83,9 @@ def summarise(key, results: list[dict], wall_s: float) -> dict:
     planner_mode, controller, speed = key
     ok = [r for r in results if r["success"]]
     errors = np.array([r["planar_error_m"] for r in ok], dtype=float)
+    turning = np.array([r["planar_error_m"] for r in ok if r.get("rover_turning_at_touchdown")], dtype=float)
+    straight = np.array([r["planar_error_m"] for r in ok if r.get("rover_turning_at_touchdown") is False],
+                        dtype=float)
     times = np.array([r["time_to_land_s"] for r in ok if r["time_to_land_s"] is not None], dtype=float)
     sim_s = sum(r["t_end_s"] for r in results)
     failures: dict[str, int] = {}
@@ -95,6 +102,10 @@ def summarise(key, results: list[dict], wall_s: float) -> dict:
         "mean_error_m": float(errors.mean()) if len(errors) else None,
         "p95_error_m": float(np.percentile(errors, 95)) if len(errors) else None,
         "max_error_m": float(errors.max()) if len(errors) else None,
+        # Breakdown: successful landings whose touchdown came while the rover turned.
+        "n_turning": len(turning),
+        "mean_error_turning_m": float(turning.mean()) if len(turning) else None,
+        "mean_error_straight_m": float(straight.mean()) if len(straight) else None,
         "mean_time_to_land_s": float(times.mean()) if len(times) else None,
         "landings_per_minute": 60.0 * len(results) / wall_s if wall_s > 0 else None,
         "sim_seconds": sim_s,
@@ -133,15 +144,17 @@ def run_campaign(plan, workers: int) -> list[dict]:
 
 def print_table(rows: list[dict]) -> None:
     print("| rover speed (m/s) | planner | controller | landings | success | mean error (cm) "
-          "| p95 error (cm) | mean time to land (s) | landings/min |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "| p95 error (cm) | mean time to land (s) | landings/min | in a turn: n, mean (cm) "
+          "| straight: mean (cm) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         def cm(v):
             return "-" if v is None else f"{100 * v:.1f}"
         t = "-" if r["mean_time_to_land_s"] is None else f"{r['mean_time_to_land_s']:.1f}"
         print(f"| {r['rover_speed_mps']:.0f} | {r['planner_mode']} | {r['controller']} | {r['n_landings']} "
               f"| {100 * r['success_rate']:.1f} % | {cm(r['mean_error_m'])} | {cm(r['p95_error_m'])} | {t} "
-              f"| {r['landings_per_minute']:.1f} |")
+              f"| {r['landings_per_minute']:.1f} | {r['n_turning']}, {cm(r['mean_error_turning_m'])} "
+              f"| {cm(r['mean_error_straight_m'])} |")
 
 
 def main(argv=None) -> int:

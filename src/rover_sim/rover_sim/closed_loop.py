@@ -44,6 +44,7 @@ from rover_sim.params import build as build_sim
 NODES = ("rover_sim", "ir_beacon_tracker", "landing_planner", "dob_controller")
 END_PHASES = (Phase.DONE, Phase.ABORTED)
 START_AFTER_S = 1.0  # on the ground until every sensor has reported (the rover GPS runs at 5 Hz)
+TURNING_RADPS = 0.05  # rover yaw rate above which a touchdown counts as "in a turn" (evaluation only)
 
 
 def config_dir() -> Path:
@@ -140,6 +141,7 @@ class LandingOutcome:
     wall_time_s: float
     reason: str = ""
     phases: list = field(default_factory=list)  # (t_s, phase, attempt, reason)
+    rover_turning_at_touchdown: bool | None = None  # |yaw rate| > TURNING_RADPS at the first contact
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -170,6 +172,7 @@ class InProcessLanding:
         self._setpoint = None  # (xi, t_s)
         self._lidar = (sp.lidar.min_range_m, sp.lidar.max_range_m)
         self.rejected: dict[str, int] = {}
+        self._turning_at_touchdown: bool | None = None
 
     def _count(self, reason: str) -> None:
         self.rejected[reason] = self.rejected.get(reason, 0) + 1
@@ -189,7 +192,8 @@ class InProcessLanding:
             self.planner.update_visibility(t_s, bool(res.visible))
             if res.estimate is not None:
                 e = res.estimate
-                self._feed(self.planner.update_target, TargetEstimate(e.t_s, e.p_rel_W_m, e.v_rel_W_mps))
+                self._feed(self.planner.update_target, TargetEstimate(e.t_s, e.p_rel_W_m, e.v_rel_W_mps,
+                                                                               e.turn_rate_radps))
 
     def run(self) -> LandingOutcome:
         wall0 = time.perf_counter()
@@ -239,7 +243,8 @@ class InProcessLanding:
             state = state_from_pose_twist(est.p_W_m, est.v_W_mps, est.q_WB_xyzw, est.w_B_radps)
             sp_xi, sp_t = self._setpoint if self._setpoint is not None else (None, None)
             u = self.supervisor.step(state, t, sp_xi, sp_t).u
-            sim.step(u)
+            if sim.step(u) and self._turning_at_touchdown is None:  # first contact: was the rover turning?
+                self._turning_at_touchdown = abs(sim.rover_state.yaw_rate_radps) > TURNING_RADPS
             if sim.crash is not None or done_t is not None:
                 break
         return self._outcome(phases, descent_t, time.perf_counter() - wall0)
@@ -269,7 +274,8 @@ class InProcessLanding:
             time_to_land_s=None if td is None or descent_t is None else td.t_s - descent_t,
             touchdown_surface=None if td is None else td.surface,
             crashed=crash is not None or bool(td is not None and td.crashed),
-            final_phase=final, t_end_s=sim.t_s, wall_time_s=wall_s, reason=reason, phases=phases)
+            final_phase=final, t_end_s=sim.t_s, wall_time_s=wall_s, reason=reason, phases=phases,
+            rover_turning_at_touchdown=self._turning_at_touchdown)
 
 
 def fly(scn: LandingScenario) -> LandingOutcome:
