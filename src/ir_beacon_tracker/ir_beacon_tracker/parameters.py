@@ -10,7 +10,8 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from dob_controller.core.validation import ParameterError, require_non_negative
+from dob_controller.core.validation import require_non_negative
+from dob_controller.params_util import build_dataclass
 
 from ir_beacon_tracker.core.camera import CameraMount
 from ir_beacon_tracker.core.detection import DetectorParams
@@ -88,18 +89,4 @@ def parameter_defaults() -> dict[str, object]:
 
 def build(values: dict[str, object]) -> tuple[DetectorParams, CameraMount, TrackerParams, NodeParams]:
     """The dataclasses from parameter values; ParameterError names the ROS parameter."""
-    built = []
-    for prefix, cls in GROUPS:
-        kwargs = {}
-        defaults = cls()
-        for f in dataclasses.fields(cls):
-            name = prefix + f.name
-            value = values.get(name, getattr(defaults, f.name))
-            if isinstance(getattr(defaults, f.name), tuple):
-                value = tuple(float(v) for v in value)
-            kwargs[f.name] = value
-        try:
-            built.append(cls(**kwargs))
-        except ParameterError as exc:
-            raise ParameterError(prefix + exc.name, str(exc).split(": ", 1)[-1]) from exc
-    return tuple(built)  # type: ignore[return-value]
+    return tuple(build_dataclass(cls, values, prefix) for prefix, cls in GROUPS)  # type: ignore[return-value]

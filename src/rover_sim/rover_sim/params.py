@@ -10,10 +10,10 @@ and a ParameterError names the dotted ROS parameter. No rclpy here.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 from dob_controller.core.validation import ParameterError, require_non_negative, require_positive
+from dob_controller.params_util import build, flatten  # noqa: F401  (build: the node's and tests' entry point)
 
 from rover_sim.core.sim import SimParams
 
@@ -181,60 +181,6 @@ DOCS = {
     "rover_gps.vertical_noise_std_m": "vertical white noise",
     "rover_gps.latency_s": "measurement to delivery delay (whole steps)",
 }
-
-
-def flatten(obj, prefix: str = "") -> dict:
-    """Dotted name -> value of every leaf field of a (nested) dataclass instance."""
-    out = {}
-    for f in dataclasses.fields(obj):
-        v = getattr(obj, f.name)
-        if dataclasses.is_dataclass(v):
-            out.update(flatten(v, prefix + f.name + "."))
-        else:
-            out[prefix + f.name] = v
-    return out
-
-
-def _coerce(default, value, name: str):
-    if isinstance(default, bool):
-        if not isinstance(value, bool):
-            raise ParameterError(name, f"must be true/false, got {value!r}")
-        return value
-    if isinstance(default, int):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or value != int(value):
-            raise ParameterError(name, f"must be an integer, got {value!r}")
-        return int(value)
-    if isinstance(default, float):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ParameterError(name, f"must be a number, got {value!r}")
-        return float(value)
-    if isinstance(default, tuple):
-        if isinstance(value, str) or not hasattr(value, "__len__"):
-            raise ParameterError(name, f"must be a list, got {value!r}")
-        return tuple(value)
-    if isinstance(default, str):
-        return str(value)
-    return value
-
-
-def build(default, values: dict, prefix: str = ""):
-    """A copy of ``default`` with the dotted ``values`` applied; validation errors name the parameter."""
-    kwargs = {}
-    for f in dataclasses.fields(default):
-        name = prefix + f.name
-        v = getattr(default, f.name)
-        if dataclasses.is_dataclass(v):
-            kwargs[f.name] = build(v, values, name + ".")
-        elif name in values:
-            kwargs[f.name] = _coerce(v, values[name], name)
-    try:
-        return dataclasses.replace(default, **kwargs)
-    except ParameterError as exc:
-        if exc.name.startswith(prefix) or "." in exc.name:
-            raise
-        raise ParameterError(prefix + exc.name, str(exc).split(": ", 1)[-1]) from None
-    except TypeError as exc:
-        raise ParameterError(prefix.rstrip(".") or "parameters", str(exc)) from None
 
 
 def defaults() -> dict:

@@ -19,6 +19,7 @@ from dob_controller.core.validation import (
     require_non_negative,
     require_positive,
 )
+from dob_controller.params_util import build_dataclass
 
 SCHEDULE_MODES = ("paper", "improved")
 FALLBACK_MODES = ("current_position", "alternative")
@@ -203,7 +204,7 @@ def make_params(values: dict) -> PlannerParams:
     for name in values:
         if name not in known:
             raise ParameterError(name, "unknown parameter")
-    return PlannerParams(**values)
+    return build_dataclass(PlannerParams, values, "")
 
 
 # Human-readable meaning of every field: ROS parameter descriptions and the README table.
