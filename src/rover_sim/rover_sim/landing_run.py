@@ -30,6 +30,7 @@ import argparse
 import json
 import os
 import random
+import shutil
 import signal
 import sys
 import time
@@ -78,6 +79,26 @@ class RunResult:
 
     def as_dict(self) -> dict:
         return dict(self.__dict__)
+
+
+# What a run writes into its output folder; a new run replaces these, nothing else.
+OUTPUTS = ("bag", "report", "logs", "scenario.json", "result.json")
+
+
+def prepare_output(out: Path, log=print) -> None:
+    """Make ``out`` ready for a run: the previous run's bag, report and logs are replaced.
+
+    (rosbags refuses to write into an existing bag folder: the second ``./dev land`` failed.)
+    Anything else in the folder is left alone.
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    old = [name for name in OUTPUTS if (out / name).exists()]
+    if old:
+        log(f"landing_run: replacing the previous run's {', '.join(old)} in {out}")
+    for name in old:
+        path = out / name
+        shutil.rmtree(path) if path.is_dir() else path.unlink()
+    (out / "logs").mkdir()
 
 
 class LandingRun:
@@ -133,8 +154,7 @@ class LandingRun:
 
     # -- the run ---------------------------------------------------------------------
     def run(self) -> RunResult:
-        self.out.mkdir(parents=True, exist_ok=True)
-        (self.out / "logs").mkdir(exist_ok=True)
+        prepare_output(self.out, self.log)
         (self.out / "scenario.json").write_text(json.dumps(self.scn.overrides(), indent=2))
         wall0 = time.monotonic()
         previous = signal.signal(signal.SIGTERM, self._on_sigterm)
