@@ -17,10 +17,10 @@ from dataclasses import fields
 
 import rclpy
 from dob_controller.core.validation import ParameterError
+from dob_controller.node_main import spin_until_shutdown
 from geometry_msgs.msg import PointStamped, PoseStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from sensor_msgs.msg import Range
 from std_msgs.msg import Bool, String
@@ -229,20 +229,13 @@ class LandingPlannerNode(LifecycleNode):
 def main(args=None) -> int:
     rclpy.init(args=args)
     node = LandingPlannerNode()
-    code = 0
-    try:
-        if node.get_parameter("autostart").value:
-            if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
-                code = 1
-                return code
-            node.trigger_activate()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    if node.get_parameter("autostart").value:
+        if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:  # the reason is logged
+            node.destroy_node()
+            rclpy.try_shutdown()
+            return 1
+        node.trigger_activate()
+    return spin_until_shutdown(node)
 
 
 if __name__ == "__main__":
