@@ -88,7 +88,7 @@ def spin():
 @pytest.fixture
 def start_node(ros_env, tmp_path: Path):
     """Factory: start_node(package, executable, *args) -> NodeProcess, stopped at teardown."""
-    from rover_sim.processes import NodeProcess
+    from precland_common.ros.processes import NodeProcess
 
     started = []
 
@@ -103,6 +103,47 @@ def start_node(ros_env, tmp_path: Path):
     yield _start
     for proc in started:
         proc.stop()
+
+
+class ParamClient:
+    """What `ros2 param set/get` do, for one node: its set_parameters and get_parameters services."""
+
+    def __init__(self, rclpy_context, executor, spin, node_name):
+        import rclpy
+        from rcl_interfaces.srv import GetParameters, SetParameters
+
+        self.node = rclpy.create_node(f"param_client_{node_name}", context=rclpy_context)
+        executor.add_node(self.node)
+        self.executor, self.spin = executor, spin
+        self.set_client = self.node.create_client(SetParameters, f"/{node_name}/set_parameters")
+        self.get_client = self.node.create_client(GetParameters, f"/{node_name}/get_parameters")
+
+    def call(self, client, request):
+        assert self.spin(self.executor, client.service_is_ready, 30.0), f"{client.srv_name} not available"
+        future = client.call_async(request)
+        assert self.spin(self.executor, future.done, 30.0), f"no answer from {client.srv_name}"
+        return future.result()
+
+    def set(self, name: str, value: str):
+        """``ros2 param set NODE name value``: (successful, reason)."""
+        from rcl_interfaces.msg import Parameter as ParameterMsg
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import get_parameter_value
+
+        msg = ParameterMsg(name=name, value=get_parameter_value(value))
+        result = self.call(self.set_client, SetParameters.Request(parameters=[msg])).results[0]
+        return result.successful, result.reason
+
+    def get(self, name: str):
+        from rcl_interfaces.srv import GetParameters
+
+        return self.call(self.get_client, GetParameters.Request(names=[name])).values[0]
+
+
+@pytest.fixture
+def param_client(rclpy_context, executor):
+    """Factory: param_client(node_name) -> ParamClient on this test's domain."""
+    return lambda node_name: ParamClient(rclpy_context, executor, spin_until, node_name)
 
 
 def workspace_root() -> Path:

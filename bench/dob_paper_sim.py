@@ -38,11 +38,11 @@ from pathlib import Path
 
 import numpy as np
 from dob_controller.core.dob import DobController, DobGains
-from dob_controller.core.model import VehicleParams
 from dob_controller.core.pid import PidController, PidGains
 from dob_controller.core.reference_filter import ReferenceFilter, ReferenceFilterParams
-from dob_controller.core.rotations import body_rates_from_euler_rates
 from dob_controller.core.types import Reference, state_from_pose_twist
+from precland_common.core.rotations import body_rates_from_euler_rates
+from precland_common.core.vehicle import VehicleParams
 from rover_sim.core.disturbances import (
     PaperDisturbanceParams,
     paper_disturbance,

@@ -24,11 +24,10 @@ import time
 from pathlib import Path
 
 import rclpy
-from rover_sim.processes import NodeProcess
+from precland_common.ros import interfaces as itf
+from precland_common.ros.processes import NodeProcess
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
-
-from dob_controller import interfaces as itf
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -74,7 +73,7 @@ def main() -> int:
     states, events = [], []
     node.create_subscription(String, itf.PLANNER_STATE, lambda m: states.append(json.loads(m.data)),
                              itf.STATE_QOS)
-    node.create_subscription(String, "/sim/events", lambda m: events.append(json.loads(m.data)),
+    node.create_subscription(String, itf.SIM_EVENTS, lambda m: events.append(json.loads(m.data)),
                              itf.STATE_QOS)
     start = node.create_client(Trigger, itf.START_LANDING_SRV)
     started, last_phase = False, None

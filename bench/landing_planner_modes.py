@@ -4,7 +4,7 @@
         [--noise-m 0.05] [--noise-mps 0.1] [--gps-noise-m 1.0] [--wind 0.0] [--dropout 0.0]
 
 For every mode and rover speed, runs ``--seeds`` landings with a noisy, late
-tracker (landing_planner.core.kinematic_sim) and prints one Markdown table
+tracker (landing_planner.testing.kinematic_sim) and prints one Markdown table
 row: touchdown error to the beacon (mean / max), landings on the 0.95 x 0.75 m
 platform, descent entries and altitude-setpoint jumps back up per landing
 (the chatter of Section IV-C), and time to touchdown. This measures the
@@ -18,9 +18,9 @@ import argparse
 import time
 
 import numpy as np
-from landing_planner.core.kinematic_sim import SimConfig, run
 from landing_planner.core.params import PlannerParams
 from landing_planner.core.planner import LandingPlanner
+from landing_planner.testing.kinematic_sim import SimConfig, run
 
 
 def row(mode: str, speed: float, args) -> str:

@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """`./dev land`: the main job, one simulated landing on the moving rover.
 
-Every node in its own process (rover_sim.landing_run, what
-`ros2 run rover_sim landing_run` starts): the rover at 2 m/s with the
+Every node in its own process (precland_bringup.landing_run, what
+`ros2 run precland_bringup landing_run` starts): the rover at 2 m/s with the
 default wind (2 m/s mean, turbulence, gusts), the improved planner and the
 DOB controller. Prints the landing error and where the bag, the plots and
 the logs are. Any option of landing_run may be added, e.g.
@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import sys
 
-from rover_sim.landing_run import main
+from precland_bringup.landing_run import main
 
 if __name__ == "__main__":
     sys.exit(main(sys.argv[1:]))

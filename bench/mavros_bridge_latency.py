@@ -26,14 +26,14 @@ from pathlib import Path
 
 import numpy as np
 import rclpy
-from dob_controller.core.rotations import euler_from_quat, quat_from_euler
-from dob_controller.interfaces import COMMAND_QOS, QUAD_ODOM, SENSOR_QOS, SETPOINT_ATT_ALT, WRENCH_CMD
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from mavros_bridge.core import frames
 from mavros_bridge.fcu_peer import FcuPeer
 from nav_msgs.msg import Odometry
+from precland_common.core.rotations import euler_from_quat, quat_from_euler
+from precland_common.ros.interfaces import COMMAND_QOS, QUAD_ODOM, SENSOR_QOS, SETPOINT_ATT_ALT, WRENCH_CMD
+from precland_common.ros.processes import NodeProcess
 from rclpy.executors import SingleThreadedExecutor
-from rover_sim.processes import NodeProcess
 
 YAW_STEP_RAD = 1e-3  # setpoint sequence number encoded in the yaw
 

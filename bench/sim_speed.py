@@ -34,7 +34,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from dob_controller.core.model import GRAVITY_MPS2
+from precland_common.core.vehicle import GRAVITY_MPS2
 from rover_sim.core.camera import CameraModel, CameraParams
 from rover_sim.core.quadrotor import PlantParams, QuadrotorPlant, QuadState
 from rover_sim.core.sim import SimParams, Simulation
@@ -81,7 +81,7 @@ def bench_camera(frames: int) -> float:
 
 
 def bench_lockstep(sim_seconds: float, timeout_s: float) -> dict:
-    from rover_sim.processes import ExecutableNotFound, NodeProcess, find_executable
+    from precland_common.ros.processes import ExecutableNotFound, NodeProcess, find_executable
 
     try:
         find_executable("dob_controller", "dob_controller_node")

@@ -6,7 +6,7 @@
 Images come from the simulator's camera model (rover_sim.core.camera: Gaussian
 blob, inverse-square flux, read noise, ground distractors) when it is
 installed (``auto``, the default), else from the tracker's own renderer
-(ir_beacon_tracker.core.synth: anti-aliased disc). Odometry is the truth with
+(ir_beacon_tracker.testing.synth: anti-aliased disc). Odometry is the truth with
 white attitude noise (0.005 rad per axis), velocity noise (0.03 m/s) and lidar
 noise (0.02 m); 400 Hz odometry, 100 Hz lidar, 50 Hz camera, fixed seeds.
 
@@ -34,13 +34,13 @@ import sys
 import time
 
 import numpy as np
-from dob_controller.core.rotations import quat_from_euler
-from ir_beacon_tracker.core.camera import CameraModel, CameraMount
 from ir_beacon_tracker.core.detection import DetectorParams
 from ir_beacon_tracker.core.geometry import measure_relative_position, project_relative
-from ir_beacon_tracker.core.history import VehicleSample
-from ir_beacon_tracker.core.synth import Truth, lidar_range, render_beacon, run_scenario, to_mono8
 from ir_beacon_tracker.core.tracker import BeaconTracker, TrackerParams
+from ir_beacon_tracker.testing.synth import Truth, lidar_range, render_beacon, run_scenario, to_mono8
+from precland_common.core.camera import CameraModel, CameraMount
+from precland_common.core.rotations import quat_from_euler
+from precland_common.core.state import VehicleState
 
 CAM = CameraModel()
 MOUNT = CameraMount()
@@ -91,12 +91,12 @@ def follow(altitude_m: float, speed_mps: float, manoeuvre: bool = False):
 
 
 def noisy_odom(rng: np.random.Generator):
-    def odom(truth: Truth) -> VehicleSample:
+    def odom(truth: Truth) -> VehicleState:
         dq = quat_from_euler(*rng.normal(0.0, ATT_NOISE_RAD, 3))
-        from dob_controller.core.rotations import quat_multiply
+        from precland_common.core.rotations import quat_multiply
 
         q = quat_multiply(dq, truth.q_WB_xyzw)
-        return VehicleSample(truth.t_s, truth.p_V_W_m, truth.v_V_W_mps + rng.normal(0.0, VEL_NOISE_MPS, 3),
+        return VehicleState(truth.t_s, truth.p_V_W_m, truth.v_V_W_mps + rng.normal(0.0, VEL_NOISE_MPS, 3),
                              q / np.linalg.norm(q), truth.w_B_radps)
     return odom
 
@@ -119,8 +119,8 @@ class Renderer:
         self.sim = None
         if kind in ("auto", "sim"):
             try:
-                from rover_sim.core.camera import CameraModel as SimCamera
                 from rover_sim.core.camera import CameraParams
+                from rover_sim.core.camera import CameraRenderer as SimCamera
 
                 self.sim = SimCamera(CameraParams(), self.rng, distractors_W_m=distractors_W_m
                                      if distractors_W_m is not None else np.zeros((0, 3)))
@@ -128,7 +128,7 @@ class Renderer:
             except ImportError:
                 if kind == "sim":
                     raise
-        self.kind = "rover_sim.core.camera" if self.sim is not None else "ir_beacon_tracker.core.synth"
+        self.kind = "rover_sim.core.camera" if self.sim is not None else "ir_beacon_tracker.testing.synth"
         self.distractors_W_m = distractors_W_m if distractors_W_m is not None else np.zeros((0, 3))
 
     def __call__(self, truth: Truth) -> np.ndarray:
@@ -147,7 +147,7 @@ class Renderer:
             p_rel = src - truth.p_V_W_m
             d_uv = project_relative(p_rel, truth.q_WB_xyzw, CAM, MOUNT)
             if d_uv is not None and CAM.contains(d_uv):
-                from ir_beacon_tracker.core.synth import draw_ellipse
+                from ir_beacon_tracker.testing.synth import draw_ellipse
                 draw_ellipse(img, d_uv, 1.5, 1.5, 200.0)
         self.truth_uv[truth.t_s] = uv
         return to_mono8(img)

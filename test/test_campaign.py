@@ -1,20 +1,16 @@
-"""bench/campaign.py: one real in-process landing through its worker, and the row summary."""
+"""The campaign engine (precland_bringup.campaign): one real in-process landing through its worker,
+and the row summary."""
 
-import importlib.util
 import math
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+from precland_bringup import campaign as campaign_module
 
 
 @pytest.fixture(scope="module")
 def campaign():
-    spec = importlib.util.spec_from_file_location("campaign", ROOT / "bench" / "campaign.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return campaign_module
 
 
 def test_one_randomized_landing_lands_and_reports_the_turn_flag(campaign):
@@ -44,3 +40,13 @@ def test_summary_splits_turning_and_straight_touchdowns(campaign):
     empty = campaign.summarise(("paper", "pid", 5.0), [landing(False, None, None)], 60.0)
     assert empty["mean_error_m"] is None and empty["mean_error_turning_m"] is None
     assert not math.isnan(empty["success_rate"])
+
+
+def test_landing_records_are_reproducible_bytes(campaign):
+    """--landings: the same landing twice gives the same record (no wall time in it)."""
+    import json
+
+    first = campaign.landing_record(*campaign._one((("improved", "dob", 2.0), 3)))
+    second = campaign.landing_record(*campaign._one((("improved", "dob", 2.0), 3)))
+    assert "wall_time_s" not in first and (first["key"], first["seed"]) == (["improved", "dob", 2.0], 3)
+    assert json.dumps(first) == json.dumps(second)

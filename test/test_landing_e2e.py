@@ -1,4 +1,4 @@
-"""End-to-end landings with every node in its own process (rover_sim.landing_run).
+"""End-to-end landings with every node in its own process (precland_bringup.landing_run).
 
 These are what a user runs before flying: the simulator in lockstep, the
 tracker, the planner (driven through its lifecycle services) and the DOB
@@ -11,9 +11,9 @@ import os
 from collections import Counter
 
 import pytest
-from rover_sim.closed_loop import LandingScenario
-from rover_sim.landing_run import LandingRun
-from rover_sim.recorder import read_bag
+from precland_bringup.landing_run import LandingRun
+from precland_bringup.recorder import read_bag
+from precland_bringup.scenario import LandingScenario
 
 
 def _quiet(*args, **kwargs):

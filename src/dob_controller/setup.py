@@ -17,7 +17,7 @@ setup(
     zip_safe=True,
     maintainer="Precision landing maintainers",
     maintainer_email="maintainers@precision-landing.invalid",
-    description="DOB altitude/attitude controller, motor mixing and baseline PID",
+    description="DOB altitude/attitude controller, reference filter and baseline PID",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [

@@ -12,19 +12,16 @@
   <maintainer email="maintainers@precision-landing.invalid">Precision landing maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>dob_controller</exec_depend>
+  <exec_depend>precland_common</exec_depend>
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
-  <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
 
   <test_depend>ament_index_python</test_depend>
-  <test_depend>rover_sim</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-yaml</test_depend>
 

@@ -13,22 +13,19 @@
   <maintainer email="maintainers@precision-landing.invalid">Precision landing maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>precland_common</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
-  <exec_depend>lifecycle_msgs</exec_depend>
-  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>dob_controller</exec_depend>
 
-  <test_depend>ament_index_python</test_depend>
+  <test_depend>lifecycle_msgs</test_depend>
+  <test_depend>rosgraph_msgs</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-yaml</test_depend>
-  <test_depend>rosgraph_msgs</test_depend>
-  <test_depend>rover_sim</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

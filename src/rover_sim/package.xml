@@ -6,25 +6,23 @@
   <description>
     Quadcopter (6-DOF rigid body, motors, disturbances, contact) and rover
     (car-like kinematics, landing platform, IR beacon) simulator with the
-    vehicle's sensors, lockstep /clock, and the scripts that start the whole
-    landing loop and run landing campaigns.
+    vehicle's sensors (ideal and reality profiles), and lockstep /clock. The
+    scripts that start the whole loop live in precland_bringup.
   </description>
   <maintainer email="maintainers@precision-landing.invalid">Precision landing maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>dob_controller</exec_depend>
+  <exec_depend>precland_common</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>builtin_interfaces</exec_depend>
-  <exec_depend>rcl_interfaces</exec_depend>
-  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-yaml</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

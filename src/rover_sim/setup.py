@@ -17,12 +17,11 @@ setup(
     zip_safe=True,
     maintainer="Precision landing maintainers",
     maintainer_email="maintainers@precision-landing.invalid",
-    description="Quadcopter + rover simulator, sensors and landing scripts",
+    description="Quadcopter + rover simulator, sensors and lockstep clock",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
             "rover_sim_node = rover_sim.node:main",
-            "landing_run = rover_sim.landing_run:main",
         ],
     },
 )

@@ -7,62 +7,41 @@ import math
 import numpy as np
 from geometry_msgs.msg import AccelStamped, PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
+from precland_common.core.rotations import euler_from_quat, unit_quaternion
+from precland_common.ros.conversions import InvalidMessage, require_frame, vehicle_state_from_odometry
+from precland_common.ros.interfaces import BODY_FRAME, WORLD_FRAME
 
-from dob_controller.core.rotations import euler_from_quat, rotation_from_quat
-from dob_controller.core.types import AltAttState, state_from_pose_twist
-from dob_controller.interfaces import BODY_FRAME, WORLD_FRAME
+from dob_controller.core.types import AltAttState, state_from_vehicle
 
-
-class InvalidMessage(ValueError):
-    """A message that must not be flown; str() says why."""
-
-
-def _finite(values, what: str) -> np.ndarray:
-    arr = np.asarray(values, dtype=float)
-    if not np.all(np.isfinite(arr)):
-        raise InvalidMessage(f"{what} has NaN/inf")
-    return arr
+__all__ = ["InvalidMessage", "state_from_odometry", "setpoint_from_pose", "wrench_message",
+           "wrench_from_message", "disturbance_message"]
 
 
-def _unit_quaternion(q, what: str, tolerance: float = 1e-3) -> np.ndarray:
-    q_xyzw = _finite([q.x, q.y, q.z, q.w], what)
-    norm = float(np.linalg.norm(q_xyzw))
-    if abs(norm - 1.0) > tolerance:
-        raise InvalidMessage(f"{what} is not a unit quaternion (norm {norm:.4f})")
-    return q_xyzw / norm
+def state_from_odometry(msg: Odometry) -> AltAttState:
+    """xi, xi_dot from /quad/odom (the shared validated conversion, plus the Euler-singularity check)."""
+    s = vehicle_state_from_odometry(msg)
+    if abs(euler_from_quat(s.q_WB_xyzw)[1]) > math.radians(85.0):
+        raise InvalidMessage("odom_pitch", "odom: pitch beyond +-85 deg (Euler singularity)")
+    return state_from_vehicle(s)
 
 
-def state_from_odometry(msg: Odometry, world_frame: str = WORLD_FRAME,
-                        body_frame: str = BODY_FRAME) -> AltAttState:
-    """xi, xi_dot from nav_msgs/Odometry: pose in map (ENU), twist in base_link (FLU)."""
-    if msg.header.frame_id != world_frame:
-        raise InvalidMessage(f"odometry frame_id '{msg.header.frame_id}' != '{world_frame}'")
-    if msg.child_frame_id != body_frame:
-        raise InvalidMessage(f"odometry child_frame_id '{msg.child_frame_id}' != '{body_frame}'")
-    p = msg.pose.pose.position
-    p_W_m = _finite([p.x, p.y, p.z], "odometry position")
-    q_WB = _unit_quaternion(msg.pose.pose.orientation, "odometry orientation")
-    lin, ang = msg.twist.twist.linear, msg.twist.twist.angular
-    v_B_mps = _finite([lin.x, lin.y, lin.z], "odometry linear velocity")
-    w_B_radps = _finite([ang.x, ang.y, ang.z], "odometry angular velocity")
-    if abs(euler_from_quat(q_WB)[1]) > math.radians(85.0):
-        raise InvalidMessage("odometry pitch beyond +-85 deg (Euler singularity)")
-    v_W_mps = rotation_from_quat(q_WB) @ v_B_mps
-    return state_from_pose_twist(p_W_m, v_W_mps, q_WB, w_B_radps)
-
-
-def setpoint_from_pose(msg: PoseStamped, max_tilt_rad: float,
-                       world_frame: str = WORLD_FRAME) -> np.ndarray:
+def setpoint_from_pose(msg: PoseStamped, max_tilt_rad: float) -> np.ndarray:
     """xi_sp = [z, roll, pitch, yaw] from /setpoint/attitude_altitude."""
-    if msg.header.frame_id != world_frame:
-        raise InvalidMessage(f"setpoint frame_id '{msg.header.frame_id}' != '{world_frame}'")
-    z = _finite([msg.pose.position.z], "setpoint altitude")[0]
-    q = _unit_quaternion(msg.pose.orientation, "setpoint orientation")
+    require_frame(msg.header.frame_id, WORLD_FRAME, "setpoint")
+    z = float(msg.pose.position.z)
+    o = msg.pose.orientation
+    q_raw = np.array([o.x, o.y, o.z, o.w], dtype=float)
+    if not (math.isfinite(z) and np.all(np.isfinite(q_raw))):
+        raise InvalidMessage("setpoint_nonfinite", "setpoint: NaN/inf altitude or orientation")
+    q = unit_quaternion(q_raw)
+    if q is None:
+        raise InvalidMessage("setpoint_quaternion",
+                             f"setpoint: quaternion norm {float(np.linalg.norm(q_raw)):.4f}, not unit")
     roll, pitch, yaw = euler_from_quat(q)
     x, y = q[0], q[1]
     tilt = math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (x * x + y * y))))
     if tilt > max_tilt_rad:
-        raise InvalidMessage(f"setpoint tilt {math.degrees(tilt):.1f} deg beyond the limit "
+        raise InvalidMessage("setpoint_tilt", f"setpoint tilt {math.degrees(tilt):.1f} deg beyond the limit "
                              f"{math.degrees(max_tilt_rad):.1f} deg")
     return np.array([z, roll, pitch, yaw])
 

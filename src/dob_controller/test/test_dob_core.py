@@ -5,10 +5,9 @@ import math
 import numpy as np
 import pytest
 from dob_controller.core.dob import DobController, DobGains, model_terms, sliding_terms
-from dob_controller.core.model import GRAVITY_MPS2, VehicleParams
-from dob_controller.core.pid import PidController, PidGains
-from dob_controller.core.types import AltAttState, Reference, state_from_pose_twist
-from dob_controller.core.validation import ParameterError
+from dob_controller.core.types import AltAttState, Reference
+from precland_common.core.validation import ParameterError
+from precland_common.core.vehicle import GRAVITY_MPS2, VehicleParams
 
 # Heavy, with unlimited motors: the collective dominates and no rotor hits its floor.
 UNSATURATED = VehicleParams(mass_kg=20.0, motor_force_max_n=1e6)
@@ -115,41 +114,6 @@ def test_closed_loop_on_model_tracks_with_zero_steady_state_error():
     assert np.max(np.abs(hist[-1][2])) < 2e-3
 
 
-def _hover_plant(disturbance, controller):
-    from rover_sim.core.quadrotor import Disturbance, PlantParams, QuadrotorPlant, QuadState
-
-    vehicle = controller.vehicle
-    params = PlantParams(vehicle=vehicle, control_rate_hz=controller.gains.rate_hz)
-    start = QuadState(p_W_m=np.array([0.0, 0.0, 2.0]),
-                      motor_forces_n=np.full(4, vehicle.hover_thrust_n / 4))
-    plant = QuadrotorPlant(params, start)
-    dist = Disturbance(accel_z_mps2=disturbance[0], ang_accel_B_radps2=np.array(disturbance[1:]))
-    ref = Reference.constant([2.0, 0.0, 0.0, 0.0])
-    errors = []
-    for _ in range(int(6.0 * controller.gains.rate_hz)):
-        s = plant.state
-        state = state_from_pose_twist(s.p_W_m, s.v_W_mps, s.q_WB_xyzw, s.w_B_radps)
-        out = controller.update(state, ref)
-        plant.step(out.u, dist)
-        errors.append(out.tracking_error)
-    assert plant.crash is None
-    return np.array(errors)
-
-
-def test_dob_holds_hover_on_the_rigid_body_plant_under_constant_disturbance():
-    """Full plant (motor lag, rigid body): zero steady-state error, thrust carries the extra load."""
-    errors = _hover_plant([-1.5, 0.8, -0.6, 0.4], DobController(VehicleParams(), DobGains()))
-    assert np.max(np.abs(errors[-400:]), axis=0).max() < 1e-3
-    assert np.max(np.abs(errors[:, 0])) < 0.2  # never dropped more than 20 cm
-
-
-def test_pid_baseline_holds_hover_and_integrates_out_altitude_disturbance():
-    errors = _hover_plant([-1.5, 0.0, 0.0, 0.0], PidController(VehicleParams(), PidGains()))
-    assert abs(errors[-1, 0]) < 0.2 * np.max(np.abs(errors[:, 0]))  # the I term is removing it
-    assert abs(errors[-1, 0]) < abs(errors[-400, 0])
-    assert np.max(np.abs(errors[-400:, 1:])) < 1e-3
-
-
 def test_dob_thrust_in_hover_is_weight_over_tilt():
     ctrl = DobController(UNSATURATED, DobGains(attitude_model="paper"))
     tilt = 0.3
@@ -210,3 +174,58 @@ def test_supervisor_idle_hold_track():
     assert out.mode == HOLD
     with pytest.raises(ParameterError, match="setpoint_timeout_s"):
         ControlSupervisor(sup.controller, sup.reference, 0.0)
+
+
+def _fly_with_gain_change(rebase: bool):
+    """Fly the model under a moving disturbance; change Lambda, K and Gamma at t = 1 s."""
+    ctrl = DobController(UNSATURATED, DobGains(attitude_model="paper", actuator_lag_s=0.0))
+    new = DobGains(lambda_per_s=(1.5, 6.0, 6.0, 6.0), k_per_s=(14.0, 30.0, 30.0, 30.0),
+                   gamma_per_s=(90.0, 180.0, 180.0, 180.0), attitude_model="paper", actuator_lag_s=0.0)
+
+    def d_fn(t):
+        return np.array([0.8, 0.5, -0.4, 0.3]) * (1.0 + 0.5 * math.sin(2.0 * math.pi * t))
+
+    xi, xi_dot = np.array([2.0, 0.0, 0.0, 0.0]), np.zeros(4)
+    ref = Reference.constant([2.0, 0.05, -0.05, 0.1])
+    d_hat, n_change = [], int(round(1.0 / ctrl.dt_s))
+    for i in range(2 * n_change):
+        t = i * ctrl.dt_s
+        if i == n_change:
+            if rebase:
+                ctrl.set_gains(new)
+            else:  # what swapping the gains alone would do
+                ctrl._set(new)
+        out = ctrl.update(AltAttState(xi, xi_dot), ref)
+        d_hat.append(out.disturbance_estimate.copy())
+        h = ctrl.dt_s / 20
+        for j in range(20):
+            f, b = model_terms(AltAttState(xi, xi_dot), ctrl.vehicle, "paper")
+            acc = f + b @ out.u + d_fn(t + j * h)
+            xi, xi_dot = xi + h * xi_dot, xi_dot + h * acc
+    return np.array(d_hat), n_change, d_fn, ctrl
+
+
+def test_a_live_gain_change_keeps_the_disturbance_estimate_continuous():
+    d_hat, k, d_fn, ctrl = _fly_with_gain_change(rebase=True)
+    steps = np.abs(np.diff(d_hat, axis=0))
+    usual = steps[k - 100:k - 1].max(axis=0)  # largest step-to-step change in the 0.25 s before
+    # The new observer (1.5x Gamma, 1.5x Lambda, the command of the new K) takes a larger first
+    # step (measured: up to 4.4x the usual step, 0.01 m/s^2 or rad/s^2, ~1 % of d); swapping the
+    # gains without re-basing mu jumps 16-265x (asserted below).
+    assert np.all(steps[k - 1] <= 6.0 * usual), (steps[k - 1], usual)
+    assert np.all(steps[k:k + 100].max(axis=0) <= 2.0 * usual)  # and no transient after it
+    # The new gains are in effect, and the estimate keeps tracking d (faster, with the larger Gamma).
+    assert ctrl.gains.gamma_per_s[0] == 90.0
+    t_end = (len(d_hat) - 1) * ctrl.dt_s
+    np.testing.assert_allclose(d_hat[-1], d_fn(t_end), atol=0.05)
+    # Without re-basing mu the same change steps d_hat by Delta(Gamma sigma): the test above can fail.
+    jumped, k2, _, _ = _fly_with_gain_change(rebase=False)
+    jumps = np.abs(jumped[k2] - jumped[k2 - 1])
+    assert np.all(jumps > 10.0 * np.abs(np.diff(jumped, axis=0))[k2 - 100:k2 - 1].max(axis=0))
+
+
+def test_gain_changes_cannot_change_the_controller_structure():
+    ctrl = DobController(UNSATURATED, DobGains())
+    for field in ({"rate_hz": 200.0}, {"normalisation": "vector"}, {"attitude_model": "paper"}):
+        with pytest.raises(ValueError, match=next(iter(field))):
+            ctrl.set_gains(DobGains(**field))

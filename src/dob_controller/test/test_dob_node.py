@@ -7,22 +7,22 @@ from pathlib import Path
 import numpy as np
 import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
-from dob_controller.core.model import GRAVITY_MPS2, VehicleParams
-from dob_controller.core.rotations import quat_from_euler
-from geometry_msgs.msg import PoseStamped, WrenchStamped
+from geometry_msgs.msg import AccelStamped, PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
+from precland_common.core.rotations import quat_from_euler
+from precland_common.core.vehicle import GRAVITY_MPS2, VehicleParams
+from precland_common.ros import interfaces
+from precland_common.ros.conversions import stamp_to_ns
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
-
-from dob_controller import interfaces
 
 PARAMS = str(Path(get_package_share_directory("dob_controller")) / "config" / "dob_controller.yaml")
 VEHICLE = VehicleParams()
 
 
 def test_executable_resolves_like_ros2_run():
-    from rover_sim.processes import find_executable
+    from precland_common.ros.processes import find_executable
 
     prefix = Path(get_package_prefix("dob_controller"))
     exe = find_executable("dob_controller", "dob_controller_node")
@@ -74,11 +74,11 @@ class Harness:
         # and the test must see every sample to count them.
         deep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         self.node.create_subscription(WrenchStamped, interfaces.WRENCH_CMD, self._on_wrench, deep)
-        self.node.create_subscription(String, "/dob_controller/status",
+        self.node.create_subscription(String, interfaces.CONTROLLER_STATUS,
                                       lambda m: self.status.append(json.loads(m.data)), interfaces.STATE_QOS)
 
     def _on_wrench(self, msg):
-        key = msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec
+        key = stamp_to_ns(msg.header.stamp)
         w = msg.wrench
         self.wrenches[key] = np.array([w.force.z, w.torque.x, w.torque.y, w.torque.z])
 
@@ -207,6 +207,35 @@ def test_bad_parameters_refuse_to_start(start_node, override, name):
     assert node.poll() == 2
     out = node.output()
     assert "refusing to start" in out and f"'{name}'" in out, out
+
+
+def test_live_gain_change_keeps_the_disturbance_estimate(harness, param_client):
+    """`ros2 param set` of the gains in flight: the estimate carries on, it is not reset.
+
+    The state is held 10 m below the setpoint (no plant: nothing moves), so the thrust
+    saturates and the observer settles on d1 = g - u1_max / m, an equilibrium that does not
+    depend on the gains. Rebuilding the controller (the old behaviour) restarts it at
+    Gamma sigma, about -60 m/s^2 here.
+    """
+    estimates = []
+    harness.node.create_subscription(AccelStamped, interfaces.DISTURBANCE_ESTIMATE,
+                                     lambda m: estimates.append(m.accel.linear.z),
+                                     QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    settled = GRAVITY_MPS2 - 4 * VEHICLE.motor_force_max_n / VEHICLE.mass_kg
+    harness.stream(600, setpoint={"z": 12.0})
+    assert harness.spin(harness.executor, lambda: estimates and abs(estimates[-1] - settled) < 0.05, 5.0), \
+        estimates[-5:]
+    client = param_client("dob_controller")
+    for name, value in (("dob.gamma_per_s", "[90.0, 180.0, 180.0, 180.0]"),
+                        ("dob.k_per_s", "[14, 30, 30, 30]"), ("dob.lambda_per_s", "[1.5, 6.0, 6.0, 6.0]")):
+        assert client.set(name, value)[0], name
+    n_before = len(estimates)
+    harness.stream(100, setpoint={"z": 12.0})
+    assert harness.spin(harness.executor, lambda: len(estimates) > n_before + 20, 5.0)
+    after = estimates[n_before:]
+    assert max(abs(d - settled) for d in after) < 0.05, after[:5]
+    assert list(client.get("dob.gamma_per_s").double_array_value) == [90.0, 180.0, 180.0, 180.0]
+    assert "controller state reset" not in harness.proc.output()
 
 
 def test_invalid_parameter_change_is_refused_at_runtime(rclpy_context):

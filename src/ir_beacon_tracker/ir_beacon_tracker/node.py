@@ -11,28 +11,25 @@ import math
 import sys
 from collections import Counter
 
-import rclpy
-from dob_controller.core.validation import ParameterError
-from dob_controller.node_main import spin_until_shutdown
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.exceptions import ParameterException
+from precland_common.ros import interfaces as itf
+from precland_common.ros.conversions import stamp_to_ns
+from precland_common.ros.node_main import run_node
+from precland_common.ros.params import NodeParameters
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image, Range
 from std_msgs.msg import Bool
 
-from dob_controller import interfaces as itf
 from ir_beacon_tracker.conversions import (
     InvalidMessage,
     camera_model_from_info,
     image_to_array,
     range_sample_from_msg,
-    stamp_ns,
     target_odom_msg,
-    vehicle_sample_from_odom,
+    vehicle_state_from_odometry,
 )
 from ir_beacon_tracker.core.tracker import BeaconTracker, CameraFrame, FrameResult
-from ir_beacon_tracker.parameters import DESCRIPTIONS, build, parameter_defaults
+from ir_beacon_tracker.parameters import build, parameter_specs
 
 NODE_NAME = "ir_beacon_tracker"
 FRAME_NOTES_WARNED = ("saturated", "too_many_candidates")
@@ -41,12 +38,9 @@ FRAME_NOTES_WARNED = ("saturated", "too_many_candidates")
 class IrBeaconTrackerNode(Node):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        values = {}
-        for name, default in parameter_defaults().items():
-            self.declare_parameter(name, default, ParameterDescriptor(description=DESCRIPTIONS[name]))
-            values[name] = self.get_parameter(name).value
-        detector, mount, tracker_params, self.node_params = build(values)
-        self.add_on_set_parameters_callback(self._refuse_runtime_change)
+        # Raises ParameterError naming the parameter: run_node reports it and exits non-zero.
+        self.parameters = NodeParameters(self, parameter_specs(), build, apply=self._apply)
+        detector, mount, tracker_params, self.node_params = self.parameters.objects
         self.tracker = BeaconTracker(tracker_params, detector, mount)
         self.camera = None
         self._stamps: dict[int, object] = {}
@@ -67,10 +61,10 @@ class IrBeaconTrackerNode(Node):
             f"tracking the IR beacon on {itf.CAMERA_IMAGE}; publishing {itf.LANDING_TARGET_ODOM} "
             f"and {itf.LANDING_TARGET_VISIBLE}")
 
-    def _refuse_runtime_change(self, params) -> SetParametersResult:
-        names = ", ".join(p.name for p in params)
-        return SetParametersResult(successful=False,
-                                   reason=f"{names}: parameters are read at start-up only; restart the node")
+    def _apply(self, objects, changed: set) -> None:
+        """A run-time change: the next frame uses it; the filter state is kept."""
+        detector, mount, tracker_params, self.node_params = objects
+        self.tracker.reconfigure(tracker_params, detector, mount)
 
     # --- rejection bookkeeping ----------------------------------------------------------------
     def _reason_logger(self, reason: str):
@@ -116,7 +110,7 @@ class IrBeaconTrackerNode(Node):
         image = self._convert(image_to_array, msg)
         if image is None:
             return
-        key = stamp_ns(msg.header.stamp)
+        key = stamp_to_ns(msg.header.stamp)
         max_age_s = self.node_params.max_image_age_s
         now_ns = self.get_clock().now().nanoseconds
         if max_age_s > 0.0 and now_ns > 0 and (now_ns - key) * 1e-9 > max_age_s:
@@ -126,11 +120,7 @@ class IrBeaconTrackerNode(Node):
         self._emit(self.tracker.submit_frame(CameraFrame(key * 1e-9, image, self.camera, key)))
 
     def _on_odom(self, msg: Odometry) -> None:
-        if msg.header.frame_id != itf.WORLD_FRAME or msg.child_frame_id != itf.BODY_FRAME:
-            self._reject("odom_frame_id", f"expected {itf.WORLD_FRAME}->{itf.BODY_FRAME}, got "
-                         f"'{msg.header.frame_id}'->'{msg.child_frame_id}'")
-            return
-        sample = self._convert(vehicle_sample_from_odom, msg)
+        sample = self._convert(vehicle_state_from_odometry, msg)
         if sample is None:
             return
         accepted, results = self.tracker.add_odom(sample)
@@ -167,14 +157,7 @@ class IrBeaconTrackerNode(Node):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    try:
-        node = IrBeaconTrackerNode()
-    except (ParameterError, ParameterException, TypeError, ValueError) as exc:
-        rclpy.logging.get_logger(NODE_NAME).fatal(f"invalid parameters, not starting: {exc}")
-        rclpy.try_shutdown()
-        return 2
-    return spin_until_shutdown(node)
+    return run_node(IrBeaconTrackerNode, NODE_NAME, args)
 
 
 if __name__ == "__main__":

@@ -1,19 +1,21 @@
-"""The node's parameters: names, descriptions, and the dataclasses they build (no ROS).
+"""The node's parameters: names, documentation, and the dataclasses they build (no ROS).
 
 ROS parameter names are ``<prefix><field>``: detector fields under
 ``detector.``, camera mounting under ``camera_mount.``, everything else
 (measurement model, filter, synchronisation, node) without a prefix.
+Everything may change while tracking (:meth:`BeaconTracker.reconfigure`
+keeps the filter state) except the sizes of the odometry and lidar
+histories, which are read-only after start-up.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
-from dob_controller.core.validation import require_non_negative
-from dob_controller.params_util import build_dataclass
+from precland_common.core.camera import CameraMount
+from precland_common.core.params import Doc, ParamSpec, build_dataclass, specs
+from precland_common.core.validation import require_non_negative
 
-from ir_beacon_tracker.core.camera import CameraMount
 from ir_beacon_tracker.core.detection import DetectorParams
 from ir_beacon_tracker.core.tracker import TrackerParams
 
@@ -33,58 +35,86 @@ GROUPS: tuple[tuple[str, type], ...] = (
     ("", NodeParams),
 )
 
-DESCRIPTIONS: dict[str, str] = {
-    "detector.threshold_dn": "mono8 level a beacon pixel must exceed (0-255) [DN]",
-    "detector.min_blob_area_px": "smallest accepted blob area [px]",
-    "detector.max_blob_area_px": "largest accepted blob area, far field or height unknown [px]",
-    "detector.max_blob_area_px_m2": "close range: largest blob area x camera height^2, 0 = fixed [px m^2]",
-    "detector.min_fill_ratio": "smallest blob area / bounding-box area (disc 0.785) [-]",
-    "detector.max_elongation": "largest sqrt(lambda_max/lambda_min) of the blob's second moments [-]",
-    "detector.max_bright_fraction": "frame refused above this fraction of pixels over threshold [-]",
-    "detector.max_candidates": "frame refused when it has more bright components than this [-]",
-    "detector.min_confidence": "smallest accepted blob confidence (0-1) [-]",
-    "camera_mount.R_BC_rowmajor": "R_BC optical -> body FLU, 9 numbers row-major (columns x_c, y_c, z_c)",
-    "camera_mount.p_BC_B_m": "camera centre in the body frame FLU [m]",
-    "pixel_sigma_px": "centroid noise, each image axis [px]",
-    "attitude_sigma_rad": "attitude error of the odometry, each axis [rad]",
-    "timestamp_sigma_s": "image stamp jitter; adds |body rate| * this to the attitude sigma [s]",
-    "range_sigma_m": "lidar range noise [m]",
-    "range_max_age_s": "largest |lidar stamp - image stamp| for a lidar sample to be used [s]",
-    "altitude_sigma_m": "plane-height noise when the odometry altitude replaces the lidar [m]",
-    "beacon_plane_z_m": "map altitude of the beacon plane, used only without lidar [m]",
-    "platform_height_m": "step from the ground to the platform top the lidar may see [m]",
-    "platform_length_m": "platform length, to tell platform from ground under the lidar [m]",
-    "platform_width_m": "platform width, to tell platform from ground under the lidar [m]",
-    "heading_min_speed_mps": "target speed above which its direction orients the platform rectangle [m/s]",
-    "target_accel_sigma_horizontal_mps2": "std of the target acceleration (Singer model), horizontal [m/s^2]",
-    "target_accel_sigma_vertical_mps2": "std of the target acceleration (Singer model), vertical [m/s^2]",
-    "target_accel_time_constant_s": "correlation time of the target acceleration (how long a turn lasts) [s]",
-    "vehicle_velocity_sigma_mps": "std of the odometry velocity error, each axis [m/s]",
-    "vehicle_velocity_time_constant_s": "correlation time of the odometry velocity error [s]",
-    "initial_target_speed_sigma_mps": "prior sigma of the target velocity at filter start [m/s]",
-    "gate_chi2": "chi-square gate on the 3-dof innovation d^2 (11.34 = 99 %) [-]",
-    "switch_detections": "consistent detections of a gated-out source before the filter may switch to it [-]",
-    "target_max_accel_mps2": "largest target braking; a switch implying harder braking is refused [m/s^2]",
-    "init_detections": "fused detections needed before the first estimate is published [-]",
-    "init_window_s": "time allowed to collect init_detections [s]",
-    "reset_timeout_s": "filter reset (estimate stops) after this long without a fused detection [s]",
-    "odom_history_s": "length of the odometry history kept for stamp interpolation [s]",
-    "odom_max_gap_s": "no interpolation across odometry gaps longer than this [s]",
-    "odom_max_extrapolation_s": "frames up to this much newer than the newest odometry are processed [s]",
-    "max_pending_frames": "frames kept waiting for odometry that covers their stamp [-]",
-    "max_image_age_s": "image older than this (node clock, honours use_sim_time) is stale; 0 disables [s]",
+
+def _run(text: str, unit: str | None = None, low: float | None = None, high: float | None = None) -> Doc:
+    return Doc(text, low=low, high=high, runtime=True, unit=unit)
+
+
+DOCS: dict[str, Doc] = {
+    "detector.threshold_dn": _run("mono8 level a beacon pixel must exceed", low=1, high=254),
+    "detector.min_blob_area_px": _run("smallest accepted blob area", unit="px", low=1),
+    "detector.max_blob_area_px": _run("largest accepted blob area, far field or height unknown", unit="px",
+                                      low=1),
+    "detector.max_blob_area_px_m2": _run("close range: largest blob area x camera height^2, 0 = fixed",
+                                         low=0.0),
+    "detector.min_fill_ratio": _run("smallest blob area / bounding-box area (disc 0.785)", unit="-",
+                                    low=0.0, high=1.0),
+    "detector.max_elongation": _run("largest sqrt(lambda_max/lambda_min) of the blob's second moments",
+                                    unit="-", low=1.0),
+    "detector.max_bright_fraction": _run("frame refused above this fraction of pixels over threshold",
+                                         unit="-", low=0.0, high=1.0),
+    "detector.max_candidates": _run("frame refused when it has more bright components than this", unit="-",
+                                    low=1),
+    "detector.min_confidence": _run("smallest accepted blob confidence", unit="-", low=0.0, high=1.0),
+    "camera_mount.R_BC_rowmajor": _run("R_BC optical -> body FLU, 9 numbers row-major (columns x_c, y_c, "
+                                       "z_c)", unit="-"),
+    "camera_mount.p_BC_B_m": _run("camera centre in the body frame FLU"),
+    "pixel_sigma_px": _run("centroid noise, each image axis", low=0.0),
+    "attitude_sigma_rad": _run("attitude error of the odometry, each axis", low=0.0),
+    "timestamp_sigma_s": _run("image stamp jitter; adds |body rate| * this to the attitude sigma", low=0.0),
+    "range_sigma_m": _run("lidar range noise", low=0.0),
+    "range_max_age_s": Doc("largest |lidar stamp - image stamp| for a lidar sample to be used "
+                           "(sizes the lidar history)", low=0.0),
+    "altitude_sigma_m": _run("plane-height noise when the odometry altitude replaces the lidar", low=0.0),
+    "beacon_plane_z_m": _run("map altitude of the beacon plane, used only without lidar", low=-1000.0,
+                             high=10000.0),
+    "platform_height_m": _run("step from the ground to the platform top the lidar may see", low=0.0),
+    "platform_length_m": _run("platform length, to tell platform from ground under the lidar", low=0.0),
+    "platform_width_m": _run("platform width, to tell platform from ground under the lidar", low=0.0),
+    "heading_min_speed_mps": _run("target speed above which its direction orients the platform rectangle",
+                                  low=0.0),
+    "target_accel_sigma_horizontal_mps2": _run("std of the target acceleration (Singer model), horizontal",
+                                               low=0.0),
+    "target_accel_sigma_vertical_mps2": _run("std of the target acceleration (Singer model), vertical",
+                                             low=0.0),
+    "target_accel_time_constant_s": _run("correlation time of the target acceleration (how long a turn "
+                                         "lasts)", low=0.0),
+    "vehicle_velocity_sigma_mps": _run("std of the odometry velocity error, each axis", low=0.0),
+    "vehicle_velocity_time_constant_s": _run("correlation time of the odometry velocity error", low=0.0),
+    "initial_target_speed_sigma_mps": _run("prior sigma of the target velocity at filter start", low=0.0),
+    "gate_chi2": _run("chi-square gate on the 3-dof innovation d^2 (11.34 = 99 %)", unit="-", low=0.0),
+    "switch_detections": _run("consistent detections of a gated-out source before the filter may switch "
+                              "to it", unit="-", low=1),
+    "target_max_accel_mps2": _run("largest target braking; a switch implying harder braking is refused",
+                                  low=0.0),
+    "init_detections": _run("fused detections needed before the first estimate is published", unit="-",
+                            low=1),
+    "init_window_s": _run("time allowed to collect init_detections", low=0.0),
+    "reset_timeout_s": _run("filter reset (estimate stops) after this long without a fused detection",
+                            low=0.0),
+    "odom_history_s": Doc("length of the odometry history kept for stamp interpolation", low=0.0),
+    "odom_max_gap_s": Doc("no interpolation across odometry gaps longer than this", low=0.0),
+    "odom_max_extrapolation_s": Doc("frames up to this much newer than the newest odometry are processed",
+                                    low=0.0),
+    "max_pending_frames": _run("frames kept waiting for odometry that covers their stamp", unit="-", low=1),
+    "max_image_age_s": _run("image older than this (node clock, honours use_sim_time) is stale; 0 disables",
+                            low=0.0),
 }
 
 
-def parameter_defaults() -> dict[str, object]:
-    """Every ROS parameter name -> its default (lists for tuple fields)."""
-    out: dict[str, object] = {}
+def parameter_specs() -> list[ParamSpec]:
+    """Every ROS parameter of ir_beacon_tracker_node."""
+    out = []
     for prefix, cls in GROUPS:
-        instance = cls()
-        for f in dataclasses.fields(cls):
-            value = getattr(instance, f.name)
-            out[prefix + f.name] = list(value) if isinstance(value, tuple) else value
+        docs = {name[len(prefix):]: doc for name, doc in DOCS.items()
+                if name.startswith(prefix) and "." not in name[len(prefix):]}
+        out += specs(cls(), docs, prefix)
     return out
+
+
+def parameter_defaults() -> dict[str, object]:
+    """Every ROS parameter name -> its default."""
+    return {s.name: s.default for s in parameter_specs()}
 
 
 def build(values: dict[str, object]) -> tuple[DetectorParams, CameraMount, TrackerParams, NodeParams]:

@@ -2,10 +2,10 @@
 
 import numpy as np
 import pytest
-from dob_controller.core.validation import ParameterError
-from ir_beacon_tracker.core.camera import CameraModel
 from ir_beacon_tracker.core.detection import DetectorParams, detect_blobs
-from ir_beacon_tracker.core.synth import blank_image, draw_ellipse, to_mono8
+from ir_beacon_tracker.testing.synth import blank_image, draw_ellipse, to_mono8
+from precland_common.core.camera import CameraModel
+from precland_common.core.validation import ParameterError
 
 CAM = CameraModel()
 PARAMS = DetectorParams()

@@ -5,14 +5,11 @@ import math
 
 import numpy as np
 import pytest
-from dob_controller.core.rotations import quat_from_euler
-from dob_controller.core.validation import ParameterError
 from ir_beacon_tracker.core import kalman
-from ir_beacon_tracker.core.camera import CameraModel, CameraMount
 from ir_beacon_tracker.core.detection import DetectorParams
 from ir_beacon_tracker.core.geometry import project_relative
-from ir_beacon_tracker.core.history import VehicleSample
-from ir_beacon_tracker.core.synth import (
+from ir_beacon_tracker.core.tracker import BeaconTracker, CameraFrame, Phase, TrackerParams
+from ir_beacon_tracker.testing.synth import (
     Truth,
     blank_image,
     draw_ellipse,
@@ -21,7 +18,10 @@ from ir_beacon_tracker.core.synth import (
     run_scenario,
     to_mono8,
 )
-from ir_beacon_tracker.core.tracker import BeaconTracker, CameraFrame, Phase, TrackerParams
+from precland_common.core.camera import CameraModel, CameraMount
+from precland_common.core.rotations import quat_from_euler
+from precland_common.core.state import VehicleState
+from precland_common.core.validation import ParameterError
 
 CAM = CameraModel()
 MOUNT = CameraMount()
@@ -332,7 +332,7 @@ def _frame(t, img=None):
 
 
 def _level(t, q=(0.0, 0.0, 0.0, 1.0)):
-    return VehicleSample(t, np.array([0.0, 0.0, 2.2]), np.zeros(3), np.array(q), np.zeros(3))
+    return VehicleState(t, np.array([0.0, 0.0, 2.2]), np.zeros(3), np.array(q), np.zeros(3))
 
 
 def test_frames_wait_for_odometry_covering_their_stamp():
@@ -349,7 +349,7 @@ def test_a_frame_just_newer_than_the_odometry_is_processed_with_the_state_carrie
     tracker = _tracker(odom_max_extrapolation_s=0.005)
     q = quat_from_euler(0.0, 0.0, 0.0)
     w = np.array([0.0, 0.0, 2.0])  # yawing at 2 rad/s
-    tracker.add_odom(VehicleSample(0.0, np.array([0.0, 0.0, 2.2]), np.array([1.0, 0.0, 0.0]), q, w))
+    tracker.add_odom(VehicleState(0.0, np.array([0.0, 0.0, 2.2]), np.array([1.0, 0.0, 0.0]), q, w))
     state = tracker.odom.at(0.004)
     assert np.allclose(state.p_W_m, [0.004, 0.0, 2.2])
     assert np.allclose(state.q_WB_xyzw, quat_from_euler(0.0, 0.0, 0.008), atol=1e-12)
@@ -445,7 +445,7 @@ def test_a_coloured_odometry_velocity_error_is_not_taken_for_target_velocity():
             state["b"] = phi * state["b"] + 0.1 * math.sqrt(1.0 - phi * phi) * rng.normal(size=3) * [1, 1, 0]
             state["t"] = tr.t_s
             s = tr.vehicle_sample()
-            return VehicleSample(s.t_s, s.p_W_m, s.v_W_mps + state["b"], s.q_WB_xyzw, s.w_B_radps)
+            return VehicleState(s.t_s, s.p_W_m, s.v_W_mps + state["b"], s.q_WB_xyzw, s.w_B_radps)
 
         hidden = lambda t: (t % 2.0) > 1.5  # noqa: E731
         tracker = _tracker(vehicle_velocity_sigma_mps=0.1, vehicle_velocity_time_constant_s=tau_b_s)

@@ -4,14 +4,14 @@ import math
 
 import numpy as np
 import pytest
-from dob_controller.core.rotations import quat_from_euler, rotation_from_quat
-from dob_controller.core.validation import ParameterError
-from ir_beacon_tracker.core.camera import CameraModel, CameraMount
 from ir_beacon_tracker.core.geometry import (
     measure_relative_position,
     plane_height_from_lidar,
     project_relative,
 )
+from precland_common.core.camera import CameraModel, CameraMount
+from precland_common.core.rotations import quat_from_euler, rotation_from_quat
+from precland_common.core.validation import ParameterError
 
 CAM = CameraModel()
 MOUNT = CameraMount()

@@ -5,29 +5,22 @@ import time
 
 import numpy as np
 import pytest
-from builtin_interfaces.msg import Time
-from ir_beacon_tracker.conversions import camera_info_from_model, image_from_array
-from ir_beacon_tracker.core.camera import CameraModel, CameraMount
-from ir_beacon_tracker.core.synth import render_beacon, to_mono8
+from ir_beacon_tracker.testing.synth import render_beacon, to_mono8
 from nav_msgs.msg import Odometry
+from precland_common.core.camera import CameraModel, CameraMount
+from precland_common.ros import interfaces as itf
+from precland_common.ros.conversions import camera_info_from_model, image_from_array, stamp_from_s
 from sensor_msgs.msg import CameraInfo, Image, Range
 from std_msgs.msg import Bool
-
-from dob_controller import interfaces as itf
 
 CAM = CameraModel()
 P_REL_W = np.array([0.2, -0.15, -2.8])  # beacon relative to the vehicle; the lidar sees the top
 ALTITUDE_M = 3.0
 
 
-def _stamp(t_s: float) -> Time:
-    ns = int(round(t_s * 1e9))
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-
 def _odom(t_s: float, q=(0.0, 0.0, 0.0, 1.0)) -> Odometry:
     msg = Odometry()
-    msg.header.stamp = _stamp(t_s)
+    msg.header.stamp = stamp_from_s(t_s)
     msg.header.frame_id, msg.child_frame_id = itf.WORLD_FRAME, itf.BODY_FRAME
     msg.pose.pose.position.z = ALTITUDE_M
     o = msg.pose.pose.orientation
@@ -37,7 +30,7 @@ def _odom(t_s: float, q=(0.0, 0.0, 0.0, 1.0)) -> Odometry:
 
 def _range(t_s: float) -> Range:
     msg = Range()
-    msg.header.stamp = _stamp(t_s)
+    msg.header.stamp = stamp_from_s(t_s)
     msg.header.frame_id = itf.BODY_FRAME
     msg.min_range, msg.max_range, msg.range = 0.05, 40.0, float(-P_REL_W[2])
     return msg
@@ -72,12 +65,12 @@ class Harness:
         for _ in range(n_frames):
             t = time.time()  # stamps follow the wall clock: the node rejects stale images
             if info:
-                self.pub_info.publish(camera_info_from_model(CAM, itf.CAMERA_OPTICAL_FRAME))
+                self.pub_info.publish(camera_info_from_model(CAM))
             self.pub_odom.publish(_odom(t, odom_q))
             self.pub_range.publish(_range(t))
             self.pub_odom.publish(_odom(t + 0.0025, odom_q))
             self.pub_image.publish(image_fn(t, rng))
-            stamps.append(_stamp(t))
+            stamps.append(stamp_from_s(t))
             deadline = time.monotonic() + 0.02
             while time.monotonic() < deadline:
                 self.executor.spin_once(timeout_sec=0.005)
@@ -86,7 +79,7 @@ class Harness:
 
 def _beacon_image(t_s, rng, encoding="mono8", frame_id=itf.CAMERA_OPTICAL_FRAME):
     img, _ = render_beacon(P_REL_W, np.array([0.0, 0.0, 0.0, 1.0]), CAM, CameraMount(), rng)
-    msg = image_from_array(to_mono8(img), _stamp(t_s), frame_id)
+    msg = image_from_array(to_mono8(img), stamp_from_s(t_s), frame_id)
     if encoding != "mono8":
         msg.encoding = encoding
     return msg
@@ -135,7 +128,7 @@ def test_node_rejects_bad_input_with_a_warning_and_no_output(start_node, harness
     assert harness.target == [] and [b.data for b in harness.visible] == [True]
     assert proc.poll() is None
     out = proc.output()
-    for reason in ("no_camera_info", "encoding", "image_frame_id", "odom_attitude"):
+    for reason in ("no_camera_info", "encoding", "image_frame_id", "odom_nonfinite"):
         assert reason in out, out
     # Good input afterwards is tracked: the node recovered without a restart.
     harness.send_frames(20, _beacon_image)

@@ -2,7 +2,9 @@
 
 Every ``*_from_msg`` raises :class:`InputRejected` (with a short reason the node
 counts by) for a message the planner must not use: wrong frame_id, NaN/inf,
-a non-unit quaternion, a range outside the sensor's own limits.
+a non-unit quaternion, a range outside the sensor's own limits. /quad/odom goes
+through the shared conversion (precland_common.ros.conversions), so its
+reasons are the same in every node.
 """
 
 from __future__ import annotations
@@ -10,11 +12,17 @@ from __future__ import annotations
 import json
 import math
 
-import numpy as np
-from dob_controller.core.rotations import euler_from_quat, quat_from_euler, rotation_from_quat
-from dob_controller.interfaces import TARGET_RELATIVE_FRAME, UNKNOWN_VARIANCE, WORLD_FRAME
 from geometry_msgs.msg import PointStamped, PoseStamped
 from nav_msgs.msg import Odometry
+from precland_common.core.rotations import quat_from_euler
+from precland_common.ros.conversions import (
+    InvalidMessage,
+    require_frame,
+    stamp_to_s,
+    vec3,
+    vehicle_state_from_odometry,
+)
+from precland_common.ros.interfaces import TARGET_RELATIVE_FRAME, UNKNOWN_VARIANCE, WORLD_FRAME
 from sensor_msgs.msg import Range
 
 from landing_planner.core.phases import Phase
@@ -29,36 +37,19 @@ from landing_planner.core.types import (
 )
 
 
-def stamp_to_s(stamp) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
-
-
-def _require_frame(frame_id: str, expected: str, topic_kind: str) -> None:
-    if frame_id != expected:
-        raise InputRejected(f"{topic_kind}_frame",
-                            f"{topic_kind}: frame_id '{frame_id}', expected '{expected}'")
-
-
-def _vec3(v) -> np.ndarray:
-    return np.array([v.x, v.y, v.z], dtype=float)
+def _frame(frame_id: str, expected: str, what: str) -> None:
+    try:
+        require_frame(frame_id, expected, what)
+    except InvalidMessage as exc:
+        raise InputRejected(exc.reason, str(exc)) from None
 
 
 def vehicle_from_odom(msg: Odometry) -> VehicleState:
     """/quad/odom: pose in map (ENU), twist in base_link (FLU) -> velocity rotated to map axes."""
-    _require_frame(msg.header.frame_id, WORLD_FRAME, "odom")
-    o = msg.pose.pose.orientation
-    q = np.array([o.x, o.y, o.z, o.w], dtype=float)
-    p = _vec3(msg.pose.pose.position)
-    v_B = _vec3(msg.twist.twist.linear)
-    if not all_finite(q, p, v_B):
-        raise InputRejected("odom_nan", "odom: NaN/inf in pose or twist")
-    norm = float(np.linalg.norm(q))
-    if abs(norm - 1.0) > 1e-3:
-        raise InputRejected("odom_quaternion", f"odom: quaternion norm {norm:.4f}, not unit")
-    q = q / norm
-    v_W = rotation_from_quat(q) @ v_B
-    yaw = float(euler_from_quat(q)[2])
-    return VehicleState(stamp_to_s(msg.header.stamp), p, v_W, q, yaw)
+    try:
+        return vehicle_state_from_odometry(msg)
+    except InvalidMessage as exc:
+        raise InputRejected(exc.reason, str(exc)) from None
 
 
 def range_from_msg(msg: Range) -> RangeSample:
@@ -73,8 +64,8 @@ def range_from_msg(msg: Range) -> RangeSample:
 
 
 def gps_from_msg(msg: PointStamped) -> GpsFix:
-    _require_frame(msg.header.frame_id, WORLD_FRAME, "gps")
-    p = _vec3(msg.point)
+    _frame(msg.header.frame_id, WORLD_FRAME, "gps")
+    p = vec3(msg.point)
     if not all_finite(p):
         raise InputRejected("gps_nan", "gps: NaN/inf position")
     return GpsFix(stamp_to_s(msg.header.stamp), p)
@@ -82,9 +73,9 @@ def gps_from_msg(msg: PointStamped) -> GpsFix:
 
 def target_from_odom(msg: Odometry) -> TargetEstimate:
     """/landing_target/odom: p_target - p_vehicle, v_target - v_vehicle (ENU axes), stamped at exposure."""
-    _require_frame(msg.header.frame_id, TARGET_RELATIVE_FRAME, "target")
-    p_rel = _vec3(msg.pose.pose.position)
-    v_rel = _vec3(msg.twist.twist.linear)
+    _frame(msg.header.frame_id, TARGET_RELATIVE_FRAME, "target")
+    p_rel = vec3(msg.pose.pose.position)
+    v_rel = vec3(msg.twist.twist.linear)
     if not all_finite(p_rel, v_rel):
         raise InputRejected("target_nan", "target: NaN/inf in relative position or velocity")
     # twist.angular.z: the target's turn rate, given when its variance (covariance[35]) is finite
@@ -108,7 +99,15 @@ def setpoint_to_pose(sp: Setpoint, stamp) -> PoseStamped:
     return msg
 
 
-def state_json(phase: Phase, attempt: int, reason: str, t_s: float, mode: str) -> str:
-    """/landing_planner/state payload: one compact JSON object."""
-    return json.dumps({"phase": phase.value, "attempt": attempt, "reason": reason, "t": round(t_s, 3),
-                       "mode": mode}, separators=(",", ":"))
+def state_json(phase: Phase | None, attempt: int, reason: str, t_s: float, mode: str | None,
+               lifecycle: str = "active", error: str = "") -> str:
+    """/landing_planner/state payload: one compact JSON object.
+
+    ``phase`` is None while unconfigured (no planner): "phase" is then "UNCONFIGURED" and
+    "error" holds why the last configure failed, if it did.
+    """
+    out = {"phase": phase.value if phase is not None else "UNCONFIGURED", "attempt": attempt,
+           "reason": reason, "t": round(t_s, 3), "mode": mode, "lifecycle": lifecycle}
+    if error:
+        out["error"] = error
+    return json.dumps(out, separators=(",", ":"))

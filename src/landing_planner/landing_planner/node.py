@@ -1,73 +1,107 @@
 """landing_planner_node: the planner core behind a lifecycle node (I/O, timers, QoS, logging only).
 
-configure: read + validate parameters (a bad value fails the transition naming it),
-           create the subscriptions, lifecycle publishers and (stopped) timers
+configure: build the planner from the parameters (a bad value fails the transition; the
+           reason is logged and published on /landing_planner/state), create the
+           subscriptions, the setpoint publisher and the (stopped) timers
 activate:  start the 100 Hz setpoint timer and the 1 Hz state timer
 deactivate: stop them; the mission is reset to IDLE (the controller then holds)
 cleanup:   release everything
-The start/abort services exist from construction so that a request before
-configure/activate is answered with a clear refusal.
+The start/abort services and /landing_planner/state exist from construction so
+that a request before configure/activate is answered with a clear refusal and
+the lifecycle state (with a failed configure's reason) is visible.
+
+Parameters (precland_common.ros.params): every change is validated through
+PlannerParams and refused with the reason. While configured, gains, limits and
+thresholds apply at the next step (the mission state is kept); rate_hz and
+schedule_mode change only while unconfigured.
 """
 
 from __future__ import annotations
 
 import sys
 from collections import Counter
-from dataclasses import fields
 
 import rclpy
-from dob_controller.core.validation import ParameterError
-from dob_controller.node_main import spin_until_shutdown
 from geometry_msgs.msg import PointStamped, PoseStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import ParameterDescriptor
+from precland_common.core.params import Doc, ParamSpec
+from precland_common.core.validation import ParameterError
+from precland_common.ros import interfaces as itf
+from precland_common.ros.node_main import run_node, spin_until_shutdown
+from precland_common.ros.params import NodeParameters
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from sensor_msgs.msg import Range
 from std_msgs.msg import Bool, String
 from std_srvs.srv import Trigger
 
-from dob_controller import interfaces as itf
 from landing_planner import conversions as conv
-from landing_planner.core.params import DESCRIPTIONS, PlannerParams, make_params
+from landing_planner.core.params import PlannerParams, make_params, parameter_specs
 from landing_planner.core.planner import LandingPlanner
 from landing_planner.core.types import InputRejected
 
 NODE_NAME = "landing_planner"
 WARN_THROTTLE_S = 2.0
+AUTOSTART = ParamSpec("autostart", False,
+                      Doc("configure and activate at start-up (exit 1 if configure fails)"))
+PLANNER_FIELDS = frozenset(PlannerParams.__dataclass_fields__)
 
 
-def _ros_default(value):
-    return [float(v) for v in value] if isinstance(value, tuple) else value
+def build_params(values: dict) -> PlannerParams:
+    return make_params({k: v for k, v in values.items() if k in PLANNER_FIELDS})
 
 
 class LandingPlannerNode(LifecycleNode):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        defaults = PlannerParams()
-        for f in fields(PlannerParams):
-            self.declare_parameter(f.name, _ros_default(getattr(defaults, f.name)), ParameterDescriptor(
-                description=DESCRIPTIONS[f.name], dynamic_typing=True))
-        self.declare_parameter("autostart", False, ParameterDescriptor(
-            description="configure and activate at start-up (exit 1 if configure fails)"))
+        self._specs = {s.name: s for s in parameter_specs()}
+        # Start-up errors are deferred: the node comes up unconfigured and configure reports them.
+        self.parameters = NodeParameters(self, [*self._specs.values(), AUTOSTART], build_params,
+                                         apply=self._apply, refuse=self._refuse_change,
+                                         defer_errors=True, static_read_only=False)
         self.params: PlannerParams | None = None
         self.planner: LandingPlanner | None = None
         self.rejected: Counter = Counter()
         self._active = False
+        self._lifecycle = "unconfigured"
+        self._configure_error = ""
         self._subs = []
-        self._pubs = []
         self._timers = []
-        self._setpoint_pub = self._state_pub = None
+        self._setpoint_pub = None
+        # A plain publisher (not a lifecycle one): the state, and why configure failed, must be
+        # visible while unconfigured too.
+        self._state_pub = self.create_publisher(String, itf.PLANNER_STATE, itf.STATE_QOS)
         self.create_service(Trigger, itf.START_LANDING_SRV, self._on_start)
         self.create_service(Trigger, itf.ABORT_SRV, self._on_abort)
+        self._publish_state()
+
+    # ------------------------------------------------------------- parameters
+    def _refuse_change(self, names: set) -> str | None:
+        if AUTOSTART.name in names:
+            return "autostart is read once at start-up; pass it with -p autostart:=true"
+        if self.planner is None:
+            return None  # unconfigured: anything valid, used at the next configure
+        static = sorted(n for n in names if n in self._specs and not self._specs[n].doc.runtime)
+        if static:
+            return (f"{', '.join(static)}: changes only while unconfigured "
+                    "(deactivate and clean up the lifecycle node first)")
+        return None
+
+    def _apply(self, params: PlannerParams, changed: set) -> None:
+        """While configured: the next planner step uses the new values; the mission is kept."""
+        if self.planner is not None:
+            self.planner.set_params(params)
+            self.params = params
 
     # -------------------------------------------------------------- lifecycle
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
-        values = {f.name: self.get_parameter(f.name).value for f in fields(PlannerParams)}
         try:
-            self.params = make_params(values)
+            self.params = self.parameters.build_current()
         except ParameterError as err:
-            self.get_logger().error(f"configure failed: {err}")
+            self._configure_error = f"configure failed: {err}"
+            self.get_logger().error(self._configure_error)
+            self._publish_state()
             return TransitionCallbackReturn.FAILURE
+        self._configure_error = ""
         self.planner = LandingPlanner(self.params)
         self.rejected.clear()
         self._subs = [
@@ -79,8 +113,6 @@ class LandingPlannerNode(LifecycleNode):
         ]
         self._setpoint_pub = self.create_lifecycle_publisher(PoseStamped, itf.SETPOINT_ATT_ALT,
                                                              itf.COMMAND_QOS)
-        self._state_pub = self.create_lifecycle_publisher(String, itf.PLANNER_STATE, itf.STATE_QOS)
-        self._pubs = [self._setpoint_pub, self._state_pub]
         # Wall clock: a timer at rate_hz. Sim time: a timer 10x faster that steps on the first
         # /clock update at or after each multiple of dt (see _on_timer): a plain timer's phase
         # is wherever the clock was at activation, and lockstep waits for a setpoint at exactly
@@ -91,12 +123,15 @@ class LandingPlannerNode(LifecycleNode):
         period_s = self.params.dt_s / 10.0 if self._sim_time else self.params.dt_s
         self._timers = [self.create_timer(period_s, self._on_timer, autostart=False),
                         self.create_timer(1.0, self._publish_state, autostart=False)]
+        self._lifecycle = "inactive"
         self.get_logger().info(f"configured: mode {self.params.schedule_mode}, {self.params.rate_hz:g} Hz")
+        self._publish_state()
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         result = super().on_activate(state)
         self._active = True
+        self._lifecycle = "active"
         for timer in self._timers:
             timer.reset()
         self._publish_state()
@@ -107,12 +142,14 @@ class LandingPlannerNode(LifecycleNode):
             timer.cancel()
         self.planner.reset()
         self.planner.reason = "deactivated"
-        self._publish_state()
         self._active = False
+        self._lifecycle = "inactive"
+        self._publish_state()
         return super().on_deactivate(state)
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._release()
+        self._publish_state()
         return TransitionCallbackReturn.SUCCESS
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -125,11 +162,11 @@ class LandingPlannerNode(LifecycleNode):
             self.destroy_timer(timer)
         for sub in self._subs:
             self.destroy_subscription(sub)
-        for pub in self._pubs:
-            self.destroy_lifecycle_publisher(pub)
-        self._timers, self._subs, self._pubs = [], [], []
-        self._setpoint_pub = self._state_pub = None
+        if self._setpoint_pub is not None:
+            self.destroy_lifecycle_publisher(self._setpoint_pub)
+        self._timers, self._subs, self._setpoint_pub = [], [], None
         self.planner = None
+        self._lifecycle = "unconfigured"
 
     # ----------------------------------------------------------------- inputs
     def _now_s(self) -> float:
@@ -191,11 +228,14 @@ class LandingPlannerNode(LifecycleNode):
         self._setpoint_pub.publish(conv.setpoint_to_pose(result.setpoint, now.to_msg()))
 
     def _publish_state(self) -> None:
-        if self._state_pub is None or self.planner is None:
-            return
         pl = self.planner
-        self._state_pub.publish(String(data=conv.state_json(pl.phase, pl.attempt, pl.reason, self._now_s(),
-                                                            self.params.schedule_mode)))
+        if pl is None:  # unconfigured: the lifecycle state, and why configure failed
+            data = conv.state_json(None, 0, self._configure_error or "unconfigured", self._now_s(), None,
+                                   self._lifecycle, self._configure_error)
+        else:
+            data = conv.state_json(pl.phase, pl.attempt, pl.reason, self._now_s(), self.params.schedule_mode,
+                                   self._lifecycle)
+        self._state_pub.publish(String(data=data))
 
     # --------------------------------------------------------------- services
     def _refusal(self) -> str | None:
@@ -226,9 +266,7 @@ class LandingPlannerNode(LifecycleNode):
         return response
 
 
-def main(args=None) -> int:
-    rclpy.init(args=args)
-    node = LandingPlannerNode()
+def _spin(node: LandingPlannerNode) -> int:
     if node.get_parameter("autostart").value:
         if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:  # the reason is logged
             node.destroy_node()
@@ -236,6 +274,10 @@ def main(args=None) -> int:
             return 1
         node.trigger_activate()
     return spin_until_shutdown(node)
+
+
+def main(args=None) -> int:
+    return run_node(LandingPlannerNode, NODE_NAME, args, spin=_spin)
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""Whole landings of the planner core against the kinematic model of core/kinematic_sim.py.
+"""Whole landings of the planner core against the kinematic model of testing/kinematic_sim.py.
 
 Noisy tracker (5 cm, 0.1 m/s white noise, 40 ms late) and metre-level GPS from
 seeded generators. The platform is Table 4's 0.95 x 0.75 m: a landing counts
@@ -7,10 +7,10 @@ when the vehicle touches down on it.
 
 import numpy as np
 import pytest
-from landing_planner.core.kinematic_sim import SimConfig, run
 from landing_planner.core.params import PlannerParams
 from landing_planner.core.phases import Phase
 from landing_planner.core.planner import LandingPlanner
+from landing_planner.testing.kinematic_sim import SimConfig, run
 
 NOISY = dict(noise_std_m=0.05, noise_std_mps=0.1, gps_noise_std_m=1.0)
 

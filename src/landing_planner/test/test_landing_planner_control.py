@@ -4,8 +4,6 @@ import math
 
 import numpy as np
 import pytest
-from dob_controller.core.model import GRAVITY_MPS2
-from dob_controller.core.rotations import rotation_from_euler
 from landing_planner.core.control import (
     acceleration_from_attitude,
     attitude_from_acceleration,
@@ -13,6 +11,8 @@ from landing_planner.core.control import (
     step_yaw,
 )
 from landing_planner.core.params import PlannerParams
+from precland_common.core.rotations import rotation_from_euler
+from precland_common.core.vehicle import GRAVITY_MPS2
 
 
 def thrust_acceleration(roll, pitch, yaw, a_z):

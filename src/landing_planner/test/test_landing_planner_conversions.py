@@ -7,12 +7,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from dob_controller.core.rotations import euler_from_quat, quat_from_euler
 from geometry_msgs.msg import PointStamped
 from landing_planner.core.params import PlannerParams
 from landing_planner.core.phases import Phase
 from landing_planner.core.types import InputRejected, Setpoint
 from nav_msgs.msg import Odometry
+from precland_common.core.rotations import euler_from_quat, quat_from_euler
 from sensor_msgs.msg import Range
 
 from landing_planner import conversions as conv
@@ -20,7 +20,7 @@ from landing_planner import conversions as conv
 
 def odom(frame="map", q=(0.0, 0.0, 0.0, 1.0), v_B=(0.0, 0.0, 0.0), p=(1.0, 2.0, 3.0), stamp_s=12.25):
     msg = Odometry()
-    msg.header.frame_id = frame
+    msg.header.frame_id, msg.child_frame_id = frame, "base_link"
     msg.header.stamp.sec, msg.header.stamp.nanosec = int(stamp_s), int(round((stamp_s % 1) * 1e9))
     msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = p
     o = msg.pose.pose.orientation
@@ -40,10 +40,11 @@ def test_vehicle_twist_is_rotated_to_map_axes():
     assert state.p_W_m == pytest.approx([1.0, 2.0, 3.0])
 
 
+# The shared conversion's reasons (precland_common), as the planner counts them.
 @pytest.mark.parametrize(("msg", "reason"), [
     (odom(frame="odom"), "odom_frame"),
-    (odom(p=(math.nan, 0.0, 0.0)), "odom_nan"),
-    (odom(v_B=(0.0, math.inf, 0.0)), "odom_nan"),
+    (odom(p=(math.nan, 0.0, 0.0)), "odom_nonfinite"),
+    (odom(v_B=(0.0, math.inf, 0.0)), "odom_nonfinite"),
     (odom(q=(0.0, 0.0, 0.0, 0.0)), "odom_quaternion"),
     (odom(q=(0.0, 0.0, 0.5, 1.0)), "odom_quaternion"),
 ])
@@ -95,7 +96,10 @@ def test_setpoint_message():
 def test_state_json():
     data = json.loads(conv.state_json(Phase.DESCEND, 2, "horizontally close", 12.3456, "improved"))
     assert data == {"phase": "DESCEND", "attempt": 2, "reason": "horizontally close", "t": 12.346,
-                    "mode": "improved"}
+                    "mode": "improved", "lifecycle": "active"}
+    data = json.loads(conv.state_json(None, 0, "configure failed: x", 1.0, None, "unconfigured",
+                                      "configure failed: x"))
+    assert data["phase"] == "UNCONFIGURED" and data["error"] == "configure failed: x" and data["mode"] is None
 
 
 def test_shipped_config_is_valid_and_matches_the_defaults():

@@ -6,16 +6,16 @@ import time
 
 import pytest
 import rclpy
-from dob_controller.core.rotations import euler_from_quat
 from geometry_msgs.msg import PoseStamped
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from nav_msgs.msg import Odometry
+from precland_common.core.rotations import euler_from_quat
+from precland_common.ros import interfaces as itf
+from precland_common.ros.conversions import stamp_to_ns
 from sensor_msgs.msg import Range
 from std_msgs.msg import Bool, String
 from std_srvs.srv import Trigger
-
-from dob_controller import interfaces as itf
 
 TIMEOUT_S = 10.0
 
@@ -28,8 +28,8 @@ class Peer:
         executor.add_node(self.node)
         self.executor, self.spin = executor, spin
         n = self.node
-        self.change = n.create_client(ChangeState, "/landing_planner/change_state")
-        self.get = n.create_client(GetState, "/landing_planner/get_state")
+        self.change = n.create_client(ChangeState, itf.PLANNER_CHANGE_STATE_SRV)
+        self.get = n.create_client(GetState, itf.PLANNER_GET_STATE_SRV)
         self.start = n.create_client(Trigger, itf.START_LANDING_SRV)
         self.abort = n.create_client(Trigger, itf.ABORT_SRV)
         self.odom_pub = n.create_publisher(Odometry, itf.QUAD_ODOM, itf.SENSOR_QOS)
@@ -159,7 +159,7 @@ def test_lifecycle_and_mission_through_the_real_services(start_node, peer):
     assert reply.success, reply.message
     peer.wait_phase("SEARCH")
     assert peer.states[-1]["attempt"] == 1 and "search attempt 1" in peer.states[-1]["reason"]
-    assert set(peer.states[-1]) == {"phase", "attempt", "reason", "t", "mode"}
+    assert set(peer.states[-1]) == {"phase", "attempt", "reason", "t", "mode", "lifecycle"}
     assert peer.wait_setpoints(5)[-1].pose.position.z == pytest.approx(4.0)
     assert not peer.trigger(peer.start).success  # already landing
 
@@ -185,7 +185,7 @@ def test_bad_parameter_fails_configure_naming_it(start_node, peer, tmp_path):
     assert not peer.transition(Transition.TRANSITION_CONFIGURE)
     assert peer.state_id() == State.PRIMARY_STATE_UNCONFIGURED
     assert peer.spin(peer.executor, lambda: "search_timeout_s" in proc.output(), TIMEOUT_S), proc.output()
-    assert "must be > 0" in proc.output()
+    assert "search_timeout_s out of range Min: 0.0" in proc.output()  # the descriptor's range
 
 
 def test_autostart_with_a_bad_parameter_exits_non_zero(start_node, tmp_path):
@@ -213,7 +213,7 @@ def test_nan_or_stale_target_never_produces_a_descent(start_node, peer, repo_roo
     assert peer.trigger(peer.start).success
     batch = peer.wait_setpoints(150)
     assert min(s.pose.position.z for s in batch) >= 2.0 - 1e-9
-    assert {s["phase"] for s in peer.states} <= {"IDLE", "START", "SEARCH"}
+    assert {s["phase"] for s in peer.states} <= {"UNCONFIGURED", "IDLE", "START", "SEARCH"}
     reason = "target_nan" if bad == "nan" else "target_stale"
     assert peer.spin(peer.executor, lambda: f"rejected input ({reason}" in proc.output(), TIMEOUT_S)
     # The same geometry with a good estimate does descend (the check above can fail).
@@ -238,8 +238,7 @@ def test_sim_time_lockstep_gets_a_setpoint_at_every_multiple_of_dt(start_node, p
     def newest_ns():
         if not peer.setpoints:
             return -1
-        st = peer.setpoints[-1].header.stamp
-        return st.sec * 1_000_000_000 + st.nanosec
+        return stamp_to_ns(peer.setpoints[-1].header.stamp)
 
     def publish(t):
         peer.publish_clock_and_odom(clock_pub, t)

@@ -3,8 +3,8 @@
 import math
 
 import pytest
-from dob_controller.core.validation import ParameterError
 from landing_planner.core.params import PlannerParams, make_params
+from precland_common.core.validation import ParameterError
 
 
 def test_defaults_are_valid_and_ints_are_accepted_for_floats():
@@ -53,7 +53,12 @@ def test_make_params_rejects_unknown_names():
     assert make_params({"search_altitude_m": 3.0}).search_altitude_m == 3.0
 
 
-def test_every_parameter_is_described():
-    from landing_planner.core.params import DESCRIPTIONS
+def test_every_parameter_is_described_with_a_unit_where_it_has_one():
+    from landing_planner.core.params import DOCS, parameter_specs
 
-    assert set(DESCRIPTIONS) == set(PlannerParams.__dataclass_fields__)
+    assert set(DOCS) == set(PlannerParams.__dataclass_fields__)
+    for spec in parameter_specs():
+        if isinstance(spec.default, float):
+            assert spec.unit, f"{spec.name} has no unit"
+    static = sorted(s.name for s in parameter_specs() if not s.doc.runtime)
+    assert static == ["rate_hz", "schedule_mode"]  # the rest applies while configured

@@ -8,11 +8,11 @@ import math
 
 import numpy as np
 import pytest
-from dob_controller.core.rotations import quat_from_euler
 from landing_planner.core.params import PlannerParams
 from landing_planner.core.phases import Phase
 from landing_planner.core.planner import LandingPlanner
 from landing_planner.core.types import GpsFix, InputRejected, RangeSample, TargetEstimate, VehicleState
+from precland_common.core.rotations import quat_from_euler
 
 DT = 0.01
 PLATFORM_M = 0.2
@@ -41,7 +41,8 @@ class Bench:
 
     def _feed(self):
         pl = self.planner
-        pl.update_vehicle(VehicleState(self.t, self.p.copy(), self.v.copy(), quat_from_euler(0, 0, 0), 0.0))
+        pl.update_vehicle(VehicleState(self.t, self.p.copy(), self.v.copy(), quat_from_euler(0, 0, 0),
+                                       np.zeros(3)))
         rng = self.range_override if self.range_override is not None else self.p[2] - PLATFORM_M
         pl.update_range(RangeSample(self.t, rng))
         if self.gps is not None and self.t - self._gps_t >= 0.2 - 1e-9:  # 5 Hz
@@ -383,7 +384,7 @@ def test_latency_is_compensated_with_the_odometry_history():
 
     for k in range(100):
         t = k * DT
-        planner.update_vehicle(VehicleState(t, p_at(t), v, q, 0.0))
+        planner.update_vehicle(VehicleState(t, p_at(t), v, q, np.zeros(3)))
     t_now, t_exposure = 0.99, 0.94
     target = np.array([5.0, 0.0, 0.2])
     planner.update_target(TargetEstimate(t_exposure, target - p_at(t_exposure), -v))
@@ -400,10 +401,10 @@ def test_target_velocity_is_low_passed():
     params = PlannerParams(target_velocity_filter_tau_s=0.2)
     planner = LandingPlanner(params)
     q = quat_from_euler(0.0, 0.0, 0.0)
-    planner.update_vehicle(VehicleState(0.0, np.zeros(3), np.zeros(3), q, 0.0))
+    planner.update_vehicle(VehicleState(0.0, np.zeros(3), np.zeros(3), q, np.zeros(3)))
     planner.update_target(TargetEstimate(0.0, np.zeros(3), np.zeros(3)))
     planner.update_target(TargetEstimate(0.02, np.zeros(3), np.array([1.0, 0.0, 0.0])))  # a velocity step
-    assert planner._target.v_T_W_mps[0] == pytest.approx(0.02 / (0.2 + 0.02))
+    assert planner.inputs.target.v_T_W_mps[0] == pytest.approx(0.02 / (0.2 + 0.02))
 
 
 def test_yaw_turns_towards_the_target_heading_at_the_rate_limit():
@@ -429,9 +430,9 @@ def test_target_acceleration_is_estimated_and_used_in_the_prediction():
     q = quat_from_euler(0.0, 0.0, 0.0)
     for k in range(151):  # 3 s of 50 Hz estimates, vehicle hovering at the origin
         t = 0.02 * k
-        planner.update_vehicle(VehicleState(t, np.zeros(3), np.zeros(3), q, 0.0))
+        planner.update_vehicle(VehicleState(t, np.zeros(3), np.zeros(3), q, np.zeros(3)))
         planner.update_target(TargetEstimate(t, np.array([0.0, 0.5 * t * t, 0.0]), np.array([0.0, t, 0.0])))
-    track = planner._target
+    track = planner.inputs.target
     assert track.a_T_W_mps2 == pytest.approx([0.0, 1.0, 0.0], abs=0.02)
     # The velocity low-pass lags a ramp by tau: v = a (t - tau).
     assert track.v_T_W_mps[1] == pytest.approx(1.0 * (3.0 - 0.2), abs=0.03)
@@ -446,18 +447,18 @@ def test_blind_estimates_are_ignored_after_the_grace_time():
     """ignore_blind_estimates: the planner keeps its own prediction while the tracker dead-reckons."""
     planner = LandingPlanner(PlannerParams(ignore_blind_estimates=True))
     q = quat_from_euler(0.0, 0.0, 0.0)
-    planner.update_vehicle(VehicleState(0.0, np.zeros(3), np.zeros(3), q, 0.0))
+    planner.update_vehicle(VehicleState(0.0, np.zeros(3), np.zeros(3), q, np.zeros(3)))
     planner.update_visibility(0.0, True)
     assert planner.update_target(TargetEstimate(0.0, np.array([1.0, 0.0, -2.0]), np.zeros(3)))
     planner.update_visibility(0.02, False)
     assert planner.update_target(TargetEstimate(0.02, np.array([1.1, 0.0, -2.0]), np.zeros(3)))  # grace
     planner.update_visibility(0.08, False)
     assert not planner.update_target(TargetEstimate(0.08, np.array([9.0, 0.0, -2.0]), np.zeros(3)))
-    assert planner._target.p_T_W_m[0] == pytest.approx(1.1)
+    assert planner.inputs.target.p_T_W_m[0] == pytest.approx(1.1)
     planner.update_visibility(0.10, True)
     assert planner.update_target(TargetEstimate(0.10, np.array([1.2, 0.0, -2.0]), np.zeros(3)))
     keep = LandingPlanner(PlannerParams(ignore_blind_estimates=False))
-    keep.update_vehicle(VehicleState(0.0, np.zeros(3), np.zeros(3), q, 0.0))
+    keep.update_vehicle(VehicleState(0.0, np.zeros(3), np.zeros(3), q, np.zeros(3)))
     keep.update_visibility(0.0, False)
     keep.update_visibility(0.5, False)
     assert keep.update_target(TargetEstimate(0.5, np.array([9.0, 0.0, -2.0]), np.zeros(3)))
@@ -508,10 +509,10 @@ def test_a_given_turn_rate_sets_the_target_acceleration_to_w_cross_v():
     q = quat_from_euler(0.0, 0.0, 0.0)
     for k in range(3):
         t = 0.02 * k
-        planner.update_vehicle(VehicleState(t, np.zeros(3), np.zeros(3), q, 0.0))
+        planner.update_vehicle(VehicleState(t, np.zeros(3), np.zeros(3), q, np.zeros(3)))
         planner.update_target(TargetEstimate(t, np.array([1.0, 0.0, -2.0]), np.array([2.0, 0.0, 0.0]), 0.5))
     # Velocity (2, 0) turning left at 0.5 rad/s: centripetal acceleration 1 m/s^2 along +y.
-    assert planner._target.a_T_W_mps2 == pytest.approx([0.0, 1.0, 0.0])
+    assert planner.inputs.target.a_T_W_mps2 == pytest.approx([0.0, 1.0, 0.0])
 
 
 def turning_descent(turn_rate_radps, **overrides):
@@ -526,7 +527,7 @@ def turning_descent(turn_rate_radps, **overrides):
 
 def test_the_descent_waits_out_a_turn_below_the_hold_height():
     b = turning_descent(0.5, turn_hold_height_m=1.2, turn_hold_accel_mps2=0.3, turn_hold_max_s=3.0)
-    assert b.planner._target.a_T_W_mps2 == pytest.approx([0.0, 1.0, 0.0])
+    assert b.planner.inputs.target.a_T_W_mps2 == pytest.approx([0.0, 1.0, 0.0])
     z0 = b.z_sp
     b.run_for(0.5)
     assert b.phase is Phase.DESCEND and b.z_sp >= z0  # the setpoint stops going down

@@ -1,11 +1,11 @@
 """Take-off from the ground, idle motors on the ground, and a GPS approach that finds nothing."""
 
 import numpy as np
-from dob_controller.core.rotations import quat_from_euler
 from landing_planner.core.params import PlannerParams
 from landing_planner.core.phases import Conditions, Phase, transition
 from landing_planner.core.planner import LandingPlanner
 from landing_planner.core.types import GpsFix, RangeSample, VehicleState
+from precland_common.core.rotations import quat_from_euler
 
 
 class Bench:
@@ -20,7 +20,8 @@ class Bench:
         pl = self.planner
         for _ in range(n):
             self.t = round(self.t + 0.01, 9)
-            pl.update_vehicle(VehicleState(self.t, self.p.copy(), np.zeros(3), quat_from_euler(0, 0, 0), 0.0))
+            pl.update_vehicle(VehicleState(self.t, self.p.copy(), np.zeros(3), quat_from_euler(0, 0, 0),
+                                           np.zeros(3)))
             pl.update_range(RangeSample(self.t, self.range_override if self.range_override is not None
                                         else float(self.p[2])))
             if self.gps is not None and round(self.t * 100) % 20 == 0:

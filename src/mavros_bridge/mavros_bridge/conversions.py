@@ -7,16 +7,17 @@ import math
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from dob_controller.interfaces import BODY_FRAME, TARGET_RELATIVE_FRAME, WORLD_FRAME
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
+from precland_common.core.rotations import unit_quaternion
+from precland_common.ros.conversions import stamp_to_s
+from precland_common.ros.interfaces import BODY_FRAME, LIDAR_FRAME, TARGET_RELATIVE_FRAME, WORLD_FRAME
 from sensor_msgs.msg import Imu, Range
 
 from mavros_bridge.core.fcu import FcuState
 from mavros_bridge.core.telemetry import ImuSample, OdomSample, RangeSample
 
-RANGE_FRAME = "lidar"
-QUAT_INPUT_TOLERANCE = 1e-2
+RANGE_FRAME = LIDAR_FRAME
 
 
 class BadInput(ValueError):
@@ -25,15 +26,6 @@ class BadInput(ValueError):
     def __init__(self, reason: str, detail: str = ""):
         super().__init__(f"{reason}: {detail}" if detail else reason)
         self.reason = reason
-
-
-def stamp_from_seconds(t_s: float) -> Time:
-    ns = int(round(t_s * 1e9))
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-
-def seconds_from_stamp(stamp: Time) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
 
 
 def _set_xyz(target, v) -> None:
@@ -83,7 +75,7 @@ def range_msg(sample: RangeSample, stamp: Time) -> Range:
 
 def require_recent(stamp: Time, now_s: float, max_age_s: float) -> float:
     """Stamp in seconds; BadInput('stale') if it is further than max_age_s from now (either side)."""
-    t_s = seconds_from_stamp(stamp)
+    t_s = stamp_to_s(stamp)
     age_s = now_s - t_s
     if not -max_age_s <= age_s <= max_age_s:
         raise BadInput("stale", f"stamp {age_s:+.3f} s from now (limit {max_age_s} s)")
@@ -103,11 +95,11 @@ def _frame(header, expected: str) -> None:
 
 
 def _unit_quat(q, what: str) -> np.ndarray:
-    q_xyzw = _finite([q.x, q.y, q.z, q.w], what)
-    norm = float(np.linalg.norm(q_xyzw))
-    if abs(norm - 1.0) > QUAT_INPUT_TOLERANCE:
-        raise BadInput("not_unit_quaternion", f"{what} norm {norm:.4f}")
-    return q_xyzw / norm
+    q_raw = _finite([q.x, q.y, q.z, q.w], what)
+    q_xyzw = unit_quaternion(q_raw)
+    if q_xyzw is None:
+        raise BadInput("not_unit_quaternion", f"{what} norm {float(np.linalg.norm(q_raw)):.4f}")
+    return q_xyzw
 
 
 def setpoint_from_pose(msg: PoseStamped) -> tuple[np.ndarray, float]:

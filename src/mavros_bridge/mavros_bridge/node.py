@@ -8,16 +8,17 @@ honoured): FCU timestamps mapped through :class:`FcuClock`.
 
 from __future__ import annotations
 
-import dataclasses
 import select
 import sys
 import threading
 import time
 from collections import Counter
 
-import rclpy
-from dob_controller.core.validation import ParameterError
-from dob_controller.interfaces import (
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from precland_common.core.validation import ParameterError
+from precland_common.ros.conversions import stamp_from_s
+from precland_common.ros.interfaces import (
     COMMAND_QOS,
     LANDING_TARGET_ODOM,
     QUAD_IMU,
@@ -28,11 +29,9 @@ from dob_controller.interfaces import (
     STATE_QOS,
     WRENCH_CMD,
 )
-from dob_controller.node_main import spin_until_shutdown
-from geometry_msgs.msg import PoseStamped, WrenchStamped
-from nav_msgs.msg import Odometry
+from precland_common.ros.node_main import run_node
+from precland_common.ros.params import NodeParameters
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -45,45 +44,9 @@ from mavros_bridge import conversions as conv
 from mavros_bridge.core import commands
 from mavros_bridge.core.fcu import CommandTracker, FcuMonitor, mode_command, resolve_mode, result_name
 from mavros_bridge.core.link import MavlinkLink, load_signing_key
-from mavros_bridge.core.params import BridgeParams
+from mavros_bridge.core.params import BridgeParams, build, parameter_specs
 from mavros_bridge.core.telemetry import ImuSample, OdomSample, RangeSample, TelemetryAssembler
 from mavros_bridge.core.timesync import FcuClock
-
-DESCRIPTIONS = {
-    "connection_url": "udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT "
-                      "or serial:DEVICE[:BAUD]",
-    "serial_baud": "serial baud rate when connection_url has none",
-    "system_id": "our MAVLink system id",
-    "component_id": "our MAVLink component id (191 = onboard computer)",
-    "target_system_id": "FCU system id; 0 = lock on to the first autopilot heartbeat",
-    "target_component_id": "FCU component id commands are sent to",
-    "heartbeat_rate_hz": "rate of our HEARTBEAT (Hz)",
-    "link_timeout_s": "no FCU heartbeat for this long = link lost (s)",
-    "poll_rate_hz": "fallback link drain and watchdog rate (Hz); bytes are handled on arrival",
-    "signing_key_file": "MAVLink 2 signing key file (64 hex digits, 32 bytes or passphrase); empty = off",
-    "signing_link_id": "our signing link id",
-    "signing_accept_unsigned": "with signing on, still accept unsigned incoming messages",
-    "telemetry_timeout_s": "max FCU-time gap between attitude and position for odometry (s)",
-    "range_field_of_view_rad": "Range.field_of_view when DISTANCE_SENSOR gives none (rad)",
-    "stream_rate_attitude_hz": "ATTITUDE_QUATERNION rate requested from the FCU (Hz, 0 = leave)",
-    "stream_rate_position_hz": "LOCAL_POSITION_NED rate requested from the FCU (Hz, 0 = leave)",
-    "stream_rate_imu_hz": "HIGHRES_IMU rate requested from the FCU (Hz, 0 = leave)",
-    "stream_rate_range_hz": "DISTANCE_SENSOR rate requested from the FCU (Hz, 0 = leave)",
-    "setpoint_rate_hz": "SET_ATTITUDE_TARGET stream rate (Hz)",
-    "setpoint_timeout_s": "an input older than this stops the setpoint stream (s)",
-    "thrust_mode": "auto | normalized | climb_rate: meaning of SET_ATTITUDE_TARGET.thrust",
-    "hover_thrust_n": "controller thrust u1 that hovers (N)",
-    "hover_throttle": "FCU normalised thrust that hovers (MPC_THR_HOVER / MOT_THST_HOVER)",
-    "climb_rate_gain_per_s": "climb_rate mode: climb rate per metre of altitude error (1/s)",
-    "max_climb_rate_mps": "climb_rate mode: ArduCopter WPNAV_SPEED_UP / 100 (m/s)",
-    "max_descent_rate_mps": "climb_rate mode: ArduCopter WPNAV_SPEED_DN / 100 (m/s)",
-    "landing_target_frame": "auto | body_frd (ArduPilot) | local_ned (PX4) for LANDING_TARGET",
-    "landing_target_max_age_s": "/landing_target/odom older than this is dropped (s)",
-    "command_ack_timeout_s": "wait this long for COMMAND_ACK (s)",
-    "offboard_mode": "mode of ~/set_mode/offboard; empty = OFFBOARD (PX4) / GUIDED_NOGPS (ArduCopter)",
-    "land_mode": "mode of ~/set_mode/land; empty = PRECLAND (PX4) / LAND (ArduCopter)",
-    "hold_mode": "mode of ~/set_mode/hold; empty = LOITER (PX4) / BRAKE (ArduCopter)",
-}
 
 STREAM_MESSAGES = {  # parameter -> MAVLink message id
     "stream_rate_attitude_hz": mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
@@ -93,22 +56,12 @@ STREAM_MESSAGES = {  # parameter -> MAVLink message id
 }
 
 
-def declare_bridge_params(node: Node) -> BridgeParams:
-    """Declare every BridgeParams field (defaults from the dataclass) and build it."""
-    values = {}
-    for f in dataclasses.fields(BridgeParams):
-        desc = ParameterDescriptor(description=DESCRIPTIONS[f.name])
-        values[f.name] = node.declare_parameter(f.name, f.default, desc).value
-    for name in ("serial_baud", "system_id", "component_id", "target_system_id",
-                 "target_component_id", "signing_link_id"):
-        values[name] = int(values[name])
-    return BridgeParams(**values)
-
-
 class MavrosBridge(Node):
     def __init__(self, **kwargs):
         super().__init__("mavros_bridge", **kwargs)
-        self.p = declare_bridge_params(self)  # raises ParameterError
+        # Raises ParameterError naming the parameter: run_node reports it and exits non-zero.
+        self.parameters = NodeParameters(self, parameter_specs(), build, apply=self._apply)
+        self.p: BridgeParams = self.parameters.objects
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._t0 = self._now()
         self.counters: Counter[str] = Counter()
@@ -127,9 +80,10 @@ class MavrosBridge(Node):
         self._tracker = CommandTracker()
         self._telemetry = TelemetryAssembler(self.p.telemetry_timeout_s, self.p.range_field_of_view_rad)
         self._clock_sync = FcuClock()
-        self._stream = commands.SetpointStream(
-            self.p.setpoint_timeout_s, self.p.hover_thrust_n, self.p.hover_throttle,
-            self.p.climb_rate_gain_per_s, self.p.max_climb_rate_mps, self.p.max_descent_rate_mps)
+        p = self.p
+        self._stream = commands.SetpointStream(p.setpoint_timeout_s, p.hover_thrust_n, p.hover_throttle,
+                                               p.climb_rate_gain_per_s, p.max_climb_rate_mps,
+                                               p.max_descent_rate_mps)
         self._streaming = False
         self._link_stats_seen: Counter[str] = Counter()
 
@@ -168,6 +122,12 @@ class MavrosBridge(Node):
         signing = "on" if self.p.signing_key_file else "off"
         self.get_logger().info(f"MAVLink link on {self.p.connection_url} (signing {signing}); "
                                "waiting for the FCU heartbeat")
+
+    def _apply(self, p: BridgeParams, changed: set) -> None:
+        """A run-time change (stream tuning, landing target, timeouts, mode names): no reconnect."""
+        self.p = p
+        self._stream.configure(p.setpoint_timeout_s, p.hover_thrust_n, p.hover_throttle,
+                               p.climb_rate_gain_per_s, p.max_climb_rate_mps, p.max_descent_rate_mps)
 
     # --- helpers
     def _now(self) -> float:
@@ -249,7 +209,7 @@ class MavrosBridge(Node):
                                       throttle_duration_sec=2.0)
         if sample is None:
             return
-        stamp = conv.stamp_from_seconds(self._clock_sync.to_ros(sample.t_fcu_s, ros_now))
+        stamp = stamp_from_s(self._clock_sync.to_ros(sample.t_fcu_s, ros_now))
         if isinstance(sample, OdomSample):
             self._stream.set_altitude(float(sample.p_W_m[2]), now)
             self._pub_odom.publish(conv.odom_msg(sample, stamp))
@@ -397,19 +357,10 @@ class MavrosBridge(Node):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    try:
-        node = MavrosBridge()
-    except ParameterError as exc:
-        rclpy.logging.get_logger("mavros_bridge").error(f"invalid parameter: {exc}")
-        rclpy.try_shutdown()
-        return 1
-    except (OSError, ValueError, ImportError) as exc:
-        # ImportError: a serial link needs pyserial (rosdep key python3-serial).
-        rclpy.logging.get_logger("mavros_bridge").error(f"cannot open the MAVLink link: {exc}")
-        rclpy.try_shutdown()
-        return 1
-    return spin_until_shutdown(node)
+    # ImportError: a serial link needs pyserial (rosdep key python3-serial).
+    link_errors = (1, "cannot open the MAVLink link")
+    return run_node(MavrosBridge, "mavros_bridge", args,
+                    startup_errors={OSError: link_errors, ValueError: link_errors, ImportError: link_errors})
 
 
 if __name__ == "__main__":

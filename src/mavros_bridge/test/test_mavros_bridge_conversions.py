@@ -10,6 +10,7 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from mavros_bridge.core.fcu import FcuState
 from mavros_bridge.core.telemetry import ImuSample, OdomSample, RangeSample
 from nav_msgs.msg import Odometry
+from precland_common.ros.conversions import stamp_from_s
 from sensor_msgs.msg import Range
 
 from mavros_bridge import conversions as conv
@@ -24,20 +25,15 @@ def pose(frame="map", q=(0.0, 0.0, 0.0, 1.0), z=2.0):
     return m
 
 
-def test_stamp_round_trip():
-    stamp = conv.stamp_from_seconds(1234.5678901234)
-    assert (stamp.sec, stamp.nanosec) == (1234, 567890123)
-    assert conv.seconds_from_stamp(stamp) == pytest.approx(1234.567890123, abs=1e-9)
-
-
 def test_setpoint_accepted_and_normalised():
-    q, z = conv.setpoint_from_pose(pose(q=(0.0, 0.0, 0.0, 1.005)))
+    q, z = conv.setpoint_from_pose(pose(q=(0.0, 0.0, 0.0, 1.0005)))  # within the shared 1e-3 tolerance
     assert np.allclose(q, [0, 0, 0, 1]) and z == 2.0
 
 
 @pytest.mark.parametrize("msg,reason", [
     (pose(frame="odom"), "wrong_frame"),
     (pose(q=(0.0, 0.0, 0.0, 0.9)), "not_unit_quaternion"),
+    (pose(q=(0.0, 0.0, 0.0, 1.005)), "not_unit_quaternion"),  # ArduCopter would refuse it too
     (pose(q=(math.nan, 0.0, 0.0, 1.0)), "not_finite"),
     (pose(z=math.inf), "not_finite"),
 ])
@@ -77,7 +73,7 @@ def test_require_recent_both_sides():
 
 
 def test_output_messages_carry_the_sample():
-    stamp = conv.stamp_from_seconds(5.0)
+    stamp = stamp_from_s(5.0)
     s = OdomSample(1.0, np.array([1.0, 2.0, 3.0]), np.array([0.0, 0.0, 0.0, 1.0]),
                    np.array([0.1, 0.2, 0.3]), np.array([0.4, 0.5, 0.6]), np.zeros(3))
     o = conv.odom_msg(s, stamp)
@@ -87,7 +83,7 @@ def test_output_messages_carry_the_sample():
     assert imu.linear_acceleration.z == pytest.approx(9.81) and imu.orientation_covariance[0] == -1.0
     r = conv.range_msg(RangeSample(1.0, 1.53, 0.1, 12.0, 0.05), stamp)
     assert (r.header.frame_id, r.radiation_type, r.min_range, r.max_range) == (
-        "lidar", Range.INFRARED, pytest.approx(0.1), pytest.approx(12.0))
+        "lidar_link", Range.INFRARED, pytest.approx(0.1), pytest.approx(12.0))
     assert r.range == pytest.approx(1.53)
 
 

@@ -8,14 +8,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from dob_controller.core.rotations import euler_from_quat, quat_from_euler, rotation_from_quat
-from dob_controller.core.validation import ParameterError
 from mavros_bridge.core import commands, frames
 from mavros_bridge.core.fcu import ACK_TIMEOUT, CommandTracker, FcuMonitor, mode_command, mode_name
 from mavros_bridge.core.link import MavlinkLink, load_signing_key
 from mavros_bridge.core.params import BridgeParams
 from mavros_bridge.core.telemetry import ImuSample, OdomSample, RangeSample, TelemetryAssembler
 from mavros_bridge.core.timesync import FcuClock, OffsetEstimator
+from precland_common.core.rotations import euler_from_quat, quat_from_euler, rotation_from_quat
+from precland_common.core.validation import ParameterError
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 CORE = Path(__file__).resolve().parents[1] / "mavros_bridge" / "core"

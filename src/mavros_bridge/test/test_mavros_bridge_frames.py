@@ -4,8 +4,8 @@ import math
 
 import numpy as np
 import pytest
-from dob_controller.core.rotations import euler_from_quat, quat_from_euler, rotation_from_quat
 from mavros_bridge.core import frames
+from precland_common.core.rotations import euler_from_quat, quat_from_euler, rotation_from_quat
 
 T_ENU_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 S_FLU_FRD = np.diag([1.0, -1.0, -1.0])

@@ -9,8 +9,12 @@ import time
 import numpy as np
 import pytest
 import rclpy
-from dob_controller.core.rotations import euler_from_quat, quat_from_euler, rotation_from_quat
-from dob_controller.interfaces import (
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from mavros_bridge.core import frames
+from mavros_bridge.fcu_peer import FcuPeer
+from nav_msgs.msg import Odometry
+from precland_common.core.rotations import euler_from_quat, quat_from_euler, rotation_from_quat
+from precland_common.ros.interfaces import (
     COMMAND_QOS,
     LANDING_TARGET_ODOM,
     QUAD_IMU,
@@ -21,10 +25,6 @@ from dob_controller.interfaces import (
     STATE_QOS,
     WRENCH_CMD,
 )
-from geometry_msgs.msg import PoseStamped, WrenchStamped
-from mavros_bridge.core import frames
-from mavros_bridge.fcu_peer import FcuPeer
-from nav_msgs.msg import Odometry
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from rclpy.duration import Duration
 from sensor_msgs.msg import Imu, Range
@@ -156,7 +156,7 @@ def test_px4_end_to_end(start_node, rclpy_context, executor, spin, peer_factory)
     a = imu.linear_acceleration
     assert imu.header.frame_id == "base_link"
     assert (a.x, a.y, a.z) == pytest.approx((0.1, -0.2, 9.81), abs=1e-5)
-    assert (rng.header.frame_id, rng.radiation_type) == ("lidar", Range.INFRARED)
+    assert (rng.header.frame_id, rng.radiation_type) == ("lidar_link", Range.INFRARED)
     assert rng.range == pytest.approx(1.53)
     # Stamps: ROS time, FCU boot time mapped through the estimated offset (loopback delay ~ms).
     ros_now = h.node.get_clock().now().nanoseconds * 1e-9
@@ -285,15 +285,15 @@ def test_ardupilot_signed_link(start_node, rclpy_context, executor, spin, peer_f
     assert proc.poll() is None
 
 
-@pytest.mark.parametrize("param,expected", [
-    ("thrust_mode:=throttle", "parameter 'thrust_mode'"),
-    ("signing_key_file:=/nonexistent/key", "parameter 'signing_key_file'"),
-    ("connection_url:=serial:/dev/nonexistent-fcu:57600", "cannot open the MAVLink link"),
+@pytest.mark.parametrize("param,expected,code", [
+    ("thrust_mode:=throttle", "parameter 'thrust_mode'", 2),  # 2: refused parameters, as every node
+    ("signing_key_file:=/nonexistent/key", "parameter 'signing_key_file'", 2),
+    ("connection_url:=serial:/dev/nonexistent-fcu:57600", "cannot open the MAVLink link", 1),
 ])
-def test_bad_start_up_exits_nonzero_with_a_clear_message(start_node, param, expected):
+def test_bad_start_up_exits_nonzero_with_a_clear_message(start_node, param, expected, code):
     proc = start_bridge(start_node, free_udp_port(), param)
     deadline = time.monotonic() + 15.0
     while proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.05)  # waiting for process exit, not for ROS discovery
-    assert proc.poll() == 1
+    assert proc.poll() == code
     assert expected in proc.output()

@@ -6,11 +6,15 @@ import json
 import math
 
 import numpy as np
-from builtin_interfaces.msg import Time
-from dob_controller.core.rotations import rotation_from_quat
-from dob_controller.interfaces import BODY_FRAME, CAMERA_OPTICAL_FRAME, WORLD_FRAME
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from nav_msgs.msg import Odometry
+from precland_common.core.rotations import rotation_from_quat
+from precland_common.ros.conversions import (
+    camera_info_from_model,
+    image_from_array,
+    stamp_from_ns,
+)
+from precland_common.ros.interfaces import BODY_FRAME, LIDAR_FRAME, ROVER_FRAME, WORLD_FRAME
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, Imu, Range
 from std_msgs.msg import String
@@ -20,8 +24,7 @@ from rover_sim.core.quadrotor import QuadState
 from rover_sim.core.rover import RoverState
 from rover_sim.core.sensors import ImuSample, LidarParams, StateEstimate, StateEstimateParams
 
-LIDAR_FRAME = "lidar_link"  # x along the downward beam (REP 117: Range measures along x)
-ROVER_FRAME = "rover"  # platform centre, x forward along the rover's heading, z up
+__all__ = ["LIDAR_FRAME", "ROVER_FRAME", "InvalidMessage"]
 UNKNOWN = -1.0  # covariance[0] = -1: not provided (sensor_msgs convention)
 
 
@@ -29,16 +32,10 @@ class InvalidMessage(ValueError):
     """An input the simulator must not act on; str() says why."""
 
 
-def stamp_msg(t_ns: int) -> Time:
-    return Time(sec=int(t_ns // 1_000_000_000), nanosec=int(t_ns % 1_000_000_000))
-
-
-def stamp_ns(stamp: Time) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 def clock_msg(t_ns: int) -> Clock:
-    return Clock(clock=stamp_msg(t_ns))
+    return Clock(clock=stamp_from_ns(t_ns))
 
 
 def _pose_twist(msg: Odometry, p, q, v_child, w_child) -> Odometry:
@@ -76,14 +73,14 @@ def odometry_msg(t_ns: int, est: StateEstimate, params: StateEstimateParams,
         msg.header.frame_id = WORLD_FRAME
         msg.child_frame_id = BODY_FRAME
         msg.pose.covariance, msg.twist.covariance = odometry_covariances(params)
-    msg.header.stamp = stamp_msg(t_ns)
+    msg.header.stamp = stamp_from_ns(t_ns)
     return _pose_twist(msg, est.p_W_m, est.q_WB_xyzw, est.v_B_mps, est.w_B_radps)
 
 
 def truth_odometry_msg(t_ns: int, s: QuadState) -> Odometry:
     """/sim/quad/ground_truth: same conventions as /quad/odom, no errors."""
     msg = Odometry()
-    msg.header.stamp = stamp_msg(t_ns)
+    msg.header.stamp = stamp_from_ns(t_ns)
     msg.header.frame_id = WORLD_FRAME
     msg.child_frame_id = BODY_FRAME
     v_B = rotation_from_quat(s.q_WB_xyzw).T @ s.v_W_mps
@@ -93,7 +90,7 @@ def truth_odometry_msg(t_ns: int, s: QuadState) -> Odometry:
 def rover_truth_msg(t_ns: int, r: RoverState, platform_center_W_m: np.ndarray) -> Odometry:
     """/sim/rover/ground_truth: the platform centre (beacon) in map, twist in the rover frame."""
     msg = Odometry()
-    msg.header.stamp = stamp_msg(t_ns)
+    msg.header.stamp = stamp_from_ns(t_ns)
     msg.header.frame_id = WORLD_FRAME
     msg.child_frame_id = ROVER_FRAME
     half = 0.5 * r.heading_rad
@@ -118,7 +115,7 @@ def imu_msg(t_ns: int, imu: ImuSample, est_params: StateEstimateParams, accel_st
         msg.orientation_covariance = _diag3(math.radians(est_params.attitude_noise_std_deg))
         msg.angular_velocity_covariance = _diag3(gyro_std)
         msg.linear_acceleration_covariance = _diag3(accel_std)
-    msg.header.stamp = stamp_msg(t_ns)
+    msg.header.stamp = stamp_from_ns(t_ns)
     o = msg.orientation
     o.x, o.y, o.z, o.w = (float(c) for c in imu.q_WB_xyzw)
     w = msg.angular_velocity
@@ -130,7 +127,7 @@ def imu_msg(t_ns: int, imu: ImuSample, est_params: StateEstimateParams, accel_st
 
 def range_msg(t_ns: int, range_m: float, params: LidarParams) -> Range:
     msg = Range()
-    msg.header.stamp = stamp_msg(t_ns)
+    msg.header.stamp = stamp_from_ns(t_ns)
     msg.header.frame_id = LIDAR_FRAME
     msg.radiation_type = Range.INFRARED
     msg.field_of_view = float(params.field_of_view_rad)
@@ -141,33 +138,17 @@ def range_msg(t_ns: int, range_m: float, params: LidarParams) -> Range:
 
 
 def image_msg(t_ns: int, image: np.ndarray) -> Image:
-    msg = Image()
-    msg.header.stamp = stamp_msg(t_ns)
-    msg.header.frame_id = CAMERA_OPTICAL_FRAME
-    msg.height, msg.width = (int(n) for n in image.shape)
-    msg.encoding = "mono8"
-    msg.is_bigendian = 0
-    msg.step = int(image.shape[1])
-    msg.data = image.tobytes()
-    return msg
+    return image_from_array(image, stamp_from_ns(t_ns))
 
 
 def camera_info_msg(t_ns: int, p: CameraParams) -> CameraInfo:
-    msg = CameraInfo()
-    msg.header.stamp = stamp_msg(t_ns)
-    msg.header.frame_id = CAMERA_OPTICAL_FRAME
-    msg.width, msg.height = int(p.width_px), int(p.height_px)
-    msg.distortion_model = "plumb_bob"
-    msg.d = [0.0] * 5
-    msg.k = [float(v) for v in p.camera_matrix().ravel()]
-    msg.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
-    msg.p = [p.fx_px, 0.0, p.cx_px, 0.0, 0.0, p.fy_px, p.cy_px, 0.0, 0.0, 0.0, 1.0, 0.0]
-    return msg
+    """The shared pinhole model of the camera parameters, as the tracker will read it."""
+    return camera_info_from_model(p.pinhole(), stamp_from_ns(t_ns))
 
 
 def point_msg(t_ns: int, p_W_m: np.ndarray) -> PointStamped:
     msg = PointStamped()
-    msg.header.stamp = stamp_msg(t_ns)
+    msg.header.stamp = stamp_from_ns(t_ns)
     msg.header.frame_id = WORLD_FRAME
     msg.point.x, msg.point.y, msg.point.z = (float(c) for c in p_W_m)
     return msg

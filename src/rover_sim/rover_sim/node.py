@@ -13,10 +13,12 @@ import time
 
 import numpy as np
 import rclpy
-from dob_controller.core.validation import ParameterError
 from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import ParameterDescriptor
+from precland_common.ros import interfaces as itf
+from precland_common.ros.conversions import stamp_from_ns, stamp_to_ns
+from precland_common.ros.node_main import run_node
+from precland_common.ros.params import NodeParameters
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -25,12 +27,11 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import CameraInfo, Image, Imu, Range
 from std_msgs.msg import Bool, String
 
-from dob_controller import interfaces as itf
 from rover_sim import conversions as conv
 from rover_sim.core.sim import SimParams, Simulation
-from rover_sim.params import DOCS, NodeParams, build, defaults
+from rover_sim.params import NodeParams, build_all, parameter_specs
 
-SIM_EVENTS = "/sim/events"  # std_msgs/String, JSON, STATE_QOS
+SIM_EVENTS = itf.SIM_EVENTS  # std_msgs/String, JSON, STATE_QOS
 _NO_EVENTS = PublisherEventCallbacks(use_default_callbacks=False)
 LINGER_GRACE_S = 0.5  # after a /sim/events subscriber matched: time to deliver the outcome
 SERVICE_EVERY_STEPS = 100  # lockstep: let the executor run the node's other entities this often
@@ -117,15 +118,12 @@ class _Barrier:
 class RoverSimNode(Node):
     def __init__(self, **kwargs):
         super().__init__("rover_sim", **kwargs)
-        # dynamic_typing: `-p rover.speed_mps:=4` (an integer) is fine; types are checked
-        # (and ints widened) by params.build, which names the parameter on error.
-        for name, value in defaults().items():
-            self.declare_parameter(name, list(value) if isinstance(value, tuple) else value,
-                                   ParameterDescriptor(description=DOCS[name], dynamic_typing=True))
-        values = {name: self.get_parameter(name).value for name in defaults()}
         # Raises ParameterError naming the parameter; main() reports it and exits non-zero.
-        self.node_params: NodeParams = build(NodeParams(), values)
-        self.sim_params: SimParams = build(SimParams(), values)
+        # `-p rover.speed_mps:=4` (an integer) is fine: it is widened to a double.
+        self.parameters = NodeParameters(self, parameter_specs(), build_all, apply=self._apply)
+        self.node_params: NodeParams
+        self.sim_params: SimParams
+        self.node_params, self.sim_params = self.parameters.objects
         self.sim = Simulation(self.sim_params)
         self._dt_ns = self.sim_params.dt_ns
         self._lockstep = self.node_params.mode == "lockstep"
@@ -182,6 +180,10 @@ class RoverSimNode(Node):
             f"rover_sim: {self.node_params.mode} at {self.sim_params.plant.control_rate_hz:.0f} Hz, "
             f"seed {self.sim_params.seed}, rover {self.sim_params.rover.speed_mps} m/s")
 
+    def _apply(self, objects, changed: set) -> None:
+        """Run-time change of the pacing parameters (RUNTIME in rover_sim.params); the world is kept."""
+        self.node_params = objects[0]
+
     # -- inputs -------------------------------------------------------------------------
     def _reject(self, what: str, message: str) -> None:
         self.rejected[what] = self.rejected.get(what, 0) + 1
@@ -194,7 +196,7 @@ class RoverSimNode(Node):
         except conv.InvalidMessage as exc:
             self._reject("wrench", str(exc))
             return
-        stamp = conv.stamp_ns(msg.header.stamp)
+        stamp = stamp_to_ns(msg.header.stamp)
         if stamp < self._barriers["wrench"].stamp_ns:
             self._reject("wrench_stale", f"stamped {stamp * 1e-9:.4f} s, older than the last command "
                                          f"({self._barriers['wrench'].stamp_ns * 1e-9:.4f} s)")
@@ -204,7 +206,7 @@ class RoverSimNode(Node):
 
     def _on_setpoint(self, msg: PoseStamped) -> None:
         # Only its stamp matters here (the controller consumes the setpoint itself).
-        self._barriers["setpoint"].received(conv.stamp_ns(msg.header.stamp))
+        self._barriers["setpoint"].received(stamp_to_ns(msg.header.stamp))
 
     def _on_visible(self, _msg: Bool) -> None:
         self._barriers["visible"].received(None)
@@ -247,7 +249,7 @@ class RoverSimNode(Node):
         for stamp, frame in frames:
             s = self._stamp(stamp)
             # CameraInfo first: a tracker needs the intrinsics to use the image.
-            self._info.header.stamp = conv.stamp_msg(s)
+            self._info.header.stamp = stamp_from_ns(s)
             self._pub_info.publish(self._info)
             self._pub_image.publish(conv.image_msg(s, frame.image))
             stamps.append(s)
@@ -402,13 +404,10 @@ class RoverSimNode(Node):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    try:
-        node = RoverSimNode()
-    except ParameterError as exc:
-        rclpy.logging.get_logger("rover_sim").error(f"refusing to start: {exc}")
-        rclpy.try_shutdown()
-        return 2
+    return run_node(RoverSimNode, "rover_sim", args, spin=_run)
+
+
+def _run(node: RoverSimNode) -> int:
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:

@@ -3,17 +3,19 @@
 Every field of :class:`SimParams` (recursively, dotted: ``camera.latency_s``,
 ``plant.vehicle.mass_kg``) and of :class:`NodeParams` is one ROS parameter;
 the default is the dataclass default, the description comes from
-:data:`DOCS` (a test checks every parameter has one). Building goes back
-through the dataclasses, so their ``__post_init__`` is the single validation
-and a ParameterError names the dotted ROS parameter. No rclpy here.
+:data:`DOCS` (:func:`parameter_specs` fails on an undocumented one). Building
+goes back through the dataclasses, so their ``__post_init__`` is the single
+validation and a ParameterError names the dotted ROS parameter. The simulated
+world is built once: every parameter is read-only after start-up except the
+lockstep and real-time pacing ones (:data:`RUNTIME`). No rclpy here.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from dob_controller.core.validation import ParameterError, require_non_negative, require_positive
-from dob_controller.params_util import build, flatten  # noqa: F401  (build: the node's and tests' entry point)
+from precland_common.core.params import Doc, ParamSpec, build, flatten, specs
+from precland_common.core.validation import ParameterError, require_non_negative, require_positive
 
 from rover_sim.core.sim import SimParams
 
@@ -181,6 +183,24 @@ DOCS = {
     "rover_gps.vertical_noise_std_m": "vertical white noise",
     "rover_gps.latency_s": "measurement to delivery delay (whole steps)",
 }
+
+
+# May change while the simulator runs (they pace it, they do not shape the world).
+RUNTIME = frozenset({"lockstep_timeout_s", "realtime_max_catchup_steps", "linger_s"})
+UNITS = {"seed": "-", "lockstep_barriers": "-", "lockstep_wait_for": "-", "mode": "-",
+         "camera.mount_R_BC": "-", "camera.noise_bank_frames": "-", "camera.distractor_count": "-",
+         "realtime_max_catchup_steps": "-"}
+
+
+def parameter_specs() -> list[ParamSpec]:
+    """Every ROS parameter of rover_sim_node: NodeParams fields, then SimParams fields (dotted)."""
+    docs = {name: Doc(text, runtime=name in RUNTIME, unit=UNITS.get(name)) for name, text in DOCS.items()}
+    return specs(NodeParams(), docs) + specs(SimParams(), docs)
+
+
+def build_all(values: dict) -> tuple[NodeParams, SimParams]:
+    """(NodeParams, SimParams) from flat ROS values; ParameterError names the parameter."""
+    return build(NodeParams(), values), build(SimParams(), values)
 
 
 def defaults() -> dict:

@@ -6,11 +6,13 @@ import math
 import numpy as np
 import pytest
 import yaml
-from dob_controller.core.model import GRAVITY_MPS2, VehicleParams
-from dob_controller.core.rotations import euler_from_quat, quat_from_euler, rotation_from_quat
-from dob_controller.core.validation import ParameterError
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from nav_msgs.msg import Odometry
+from precland_common.core.rotations import euler_from_quat, quat_from_euler, rotation_from_quat
+from precland_common.core.validation import ParameterError
+from precland_common.core.vehicle import GRAVITY_MPS2, VehicleParams
+from precland_common.ros import interfaces as itf
+from precland_common.ros.conversions import stamp_to_ns
 from rosgraph_msgs.msg import Clock
 from rover_sim.core.camera import CameraParams
 from rover_sim.core.sensors import StateEstimate, StateEstimateParams
@@ -19,7 +21,6 @@ from rover_sim.params import DOCS, NodeParams, build, defaults
 from sensor_msgs.msg import CameraInfo, Image, Imu, Range
 from std_msgs.msg import String
 
-from dob_controller import interfaces as itf
 from rover_sim import conversions as conv
 
 VEH = VehicleParams()
@@ -147,15 +148,11 @@ class Recorder:
             self.msgs[topic] = []
             node.create_subscription(mtype, topic, self.msgs[topic].append, itf.SENSOR_QOS)
         self.events = []
-        node.create_subscription(String, "/sim/events", lambda m: self.events.append(json.loads(m.data)),
+        node.create_subscription(String, itf.SIM_EVENTS, lambda m: self.events.append(json.loads(m.data)),
                                  itf.STATE_QOS)
 
     def finished(self):
         return bool(self.events) and self.events[-1]["finished"]
-
-
-def stamp_ns(stamp):
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 def run_sim(start_node, rclpy_context, executor, spin, law, args=(), skip_every=0, record=False,
@@ -177,9 +174,9 @@ def test_lockstep_publishes_every_topic_in_step_with_the_clock(start_node, rclpy
     assert ev["lockstep_timeouts"] == 0 and ev["crash"] is None and ev["t_s"] == pytest.approx(1.0)
     odom = responder.odom
     assert len(odom) == 400
-    stamps = [stamp_ns(m.header.stamp) for m in odom]
+    stamps = [stamp_to_ns(m.header.stamp) for m in odom]
     assert stamps == [k * 2_500_000 for k in range(400)]
-    clocks = [stamp_ns(m.clock) for m in rec.msgs[itf.CLOCK]]
+    clocks = [stamp_to_ns(m.clock) for m in rec.msgs[itf.CLOCK]]
     assert clocks == sorted(clocks) and clocks[:3] == [0, 2_500_000, 5_000_000] and len(clocks) >= 399
     assert odom[0].header.frame_id == "map" and odom[0].child_frame_id == "base_link"
     # standing still on the ground, motors idle: the IMU reads +g along body z
@@ -188,10 +185,10 @@ def test_lockstep_publishes_every_topic_in_step_with_the_clock(start_node, rclpy
     assert len(acc) >= 390 and acc[:, 2].mean() == pytest.approx(GRAVITY_MPS2, abs=0.2)
     # the camera: 50 Hz, exposure stamps, delivered 20 ms later (first frame at t = 20 ms)
     imgs = rec.msgs[itf.CAMERA_IMAGE]
-    assert len(imgs) == 49 and stamp_ns(imgs[0].header.stamp) == 0
+    assert len(imgs) == 49 and stamp_to_ns(imgs[0].header.stamp) == 0
     assert imgs[0].encoding == "mono8" and (imgs[0].width, imgs[0].height) == (320, 200)
     info = rec.msgs[itf.CAMERA_INFO]
-    assert [stamp_ns(i.header.stamp) for i in info] == [stamp_ns(i.header.stamp) for i in imgs]
+    assert [stamp_to_ns(i.header.stamp) for i in info] == [stamp_to_ns(i.header.stamp) for i in imgs]
     # the lidar sees the ground 0 m below (vehicle standing on it), 100 Hz
     ranges = rec.msgs[itf.QUAD_RANGE]
     assert len(ranges) == 100 and all(abs(r.range) < 0.1 for r in ranges)
@@ -216,7 +213,7 @@ def test_odometry_latency_keeps_the_lockstep_contract(start_node, rclpy_context,
     responder, rec, _ = run_sim(start_node, rclpy_context, executor, spin, idle, (
         "-p", "duration_s:=0.25", "-p", "estimate.latency_s:=0.01"))
     assert rec.events[-1]["lockstep_timeouts"] == 0
-    stamps = [stamp_ns(m.header.stamp) for m in responder.odom]
+    stamps = [stamp_to_ns(m.header.stamp) for m in responder.odom]
     assert stamps == [k * 2_500_000 for k in range(100 - 4)]  # 10 ms = 4 steps behind the clock
 
 
@@ -245,7 +242,7 @@ def test_lockstep_landing_is_repeatable_across_processes(start_node, rclpy_conte
 
 def test_bad_wrench_is_rejected_counted_and_survived(start_node, rclpy_context, executor, spin):
     def nan_sometimes(msg):
-        return [math.nan, 0, 0, 0] if stamp_ns(msg.header.stamp) % 100_000_000 == 0 else [0, 0, 0, 0]
+        return [math.nan, 0, 0, 0] if stamp_to_ns(msg.header.stamp) % 100_000_000 == 0 else [0, 0, 0, 0]
 
     _, rec, proc = run_sim(start_node, rclpy_context, executor, spin, nan_sometimes, (
         "-p", "duration_s:=0.5", "-p", "lockstep_timeout_s:=0.3"))
@@ -311,7 +308,7 @@ class SlowPeers:
         self._now = time.monotonic
 
     def _on_clock(self, msg):
-        t = stamp_ns(msg.clock)
+        t = stamp_to_ns(msg.clock)
         if t % 10_000_000 == 0 and t * 1e-9 < self.planner_until_s:
             sp = self._pose()
             sp.header.stamp = msg.clock
@@ -325,7 +322,7 @@ class SlowPeers:
             self.pending.append((self._now() + self.delay_s, self.vis_pub, self._bool(data=False), None))
 
     def _on_odom(self, msg):
-        t = stamp_ns(msg.header.stamp)
+        t = stamp_to_ns(msg.header.stamp)
         if t % 10_000_000 == 0 and t * 1e-9 < self.planner_until_s and t not in self.sent_setpoints:
             self.odom_before_setpoint += 1
 

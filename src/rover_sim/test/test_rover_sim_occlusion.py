@@ -4,12 +4,12 @@ import math
 
 import numpy as np
 import pytest
-from dob_controller.core.validation import ParameterError
-from rover_sim.core.camera import CameraModel, CameraParams
+from precland_common.core.validation import ParameterError
+from rover_sim.core.camera import CameraParams, CameraRenderer
 
 
 def _frame(params, t_s):
-    cam = CameraModel(params, np.random.default_rng(0))
+    cam = CameraRenderer(params, np.random.default_rng(0))
     # Vehicle 3 m above the beacon, level: the blob is at the image centre.
     return cam.render(np.array([0.0, 0.0, 3.2]), np.array([0.0, 0.0, 0.0, 1.0]), np.array([0.0, 0.0, 0.2]),
                       cam.beacon_shown(t_s))

@@ -4,9 +4,9 @@ import math
 
 import numpy as np
 import pytest
-from dob_controller.core.model import GRAVITY_MPS2, VehicleParams
-from dob_controller.core.rotations import quat_from_euler
-from dob_controller.core.validation import ParameterError
+from precland_common.core.rotations import quat_from_euler
+from precland_common.core.validation import ParameterError
+from precland_common.core.vehicle import GRAVITY_MPS2, VehicleParams
 from rover_sim.core.quadrotor import Disturbance, PlantParams, QuadrotorPlant, QuadState, tilt_deg
 
 VEH = VehicleParams()

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from dob_controller.core.validation import ParameterError
+from precland_common.core.validation import ParameterError
 from rover_sim.core.rover import Rover, RoverParams, arc_step
 
 

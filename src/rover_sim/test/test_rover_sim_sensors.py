@@ -4,10 +4,10 @@ import math
 
 import numpy as np
 import pytest
-from dob_controller.core.model import GRAVITY_MPS2
-from dob_controller.core.rotations import euler_from_quat, quat_from_euler
-from dob_controller.core.validation import ParameterError
-from rover_sim.core.camera import CameraModel, CameraParams
+from precland_common.core.rotations import euler_from_quat, quat_from_euler
+from precland_common.core.validation import ParameterError
+from precland_common.core.vehicle import GRAVITY_MPS2
+from rover_sim.core.camera import CameraParams, CameraRenderer
 from rover_sim.core.noise import DelayLine, GaussMarkov
 from rover_sim.core.quadrotor import QuadState
 from rover_sim.core.sensors import (
@@ -25,7 +25,7 @@ LEVEL = np.array([0.0, 0.0, 0.0, 1.0])
 
 
 def camera(**kw):
-    return CameraModel(CameraParams(**kw), np.random.default_rng(0))
+    return CameraRenderer(CameraParams(**kw), np.random.default_rng(0))
 
 
 def test_camera_intrinsics_match_the_contract():
@@ -98,7 +98,7 @@ def test_blob_brightness_falls_off_and_saturates_close():
 
 
 def test_distractors_render_extra_blobs():
-    cam = CameraModel(CameraParams(noise_std_dn=0.0), np.random.default_rng(0),
+    cam = CameraRenderer(CameraParams(noise_std_dn=0.0), np.random.default_rng(0),
                       distractors_W_m=np.array([[1.0, 1.0, 0.0]]))
     img = cam.render(np.array([0.0, 0.0, 6.0]), LEVEL, np.array([-1.0, -1.0, 0.0])).image
     assert (img > 100).sum() > 0

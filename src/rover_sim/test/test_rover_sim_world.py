@@ -7,9 +7,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from dob_controller.core.model import GRAVITY_MPS2
-from dob_controller.core.rotations import euler_from_quat, quat_from_euler
-from dob_controller.core.validation import ParameterError
+from precland_common.core.rotations import euler_from_quat, quat_from_euler
+from precland_common.core.validation import ParameterError
+from precland_common.core.vehicle import GRAVITY_MPS2
 from rover_sim.core.camera import CameraParams
 from rover_sim.core.disturbances import PaperDisturbanceParams, WindParams
 from rover_sim.core.quadrotor import PlantParams, QuadState

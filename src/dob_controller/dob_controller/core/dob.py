@@ -43,22 +43,17 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from dob_controller.core.model import (
-    Mixer,
-    VehicleParams,
-    model_b,
-    model_f,
-    rigid_body_attitude_model,
-)
-from dob_controller.core.rotations import wrap_angle_rad
-from dob_controller.core.types import AltAttState, ControlOutput, Reference
-from dob_controller.core.validation import (
+from precland_common.core.rotations import wrap_angle_rad
+from precland_common.core.validation import (
     ParameterError,
     require_all_positive,
     require_non_negative,
     require_positive,
 )
+from precland_common.core.vehicle import Mixer, VehicleParams
+
+from dob_controller.core.model import model_b, model_f, rigid_body_attitude_model
+from dob_controller.core.types import AltAttState, ControlOutput, Reference
 
 NORMALISATIONS = ("per_channel", "vector")
 ATTITUDE_MODELS = ("paper", "rigid_body")
@@ -160,19 +155,47 @@ class DobController:
 
     def __init__(self, vehicle: VehicleParams, gains: DobGains):
         self.vehicle = vehicle
-        self.gains = gains
         self.dt_s = 1.0 / gains.rate_hz
         self.mixer = Mixer(vehicle)
+        self._obs = _ObserverState()
+        self._last = None  # (e, e_dot, d_hat, m) of the last step, to re-base mu on a gain change
+        self._set(gains)
+
+    def _set(self, gains: DobGains) -> None:
+        self.gains = gains
         self._lam = np.array(gains.lambda_per_s)
         self._k = np.array(gains.k_per_s)
         self._gamma = np.array(gains.gamma_per_s)
-        self._obs = _ObserverState()
         self._lag_alpha = (1.0 - np.exp(-self.dt_s / gains.actuator_lag_s)
                            if gains.actuator_lag_s > 0 else 1.0)
+
+    def set_gains(self, gains: DobGains) -> None:
+        """New Lambda, K, Gamma or actuator lag in flight, keeping the disturbance estimate.
+
+        mu is only the observer's internal coordinate (d_hat = mu + Gamma sigma), and the
+        forward-Euler step of eq. (18) is, in d_hat terms,
+            d_hat[k+1] = d_hat[k] + Gamma (sigma[k+1] - sigma[k]) - dt Gamma (d_hat[k] + m[k])
+        with m = f - xi_sp_ddot + B u + zeta. Swapping the gains alone would step d_hat by
+        Delta(Gamma sigma). Instead mu is re-based as if the last step had been taken with the
+        new gains from the same d_hat[k]: the estimate stays continuous and from now on moves
+        as the new observer moves. The structure (rate, normalisation, attitude model) cannot
+        change: build a new controller for that.
+        """
+        old = self.gains
+        for name in ("rate_hz", "normalisation", "attitude_model"):
+            if getattr(gains, name) != getattr(old, name):
+                raise ValueError(f"{name} cannot change in flight ({getattr(old, name)!r} -> "
+                                 f"{getattr(gains, name)!r})")
+        self._set(gains)
+        if self._last is not None:
+            e, e_dot, d_hat, m = self._last
+            sigma_new, _ = sliding_terms(e, e_dot, self._lam, gains.normalisation)
+            self._obs.mu = d_hat - self._gamma * sigma_new - self.dt_s * self._gamma * (d_hat + m)
 
     def reset(self) -> None:
         """Forget the disturbance estimate (e.g. while disarmed on the ground)."""
         self._obs = _ObserverState()
+        self._last = None
 
     def update(self, state: AltAttState, ref: Reference) -> ControlOutput:
         e = tracking_error(state.xi, ref.xi)
@@ -190,7 +213,8 @@ class DobController:
         else:
             obs.u_lagged = obs.u_lagged + self._lag_alpha * (alloc.u_achieved - obs.u_lagged)
         # Eq. (18), forward Euler.
-        mu_dot = -self._gamma * obs.mu - self._gamma * (
-            f - ref.xi_ddot + b @ obs.u_lagged + zeta + self._gamma * sigma)
+        m = f - ref.xi_ddot + b @ obs.u_lagged + zeta
+        mu_dot = -self._gamma * obs.mu - self._gamma * (m + self._gamma * sigma)
         obs.mu = obs.mu + self.dt_s * mu_dot
+        self._last = (e, e_dot, d_hat, m)
         return ControlOutput(alloc.u_achieved, u_req, alloc, d_hat, e)

@@ -13,11 +13,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from precland_common.core.validation import ParameterError, require_all_positive, require_positive
+from precland_common.core.vehicle import GRAVITY_MPS2, Mixer, VehicleParams
 
 from dob_controller.core.dob import tracking_error
-from dob_controller.core.model import GRAVITY_MPS2, Mixer, VehicleParams
 from dob_controller.core.types import AltAttState, ControlOutput, Reference
-from dob_controller.core.validation import ParameterError, require_all_positive, require_positive
 
 
 @dataclass(frozen=True)
@@ -48,15 +48,23 @@ class PidGains:
 class PidController:
     def __init__(self, vehicle: VehicleParams, gains: PidGains):
         self.vehicle = vehicle
-        self.gains = gains
         self.dt_s = 1.0 / gains.rate_hz
         self.mixer = Mixer(vehicle)
+        self.set_gains(gains)
+        self.reset()
+
+    def set_gains(self, gains: PidGains) -> None:
+        """New gains in flight: the integrators are kept (clamped to the new limits)."""
+        if hasattr(self, "gains") and gains.rate_hz != self.gains.rate_hz:
+            raise ValueError("rate_hz cannot change in flight")
+        self.gains = gains
         self._kp_angle = np.array(gains.angle_p_per_s)
         self._kp_rate = np.array(gains.rate_p_per_s)
         self._ki_rate = np.array(gains.rate_i_per_s2)
         self._kd_rate = np.array(gains.rate_d)
         self._i_limit = np.array(gains.integrator_limit)
-        self.reset()
+        if hasattr(self, "_integral"):
+            self._integral = np.clip(self._integral, -self._i_limit, self._i_limit)
 
     def reset(self) -> None:
         self._integral = np.zeros(4)

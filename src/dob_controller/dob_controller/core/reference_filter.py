@@ -14,10 +14,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from precland_common.core.rotations import wrap_angle_rad
+from precland_common.core.validation import ParameterError, require_all_positive, require_positive
 
-from dob_controller.core.rotations import wrap_angle_rad
 from dob_controller.core.types import Reference
-from dob_controller.core.validation import ParameterError, require_all_positive, require_positive
 
 
 def expm(a: np.ndarray) -> np.ndarray:
@@ -51,6 +51,11 @@ class ReferenceFilterParams:
 
 class ReferenceFilter:
     def __init__(self, params: ReferenceFilterParams):
+        self._state = None  # 4 x 3: [r, r', r''] per channel
+        self.set_params(params)
+
+    def set_params(self, params: ReferenceFilterParams) -> None:
+        """New bandwidths; the reference [r, r', r''] is kept, so nothing jumps."""
         self.params = params
         dt = 1.0 / params.rate_hz
         self._phi = []  # per channel: 3x3 state transition and 3-vector input gain
@@ -65,7 +70,6 @@ class ReferenceFilter:
             e = expm(aug)
             self._phi.append(e[:3, :3])
             self._gam.append(e[:3, 3])
-        self._state = None  # 4 x 3: [r, r', r''] per channel
 
     def reset(self, xi=None) -> None:
         """Restart at rest at ``xi`` (or at the next setpoint when None)."""

@@ -1,6 +1,6 @@
 """What the controller flies when its setpoint is missing or stale (no ROS).
 
-The node and the in-process closed loop (rover_sim.closed_loop) both run
+The node and the in-process closed loop (precland_bringup.closed_loop) both run
 one :class:`ControlSupervisor` step per state sample:
 
 * no setpoint yet: mode ``idle``, zero wrench (motors idle), controller and
@@ -16,10 +16,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from precland_common.core.validation import require_positive
 
-from dob_controller.core.reference_filter import ReferenceFilter
+from dob_controller.core.reference_filter import ReferenceFilter, ReferenceFilterParams
 from dob_controller.core.types import AltAttState, ControlOutput
-from dob_controller.core.validation import require_positive
 
 IDLE, HOLD, TRACK = "idle", "hold", "track"
 
@@ -40,6 +40,17 @@ class ControlSupervisor:
         self.reference = reference
         self.setpoint_timeout_s = setpoint_timeout_s
         self._hold_xi = None
+
+    def apply(self, gains, reference: ReferenceFilterParams, setpoint_timeout_s: float) -> None:
+        """Run-time change of the controller gains, the reference bandwidths and the timeout.
+
+        Nothing is reset: the observer estimate (or the PID integrators) and the reference
+        state carry over, so the command does not jump (dob_controller README).
+        """
+        require_positive("setpoint_timeout_s", setpoint_timeout_s)
+        self.controller.set_gains(gains)
+        self.reference.set_params(reference)
+        self.setpoint_timeout_s = setpoint_timeout_s
 
     def step(self, state: AltAttState, t_s: float, setpoint_xi: np.ndarray | None,
              setpoint_t_s: float | None) -> SupervisorStep:

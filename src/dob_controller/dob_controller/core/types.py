@@ -9,9 +9,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from dob_controller.core.model import Allocation
-from dob_controller.core.rotations import euler_from_quat, euler_rates_from_body_rates
+from precland_common.core.rotations import euler_from_quat, euler_rates_from_body_rates
+from precland_common.core.state import VehicleState
+from precland_common.core.vehicle import Allocation
 
 
 @dataclass(frozen=True)
@@ -50,3 +50,8 @@ def state_from_pose_twist(p_W_m, v_W_mps, q_WB_xyzw, w_B_radps) -> AltAttState:
     xi = np.array([p_W_m[2], *euler])
     xi_dot = np.array([v_W_mps[2], *euler_dot])
     return AltAttState(xi, xi_dot)
+
+
+def state_from_vehicle(state: VehicleState) -> AltAttState:
+    """xi and xi_dot of the shared vehicle state (what /quad/odom carries)."""
+    return state_from_pose_twist(state.p_W_m, state.v_W_mps, state.q_WB_xyzw, state.w_B_radps)

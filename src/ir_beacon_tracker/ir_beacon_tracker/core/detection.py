@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from dob_controller.core.validation import ParameterError, require_in_range, require_positive
+from precland_common.core.validation import ParameterError, require_in_range, require_positive
 
 
 @dataclass(frozen=True)

@@ -22,9 +22,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from dob_controller.core.rotations import rotation_from_quat
-
-from ir_beacon_tracker.core.camera import CameraModel, CameraMount
+from precland_common.core.camera import CameraModel, CameraMount
+from precland_common.core.rotations import rotation_from_quat
 
 _MIN_DOWN_COMPONENT = 0.05  # ray must point at least ~3 deg below the horizon
 

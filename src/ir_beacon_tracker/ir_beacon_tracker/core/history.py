@@ -4,7 +4,8 @@ The image stamp is the exposure time and the image arrives later (camera
 latency), so the vehicle attitude, position and velocity at the stamp come
 from interpolating the recent /quad/odom samples that bracket it: linear for
 position and velocity, normalised linear interpolation (nlerp, within 1e-4 of
-slerp between 400 Hz samples) for the attitude.
+slerp between 400 Hz samples) for the attitude. Vehicle states are the shared
+:class:`precland_common.core.state.VehicleState` (velocity in ENU axes).
 """
 
 from __future__ import annotations
@@ -13,29 +14,14 @@ import bisect
 from dataclasses import dataclass
 
 import numpy as np
-from dob_controller.core.rotations import quat_multiply
-
-
-@dataclass(frozen=True)
-class VehicleSample:
-    t_s: float
-    p_W_m: np.ndarray
-    v_W_mps: np.ndarray  # ENU axes (the odom twist is in FLU: rotate before storing)
-    q_WB_xyzw: np.ndarray
-    w_B_radps: np.ndarray
+from precland_common.core.rotations import quat_multiply
+from precland_common.core.state import VehicleState, vehicle_state_is_valid
 
 
 @dataclass(frozen=True)
 class RangeSample:
     t_s: float
     range_m: float
-
-
-def vehicle_sample_is_valid(sample: VehicleSample) -> bool:
-    arrays = (sample.p_W_m, sample.v_W_mps, sample.q_WB_xyzw, sample.w_B_radps)
-    if not (np.isfinite(sample.t_s) and all(np.all(np.isfinite(a)) for a in arrays)):
-        return False
-    return abs(float(np.linalg.norm(sample.q_WB_xyzw)) - 1.0) < 1e-3
 
 
 class _TimedBuffer:
@@ -88,14 +74,14 @@ class OdomHistory(_TimedBuffer):
         """True if :meth:`at` can answer for t_s now (or never will: t_s is older than the history)."""
         return bool(self._t) and t_s <= self._t[-1] + self.max_extrapolation_s
 
-    def add(self, sample: VehicleSample) -> bool:
+    def add(self, sample: VehicleState) -> bool:
         """Store a sample; False (and not stored) if it holds NaN/inf or a non-unit quaternion."""
-        if not vehicle_sample_is_valid(sample):
+        if not vehicle_state_is_valid(sample):
             return False
         self._insert(sample.t_s, sample)
         return True
 
-    def at(self, t_s: float) -> VehicleSample | None:
+    def at(self, t_s: float) -> VehicleState | None:
         """Interpolated state at t_s, None outside the history or across a gap > max_gap_s.
 
         Up to ``max_extrapolation_s`` past the newest sample the state is carried forward with
@@ -109,7 +95,7 @@ class OdomHistory(_TimedBuffer):
             axis = rot / angle if angle > 0.0 else np.zeros(3)
             dq = np.array([*(axis * np.sin(0.5 * angle)), np.cos(0.5 * angle)])
             q = quat_multiply(last.q_WB_xyzw, dq)
-            return VehicleSample(t_s, last.p_W_m + last.v_W_mps * dt, last.v_W_mps, q / np.linalg.norm(q),
+            return VehicleState(t_s, last.p_W_m + last.v_W_mps * dt, last.v_W_mps, q / np.linalg.norm(q),
                                  last.w_B_radps)
         if not self._t or t_s < self._t[0] or t_s > self._t[-1]:
             return None
@@ -122,7 +108,7 @@ class OdomHistory(_TimedBuffer):
         f = (t_s - a.t_s) / (b.t_s - a.t_s)
         qb = b.q_WB_xyzw if np.dot(a.q_WB_xyzw, b.q_WB_xyzw) >= 0.0 else -b.q_WB_xyzw
         q = (1.0 - f) * a.q_WB_xyzw + f * qb
-        return VehicleSample(
+        return VehicleState(
             t_s, (1.0 - f) * a.p_W_m + f * b.p_W_m, (1.0 - f) * a.v_W_mps + f * b.v_W_mps,
             q / np.linalg.norm(q), (1.0 - f) * a.w_B_radps + f * b.w_B_radps)
 

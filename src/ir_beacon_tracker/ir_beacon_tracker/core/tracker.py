@@ -38,8 +38,10 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from dob_controller.core.rotations import rotation_from_quat
-from dob_controller.core.validation import (
+from precland_common.core.camera import CameraModel, CameraMount
+from precland_common.core.rotations import rotation_from_quat
+from precland_common.core.state import VehicleState
+from precland_common.core.validation import (
     ParameterError,
     require_in_range,
     require_non_negative,
@@ -47,7 +49,6 @@ from dob_controller.core.validation import (
 )
 
 from ir_beacon_tracker.core import kalman
-from ir_beacon_tracker.core.camera import CameraModel, CameraMount
 from ir_beacon_tracker.core.detection import Blob, DetectorParams, detect_blobs
 from ir_beacon_tracker.core.geometry import (
     PlaneHeight,
@@ -56,7 +57,7 @@ from ir_beacon_tracker.core.geometry import (
     measurement_from_ray,
     plane_height_from_lidar,
 )
-from ir_beacon_tracker.core.history import OdomHistory, RangeHistory, RangeSample, VehicleSample
+from ir_beacon_tracker.core.history import OdomHistory, RangeHistory, RangeSample
 
 
 @dataclass(frozen=True)
@@ -173,23 +174,40 @@ class BeaconTracker:
     """Owns the odometry/range histories, pending frames and the filter state."""
 
     def __init__(self, params: TrackerParams, detector: DetectorParams, mount: CameraMount):
-        self.params = params
-        self.detector = detector
-        self.mount = mount
         self.odom = OdomHistory(params.odom_history_s, params.odom_max_gap_s, params.odom_max_extrapolation_s)
         self.ranges = RangeHistory(params.range_max_age_s * 4.0 + 0.1)
         self._pending: list[CameraFrame] = []
         self._f = _FilterState()
         self._cand: _FilterState | None = None  # track of what the main filter gates out
         self._t_last_frame_s = -math.inf
+        self._set(params, detector, mount)
+
+    # Fields that size the histories: fixed for the tracker's life (read-only parameters).
+    HISTORY_FIELDS = ("odom_history_s", "odom_max_gap_s", "odom_max_extrapolation_s", "range_max_age_s")
+
+    def _set(self, params: TrackerParams, detector: DetectorParams, mount: CameraMount) -> None:
+        self.params = params
+        self.detector = detector
+        self.mount = mount
         self.model = kalman.ProcessModel(params.target_accel_sigma_horizontal_mps2,
                                          params.target_accel_sigma_vertical_mps2,
                                          params.target_accel_time_constant_s,
                                          params.vehicle_velocity_sigma_mps,
                                          params.vehicle_velocity_time_constant_s)
 
+    def reconfigure(self, params: TrackerParams, detector: DetectorParams, mount: CameraMount) -> None:
+        """New measurement/process-model parameters, detector or mount while tracking.
+
+        The filter state (estimate, covariance, phase), the histories and pending frames are
+        kept: the next frame is processed with the new values. The history sizes cannot change.
+        """
+        for name in self.HISTORY_FIELDS:
+            if getattr(params, name) != getattr(self.params, name):
+                raise ValueError(f"{name} cannot change while running")
+        self._set(params, detector, mount)
+
     # --- inputs -----------------------------------------------------------------------------
-    def add_odom(self, sample: VehicleSample) -> tuple[bool, list[FrameResult]]:
+    def add_odom(self, sample: VehicleState) -> tuple[bool, list[FrameResult]]:
         """Store a vehicle sample; returns (accepted, results of frames it made processable)."""
         if not self.odom.add(sample):
             return False, []
@@ -306,7 +324,7 @@ class BeaconTracker:
             return None
         return max(float(rng.range_m) + float(self.mount.p_BC_B[2]), 0.05)
 
-    def _plane_height(self, t: float, vehicle: VehicleSample, R_WB: np.ndarray,
+    def _plane_height(self, t: float, vehicle: VehicleState, R_WB: np.ndarray,
                       beacon_xy: np.ndarray | None) -> PlaneHeight | None:
         p = self.params
         rng = self.ranges.nearest(t, p.range_max_age_s)
@@ -331,7 +349,7 @@ class BeaconTracker:
             return None
         return v_xy / speed
 
-    def _measure(self, blob: Blob, camera: CameraModel, vehicle: VehicleSample,
+    def _measure(self, blob: Blob, camera: CameraModel, vehicle: VehicleState,
                  R_WB: np.ndarray) -> tuple[PositionMeasurement | None, PlaneHeight | None]:
         p = self.params
         sigma_att = math.hypot(p.attitude_sigma_rad,
@@ -390,7 +408,7 @@ class BeaconTracker:
         if state.phase is Phase.INITIALISING and state.n_init >= self.params.init_detections:
             state.phase = Phase.TRACKING
 
-    def _feed_candidate(self, t: float, vehicle: VehicleSample, measurements: list) -> tuple | None:
+    def _feed_candidate(self, t: float, vehicle: VehicleState, measurements: list) -> tuple | None:
         """Track what the main filter gates out; switch to it once it is a consistent track.
         Returns the fused item on a switch."""
         p, c = self.params, self._cand
@@ -436,13 +454,13 @@ class BeaconTracker:
         return kalman.predict(x, P, kalman.transition(dt, self.model), kalman.process_noise(dt, self.model),
                               kalman.input_vector(d_V))
 
-    def _predict(self, t: float, vehicle: VehicleSample) -> None:
+    def _predict(self, t: float, vehicle: VehicleState) -> None:
         f = self._f
         if t > f.t_s:
             f.x, f.P = self._propagate(f.x, f.P, f.t_s, t, vehicle.v_W_mps)
             f.t_s = t
 
-    def _estimate(self, t: float, vehicle: VehicleSample) -> TargetEstimate:
+    def _estimate(self, t: float, vehicle: VehicleState) -> TargetEstimate:
         f = self._f
         return self._estimate_from(t, f.x, f.P, vehicle.v_W_mps)
 

@@ -1,1 +1,2 @@
-"""ROS-free core of the landing planner: parameters, phases, scheduling, position control."""
+"""ROS-free core of the landing planner: parameters, inputs, detectors, phases and their behaviour,
+scheduling, position control, and the planner that wires them."""

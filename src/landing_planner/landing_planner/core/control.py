@@ -30,8 +30,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from dob_controller.core.model import GRAVITY_MPS2
-from dob_controller.core.rotations import wrap_angle_rad
+from precland_common.core.rotations import wrap_angle_rad
+from precland_common.core.vehicle import GRAVITY_MPS2
 
 from landing_planner.core.params import PlannerParams
 

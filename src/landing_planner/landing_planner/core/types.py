@@ -1,10 +1,18 @@
-"""Inputs and outputs of the planner core (no ROS). Times are seconds on the node clock."""
+"""Inputs and outputs of the planner core (no ROS). Times are seconds on the node clock.
+
+The vehicle state is the shared :class:`precland_common.core.state.VehicleState`
+(position and velocity in map ENU, attitude, body rates; ``yaw_rad`` derived).
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
+from precland_common.core.state import VehicleState
+
+__all__ = ["InputRejected", "VehicleState", "RangeSample", "GpsFix", "TargetEstimate", "Setpoint",
+           "all_finite"]
 
 
 class InputRejected(ValueError):
@@ -13,17 +21,6 @@ class InputRejected(ValueError):
     def __init__(self, reason: str, message: str):
         super().__init__(message)
         self.reason = reason
-
-
-@dataclass(frozen=True)
-class VehicleState:
-    """From /quad/odom: position in map (ENU), velocity rotated to map axes, attitude."""
-
-    t_s: float
-    p_W_m: np.ndarray
-    v_W_mps: np.ndarray
-    q_WB_xyzw: np.ndarray
-    yaw_rad: float
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from dob_controller.core.rotations import rotation_from_quat
+from precland_common.core.rotations import rotation_from_quat
 
 from mavros_bridge.core import frames
 
@@ -101,12 +101,18 @@ class SetpointStream:
 
     def __init__(self, timeout_s: float, hover_thrust_n: float, hover_throttle: float,
                  climb_gain_per_s: float, max_climb_mps: float, max_descent_mps: float):
-        self._timeout_s = timeout_s
-        self._hover_n, self._hover_thr = hover_thrust_n, hover_throttle
-        self._gain, self._up, self._down = climb_gain_per_s, max_climb_mps, max_descent_mps
+        self.configure(timeout_s, hover_thrust_n, hover_throttle, climb_gain_per_s, max_climb_mps,
+                       max_descent_mps)
         self.setpoint: TimedValue | None = None  # (q_WB_xyzw, altitude_sp_m)
         self.thrust: TimedValue | None = None  # u1_n
         self.altitude: TimedValue | None = None  # measured altitude (m, ENU z)
+
+    def configure(self, timeout_s: float, hover_thrust_n: float, hover_throttle: float,
+                  climb_gain_per_s: float, max_climb_mps: float, max_descent_mps: float) -> None:
+        """(Re)set the tuning; the latest inputs are kept (a run-time parameter change)."""
+        self._timeout_s = timeout_s
+        self._hover_n, self._hover_thr = hover_thrust_n, hover_throttle
+        self._gain, self._up, self._down = climb_gain_per_s, max_climb_mps, max_descent_mps
 
     def set_setpoint(self, q_WB_xyzw, altitude_sp_m: float, now_s: float) -> None:
         self.setpoint = TimedValue(now_s, (np.asarray(q_WB_xyzw, dtype=float), float(altitude_sp_m)))

@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from dob_controller.core.rotations import quat_multiply, wrap_angle_rad
+from precland_common.core.rotations import quat_multiply, wrap_angle_rad
 
 _SQRT_HALF = math.sqrt(0.5)
 Q_ENU_FROM_NED_XYZW = np.array([_SQRT_HALF, _SQRT_HALF, 0.0, 0.0])

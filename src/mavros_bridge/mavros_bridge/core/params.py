@@ -1,16 +1,23 @@
-"""Parameters of the bridge: one frozen dataclass, validated on construction."""
+"""Parameters of the bridge: one frozen dataclass, validated on construction, and its documentation.
+
+Link, identity, signing, stream rates and the thrust mode are read-only after
+start-up; the setpoint-stream tuning (hover throttle, climb-rate limits,
+timeouts), the landing-target settings and the mode names may change while
+connected (no reconnect, the stream keeps its inputs).
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from dob_controller.core.model import VehicleParams
-from dob_controller.core.validation import (
+from precland_common.core.params import Doc, ParamSpec, build_dataclass, specs
+from precland_common.core.validation import (
     ParameterError,
     require_in_range,
     require_non_negative,
     require_positive,
 )
+from precland_common.core.vehicle import VehicleParams
 
 THRUST_MODES = ("auto", "normalized", "climb_rate")
 LANDING_TARGET_FRAMES = ("auto", "body_frd", "local_ned")
@@ -95,3 +102,57 @@ class BridgeParams:
             raise ParameterError("link_timeout_s", "must cover at least one heartbeat period")
         if self.setpoint_timeout_s * self.setpoint_rate_hz < 1.0:
             raise ParameterError("setpoint_timeout_s", "must cover at least one setpoint period")
+
+
+DOCS = {
+    "connection_url": Doc("udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT or "
+                          "serial:DEVICE[:BAUD]"),
+    "serial_baud": Doc("serial baud rate when connection_url has none", low=1, unit="bit/s"),
+    "system_id": Doc("our MAVLink system id", low=1, high=255, unit="-"),
+    "component_id": Doc("our MAVLink component id (191 = onboard computer)", low=1, high=255, unit="-"),
+    "target_system_id": Doc("FCU system id; 0 = lock on to the first autopilot heartbeat",
+                            low=0, high=255, unit="-"),
+    "target_component_id": Doc("FCU component id commands are sent to", low=1, high=255, unit="-"),
+    "heartbeat_rate_hz": Doc("rate of our HEARTBEAT", low=0.0),
+    "link_timeout_s": Doc("no FCU heartbeat for this long = link lost", low=0.0),
+    "poll_rate_hz": Doc("fallback link drain and watchdog rate; bytes are handled on arrival", low=0.0),
+    "signing_key_file": Doc("MAVLink 2 signing key file (64 hex digits, 32 bytes or passphrase); "
+                            "empty = off"),
+    "signing_link_id": Doc("our signing link id", low=0, high=255, unit="-"),
+    "signing_accept_unsigned": Doc("with signing on, still accept unsigned incoming messages"),
+    "telemetry_timeout_s": Doc("max FCU-time gap between attitude and position for odometry", low=0.0),
+    "range_field_of_view_rad": Doc("Range.field_of_view when DISTANCE_SENSOR gives none", low=0.0),
+    "stream_rate_attitude_hz": Doc("ATTITUDE_QUATERNION rate requested from the FCU, 0 = leave", low=0.0),
+    "stream_rate_position_hz": Doc("LOCAL_POSITION_NED rate requested from the FCU, 0 = leave", low=0.0),
+    "stream_rate_imu_hz": Doc("HIGHRES_IMU rate requested from the FCU, 0 = leave", low=0.0),
+    "stream_rate_range_hz": Doc("DISTANCE_SENSOR rate requested from the FCU, 0 = leave", low=0.0),
+    "setpoint_rate_hz": Doc("SET_ATTITUDE_TARGET stream rate", low=0.0),
+    "setpoint_timeout_s": Doc("an input older than this stops the setpoint stream", low=0.0, runtime=True),
+    "thrust_mode": Doc("auto | normalized | climb_rate: meaning of SET_ATTITUDE_TARGET.thrust",
+                       choices=THRUST_MODES),
+    "hover_thrust_n": Doc("controller thrust u1 that hovers", low=0.0, runtime=True),
+    "hover_throttle": Doc("FCU normalised thrust that hovers (MPC_THR_HOVER / MOT_THST_HOVER)",
+                          low=0.05, high=0.95, unit="-", runtime=True),
+    "climb_rate_gain_per_s": Doc("climb_rate mode: climb rate per metre of altitude error",
+                                 low=0.0, runtime=True),
+    "max_climb_rate_mps": Doc("climb_rate mode: ArduCopter WPNAV_SPEED_UP / 100", low=0.0, runtime=True),
+    "max_descent_rate_mps": Doc("climb_rate mode: ArduCopter WPNAV_SPEED_DN / 100", low=0.0, runtime=True),
+    "landing_target_frame": Doc("auto | body_frd (ArduPilot) | local_ned (PX4) for LANDING_TARGET",
+                                choices=LANDING_TARGET_FRAMES, runtime=True),
+    "landing_target_max_age_s": Doc("/landing_target/odom older than this is dropped", low=0.0, runtime=True),
+    "command_ack_timeout_s": Doc("wait this long for COMMAND_ACK", low=0.0, runtime=True),
+    "offboard_mode": Doc("mode of ~/set_mode/offboard; empty = OFFBOARD (PX4) / GUIDED_NOGPS (ArduCopter)",
+                         runtime=True),
+    "land_mode": Doc("mode of ~/set_mode/land; empty = PRECLAND (PX4) / LAND (ArduCopter)", runtime=True),
+    "hold_mode": Doc("mode of ~/set_mode/hold; empty = LOITER (PX4) / BRAKE (ArduCopter)", runtime=True),
+}
+
+
+def parameter_specs() -> list[ParamSpec]:
+    """Every BridgeParams field as a ROS parameter of mavros_bridge_node."""
+    return specs(BridgeParams(), DOCS)
+
+
+def build(values: dict) -> BridgeParams:
+    """BridgeParams from flat ROS values; ParameterError names the parameter."""
+    return build_dataclass(BridgeParams, values, "")

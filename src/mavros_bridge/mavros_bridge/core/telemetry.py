@@ -25,14 +25,13 @@ from collections import Counter
 from dataclasses import dataclass
 
 import numpy as np
-from dob_controller.core.model import GRAVITY_MPS2
-from dob_controller.core.rotations import quat_from_euler, rotation_from_quat
+from precland_common.core.rotations import quat_from_euler, rotation_from_quat, unit_quaternion
+from precland_common.core.vehicle import GRAVITY_MPS2
 
 from mavros_bridge.core import frames
 
 MAV_SENSOR_ROTATION_PITCH_270 = 25  # facing down
 UINT16_MAX = 65535
-QUAT_NORM_TOLERANCE = 1e-2  # reject a quaternion farther than this from unit length
 
 
 @dataclass(frozen=True)
@@ -98,8 +97,8 @@ class TelemetryAssembler:
         t = m.time_boot_ms * 1e-3
         if not _finite(m.q1, m.q2, m.q3, m.q4, m.rollspeed, m.pitchspeed, m.yawspeed):
             return self._reject("attitude_not_finite")
-        q_NF = frames.quat_xyzw_from_wxyz([m.q1, m.q2, m.q3, m.q4])
-        if abs(float(np.linalg.norm(q_NF)) - 1.0) > QUAT_NORM_TOLERANCE:
+        q_NF = unit_quaternion(frames.quat_xyzw_from_wxyz([m.q1, m.q2, m.q3, m.q4]))
+        if q_NF is None:  # the workspace's one tolerance (precland_common.core.rotations)
             return self._reject("attitude_not_unit")
         self._t_att_quat_s = t
         return self._attitude(t, q_NF, (m.rollspeed, m.pitchspeed, m.yawspeed))

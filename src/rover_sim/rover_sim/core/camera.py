@@ -1,7 +1,11 @@
-"""Down-looking IR camera (Pixy / IR-LOCK class): pinhole projection and blob rendering.
+"""Down-looking IR camera (Pixy / IR-LOCK class): blob rendering through the shared pinhole model.
 
-Written independently of ir_beacon_tracker on purpose: the truth and the
-estimator must not share a projection bug.
+The projection is the workspace's one pinhole model
+(precland_common.core.camera.CameraModel, the tracker's too): the camera
+parameters below build it (:meth:`CameraParams.pinhole`), the node publishes it
+as CameraInfo, and the in-process loop hands the same object to the tracker.
+The projection itself is tested against hand-computed pixels
+(test_rover_sim_sensors.py), so a shared bug cannot hide.
 
 Frames: camera_optical has x right in the image, y down, z along the optical
 axis. ``mount_R_BC`` (row-major 3x3) takes camera vectors into the body:
@@ -11,8 +15,7 @@ image y = -x_B, so the nose points to the top of the image.
 Pinhole (no distortion, OpenCV pixel convention: pixel (i, j) has its centre
 at u = i, v = j):
     u = fx x_C / z_C + cx,   v = fy y_C / z_C + cy.
-Defaults: 320 x 200 px, fx = 160 / tan(30 deg), fy = 100 / tan(17.5 deg), the
-IR-LOCK's 60 x 35 deg field of view.
+Defaults: the IR-LOCK's 320 x 200 px over 60 x 35 deg (precland_common.core.camera).
 
 The beacon renders as a Gaussian blob: its total signal falls off with the
 inverse square of the distance (``beacon_flux_dn_at_1m`` DN px^2 at 1 m), its
@@ -32,8 +35,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from dob_controller.core.rotations import rotation_from_quat
-from dob_controller.core.validation import (
+from precland_common.core import camera as pinhole
+from precland_common.core.camera import CameraModel, check_rotation_matrix
+from precland_common.core.rotations import rotation_from_quat
+from precland_common.core.validation import (
     ParameterError,
     require_finite,
     require_in_range,
@@ -41,23 +46,19 @@ from dob_controller.core.validation import (
     require_positive,
 )
 
-DEFAULT_R_BC = (0.0, -1.0, 0.0,
-                -1.0, 0.0, 0.0,
-                0.0, 0.0, -1.0)
-
 
 @dataclass(frozen=True)
 class CameraParams:
     rate_hz: float = 50.0
-    width_px: int = 320
-    height_px: int = 200
-    fx_px: float = 160.0 / math.tan(math.radians(30.0))  # 277.1
-    fy_px: float = 100.0 / math.tan(math.radians(17.5))  # 317.2
-    cx_px: float = 159.5
-    cy_px: float = 99.5
+    width_px: int = pinhole.DEFAULT_WIDTH_PX
+    height_px: int = pinhole.DEFAULT_HEIGHT_PX
+    fx_px: float = pinhole.DEFAULT_FX_PX  # 277.1
+    fy_px: float = pinhole.DEFAULT_FY_PX  # 317.2
+    cx_px: float = pinhole.DEFAULT_CX_PX
+    cy_px: float = pinhole.DEFAULT_CY_PX
     latency_s: float = 0.02  # exposure to delivery
-    mount_offset_B_m: tuple[float, float, float] = (0.0, 0.0, -0.05)
-    mount_R_BC: tuple[float, ...] = DEFAULT_R_BC
+    mount_offset_B_m: tuple[float, float, float] = pinhole.DEFAULT_P_BC_B_M
+    mount_R_BC: tuple[float, ...] = pinhole.DEFAULT_R_BC_ROWMAJOR
     beacon_radius_m: float = 0.02  # emitting area of the IR-LOCK MarkOne beacon (~4 cm across)
     beacon_flux_dn_at_1m: float = 60000.0  # total blob signal at 1 m; ~40 DN peak at 15 m
     blob_min_sigma_px: float = 0.8  # optics blur
@@ -87,14 +88,17 @@ class CameraParams:
         require_finite("cy_px", self.cy_px)
         if len(self.mount_offset_B_m) != 3:
             raise ParameterError("mount_offset_B_m", "needs 3 values")
-        if len(self.mount_R_BC) != 9:
-            raise ParameterError("mount_R_BC", "needs 9 values (row-major 3x3)")
-        r = np.array(self.mount_R_BC, dtype=float).reshape(3, 3)
-        if not np.allclose(r @ r.T, np.eye(3), atol=1e-6) or np.linalg.det(r) < 0.0:
-            raise ParameterError("mount_R_BC", "must be a rotation matrix (orthonormal, det +1)")
+        check_rotation_matrix("mount_R_BC", self.mount_R_BC)
+        self.pinhole()  # the intrinsics' own checks (integer image size)
+
+    def pinhole(self) -> CameraModel:
+        """The shared pinhole model of these intrinsics (what CameraInfo carries; no distortion)."""
+        return CameraModel(width_px=int(self.width_px), height_px=int(self.height_px),
+                           fx_px=float(self.fx_px), fy_px=float(self.fy_px),
+                           cx_px=float(self.cx_px), cy_px=float(self.cy_px))
 
     def camera_matrix(self) -> np.ndarray:
-        return np.array([[self.fx_px, 0.0, self.cx_px], [0.0, self.fy_px, self.cy_px], [0.0, 0.0, 1.0]])
+        return self.pinhole().K
 
 
 @dataclass(frozen=True)
@@ -112,10 +116,11 @@ class Frame:
     beacon: Projection  # where the beacon's centre projects (truth, for tests and evaluation)
 
 
-class CameraModel:
+class CameraRenderer:
     def __init__(self, params: CameraParams, rng: np.random.Generator,
                  distractors_W_m: np.ndarray | None = None):
         self.params = params
+        self.pinhole = params.pinhole()
         self._rng = rng
         self._r_bc = np.array(params.mount_R_BC, dtype=float).reshape(3, 3)
         self._t_b = np.array(params.mount_offset_B_m, dtype=float)
@@ -138,15 +143,12 @@ class CameraModel:
         return self._r_bc.T @ (r_wb.T @ (np.asarray(point_W_m, dtype=float) - p_cam_W))
 
     def project(self, p_C_m: np.ndarray) -> Projection:
-        p = self.params
         x, y, z = (float(c) for c in p_C_m)
         dist = math.sqrt(x * x + y * y + z * z)
         if z <= 1e-6:
             return Projection(math.nan, math.nan, z, dist, False)
-        u = p.fx_px * x / z + p.cx_px
-        v = p.fy_px * y / z + p.cy_px
-        inside = -0.5 <= u < p.width_px - 0.5 and -0.5 <= v < p.height_px - 0.5
-        return Projection(u, v, z, dist, inside)
+        u, v = (float(c) for c in self.pinhole.project_C(np.array([x, y, z])))
+        return Projection(u, v, z, dist, self.pinhole.contains((u, v)))
 
     def beacon_shown(self, t_s: float) -> bool:
         """False while the beacon is switched off or inside the occlusion window."""

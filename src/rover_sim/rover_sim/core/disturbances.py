@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from dob_controller.core.validation import require_finite, require_non_negative, require_positive
+from precland_common.core.validation import require_finite, require_non_negative, require_positive
 
 from rover_sim.core.noise import GaussMarkov
 

@@ -44,8 +44,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-from dob_controller.core.model import GRAVITY_MPS2, Mixer, VehicleParams, mixing_matrix
-from dob_controller.core.validation import ParameterError, require_non_negative, require_positive
+from precland_common.core.validation import ParameterError, require_non_negative, require_positive
+from precland_common.core.vehicle import GRAVITY_MPS2, Mixer, VehicleParams, mixing_matrix
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from dob_controller.core.validation import (
+from precland_common.core.validation import (
     ParameterError,
     require_finite,
     require_in_range,

@@ -18,9 +18,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from dob_controller.core.model import GRAVITY_MPS2
-from dob_controller.core.rotations import quat_from_euler, quat_multiply, rotation_from_quat
-from dob_controller.core.validation import require_non_negative, require_positive
+from precland_common.core.rotations import quat_from_euler, quat_multiply, rotation_from_quat
+from precland_common.core.validation import require_non_negative, require_positive
+from precland_common.core.vehicle import GRAVITY_MPS2
 
 from rover_sim.core.noise import GaussMarkov
 from rover_sim.core.quadrotor import QuadState

@@ -23,10 +23,10 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from dob_controller.core.rotations import quat_from_euler
-from dob_controller.core.validation import ParameterError, require_finite, require_non_negative
+from precland_common.core.rotations import quat_from_euler
+from precland_common.core.validation import ParameterError, require_finite, require_non_negative
 
-from rover_sim.core.camera import CameraModel, CameraParams, Frame
+from rover_sim.core.camera import CameraParams, CameraRenderer, Frame
 from rover_sim.core.disturbances import (
     PaperDisturbanceParams,
     WindModel,
@@ -170,7 +170,7 @@ class Simulation:
         self.imu = ImuModel(params.imu, rngs[3])
         self.estimator = StateEstimateModel(params.estimate, dt_s, rngs[4])
         self.lidar = LidarModel(params.lidar, rngs[5])
-        self.camera = CameraModel(params.camera, rngs[6])
+        self.camera = CameraRenderer(params.camera, rngs[6])
         self.rover_gps = RoverGpsModel(params.rover_gps, rngs[7])
         self._camera_delay = DelayLine(round(params.camera.latency_s * 1e9))
         self._lidar_delay = DelayLine(round(params.lidar.latency_s * 1e9))

@@ -1,4 +1,4 @@
-"""Topic names and QoS profiles of the whole package set (DESIGN.md topic table).
+"""Topic and service names, frames and QoS profiles of the whole package set (DESIGN.md topic table).
 
 One definition that every node imports, so a publisher and its subscribers
 can never disagree on a name or on QoS compatibility:
@@ -42,16 +42,22 @@ SETPOINT_ATT_ALT = "/setpoint/attitude_altitude"  # geometry_msgs/PoseStamped: z
 WRENCH_CMD = "/quad/wrench_cmd"  # geometry_msgs/WrenchStamped: force.z = u1, torque = u2..u4
 DISTURBANCE_ESTIMATE = "/dob/disturbance_estimate"  # geometry_msgs/AccelStamped
 
-# STATE_QOS.
-PLANNER_STATE = "/landing_planner/state"  # std_msgs/String
+# STATE_QOS: std_msgs/String, JSON.
+PLANNER_STATE = "/landing_planner/state"
+CONTROLLER_STATUS = "/dob_controller/status"
+SIM_EVENTS = "/sim/events"  # the simulator's touchdowns, crash, lockstep timeouts, rejected inputs
 
-# Services (std_srvs/Trigger).
+# Services (std_srvs/Trigger) and the planner's lifecycle (lifecycle_msgs).
 START_LANDING_SRV = "/landing_planner/start_landing"
 ABORT_SRV = "/landing_planner/abort"
+PLANNER_CHANGE_STATE_SRV = "/landing_planner/change_state"
+PLANNER_GET_STATE_SRV = "/landing_planner/get_state"
 
 WORLD_FRAME = "map"
 BODY_FRAME = "base_link"
 CAMERA_OPTICAL_FRAME = "camera_optical"
+LIDAR_FRAME = "lidar_link"  # x along the downward beam (REP 117: Range measures along x)
+ROVER_FRAME = "rover"  # platform centre, x forward along the rover's heading, z up (ground truth)
 # /landing_target/odom: header.frame_id = TARGET_RELATIVE_FRAME, a frame whose
 # origin is the vehicle and whose axes are those of map (ENU); pose.position
 # is p_target - p_vehicle, twist.linear is v_target - v_vehicle (both ENU

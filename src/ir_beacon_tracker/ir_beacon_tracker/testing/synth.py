@@ -12,11 +12,12 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from dob_controller.core.rotations import rotation_from_quat
+from precland_common.core.camera import CameraModel, CameraMount
+from precland_common.core.rotations import rotation_from_quat
+from precland_common.core.state import VehicleState
 
-from ir_beacon_tracker.core.camera import CameraModel, CameraMount
 from ir_beacon_tracker.core.geometry import project_relative
-from ir_beacon_tracker.core.history import RangeSample, VehicleSample
+from ir_beacon_tracker.core.history import RangeSample
 from ir_beacon_tracker.core.tracker import BeaconTracker, CameraFrame, FrameResult
 
 _SS = 4  # supersampling per axis
@@ -94,8 +95,8 @@ class Truth:
     def p_rel_W_m(self) -> np.ndarray:
         return self.p_T_W_m - self.p_V_W_m
 
-    def vehicle_sample(self) -> VehicleSample:
-        return VehicleSample(self.t_s, self.p_V_W_m, self.v_V_W_mps, self.q_WB_xyzw, self.w_B_radps)
+    def vehicle_sample(self) -> VehicleState:
+        return VehicleState(self.t_s, self.p_V_W_m, self.v_V_W_mps, self.q_WB_xyzw, self.w_B_radps)
 
 
 def lidar_range(truth: Truth, platform_length_m: float, platform_width_m: float,
@@ -121,7 +122,7 @@ def run_scenario(tracker: BeaconTracker, truth_at: Callable[[float], Truth], t_e
                  render: Callable[[Truth], np.ndarray], camera: CameraModel,
                  camera_rate_hz: float = 50.0, odom_rate_hz: float = 400.0, range_rate_hz: float = 100.0,
                  lidar: Callable[[Truth], float | None] | None = None,
-                 odom: Callable[[Truth], VehicleSample] | None = None,
+                 odom: Callable[[Truth], VehicleState] | None = None,
                  camera_latency_s: float = 0.02) -> list[tuple[FrameResult, Truth]]:
     """Feed a tracker odometry, lidar and rendered frames as the simulator's lockstep loop does.
 

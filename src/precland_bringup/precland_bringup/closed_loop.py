@@ -1,11 +1,13 @@
 """One landing in one process: the simulator, tracker, planner and controller cores.
 
-The campaign (bench/campaign.py) flies hundreds of landings this way; the
-start script (rover_sim.landing_run) flies the same scenario with every node
-in its own process. Both take their parameters from the same config/*.yaml
-files plus the same per-scenario overrides (:meth:`LandingScenario.overrides`,
-flat ROS parameter names), and each package's own builder turns them into
-its core objects, so a campaign measures what `ros2 run` flies.
+The campaign (precland_bringup.campaign) flies hundreds of landings this way;
+the start script (precland_bringup.landing_run) flies the same scenario with
+every node in its own process. Both take their parameters from the same
+config/*.yaml files plus the same per-scenario overrides
+(:meth:`LandingScenario.overrides`, flat ROS parameter names), and each
+package's own builder turns them into its core objects, so a campaign measures
+what `ros2 run` flies. The tracker gets the simulator's camera model, as the
+node gets it from the simulator's CameraInfo.
 
 Order per 400 Hz step k, as the lockstep simulator orders the nodes: the
 camera frame due at k goes to the tracker (its estimate and visibility to
@@ -20,111 +22,26 @@ import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
-from dob_controller.core.rotations import euler_from_quat
-from dob_controller.core.types import state_from_pose_twist
-from dob_controller.params_file import load_params_file
+from dob_controller.core.types import state_from_vehicle
 from dob_controller.settings import build_supervisor
-from ir_beacon_tracker.core.camera import CameraModel as TrackerCamera
 from ir_beacon_tracker.core.history import RangeSample as TrackerRange
-from ir_beacon_tracker.core.history import VehicleSample
 from ir_beacon_tracker.core.tracker import BeaconTracker, CameraFrame
 from ir_beacon_tracker.parameters import build as build_tracker
 from landing_planner.core.params import PlannerParams
 from landing_planner.core.params import make_params as build_planner_params
 from landing_planner.core.phases import Phase
 from landing_planner.core.planner import LandingPlanner
-from landing_planner.core.types import GpsFix, InputRejected, RangeSample, TargetEstimate, VehicleState
-
+from landing_planner.core.types import GpsFix, InputRejected, RangeSample, TargetEstimate
+from precland_common.core.state import VehicleState
 from rover_sim.core.sim import SimParams, Simulation
 from rover_sim.params import build as build_sim
 
-NODES = ("rover_sim", "ir_beacon_tracker", "landing_planner", "dob_controller")
+from precland_bringup.scenario import LandingScenario
+
 END_PHASES = (Phase.DONE, Phase.ABORTED)
-START_AFTER_S = 1.0  # on the ground until every sensor has reported (the rover GPS runs at 5 Hz)
 TURNING_RADPS = 0.05  # rover yaw rate above which a touchdown counts as "in a turn" (evaluation only)
-
-
-def config_dir() -> Path:
-    """config/ of the workspace (source tree) or of the installed share folders."""
-    here = Path(__file__).resolve()
-    for parent in here.parents:
-        if (parent / "config" / "rover_sim.yaml").is_file() and (parent / "src").is_dir():
-            return parent / "config"
-    from ament_index_python.packages import get_package_share_directory
-
-    return Path(get_package_share_directory("rover_sim")).parent
-
-
-def params_file(node: str) -> Path:
-    base = config_dir()
-    flat = base / f"{node}.yaml"
-    return flat if flat.is_file() else base / node / "config" / f"{node}.yaml"
-
-
-@dataclass(frozen=True)
-class LandingScenario:
-    """Everything that varies between landings; the rest comes from config/*.yaml."""
-
-    rover_speed_mps: float = 2.0
-    straight_only: bool = False  # False: straight legs joined by turns (Section IV-B-2)
-    wind: bool = True
-    wind_mean_mps: float = 2.0
-    wind_direction_deg: float = 45.0
-    noise_scale: float = 1.0  # multiplies the state-estimate and camera noise
-    seed: int = 1
-    initial_x_m: float = -6.0  # vehicle start, map; hovering at initial_z_m
-    initial_y_m: float = 0.0
-    initial_z_m: float = 3.0  # as the paper's flights: airborne when the landing is triggered
-    planner_mode: str = "improved"  # 'paper' or 'improved'
-    controller: str = "dob"  # 'dob' or 'pid'
-    time_limit_s: float = 90.0  # sim time after which the run is a failure
-    beacon_visible: bool = True  # False: the camera never sees the beacon
-    occlusion_s: tuple = ()  # (start, duration): sim time window in which the beacon is hidden
-    extra: dict = field(default_factory=dict)  # {node: {param: value}} for anything else
-
-    def overrides(self) -> dict:
-        """Per-node ROS parameter overrides (flat names) this scenario implies."""
-        sim = {
-            "seed": int(self.seed),
-            "rover.speed_mps": float(self.rover_speed_mps),
-            "rover.speed_variation_mps": float(min(0.1 * self.rover_speed_mps, self.rover_speed_mps)),
-            "rover.straight_only": bool(self.straight_only),
-            "wind.enabled": bool(self.wind),
-            "wind.mean_speed_mps": float(self.wind_mean_mps),
-            "wind.mean_direction_deg": float(self.wind_direction_deg),
-            "initial_x_m": float(self.initial_x_m),
-            "initial_y_m": float(self.initial_y_m),
-            "initial_z_m": float(self.initial_z_m),
-        }
-        if not self.beacon_visible:
-            sim["camera.beacon_enabled"] = False
-        if self.occlusion_s:
-            sim["camera.occlusion_start_s"] = float(self.occlusion_s[0])
-            sim["camera.occlusion_duration_s"] = float(self.occlusion_s[1])
-        if self.noise_scale != 1.0:
-            base = load_params_file(params_file("rover_sim"), "rover_sim")
-            for name in ("estimate.horizontal_noise_std_m", "estimate.vertical_noise_std_m",
-                         "estimate.velocity_noise_std_mps", "estimate.attitude_noise_std_deg",
-                         "camera.noise_std_dn"):
-                if name in base:
-                    sim[name] = float(base[name]) * self.noise_scale
-        out = {
-            "rover_sim": sim,
-            "ir_beacon_tracker": {},
-            "landing_planner": {"schedule_mode": self.planner_mode},
-            "dob_controller": {"controller": self.controller},
-        }
-        for node, values in self.extra.items():
-            out.setdefault(node, {}).update(values)
-        return out
-
-    def node_values(self, node: str) -> dict:
-        values = load_params_file(params_file(node), node)
-        values.update(self.overrides()[node])
-        return values
 
 
 @dataclass
@@ -160,7 +77,8 @@ class InProcessLanding:
         self.sim = build_simulation(scn)
         detector, mount, tracker_params, _ = build_tracker(scn.node_values("ir_beacon_tracker"))
         self.tracker = BeaconTracker(tracker_params, detector, mount)
-        self.tracker_camera = TrackerCamera()
+        # What the tracker node learns from /camera/camera_info: the simulator's own camera.
+        self.tracker_camera = self.sim.params.camera.pinhole()
         planner_fields = {f.name for f in dataclasses.fields(PlannerParams)}
         self.planner_params = build_planner_params(
             {k: v for k, v in scn.node_values("landing_planner").items() if k in planner_fields})
@@ -210,10 +128,9 @@ class InProcessLanding:
             if est is None:  # a state estimate with latency: nothing yet, motors idle
                 sim.step(np.zeros(4))
                 continue
-            yaw = float(euler_from_quat(est.q_WB_xyzw)[2])
-            self._feed(planner.update_vehicle, VehicleState(t, est.p_W_m, est.v_W_mps, est.q_WB_xyzw, yaw))
-            _, results = self.tracker.add_odom(
-                VehicleSample(t, est.p_W_m, est.v_W_mps, est.q_WB_xyzw, est.w_B_radps))
+            vehicle = VehicleState(t, est.p_W_m, est.v_W_mps, est.q_WB_xyzw, est.w_B_radps)
+            self._feed(planner.update_vehicle, vehicle)
+            _, results = self.tracker.add_odom(vehicle)
             self._to_planner(t, results)
             for stamp_ns, rng in m.range_m:
                 ts = stamp_ns * 1e-9
@@ -226,7 +143,7 @@ class InProcessLanding:
                 self._to_planner(t, self.tracker.submit_frame(
                     CameraFrame(stamp_ns * 1e-9, frame.image, self.tracker_camera, stamp_ns)))
             if sim.k % self._planner_every == 0:
-                if not started and t >= START_AFTER_S:  # the start script's start_landing call
+                if not started and t >= self.scn.start_landing_at_s:  # the start script's start_landing
                     started, why = planner.request_start(t)
                     if not started:
                         raise RuntimeError(f"planner refused to start: {why}")
@@ -240,7 +157,7 @@ class InProcessLanding:
                 if result.setpoint is not None:
                     s = result.setpoint
                     self._setpoint = (np.array([s.z_sp_m, s.roll_rad, s.pitch_rad, s.yaw_rad]), t)
-            state = state_from_pose_twist(est.p_W_m, est.v_W_mps, est.q_WB_xyzw, est.w_B_radps)
+            state = state_from_vehicle(vehicle)
             sp_xi, sp_t = self._setpoint if self._setpoint is not None else (None, None)
             u = self.supervisor.step(state, t, sp_xi, sp_t).u
             if sim.step(u) and self._turning_at_touchdown is None:  # first contact: was the rover turning?

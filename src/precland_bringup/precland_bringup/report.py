@@ -1,7 +1,7 @@
 """Landing report from a recording: plots like the paper's Fig. 12-15 and a Table-5 row.
 
 Everything comes from the bag (rosbags reader, no rclpy), so a report can be
-made again from any recorded run: ``python -m rover_sim.report BAG OUT``.
+made again from any recorded run: ``python -m precland_bringup.report BAG OUT``.
 """
 
 from __future__ import annotations
@@ -13,10 +13,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from dob_controller.core.rotations import euler_from_quat
+from precland_common.core.rotations import euler_from_quat
+from precland_common.ros import interfaces as itf
 
-from dob_controller import interfaces as itf
-from rover_sim.recorder import read_bag
+from precland_bringup.recorder import read_bag
 
 DESCENT_PHASES = ("DESCEND", "FINAL_APPROACH")
 
@@ -71,7 +71,7 @@ def load_run(bag: Path) -> dict:
             s["range"].add(_t(msg), msg.range)
         elif topic == itf.PLANNER_STATE:
             planner.append(json.loads(msg.data))
-        elif topic == "/sim/events":
+        elif topic == itf.SIM_EVENTS:
             events.append(json.loads(msg.data))
     run = {k: v.arrays() for k, v in s.items()}
     run["planner"] = planner

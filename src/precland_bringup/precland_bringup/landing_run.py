@@ -1,7 +1,7 @@
 """Start script: one simulated landing on the moving rover, every node in its own process.
 
-    ros2 run rover_sim landing_run --speed 2.0 --out out/landing      # or: ./dev land
-    ros2 run rover_sim landing_run --help
+    ros2 run precland_bringup landing_run --speed 2.0 --out out/landing      # or: ./dev land
+    ros2 run precland_bringup landing_run --help
 
 What it does, in order:
 
@@ -37,9 +37,10 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from dob_controller import interfaces as itf
-from rover_sim.closed_loop import LandingScenario, params_file
-from rover_sim.processes import NodeProcess
+from precland_common.ros import interfaces as itf
+from precland_common.ros.processes import NodeProcess
+
+from precland_bringup.scenario import LandingScenario, params_file
 
 EXECUTABLES = {
     "dob_controller": "dob_controller_node",
@@ -47,7 +48,6 @@ EXECUTABLES = {
     "landing_planner": "landing_planner_node",
     "rover_sim": "rover_sim_node",
 }
-START_AT_SIM_S = 1.0  # call start_landing once sim time passed this (every sensor has reported)
 
 
 class Stop(Exception):
@@ -66,7 +66,7 @@ def ros_arg(value) -> str:
 class RunResult:
     outcome: str  # 'landed', 'failed', 'node_died', 'time_limit', 'interrupted'
     success: bool
-    row: dict = field(default_factory=dict)  # Table-5 row (rover_sim.report.landing_row)
+    row: dict = field(default_factory=dict)  # Table-5 row (precland_bringup.report.landing_row)
     died: dict = field(default_factory=dict)  # node -> exit code
     lockstep_timeouts: dict = field(default_factory=dict)
     phases: list = field(default_factory=list)
@@ -169,7 +169,7 @@ class LandingRun:
                 self._start(name)
             node = self._make_node(context)
             if self.record:
-                from rover_sim.recorder import BagRecorder
+                from precland_bringup.recorder import BagRecorder
 
                 recorder = BagRecorder(node, self.out / "bag")
             self._activate_planner(node)
@@ -194,7 +194,7 @@ class LandingRun:
         result.wall_time_s = time.monotonic() - wall0
         if recorder is not None:
             result.bag = str(recorder.path)
-            from rover_sim.report import write_report
+            from precland_bringup.report import write_report
 
             row = write_report(recorder.path, self.out / "report", title=self._title())
             result.row, result.report_dir = row, str(self.out / "report")
@@ -222,7 +222,7 @@ class LandingRun:
         self._executor.add_node(node)
         node.create_subscription(String, itf.PLANNER_STATE, lambda m: self.states.append(json.loads(m.data)),
                                  itf.STATE_QOS)
-        node.create_subscription(String, "/sim/events", lambda m: self.events.append(json.loads(m.data)),
+        node.create_subscription(String, itf.SIM_EVENTS, lambda m: self.events.append(json.loads(m.data)),
                                  itf.STATE_QOS)
         return node
 
@@ -249,7 +249,7 @@ class LandingRun:
         from lifecycle_msgs.msg import Transition
         from lifecycle_msgs.srv import ChangeState
 
-        client = node.create_client(ChangeState, "/landing_planner/change_state")
+        client = node.create_client(ChangeState, itf.PLANNER_CHANGE_STATE_SRV)
         for transition, label in ((Transition.TRANSITION_CONFIGURE, "configure"),
                                   (Transition.TRANSITION_ACTIVATE, "activate")):
             reply = self._call(client, ChangeState.Request(transition=Transition(id=transition)),
@@ -283,12 +283,12 @@ class LandingRun:
                              f"log: {self.procs[name].log_path}", file=sys.stderr)
                 self._spin_briefly(1.0)  # the simulator's last /sim/events (lost commands)
                 return RunResult("node_died", False, died=dead)
-            if not started and self._sim_t_s >= START_AT_SIM_S:
+            if not started and self._sim_t_s >= self.scn.start_landing_at_s:
                 reply = self._call(start, Trigger.Request())
                 if reply.success:
                     started = True
                     self.log(f"landing_run: start_landing: {reply.message}")
-                elif self._sim_t_s > START_AT_SIM_S + 5.0:
+                elif self._sim_t_s > self.scn.start_landing_at_s + 5.0:
                     raise RuntimeError(f"start_landing refused: {reply.message}")
             final = self.events[-1] if self.events else {}
             if final.get("crash"):

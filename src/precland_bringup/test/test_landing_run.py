@@ -1,6 +1,6 @@
 """The start script's output folder: a second run replaces the first run's outputs only."""
 
-from rover_sim.landing_run import prepare_output
+from precland_bringup.landing_run import prepare_output
 
 
 def test_a_second_run_replaces_the_previous_bag_report_and_logs(tmp_path):

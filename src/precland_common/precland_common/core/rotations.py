@@ -1,4 +1,4 @@
-"""Attitude conventions shared by every package (no ROS).
+"""Attitude conventions of the whole workspace (no ROS).
 
 World frame W is ENU (z up), body frame B is FLU. Euler angles are the
 paper's Z-Y-X set: R_WB = Rz(yaw) @ Ry(pitch) @ Rx(roll), which is the
@@ -11,6 +11,22 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+# | |q| - 1 | above this and a quaternion is refused, everywhere: an input that far from unit
+# length is a bug or a corrupted message, not rounding. The same tolerance ArduCopter applies
+# to SET_ATTITUDE_TARGET (ANCHORS.md).
+QUATERNION_NORM_TOLERANCE = 1e-3
+
+
+def unit_quaternion(q_xyzw) -> np.ndarray | None:
+    """``q`` normalised, or None if it holds NaN/inf or its norm is off by more than the tolerance."""
+    q = np.asarray(q_xyzw, dtype=float)
+    if q.shape != (4,) or not np.all(np.isfinite(q)):
+        return None
+    norm = float(np.linalg.norm(q))
+    if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
+        return None
+    return q / norm
 
 
 def wrap_angle_rad(angle_rad: float) -> float:

@@ -1,4 +1,10 @@
-"""Pinhole camera model and camera mounting (no ROS).
+"""The pinhole camera model and the camera mounting, shared by the simulator and the tracker (no ROS).
+
+One model, so the intrinsics the simulator renders with and the intrinsics
+the tracker back-projects with are the same object (the tracker gets them
+from CameraInfo on a vehicle, from the simulator's camera parameters in the
+in-process loop). Defaults are the IR-LOCK / Pixy camera (ANCHORS.md):
+320 x 200 px, 60 x 35 deg field of view, looking down.
 
 Frames: the camera optical frame C has x right in the image, y down in the
 image and z along the optical axis (REP-103 ``*_optical``). Pixel coordinates
@@ -14,25 +20,51 @@ means none. Undistortion uses ``cv2.undistortPoints``, projection uses
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
-import cv2
 import numpy as np
-from dob_controller.core.validation import ParameterError, require_finite, require_positive
+
+from precland_common.core.validation import ParameterError, require_finite, require_positive
 
 SUPPORTED_DISTORTION_MODELS = ("", "none", "plumb_bob", "rational_polynomial")
+
+# IR-LOCK: 320 x 200 px over 60 x 35 deg: f = (width / 2) / tan(30 deg), (height / 2) / tan(17.5 deg).
+DEFAULT_WIDTH_PX = 320
+DEFAULT_HEIGHT_PX = 200
+DEFAULT_FX_PX = 160.0 / math.tan(math.radians(30.0))  # 277.1
+DEFAULT_FY_PX = 100.0 / math.tan(math.radians(17.5))  # 317.2
+DEFAULT_CX_PX = 159.5
+DEFAULT_CY_PX = 99.5
+# Looking down, nose at the top of the image: columns x_c = (0,-1,0), y_c = (-1,0,0),
+# z_c = (0,0,-1) in FLU, row-major.
+DEFAULT_R_BC_ROWMAJOR = (0.0, -1.0, 0.0,
+                         -1.0, 0.0, 0.0,
+                         0.0, 0.0, -1.0)
+DEFAULT_P_BC_B_M = (0.0, 0.0, -0.05)
+
+
+def check_rotation_matrix(name: str, rowmajor) -> np.ndarray:
+    """3x3 rotation (orthonormal, det +1) from 9 row-major numbers; ParameterError naming ``name``."""
+    if len(rowmajor) != 9:
+        raise ParameterError(name, "needs 9 numbers (3x3, row-major)")
+    for i, value in enumerate(rowmajor):
+        require_finite(f"{name}[{i}]", value)
+    R = np.asarray(rowmajor, dtype=float).reshape(3, 3)
+    if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0.0:
+        raise ParameterError(name, "must be a rotation matrix (orthonormal, det +1)")
+    return R
 
 
 @dataclass(frozen=True)
 class CameraModel:
     """Intrinsics of one camera (what a CameraInfo message carries)."""
 
-    width_px: int = 320
-    height_px: int = 200
-    fx_px: float = 160.0 / math.tan(math.radians(30.0))
-    fy_px: float = 100.0 / math.tan(math.radians(17.5))
-    cx_px: float = 159.5
-    cy_px: float = 99.5
+    width_px: int = DEFAULT_WIDTH_PX
+    height_px: int = DEFAULT_HEIGHT_PX
+    fx_px: float = DEFAULT_FX_PX
+    fy_px: float = DEFAULT_FY_PX
+    cx_px: float = DEFAULT_CX_PX
+    cy_px: float = DEFAULT_CY_PX
     distortion: tuple[float, ...] = ()
 
     def __post_init__(self):
@@ -64,6 +96,8 @@ class CameraModel:
         if not self.has_distortion:
             return np.column_stack(((uv[:, 0] - self.cx_px) / self.fx_px,
                                     (uv[:, 1] - self.cy_px) / self.fy_px))
+        import cv2  # only distorted cameras need OpenCV
+
         out = cv2.undistortPoints(uv.reshape(-1, 1, 2), self.K, np.asarray(self.distortion, dtype=np.float64))
         return out.reshape(-1, 2)
 
@@ -74,37 +108,27 @@ class CameraModel:
             return None
         if not self.has_distortion:
             return np.array([self.fx_px * p[0] / p[2] + self.cx_px, self.fy_px * p[1] / p[2] + self.cy_px])
+        import cv2
+
         uv, _ = cv2.projectPoints(p.reshape(1, 1, 3), np.zeros(3), np.zeros(3), self.K,
                                   np.asarray(self.distortion, dtype=np.float64))
         return uv.reshape(2)
 
     def contains(self, uv_px: np.ndarray) -> bool:
+        """True if (u, v) falls on a pixel: [-0.5, width - 0.5) x [-0.5, height - 0.5)."""
         u, v = uv_px
-        return -0.5 <= u <= self.width_px - 0.5 and -0.5 <= v <= self.height_px - 0.5
-
-
-def _default_R_BC() -> tuple[float, ...]:
-    # Columns x_c = (0,-1,0), y_c = (-1,0,0), z_c = (0,0,-1) in FLU, row-major.
-    return (0.0, -1.0, 0.0,
-            -1.0, 0.0, 0.0,
-            0.0, 0.0, -1.0)
+        return -0.5 <= u < self.width_px - 0.5 and -0.5 <= v < self.height_px - 0.5
 
 
 @dataclass(frozen=True)
 class CameraMount:
     """Where the camera sits on the body: p_B = R_BC p_C + p_BC_B_m."""
 
-    R_BC_rowmajor: tuple[float, ...] = field(default_factory=_default_R_BC)
-    p_BC_B_m: tuple[float, float, float] = (0.0, 0.0, -0.05)
+    R_BC_rowmajor: tuple[float, ...] = DEFAULT_R_BC_ROWMAJOR
+    p_BC_B_m: tuple[float, float, float] = DEFAULT_P_BC_B_M
 
     def __post_init__(self):
-        if len(self.R_BC_rowmajor) != 9:
-            raise ParameterError("R_BC_rowmajor", "needs 9 numbers (3x3, row-major)")
-        for i, value in enumerate(self.R_BC_rowmajor):
-            require_finite(f"R_BC_rowmajor[{i}]", value)
-        R = np.asarray(self.R_BC_rowmajor, dtype=float).reshape(3, 3)
-        if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0.0:
-            raise ParameterError("R_BC_rowmajor", "must be a rotation matrix (orthonormal, det +1)")
+        check_rotation_matrix("R_BC_rowmajor", self.R_BC_rowmajor)
         if len(self.p_BC_B_m) != 3:
             raise ParameterError("p_BC_B_m", "needs 3 numbers")
         for i, value in enumerate(self.p_BC_B_m):

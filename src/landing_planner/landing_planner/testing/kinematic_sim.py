@@ -19,8 +19,8 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from dob_controller.core.model import GRAVITY_MPS2
-from dob_controller.core.rotations import quat_from_euler
+from precland_common.core.rotations import quat_from_euler
+from precland_common.core.vehicle import GRAVITY_MPS2
 
 from landing_planner.core.control import acceleration_from_attitude
 from landing_planner.core.phases import Phase
@@ -79,7 +79,7 @@ def run(planner: LandingPlanner, cfg: SimConfig, rng: np.random.Generator | None
     last_z_sp = None
     t = 0.0
     next_gps_t = 0.0
-    planner.update_vehicle(VehicleState(t, p.copy(), v.copy(), quat_from_euler(0, 0, 0), yaw))
+    planner.update_vehicle(VehicleState(t, p.copy(), v.copy(), quat_from_euler(0, 0, 0), np.zeros(3)))
     planner.update_gps(GpsFix(t, rover.copy()))
     planner.request_start(t)
     result.phases.append((t, planner.phase))
@@ -94,7 +94,8 @@ def run(planner: LandingPlanner, cfg: SimConfig, rng: np.random.Generator | None
         fwd, left = c * rel_xy[0] + s * rel_xy[1], -s * rel_xy[0] + c * rel_xy[1]
         over = abs(fwd) <= cfg.platform_length_m / 2 and abs(left) <= cfg.platform_width_m / 2
         surface = cfg.platform_height_m if over else 0.0
-        planner.update_vehicle(VehicleState(t, p.copy(), v.copy(), quat_from_euler(roll, pitch, yaw), yaw))
+        q = quat_from_euler(roll, pitch, yaw)
+        planner.update_vehicle(VehicleState(t, p.copy(), v.copy(), q, np.zeros(3)))
         planner.update_range(RangeSample(t, max(p[2] - surface, 0.03)))
         if t >= next_gps_t:
             next_gps_t += cfg.gps_period_s

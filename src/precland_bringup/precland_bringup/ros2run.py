@@ -1,9 +1,9 @@
-"""`python -m rover_sim.ros2run PKG EXE [args...]`: what `ros2 run` does, for machines without ros2 CLI."""
+"""`python -m precland_bringup.ros2run PKG EXE [args...]`: what `ros2 run` does, without the ros2 CLI."""
 
 import os
 import sys
 
-from rover_sim.processes import ExecutableNotFound, find_executable
+from precland_common.ros.processes import ExecutableNotFound, find_executable
 
 
 def main(argv=None) -> int:

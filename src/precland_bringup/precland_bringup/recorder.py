@@ -12,11 +12,10 @@ from __future__ import annotations
 import threading
 from pathlib import Path
 
+from precland_common.ros import interfaces as itf
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
-
-from dob_controller import interfaces as itf
 
 # Every topic of the README's topic table, plus the status topics.
 # (topic, ROS type name, QoS the publisher offers).
@@ -36,8 +35,8 @@ RECORDED_TOPICS = (
     (itf.WRENCH_CMD, "geometry_msgs/msg/WrenchStamped", itf.COMMAND_QOS),
     (itf.DISTURBANCE_ESTIMATE, "geometry_msgs/msg/AccelStamped", itf.COMMAND_QOS),
     (itf.PLANNER_STATE, "std_msgs/msg/String", itf.STATE_QOS),
-    ("/dob_controller/status", "std_msgs/msg/String", itf.STATE_QOS),
-    ("/sim/events", "std_msgs/msg/String", itf.STATE_QOS),
+    (itf.CONTROLLER_STATUS, "std_msgs/msg/String", itf.STATE_QOS),
+    (itf.SIM_EVENTS, "std_msgs/msg/String", itf.STATE_QOS),
 )
 
 

@@ -1,0 +1,1 @@
+"""The system layer: the only package that imports more than one algorithm package."""

@@ -1,0 +1,104 @@
+"""A landing scenario: what varies between landings, as ROS parameter overrides of config/*.yaml.
+
+The in-process closed loop (precland_bringup.closed_loop, the campaign) and the
+start script (precland_bringup.landing_run, every node in its own process) fly
+the same :class:`LandingScenario`: its :meth:`~LandingScenario.overrides` are
+plain ROS parameters (``-p name:=value``) on top of each node's
+config/<node>.yaml, and each package's own builder turns them into its core
+objects, so a campaign measures what `ros2 run` flies.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from precland_common.core.params import load_params_file
+
+NODES = ("rover_sim", "ir_beacon_tracker", "landing_planner", "dob_controller")
+# The start request goes out at this sim time: every sensor has reported by then (the rover
+# GPS runs at 5 Hz), and the vehicle hovers where the scenario put it.
+START_LANDING_AT_S = 1.0
+
+
+def workspace_config_dir() -> Path | None:
+    """config/ of the source checkout this module runs from (built or not), else None."""
+    here = Path(__file__).resolve()
+    for parent in here.parents:
+        if (parent / "config" / "rover_sim.yaml").is_file() and (parent / "src").is_dir():
+            return parent / "config"
+    return None
+
+
+def params_file(node: str) -> Path:
+    """config/<node>.yaml: the checkout's, else the one the node's package installs (share/<node>/config)."""
+    base = workspace_config_dir()
+    if base is not None:
+        return base / f"{node}.yaml"
+    from ament_index_python.packages import get_package_share_directory
+
+    return Path(get_package_share_directory(node)) / "config" / f"{node}.yaml"
+
+
+@dataclass(frozen=True)
+class LandingScenario:
+    """Everything that varies between landings; the rest comes from config/*.yaml."""
+
+    rover_speed_mps: float = 2.0
+    straight_only: bool = False  # False: straight legs joined by turns (Section IV-B-2)
+    wind: bool = True
+    wind_mean_mps: float = 2.0
+    wind_direction_deg: float = 45.0
+    noise_scale: float = 1.0  # multiplies the state-estimate and camera noise
+    seed: int = 1
+    initial_x_m: float = -6.0  # vehicle start, map; hovering at initial_z_m
+    initial_y_m: float = 0.0
+    initial_z_m: float = 3.0  # as the paper's flights: airborne when the landing is triggered
+    planner_mode: str = "improved"  # 'paper' or 'improved'
+    controller: str = "dob"  # 'dob' or 'pid'
+    time_limit_s: float = 90.0  # sim time after which the run is a failure
+    start_landing_at_s: float = START_LANDING_AT_S  # sim time of the start_landing request
+    beacon_visible: bool = True  # False: the camera never sees the beacon
+    occlusion_s: tuple = ()  # (start, duration): sim time window in which the beacon is hidden
+    extra: dict = field(default_factory=dict)  # {node: {param: value}} for anything else
+
+    def overrides(self) -> dict:
+        """Per-node ROS parameter overrides (flat names) this scenario implies."""
+        sim = {
+            "seed": int(self.seed),
+            "rover.speed_mps": float(self.rover_speed_mps),
+            "rover.speed_variation_mps": float(min(0.1 * self.rover_speed_mps, self.rover_speed_mps)),
+            "rover.straight_only": bool(self.straight_only),
+            "wind.enabled": bool(self.wind),
+            "wind.mean_speed_mps": float(self.wind_mean_mps),
+            "wind.mean_direction_deg": float(self.wind_direction_deg),
+            "initial_x_m": float(self.initial_x_m),
+            "initial_y_m": float(self.initial_y_m),
+            "initial_z_m": float(self.initial_z_m),
+        }
+        if not self.beacon_visible:
+            sim["camera.beacon_enabled"] = False
+        if self.occlusion_s:
+            sim["camera.occlusion_start_s"] = float(self.occlusion_s[0])
+            sim["camera.occlusion_duration_s"] = float(self.occlusion_s[1])
+        if self.noise_scale != 1.0:
+            base = load_params_file(params_file("rover_sim"), "rover_sim")
+            for name in ("estimate.horizontal_noise_std_m", "estimate.vertical_noise_std_m",
+                         "estimate.velocity_noise_std_mps", "estimate.attitude_noise_std_deg",
+                         "camera.noise_std_dn"):
+                if name in base:
+                    sim[name] = float(base[name]) * self.noise_scale
+        out = {
+            "rover_sim": sim,
+            "ir_beacon_tracker": {},
+            "landing_planner": {"schedule_mode": self.planner_mode},
+            "dob_controller": {"controller": self.controller},
+        }
+        for node, values in self.extra.items():
+            out.setdefault(node, {}).update(values)
+        return out
+
+    def node_values(self, node: str) -> dict:
+        values = load_params_file(params_file(node), node)
+        values.update(self.overrides()[node])
+        return values

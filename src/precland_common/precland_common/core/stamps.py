@@ -1,0 +1,28 @@
+"""Stamp arithmetic (no ROS): a stamp is (sec, nanosec), integer nanoseconds, or float seconds.
+
+Integer nanoseconds are exact; the simulator counts time in them so stamps
+never drift. Seconds (float) are what the cores compute with.
+"""
+
+from __future__ import annotations
+
+NS_PER_S = 1_000_000_000
+
+
+def ns_from_sec_nanosec(sec: int, nanosec: int) -> int:
+    return int(sec) * NS_PER_S + int(nanosec)
+
+
+def sec_nanosec_from_ns(t_ns: int) -> tuple[int, int]:
+    """(sec, nanosec) with 0 <= nanosec < 1e9 (floor division: also right for negative times)."""
+    t_ns = int(t_ns)
+    return t_ns // NS_PER_S, t_ns % NS_PER_S
+
+
+def ns_from_s(t_s: float) -> int:
+    """Nearest integer nanosecond of ``t_s`` seconds."""
+    return int(round(t_s * 1e9))
+
+
+def s_from_ns(t_ns: int) -> float:
+    return t_ns * 1e-9
