@@ -134,20 +134,42 @@ def test_landing_planner_configured_and_unconfigured(start_node, param_client):
 
 def test_landing_planner_configure_failure_is_reported_with_its_reason(start_node, param_client, spin):
     proc = start_node("landing_planner", "landing_planner_node", "--ros-args",
-                      "-p", "descent_rate_max_mps:=abc")
+                      "-p", "descent_rate_max_mps:=abc", "-p", "final_descent_rate_mps:=fast")
     client = param_client("landing_planner")
     states = []
     client.node.create_subscription(String, itf.PLANNER_STATE, lambda m: states.append(json.loads(m.data)),
                                     itf.STATE_QOS)
-    assert _lifecycle(client, "configure", expect=False) is False
+    # Said at start-up already, before anyone tries to configure.
     assert spin(client.executor, lambda: any("error" in s for s in states), 10.0), states
-    state = next(s for s in reversed(states) if "error" in s)
+    assert "descent_rate_max_mps" in states[-1]["error"] and states[-1]["phase"] == "UNCONFIGURED"
+    assert _lifecycle(client, "configure", expect=False) is False
+    assert spin(client.executor, lambda: "configure failed" in states[-1].get("error", ""), 10.0), states
+    state = states[-1]
     assert state["phase"] == "UNCONFIGURED" and state["lifecycle"] == "unconfigured"
     assert "descent_rate_max_mps" in state["error"]
     assert "configure failed" in proc.output() and "descent_rate_max_mps" in proc.output()
-    ok, reason = client.set("descent_rate_max_mps", "1.2")  # fix it ...
+    ok, reason = client.set("descent_rate_max_mps", "1.2")  # fix the first ...
+    assert ok, reason
+    assert _lifecycle(client, "configure", expect=False) is False  # ... the second still holds it back
+    assert "final_descent_rate_mps" in proc.output()
+    ok, reason = client.set("final_descent_rate_mps", "0.8")  # ... fix the second too
     assert ok, reason
     assert _lifecycle(client, "configure") is True  # ... and configure works
+    assert client.get("final_descent_rate_mps").double_value == 0.8
+    assert proc.poll() is None
+
+
+def test_landing_planner_autostart_is_read_only_and_a_bad_value_stops_the_node(start_node, param_client):
+    import time
+
+    proc = start_node("landing_planner", "landing_planner_node")
+    ok, reason = param_client("landing_planner").set("autostart", "true")
+    assert not ok and "read-only" in reason
+    bad = start_node("landing_planner", "landing_planner_node", "--ros-args", "-p", "autostart:=1")
+    deadline = time.monotonic() + 15.0
+    while bad.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)  # waiting for the process to exit, not for ROS discovery
+    assert bad.poll() == 2 and "autostart" in bad.output()
     assert proc.poll() is None
 
 

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 from dob_controller.core.dob import DobController, DobGains, model_terms, sliding_terms
+from dob_controller.core.pid import PidController, PidGains
 from dob_controller.core.types import AltAttState, Reference
 from precland_common.core.validation import ParameterError
 from precland_common.core.vehicle import GRAVITY_MPS2, VehicleParams
@@ -209,10 +210,10 @@ def test_a_live_gain_change_keeps_the_disturbance_estimate_continuous():
     d_hat, k, d_fn, ctrl = _fly_with_gain_change(rebase=True)
     steps = np.abs(np.diff(d_hat, axis=0))
     usual = steps[k - 100:k - 1].max(axis=0)  # largest step-to-step change in the 0.25 s before
-    # The new observer (1.5x Gamma, 1.5x Lambda, the command of the new K) takes a larger first
-    # step (measured: up to 4.4x the usual step, 0.01 m/s^2 or rad/s^2, ~1 % of d); swapping the
-    # gains without re-basing mu jumps 16-265x (asserted below).
-    assert np.all(steps[k - 1] <= 6.0 * usual), (steps[k - 1], usual)
+    # The new observer (1.5x Gamma, 1.5x Lambda, the command of the new K) takes a slightly larger
+    # first step (measured: up to 1.5x the usual one, < 0.01 m/s^2 or rad/s^2, ~1 % of d);
+    # swapping the gains without re-basing mu jumps 16-265x (asserted below).
+    assert np.all(steps[k - 1] <= 2.0 * usual), (steps[k - 1], usual)
     assert np.all(steps[k:k + 100].max(axis=0) <= 2.0 * usual)  # and no transient after it
     # The new gains are in effect, and the estimate keeps tracking d (faster, with the larger Gamma).
     assert ctrl.gains.gamma_per_s[0] == 90.0
@@ -229,3 +230,45 @@ def test_gain_changes_cannot_change_the_controller_structure():
     for field in ({"rate_hz": 200.0}, {"normalisation": "vector"}, {"attitude_model": "paper"}):
         with pytest.raises(ValueError, match=next(iter(field))):
             ctrl.set_gains(DobGains(**field))
+
+
+def test_pid_gain_change_keeps_the_integrators_and_the_filter_keeps_its_reference():
+    from dob_controller.core.reference_filter import ReferenceFilter, ReferenceFilterParams
+    from dob_controller.core.supervisor import ControlSupervisor
+
+    sup = ControlSupervisor(PidController(VehicleParams(), PidGains()),
+                            ReferenceFilter(ReferenceFilterParams()), setpoint_timeout_s=0.5)
+    state = AltAttState(np.array([1.5, 0.02, -0.01, 0.1]), np.zeros(4))
+    sp = np.array([2.0, 0.0, 0.0, 0.0])
+    for k in range(400):
+        sup.step(state, k * 0.0025, sp, k * 0.0025)
+    integral = sup.controller._integral.copy()
+    ref = sup.reference.current()
+    assert np.abs(integral).max() > 0.01  # something to keep
+    sup.apply(PidGains(rate_p_per_s=(5.0, 30.0, 30.0, 18.0)),
+              ReferenceFilterParams(bandwidth_radps=(3.0, 30.0, 30.0, 15.0)), 0.7)
+    np.testing.assert_array_equal(sup.controller._integral, integral)
+    now = sup.reference.current()
+    np.testing.assert_array_equal(now.xi, ref.xi)
+    np.testing.assert_array_equal(now.xi_dot, ref.xi_dot)
+    assert sup.controller.gains.rate_p_per_s[0] == 5.0 and sup.setpoint_timeout_s == 0.7
+    # A narrower clamp clips the kept integrator to it instead of resetting it.
+    sup.controller.set_gains(PidGains(integrator_limit=(0.001, 5.0, 5.0, 3.0)))
+    assert abs(sup.controller._integral[0]) == pytest.approx(min(abs(integral[0]), 0.001))
+
+
+def test_a_reference_bandwidth_the_rate_cannot_represent_is_refused_and_nothing_changes():
+    from dob_controller.core.reference_filter import ReferenceFilter, ReferenceFilterParams
+    from dob_controller.core.supervisor import ControlSupervisor
+
+    with pytest.raises(ParameterError, match=r"bandwidth_radps\[1\]"):
+        ReferenceFilterParams(bandwidth_radps=(4.0, 1e110, 40.0, 20.0))
+    sup = ControlSupervisor(DobController(VehicleParams(), DobGains()),
+                            ReferenceFilter(ReferenceFilterParams()), 0.5)
+    gains_before = sup.controller.gains
+    bad = ReferenceFilterParams.__new__(ReferenceFilterParams)  # past validation, as a bug would be
+    object.__setattr__(bad, "bandwidth_radps", (4.0, 1e110, 40.0, 20.0))
+    object.__setattr__(bad, "rate_hz", 400.0)
+    with pytest.raises((ValueError, OverflowError, FloatingPointError)):
+        sup.apply(DobGains(k_per_s=(11.0, 20.0, 20.0, 20.0)), bad, 0.5)
+    assert sup.controller.gains is gains_before  # the apply failed before changing anything

@@ -460,3 +460,19 @@ def test_a_coloured_odometry_velocity_error_is_not_taken_for_target_velocity():
     assert len(modelled) == len(white) >= 9
     assert np.mean(modelled) < 0.95 * np.mean(white)
     assert np.sum(modelled < white) >= 0.75 * len(white)
+
+
+def test_reconfigure_while_tracking_keeps_the_filter_and_uses_the_new_values():
+    """A run-time parameter change (the node's `ros2 param set`): no reset, the next frame uses it."""
+    tracker = _tracker()
+    run_scenario(tracker, _chase(), 2.0, _render(np.random.default_rng(4)), CAM, lidar=_lidar)
+    assert tracker.phase is Phase.TRACKING
+    x_before, P_before = tracker._f.x.copy(), tracker._f.P.copy()
+    looser = dataclasses.replace(PARAMS, gate_chi2=20.0, target_accel_sigma_horizontal_mps2=2.0)
+    tracker.reconfigure(looser, DetectorParams(threshold_dn=50), MOUNT)
+    assert tracker.phase is Phase.TRACKING
+    assert np.array_equal(tracker._f.x, x_before) and np.array_equal(tracker._f.P, P_before)
+    assert tracker.params.gate_chi2 == 20.0 and tracker.detector.threshold_dn == 50
+    assert tracker.model.sigma_a()[0] == 2.0  # the process model was rebuilt from the new values
+    with pytest.raises(ValueError, match="odom_history_s"):
+        tracker.reconfigure(dataclasses.replace(PARAMS, odom_history_s=2.0), DetectorParams(), MOUNT)

@@ -12,8 +12,10 @@ the lifecycle state (with a failed configure's reason) is visible.
 
 Parameters (precland_common.ros.params): every change is validated through
 PlannerParams and refused with the reason. While configured, gains, limits and
-thresholds apply at the next step (the mission state is kept); rate_hz and
-schedule_mode change only while unconfigured.
+thresholds apply at the next step (the mission state is kept), except what a
+phase fixes when it is entered (the fallback spot, the abort altitude) and the
+prediction horizon of a target estimate already received; rate_hz and
+schedule_mode change only while unconfigured; autostart is read-only.
 """
 
 from __future__ import annotations
@@ -42,7 +44,9 @@ from landing_planner.core.types import InputRejected
 NODE_NAME = "landing_planner"
 WARN_THROTTLE_S = 2.0
 AUTOSTART = ParamSpec("autostart", False,
-                      Doc("configure and activate at start-up (exit 1 if configure fails)"))
+                      Doc("configure and activate at start-up (exit 1 if configure fails)", read_only=True))
+# Read once at start-up: declared read-only, and a bad value stops the node (it cannot be fixed
+# later), unlike the planner's own parameters, whose errors are reported by configure.
 PLANNER_FIELDS = frozenset(PlannerParams.__dataclass_fields__)
 
 
@@ -54,7 +58,8 @@ class LandingPlannerNode(LifecycleNode):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         self._specs = {s.name: s for s in parameter_specs()}
-        # Start-up errors are deferred: the node comes up unconfigured and configure reports them.
+        # Start-up errors are deferred (the node comes up unconfigured and configure reports them),
+        # except autostart's, which raise ParameterError (run_node: exit 2).
         self.parameters = NodeParameters(self, [*self._specs.values(), AUTOSTART], build_params,
                                          apply=self._apply, refuse=self._refuse_change,
                                          defer_errors=True, static_read_only=False)
@@ -72,12 +77,15 @@ class LandingPlannerNode(LifecycleNode):
         self._state_pub = self.create_publisher(String, itf.PLANNER_STATE, itf.STATE_QOS)
         self.create_service(Trigger, itf.START_LANDING_SRV, self._on_start)
         self.create_service(Trigger, itf.ABORT_SRV, self._on_abort)
+        if self.parameters.startup_error is not None:  # say it now, not only at the first configure
+            self.get_logger().error(f"{self._startup_error_text()}")
+        # After an accepted change the last configure's error is out of date: the state shows
+        # what is wrong now (a remaining start-up error, or nothing) at once.
+        self.add_post_set_parameters_callback(self._after_parameter_change)
         self._publish_state()
 
     # ------------------------------------------------------------- parameters
     def _refuse_change(self, names: set) -> str | None:
-        if AUTOSTART.name in names:
-            return "autostart is read once at start-up; pass it with -p autostart:=true"
         if self.planner is None:
             return None  # unconfigured: anything valid, used at the next configure
         static = sorted(n for n in names if n in self._specs and not self._specs[n].doc.runtime)
@@ -227,11 +235,20 @@ class LandingPlannerNode(LifecycleNode):
             return
         self._setpoint_pub.publish(conv.setpoint_to_pose(result.setpoint, now.to_msg()))
 
+    def _after_parameter_change(self, params) -> None:
+        self._configure_error = ""
+        self._publish_state()
+
+    def _startup_error_text(self) -> str:
+        err = self.parameters.startup_error
+        return "" if err is None else f"start-up parameters invalid, configure will fail: {err}"
+
     def _publish_state(self) -> None:
         pl = self.planner
-        if pl is None:  # unconfigured: the lifecycle state, and why configure failed
-            data = conv.state_json(None, 0, self._configure_error or "unconfigured", self._now_s(), None,
-                                   self._lifecycle, self._configure_error)
+        if pl is None:  # unconfigured: the lifecycle state, and why configure failed (or will)
+            error = self._configure_error or self._startup_error_text()
+            data = conv.state_json(None, 0, error or "unconfigured", self._now_s(), None, self._lifecycle,
+                                   error)
         else:
             data = conv.state_json(pl.phase, pl.attempt, pl.reason, self._now_s(), self.params.schedule_mode,
                                    self._lifecycle)

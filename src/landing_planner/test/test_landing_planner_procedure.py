@@ -545,3 +545,22 @@ def test_the_turn_hold_gives_up_after_its_time_limit():
     assert b.z_sp >= z0
     b.run_for(1.0)  # the rover keeps turning (a circuit): it is landed on anyway
     assert b.z_sp < z0 - 0.1
+
+
+def test_set_params_in_flight_keeps_the_mission_and_takes_effect_at_the_next_step():
+    """The node's run-time `ros2 param set`: the phase, setpoints and timers carry on."""
+    import dataclasses
+
+    b = descend_bench()
+    b.run_for(0.3)
+    z_before = b.z_sp
+    dz_old = z_before - b.tick().setpoint.z_sp_m  # one step at descent_rate_max_mps = 1.5
+    phase, attempt, z_sp = b.phase, b.planner.attempt, b.z_sp
+    faster = dataclasses.replace(b.params, descent_rate_max_mps=3.0, landed_hold_s=0.2)
+    b.planner.set_params(faster)
+    assert (b.phase, b.planner.attempt) == (phase, attempt)
+    dz_fast = z_sp - b.tick().setpoint.z_sp_m
+    assert dz_old > 0.0 and dz_fast == pytest.approx(2.0 * dz_old, rel=1e-6)  # twice the rate, no jump
+    assert b.planner._detectors.landed.params.landed_hold_s == 0.2 and b.planner.inputs.params is faster
+    with pytest.raises(ValueError, match="schedule_mode"):
+        b.planner.set_params(dataclasses.replace(faster, schedule_mode="paper"))

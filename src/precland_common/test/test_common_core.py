@@ -151,7 +151,8 @@ def test_default_intrinsics_are_the_ir_lock_60_by_35_degree_camera():
 def test_pinhole_projection_matches_hand_computed_pixels_and_inverts():
     cam = CameraModel()
     uv = cam.project_C(np.array([0.5, -0.25, 2.0]))
-    assert uv == pytest.approx([cam.fx_px * 0.25 + 159.5, cam.fy_px * -0.125 + 99.5], abs=1e-12)
+    # By hand: u = 277.1281 * 0.5 / 2 + 159.5, v = 317.1594 * -0.25 / 2 + 99.5.
+    assert uv == pytest.approx([228.78203, 59.85507], abs=1e-5)
     assert cam.pixels_to_normalised(uv)[0] == pytest.approx([0.25, -0.125], abs=1e-12)
     assert cam.project_C(np.array([0.0, 0.0, -1.0])) is None  # behind the camera
 
@@ -260,3 +261,6 @@ def test_load_params_file_flattens_the_node_section(tmp_path):
     assert load_params_file(path, "node") == {"rate_hz": 400, "dob.k_per_s": [1.0, 2.0]}
     with pytest.raises(KeyError, match="other"):
         load_params_file(path, "other")
+    path.write_text("/**:\n  ros__parameters:\n    use_sim_time: true\n    rate_hz: 1\n"
+                    "node:\n  ros__parameters:\n    rate_hz: 400\n")
+    assert load_params_file(path, "node") == {"use_sim_time": True, "rate_hz": 400}

@@ -123,6 +123,49 @@ def test_deferred_start_up_errors_are_reported_when_building_and_cleared_by_a_fi
         node.destroy_node()
 
 
+def test_every_bad_start_up_value_is_kept_until_that_parameter_is_set(rclpy_context):
+    node, params, _ = make(rclpy_context, [("rate_hz", "fast"), ("gain_per_s", "slow")], defer_errors=True,
+                           static_read_only=False)
+    try:
+        assert node.set_parameters([Parameter("rate_hz", value=50.0)])[0].successful
+        with pytest.raises(ParameterError, match="gain_per_s"):  # not silently its default
+            params.build_current()
+        assert node.set_parameters([Parameter("gain_per_s", value=3.0)])[0].successful
+        assert params.build_current().gain_per_s == 3.0
+    finally:
+        node.destroy_node()
+
+
+def test_an_exception_the_core_did_not_foresee_is_a_refusal_not_a_crash(rclpy_context):
+    import rclpy
+    from precland_common.ros.params import NodeParameters
+
+    def build_that_overflows(values):
+        gains = build(values)
+        if gains.gain_per_s > 1e100:
+            raise OverflowError("math range error")
+        return gains
+
+    node = rclpy.create_node("params_test", context=rclpy_context)
+    calls = []
+
+    def apply(obj, names):
+        if obj.gain_per_s == 13.0:
+            raise ValueError("cannot apply 13")
+        calls.append(obj.gain_per_s)
+
+    try:
+        NodeParameters(node, specs(Gains(), DOCS), build_that_overflows, apply=apply)
+        result = node.set_parameters([Parameter("gain_per_s", value=1e110)])[0]
+        assert not result.successful and "OverflowError" in result.reason
+        result = node.set_parameters([Parameter("gain_per_s", value=13.0)])[0]
+        assert not result.successful and "could not apply gain_per_s" in result.reason
+        assert node.get_parameter("gain_per_s").value == 2.0  # nothing stored
+        assert node.set_parameters([Parameter("gain_per_s", value=4.0)])[0].successful and calls == [4.0]
+    finally:
+        node.destroy_node()
+
+
 def test_the_node_may_veto_a_change(rclpy_context):
     node, _, applied = make(rclpy_context,
                             refuse=lambda names: "busy flying" if "limits_m" in names else None)

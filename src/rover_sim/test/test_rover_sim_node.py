@@ -90,6 +90,11 @@ def test_building_parameters_names_the_dotted_parameter():
     with pytest.raises(ParameterError) as e:
         build(NodeParams(), {"lockstep_barriers": ["wrench", "bogus"]})
     assert e.value.name == "lockstep_barriers"
+    for name, value in (("truth_rate_hz", 0.0), ("truth_rate_hz", float("nan")),
+                        ("camera.mount_offset_B_m", [0.0, float("inf"), 0.0])):
+        with pytest.raises(ParameterError) as e:  # refused, not a ZeroDivisionError at start-up
+            build(SimParams(), {name: value})
+        assert e.value.name.startswith(name)
     s = build(SimParams(), {"rover.speed_mps": 8, "camera.mount_offset_B_m": [0.1, 0.0, -0.05]})
     assert s.rover.speed_mps == 8.0 and s.camera.mount_offset_B_m == (0.1, 0.0, -0.05)
 

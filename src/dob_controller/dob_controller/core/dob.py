@@ -158,7 +158,7 @@ class DobController:
         self.dt_s = 1.0 / gains.rate_hz
         self.mixer = Mixer(vehicle)
         self._obs = _ObserverState()
-        self._last = None  # (e, e_dot, d_hat, m) of the last step, to re-base mu on a gain change
+        self._last = None  # (e, e_dot, d_hat, m, zeta) of the last step, to re-base mu on a gain change
         self._set(gains)
 
     def _set(self, gains: DobGains) -> None:
@@ -177,9 +177,9 @@ class DobController:
             d_hat[k+1] = d_hat[k] + Gamma (sigma[k+1] - sigma[k]) - dt Gamma (d_hat[k] + m[k])
         with m = f - xi_sp_ddot + B u + zeta. Swapping the gains alone would step d_hat by
         Delta(Gamma sigma). Instead mu is re-based as if the last step had been taken with the
-        new gains from the same d_hat[k]: the estimate stays continuous and from now on moves
-        as the new observer moves. The structure (rate, normalisation, attitude model) cannot
-        change: build a new controller for that.
+        new gains (new Gamma, sigma and zeta of the new Lambda) from the same d_hat[k]: the
+        estimate stays continuous and from now on moves as the new observer moves. The
+        structure (rate, normalisation, attitude model) cannot change: build a new controller.
         """
         old = self.gains
         for name in ("rate_hz", "normalisation", "attitude_model"):
@@ -188,9 +188,10 @@ class DobController:
                                  f"{getattr(gains, name)!r})")
         self._set(gains)
         if self._last is not None:
-            e, e_dot, d_hat, m = self._last
-            sigma_new, _ = sliding_terms(e, e_dot, self._lam, gains.normalisation)
-            self._obs.mu = d_hat - self._gamma * sigma_new - self.dt_s * self._gamma * (d_hat + m)
+            e, e_dot, d_hat, m, zeta_old = self._last
+            sigma_new, zeta_new = sliding_terms(e, e_dot, self._lam, gains.normalisation)
+            m_new = m - zeta_old + zeta_new
+            self._obs.mu = d_hat - self._gamma * sigma_new - self.dt_s * self._gamma * (d_hat + m_new)
 
     def reset(self) -> None:
         """Forget the disturbance estimate (e.g. while disarmed on the ground)."""
@@ -216,5 +217,5 @@ class DobController:
         m = f - ref.xi_ddot + b @ obs.u_lagged + zeta
         mu_dot = -self._gamma * obs.mu - self._gamma * (m + self._gamma * sigma)
         obs.mu = obs.mu + self.dt_s * mu_dot
-        self._last = (e, e_dot, d_hat, m)
+        self._last = (e, e_dot, d_hat, m, zeta)
         return ControlOutput(alloc.u_achieved, u_req, alloc, d_hat, e)

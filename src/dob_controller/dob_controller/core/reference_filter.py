@@ -47,6 +47,11 @@ class ReferenceFilterParams:
         object.__setattr__(self, "bandwidth_radps", values)
         require_all_positive("bandwidth_radps", values)
         require_positive("rate_hz", self.rate_hz)
+        for i, w in enumerate(values):
+            # A discrete filter cannot follow more than the Nyquist rate: w dt <= pi.
+            if w / self.rate_hz > np.pi:
+                raise ParameterError(f"bandwidth_radps[{i}]", f"w / rate_hz = {w / self.rate_hz:.3f} > pi: "
+                                     f"beyond what {self.rate_hz} Hz can represent")
 
 
 class ReferenceFilter:
@@ -56,10 +61,8 @@ class ReferenceFilter:
 
     def set_params(self, params: ReferenceFilterParams) -> None:
         """New bandwidths; the reference [r, r', r''] is kept, so nothing jumps."""
-        self.params = params
         dt = 1.0 / params.rate_hz
-        self._phi = []  # per channel: 3x3 state transition and 3-vector input gain
-        self._gam = []
+        phi, gam = [], []  # per channel: 3x3 state transition and 3-vector input gain
         for w in params.bandwidth_radps:
             a = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-w ** 3, -3 * w ** 2, -3 * w]])
             b = np.array([0.0, 0.0, w ** 3])
@@ -68,8 +71,12 @@ class ReferenceFilter:
             aug[:3, :3] = a * dt
             aug[:3, 3] = b * dt
             e = expm(aug)
-            self._phi.append(e[:3, :3])
-            self._gam.append(e[:3, 3])
+            phi.append(e[:3, :3])
+            gam.append(e[:3, 3])
+        if not all(np.all(np.isfinite(m)) for m in (*phi, *gam)):
+            raise ValueError(f"bandwidths {params.bandwidth_radps} give a non-finite filter")
+        # Assigned only once all of it is computed: a refused change leaves the filter as it was.
+        self.params, self._phi, self._gam = params, phi, gam
 
     def reset(self, xi=None) -> None:
         """Restart at rest at ``xi`` (or at the next setpoint when None)."""

@@ -48,6 +48,7 @@ class ControlSupervisor:
         state carry over, so the command does not jump (dob_controller README).
         """
         require_positive("setpoint_timeout_s", setpoint_timeout_s)
+        ReferenceFilter(reference)  # raises before anything changes if the bandwidths cannot be built
         self.controller.set_gains(gains)
         self.reference.set_params(reference)
         self.setpoint_timeout_s = setpoint_timeout_s

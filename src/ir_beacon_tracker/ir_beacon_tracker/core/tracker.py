@@ -186,14 +186,12 @@ class BeaconTracker:
     HISTORY_FIELDS = ("odom_history_s", "odom_max_gap_s", "odom_max_extrapolation_s", "range_max_age_s")
 
     def _set(self, params: TrackerParams, detector: DetectorParams, mount: CameraMount) -> None:
-        self.params = params
-        self.detector = detector
-        self.mount = mount
-        self.model = kalman.ProcessModel(params.target_accel_sigma_horizontal_mps2,
-                                         params.target_accel_sigma_vertical_mps2,
-                                         params.target_accel_time_constant_s,
-                                         params.vehicle_velocity_sigma_mps,
-                                         params.vehicle_velocity_time_constant_s)
+        model = kalman.ProcessModel(params.target_accel_sigma_horizontal_mps2,
+                                    params.target_accel_sigma_vertical_mps2,
+                                    params.target_accel_time_constant_s,
+                                    params.vehicle_velocity_sigma_mps,
+                                    params.vehicle_velocity_time_constant_s)
+        self.params, self.detector, self.mount, self.model = params, detector, mount, model
 
     def reconfigure(self, params: TrackerParams, detector: DetectorParams, mount: CameraMount) -> None:
         """New measurement/process-model parameters, detector or mount while tracking.

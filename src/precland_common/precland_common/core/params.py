@@ -66,6 +66,26 @@ def coerce(default, value, name: str):
     return value
 
 
+def _field_default(f: dataclasses.Field):
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    return dataclasses.MISSING
+
+
+def _construct(cls, kwargs: dict, prefix: str):
+    """cls(**kwargs) with its validation errors named as dotted ROS parameters (``prefix`` + field)."""
+    try:
+        return cls(**kwargs)
+    except ParameterError as exc:
+        if exc.name.startswith(prefix) or "." in exc.name:
+            raise
+        raise ParameterError(prefix + exc.name, str(exc).split(": ", 1)[-1]) from None
+    except TypeError as exc:
+        raise ParameterError(prefix.rstrip(".") or "parameters", str(exc)) from None
+
+
 def build(default, values: dict, prefix: str = ""):
     """A copy of ``default`` with the dotted ``values`` applied; validation errors name the parameter."""
     kwargs = {}
@@ -76,20 +96,26 @@ def build(default, values: dict, prefix: str = ""):
             kwargs[f.name] = build(v, values, name + ".")
         elif name in values:
             kwargs[f.name] = coerce(v, values[name], name)
-    try:
-        return dataclasses.replace(default, **kwargs)
-    except ParameterError as exc:
-        if exc.name.startswith(prefix) or "." in exc.name:
-            raise
-        raise ParameterError(prefix + exc.name, str(exc).split(": ", 1)[-1]) from None
-    except TypeError as exc:
-        raise ParameterError(prefix.rstrip(".") or "parameters", str(exc)) from None
+    return _construct(lambda **kw: dataclasses.replace(default, **kw), kwargs, prefix)
 
 
 def build_dataclass(cls, values: dict, prefix: str, **extra):
-    """cls with the ``prefix``-ed values applied; ``extra`` fields are fixed (not parameters)."""
-    values = {k: v for k, v in values.items() if not (k.startswith(prefix) and k[len(prefix):] in extra)}
-    return build(cls(**extra), values, prefix)
+    """cls from the ``prefix``-ed values over the field defaults; ``extra`` fields are fixed (not parameters).
+
+    Built in one go, so the defaults are never validated against ``extra`` on their own (a
+    user's rate_hz of 100 Hz with matching gains must not be refused for the default gains).
+    """
+    kwargs = dict(extra)
+    for f in dataclasses.fields(cls):
+        if f.name in extra:
+            continue
+        name = prefix + f.name
+        default = _field_default(f)
+        if dataclasses.is_dataclass(default):
+            kwargs[f.name] = build(default, values, name + ".")
+        elif name in values and default is not dataclasses.MISSING:
+            kwargs[f.name] = coerce(default, values[name], name)
+    return _construct(cls, kwargs, prefix)
 
 
 # -- parameter files --------------------------------------------------------------------------
@@ -113,10 +139,15 @@ def load_params_file(path: Path, node_name: str) -> dict:
     import yaml  # python3-yaml; imported here so the rest of the module needs numpy only
 
     data = yaml.safe_load(Path(path).read_text()) or {}
-    section = data.get(node_name) or data.get("/" + node_name) or data.get("/**")
-    if section is None or "ros__parameters" not in section:
+    # As rclpy reads a parameter file: the wildcard section first, the node's own over it.
+    sections = [data.get(key) for key in ("/**", node_name, "/" + node_name)]
+    sections = [s["ros__parameters"] for s in sections if isinstance(s, dict) and "ros__parameters" in s]
+    if not sections:
         raise KeyError(f"{path}: no '{node_name}: ros__parameters:' section")
-    return _flatten_tree(section["ros__parameters"])
+    out = {}
+    for section in sections:
+        out.update(_flatten_tree(section))
+    return out
 
 
 # -- documentation, units, ranges --------------------------------------------------------------
@@ -147,7 +178,8 @@ class Doc:
     ``low``/``high``: inclusive bounds a valid value lies in (None: unbounded on that side);
     the dataclass's own validation may be stricter (e.g. > 0 where low is 0). ``runtime``:
     the node applies a change while running, without resetting any filter or observer state;
-    otherwise the parameter is read-only after start-up. ``unit``: overrides the unit derived
+    otherwise the parameter is read-only after start-up (a lifecycle node may instead allow it
+    while unconfigured; ``read_only`` forbids that too). ``unit``: overrides the unit derived
     from the name (``-`` for dimensionless numbers).
     """
 
@@ -157,6 +189,7 @@ class Doc:
     runtime: bool = False
     unit: str | None = None
     choices: tuple = ()
+    read_only: bool = False  # read once at start-up, whatever the node's lifecycle
 
 
 @dataclass(frozen=True)

@@ -65,9 +65,10 @@ STATIC_TEXT = {True: "read-only after start-up",
 def descriptor(spec: ParamSpec, static_read_only: bool = True) -> ParameterDescriptor:
     """The ROS descriptor of a spec. A non-runtime parameter is ``read_only`` (rclpy refuses it
     after start-up), or, for a lifecycle node (``static_read_only=False``), guarded by the node."""
+    read_only = spec.doc.read_only or (static_read_only and not spec.doc.runtime)
     d = ParameterDescriptor(description=spec.description,
-                            additional_constraints=spec.constraints(STATIC_TEXT[static_read_only]),
-                            read_only=static_read_only and not spec.doc.runtime)
+                            additional_constraints=spec.constraints(STATIC_TEXT[read_only]),
+                            read_only=read_only)
     low, high = spec.doc.low, spec.doc.high
     if low is None and high is None:
         return d
@@ -101,6 +102,9 @@ def _plain(value):
 class NodeParameters:
     """A node's parameters, declared from specs and kept valid (module docstring).
 
+    One per node: rclpy concatenates what every pre-set callback returns, so a second instance
+    would hand each parameter to the set twice.
+
     ``build(values) -> objects`` turns ``{name: value}`` into the node's core objects and
     raises ParameterError; ``apply(objects, changed_names)`` takes an accepted run-time change;
     ``refuse(changed_names) -> str | None`` may veto a change for a reason of the node's state
@@ -119,17 +123,17 @@ class NodeParameters:
         self._build = build
         self._apply = apply
         self._refuse = refuse
-        # A start-up value of the wrong type (declared with its default instead); only
-        # setting that parameter clears it.
-        self._type_error: ParameterError | None = None
+        # Start-up values rclpy refused (wrong type, out of range), by name; each was declared
+        # with its default instead, and only setting that parameter clears its error.
+        self._declare_errors: dict[str, ParameterError] = {}
         self.values: dict = {}
         for spec in self.specs.values():
             self.values[spec.name] = self._declare(spec, defer_errors)
         self.objects = None
-        self.startup_error: ParameterError | None = self._type_error
-        if self._type_error is None:
+        self.startup_error: ParameterError | None = self._first_declare_error()
+        if self.startup_error is None:
             try:
-                self.objects = build(dict(self.values))
+                self.objects = self._build_checked(self.values)
             except ParameterError as exc:
                 if not defer_errors:
                     raise
@@ -151,21 +155,37 @@ class NodeParameters:
                                            descriptor(spec, self._static_read_only)).value
         except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
             # rclpy's own words: "Trying to set parameter 'x' to 'abc' of type 'STRING', expecting
-            # type 'DOUBLE'" or "... Reason: Parameter x out of range Min: 0.0, Max: inf, value: -2.0".
-            error = ParameterError(spec.name, str(exc).split("Reason: ", 1)[-1])
-            if not defer_errors:
+            # type 'DOUBLE'" or "... Reason: Parameter x out of range Min: 0.0, Max: inf, value: -2.0",
+            # both followed by ": x" (the parameter list of rclpy's ParameterException).
+            text = str(exc).split("Reason: ", 1)[-1]
+            text = text.removesuffix(f": {spec.name}").removesuffix(f": ['{spec.name}']")
+            error = ParameterError(spec.name, text)
+            if not defer_errors or spec.doc.read_only:  # a read-only value can never be fixed later
                 raise error from None
-            self._type_error = self._type_error or error
+            self._declare_errors[spec.name] = error
             value = node.declare_parameter(spec.name, ros_value(spec.default),
                                            descriptor(spec, self._static_read_only),
                                            ignore_override=True).value
         return _plain(value)
 
+    def _first_declare_error(self) -> ParameterError | None:
+        return next(iter(self._declare_errors.values()), None)
+
+    def _build_checked(self, values: dict):
+        """build(values); anything else than a ParameterError it raises becomes one (never a crash)."""
+        try:
+            return self._build(dict(values))
+        except ParameterError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - a value the core's checks missed must not crash the node
+            raise ParameterError("parameters", f"the core objects cannot be built from these values "
+                                               f"({type(exc).__name__}: {exc})") from exc
+
     def build_current(self):
         """Build the objects from the current values (the lifecycle planner's configure)."""
-        if self._type_error is not None:
-            raise self._type_error
-        self.objects = self._build(dict(self.values))
+        if self._declare_errors:
+            raise self._first_declare_error()
+        self.objects = self._build_checked(self.values)
         self.startup_error = None
         return self.objects
 
@@ -184,15 +204,20 @@ class NodeParameters:
                 return SetParametersResult(successful=False, reason=reason)
         values = {**self.values, **changes}
         try:
-            objects = self._build(dict(values))
+            objects = self._build_checked(values)
+            if self._apply is not None:
+                # Before anything is stored: an apply that fails leaves the node as it was.
+                self._apply(objects, names)
         except ParameterError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
+        except Exception as exc:  # noqa: BLE001 - a parameter callback must never take the node down
+            self._node.get_logger().error(f"could not apply {sorted(names)}: {exc!r}")
+            reason = f"could not apply {', '.join(sorted(names))}: {type(exc).__name__}: {exc}"
+            return SetParametersResult(successful=False, reason=reason)
         self.values, self.objects = values, objects
-        if self._type_error is not None and self._type_error.name in names:
-            self._type_error = None
-        self.startup_error = self._type_error
-        if self._apply is not None:
-            self._apply(objects, names)
+        for name in names:
+            self._declare_errors.pop(name, None)
+        self.startup_error = self._first_declare_error()
         changed = ", ".join(f"{n} = {changes[n]!r}" for n in sorted(names))
         self._node.get_logger().info(f"parameters changed: {changed}")
         return SetParametersResult(successful=True)

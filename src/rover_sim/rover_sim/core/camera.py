@@ -88,6 +88,8 @@ class CameraParams:
         require_finite("cy_px", self.cy_px)
         if len(self.mount_offset_B_m) != 3:
             raise ParameterError("mount_offset_B_m", "needs 3 values")
+        for i, value in enumerate(self.mount_offset_B_m):
+            require_finite(f"mount_offset_B_m[{i}]", value)
         check_rotation_matrix("mount_R_BC", self.mount_R_BC)
         self.pinhole()  # the intrinsics' own checks (integer image size)
 

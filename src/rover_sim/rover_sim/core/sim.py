@@ -24,7 +24,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from precland_common.core.rotations import quat_from_euler
-from precland_common.core.validation import ParameterError, require_finite, require_non_negative
+from precland_common.core.validation import (
+    ParameterError,
+    require_finite,
+    require_non_negative,
+    require_positive,
+)
 
 from rover_sim.core.camera import CameraParams, CameraRenderer, Frame
 from rover_sim.core.disturbances import (
@@ -79,6 +84,7 @@ class SimParams:
                  ("camera.rate_hz", self.camera.rate_hz), ("rover_gps.rate_hz", self.rover_gps.rate_hz),
                  ("truth_rate_hz", self.truth_rate_hz))
         for name, r in rates:
+            require_positive(name, r)
             _whole_steps(name, rate / r, f"{r} Hz does not divide the control rate {rate} Hz")
         if abs(self.imu.rate_hz - rate) > 1e-9:
             raise ParameterError("imu.rate_hz", f"the IMU runs at the control rate ({rate} Hz)")
