@@ -103,6 +103,8 @@ def test_beacon_occluded_during_descent_climbs_searches_and_lands(tmp_path, ros_
     assert "DESCEND" in phases[:first_search]
     assert "VISION_APPROACH" in phases[first_search:]  # re-acquired
     assert result.outcome == "landed" and phases[-1] == "DONE"
+    # Not recorded: the Table-5 row comes from /sim/events (what --no-record prints).
+    assert result.row["surface"] == "platform" and result.row["planar_error_m"] < 0.25 and result.success
     assert _pids_gone(run)
 
 

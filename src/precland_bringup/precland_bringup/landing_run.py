@@ -199,6 +199,12 @@ class LandingRun:
             row = write_report(recorder.path, self.out / "report", title=self._title())
             result.row, result.report_dir = row, str(self.out / "report")
             result.success = result.outcome == "landed" and row["success"]
+        if recorder is None:
+            # No bag: the Table-5 row from what the script saw on /sim/events and the planner state.
+            from precland_bringup.report import landing_row
+
+            result.row = landing_row({"events": self.events, "planner": self.states})
+            result.success = result.outcome == "landed" and result.row["success"]
         result.exit_codes = codes
         (self.out / "result.json").write_text(json.dumps(result.as_dict(), indent=2, default=str))
         return result
