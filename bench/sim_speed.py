@@ -11,7 +11,7 @@ disturbed by other load on a shared machine). Figures (JSON keys):
   physics_realtime_factor   physics_steps_per_s / 400
   sim_steps_per_s           Simulation.sense() + Simulation.step(): physics, rover, disturbances
                             and every sensor model at its rate (camera frames included)
-  camera_frames_per_s       CameraModel.render of a 320 x 200 mono8 frame with the beacon in view
+  camera_frames_per_s       CameraRenderer.render of a 320 x 200 mono8 frame with the beacon in view
   lockstep_realtime_factor  simulated seconds per wall second of rover_sim_node in lockstep with
                             dob_controller_node (both as processes, use_sim_time on the
                             controller), measured by the simulator from its first step to the
@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 from precland_common.core.vehicle import GRAVITY_MPS2
-from rover_sim.core.camera import CameraModel, CameraParams
+from rover_sim.core.camera import CameraParams, CameraRenderer
 from rover_sim.core.quadrotor import PlantParams, QuadrotorPlant, QuadState
 from rover_sim.core.sim import SimParams, Simulation
 
@@ -69,7 +69,7 @@ def bench_sim(steps: int) -> float:
 
 
 def bench_camera(frames: int) -> float:
-    cam = CameraModel(CameraParams(), np.random.default_rng(0))
+    cam = CameraRenderer(CameraParams(), np.random.default_rng(0))
     rng = np.random.default_rng(1)
     poses = [(np.array([*rng.uniform(-0.5, 0.5, 2), rng.uniform(1.0, 10.0)]), np.array([0.0, 0.0, 0.0, 1.0]))
              for _ in range(frames)]
