@@ -26,3 +26,20 @@ def ns_from_s(t_s: float) -> int:
 
 def s_from_ns(t_ns: int) -> float:
     return t_ns * 1e-9
+
+
+# A stamp this far ahead of the receiving node's clock is not a late clock but a wrong one:
+# it would look fresh for ever (and, as the newest, hide every later good message).
+FUTURE_TOLERANCE_S = 0.2
+
+
+def age_violation(t_s: float, now_s: float, max_age_s: float,
+                  future_tolerance_s: float = FUTURE_TOLERANCE_S) -> str | None:
+    """'stale' if ``t_s`` is older than ``max_age_s`` at ``now_s``, 'future' if it is more than
+    ``future_tolerance_s`` ahead of it, else None."""
+    age_s = now_s - t_s
+    if age_s > max_age_s:
+        return "stale"
+    if age_s < -future_tolerance_s:
+        return "future"
+    return None

@@ -15,6 +15,7 @@ from sensor_msgs.msg import CameraInfo, Image
 
 from precland_common.core import stamps
 from precland_common.core.camera import SUPPORTED_DISTORTION_MODELS, CameraModel
+from precland_common.core.envelope import Envelope
 from precland_common.core.rotations import rotation_from_quat, unit_quaternion
 from precland_common.core.state import VehicleState
 from precland_common.core.validation import ParameterError
@@ -58,13 +59,14 @@ def require_frame(frame_id: str, expected: str, what: str) -> None:
         raise InvalidMessage(f"{what}_frame", f"{what}: frame_id '{frame_id}', expected '{expected}'")
 
 
-def vehicle_state_from_odometry(msg: Odometry, world_frame: str = WORLD_FRAME,
-                                body_frame: str = BODY_FRAME) -> VehicleState:
+def vehicle_state_from_odometry(msg: Odometry, envelope: Envelope | None = None,
+                                world_frame: str = WORLD_FRAME, body_frame: str = BODY_FRAME) -> VehicleState:
     """/quad/odom (pose in map ENU, twist in base_link FLU) -> VehicleState with world-axes velocity.
 
     Refused (InvalidMessage reason): 'odom_frame' (frame_id or child_frame_id),
     'odom_nonfinite' (NaN/inf anywhere in pose or twist), 'odom_quaternion' (not a unit
-    quaternion within QUATERNION_NORM_TOLERANCE). The quaternion is normalised.
+    quaternion within QUATERNION_NORM_TOLERANCE), 'odom_implausible' (outside ``envelope``:
+    position, speed, body rates). The quaternion is normalised.
     """
     require_frame(msg.header.frame_id, world_frame, "odom")
     if msg.child_frame_id != body_frame:
@@ -81,7 +83,12 @@ def vehicle_state_from_odometry(msg: Odometry, world_frame: str = WORLD_FRAME,
     if q is None:
         raise InvalidMessage("odom_quaternion",
                              f"odom: quaternion norm {float(np.linalg.norm(q_raw)):.4f}, not unit")
-    return VehicleState(stamp_to_s(msg.header.stamp), p_W, rotation_from_quat(q) @ v_B, q, w_B)
+    state = VehicleState(stamp_to_s(msg.header.stamp), p_W, rotation_from_quat(q) @ v_B, q, w_B)
+    if envelope is not None:
+        why = envelope.state_violation(state.p_W_m, state.v_W_mps, state.w_B_radps)
+        if why is not None:
+            raise InvalidMessage("odom_implausible", f"odom: {why}")
+    return state
 
 
 # -- camera ---------------------------------------------------------------------------------

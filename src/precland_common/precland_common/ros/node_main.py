@@ -24,15 +24,61 @@ def spin_until_shutdown(node) -> int:
     return 0
 
 
+def params_file_problems(argv: list[str], node_name: str) -> list[str]:
+    """What is wrong with the ``--params-file`` files of a command line, for node ``node_name``.
+
+    rclpy would give a traceback for a missing or malformed file and would silently ignore a
+    file with no section for this node (the node would fly on its defaults).
+    """
+    import yaml
+
+    problems = []
+    in_ros_args = False
+    files = []
+    for i, arg in enumerate(argv):
+        if arg == "--ros-args":
+            in_ros_args = True
+        elif arg == "--":
+            in_ros_args = False
+        elif in_ros_args and arg == "--params-file":
+            files.append(argv[i + 1] if i + 1 < len(argv) else "")
+    for path in files:
+        try:
+            with open(path) as f:
+                data = yaml.safe_load(f)
+        except OSError as exc:
+            problems.append(f"cannot read the parameter file '{path}': {exc.strerror or exc}")
+            continue
+        except yaml.YAMLError as exc:
+            problems.append(f"the parameter file '{path}' is not valid YAML: {str(exc).splitlines()[0]}")
+            continue
+        sections = [k for k in (data or {}) if isinstance(data, dict)] if isinstance(data, dict) else []
+        mine = [k for k in sections if k in (node_name, "/" + node_name, "/**")]
+        if not mine:
+            problems.append(f"the parameter file '{path}' has no section for node '{node_name}' "
+                            f"(it has {sections or 'none'}): its values would be ignored")
+        elif not all(isinstance(data[k], dict) and "ros__parameters" in data[k] for k in mine):
+            problems.append(f"the parameter file '{path}': section '{mine[0]}' has no 'ros__parameters:'")
+    return problems
+
+
 def run_node(make_node: Callable, name: str, args=None,
              spin: Callable[[object], int] = spin_until_shutdown,
              startup_errors: dict | None = None) -> int:
     """``rclpy.init``, build the node, ``spin(node)``; a refused start-up is logged and exits non-zero.
 
-    A ParameterError (it names the parameter) exits with EXIT_BAD_PARAMETERS; ``startup_errors``
+    A ParameterError (it names the parameter) or a parameter file that is missing, malformed
+    or for another node exits with EXIT_BAD_PARAMETERS and one clear line; ``startup_errors``
     maps further exception types to (exit code, message prefix), e.g. a MAVLink link that
     cannot be opened.
     """
+    import sys
+
+    problems = params_file_problems(list(sys.argv if args is None else args), name)
+    if problems:
+        for problem in problems:
+            print(f"[FATAL] [{name}]: refusing to start: {problem}", file=sys.stderr, flush=True)
+        return EXIT_BAD_PARAMETERS
     rclpy.init(args=args)
     refusals = {ParameterError: (EXIT_BAD_PARAMETERS, "refusing to start")}
     refusals.update(startup_errors or {})

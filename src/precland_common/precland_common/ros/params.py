@@ -129,6 +129,7 @@ class NodeParameters:
         self.values: dict = {}
         for spec in self.specs.values():
             self.values[spec.name] = self._declare(spec, defer_errors)
+        self._refuse_unknown_overrides()
         self.objects = None
         self.startup_error: ParameterError | None = self._first_declare_error()
         if self.startup_error is None:
@@ -167,6 +168,26 @@ class NodeParameters:
                                            descriptor(spec, self._static_read_only),
                                            ignore_override=True).value
         return _plain(value)
+
+    def _refuse_unknown_overrides(self) -> None:
+        """A start-up value for a parameter the node does not have is a typo, not a default to
+        fly on: refused, naming it and the closest known name (always fatal, deferred or not)."""
+        import difflib
+
+        overrides = getattr(self._node, "_parameter_overrides", None)
+        if not isinstance(overrides, dict):
+            return
+        unknown = sorted(n for n in overrides
+                         if not self._node.has_parameter(n) and not n.startswith("qos_overrides."))
+        if not unknown:
+            return
+        known = sorted(self.specs)
+        hints = []
+        for name in unknown:
+            close = difflib.get_close_matches(name, known, n=1, cutoff=0.6)
+            hints.append(f"'{name}'" + (f" (did you mean '{close[0]}'?)" if close else ""))
+        raise ParameterError(unknown[0], f"unknown parameter{'s' if len(unknown) > 1 else ''} for node "
+                                         f"'{self._node.get_name()}': {', '.join(hints)}")
 
     def _first_declare_error(self) -> ParameterError | None:
         return next(iter(self._declare_errors.values()), None)

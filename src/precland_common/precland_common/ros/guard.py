@@ -1,0 +1,69 @@
+"""No message may crash a node: rejection bookkeeping and guarded callbacks.
+
+:class:`RejectionLog` counts rejected inputs by reason, logs the first occurrence of each
+reason at once (so a rare reason is never hidden behind a frequent one) and then a summary of
+all counts at most every ``summary_period_s``; nodes publish ``counts`` on their status topic.
+
+:func:`guarded` wraps a subscription callback (or a timer): anything it raises is counted as
+``<name>_error``, logged (first occurrence, then in the summary) and swallowed, so one message
+the checks did not foresee cannot take the node down. :func:`guarded_service` does the same for
+a service handler and still answers: success false and the error as the message, where the
+response has those fields.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+from collections.abc import Callable
+
+
+class RejectionLog:
+    def __init__(self, logger, summary_period_s: float = 5.0, clock: Callable[[], float] = time.monotonic):
+        self._logger = logger
+        self._period_s = summary_period_s
+        self._clock = clock
+        self._last_summary = -float("inf")
+        self.counts: Counter[str] = Counter()
+
+    def reject(self, reason: str, detail: str = "", error: bool = False) -> None:
+        self.counts[reason] += 1
+        now = self._clock()
+        log = self._logger.error if error else self._logger.warning
+        if self.counts[reason] == 1:
+            log(f"rejected ({reason}){': ' + detail if detail else ''} [first of its kind; counts follow "
+                f"at most every {self._period_s:g} s]")
+            self._last_summary = now
+        elif now - self._last_summary >= self._period_s:
+            self._last_summary = now
+            log(f"rejections so far: {dict(sorted(self.counts.items()))} (last: {reason}"
+                f"{': ' + detail if detail else ''})")
+
+    def as_dict(self) -> dict[str, int]:
+        return {k: int(v) for k, v in sorted(self.counts.items())}
+
+
+def guarded(callback: Callable, log: RejectionLog, name: str) -> Callable:
+    """``callback`` that never raises: an exception is counted as ``<name>_error`` and logged."""
+    def wrapper(*args):
+        try:
+            return callback(*args)
+        except Exception as exc:  # noqa: BLE001 - the point: nothing a message does may kill the node
+            log.reject(f"{name}_error", f"{type(exc).__name__}: {exc}", error=True)
+            return None
+    return wrapper
+
+
+def guarded_service(handler: Callable, log: RejectionLog, name: str) -> Callable:
+    """A service handler that always answers; an exception becomes success false with its text."""
+    def wrapper(request, response):
+        try:
+            return handler(request, response)
+        except Exception as exc:  # noqa: BLE001
+            log.reject(f"{name}_error", f"{type(exc).__name__}: {exc}", error=True)
+            if hasattr(response, "success"):
+                response.success = False
+            if hasattr(response, "message"):
+                response.message = f"refused: {type(exc).__name__}: {exc}"
+            return response
+    return wrapper

@@ -1,0 +1,1 @@
+"""Test and benchmark helpers (hostile-message generators); not used by any node."""
