@@ -32,3 +32,10 @@ dob_controller:
       integrator_limit: [3.0, 5.0, 5.0, 3.0]
     reference:
       bandwidth_radps: [4.0, 40.0, 40.0, 20.0]
+    envelope:                  # inputs outside these bounds are rejected (a broken sensor, not flight)
+      max_abs_position_m: 10000.0
+      max_speed_mps: 60.0
+      max_body_rate_radps: 35.0
+      min_altitude_m: -100.0
+      max_altitude_m: 500.0
+      max_target_distance_m: 100.0

@@ -7,6 +7,7 @@ import math
 import numpy as np
 from geometry_msgs.msg import AccelStamped, PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
+from precland_common.core.envelope import Envelope
 from precland_common.core.rotations import euler_from_quat, unit_quaternion
 from precland_common.ros.conversions import InvalidMessage, require_frame, vehicle_state_from_odometry
 from precland_common.ros.interfaces import BODY_FRAME, WORLD_FRAME
@@ -17,22 +18,25 @@ __all__ = ["InvalidMessage", "state_from_odometry", "setpoint_from_pose", "wrenc
            "wrench_from_message", "disturbance_message"]
 
 
-def state_from_odometry(msg: Odometry) -> AltAttState:
+def state_from_odometry(msg: Odometry, envelope: Envelope | None = None) -> AltAttState:
     """xi, xi_dot from /quad/odom (the shared validated conversion, plus the Euler-singularity check)."""
-    s = vehicle_state_from_odometry(msg)
+    s = vehicle_state_from_odometry(msg, envelope)
     if abs(euler_from_quat(s.q_WB_xyzw)[1]) > math.radians(85.0):
         raise InvalidMessage("odom_pitch", "odom: pitch beyond +-85 deg (Euler singularity)")
     return state_from_vehicle(s)
 
 
-def setpoint_from_pose(msg: PoseStamped, max_tilt_rad: float) -> np.ndarray:
-    """xi_sp = [z, roll, pitch, yaw] from /setpoint/attitude_altitude."""
+def setpoint_from_pose(msg: PoseStamped, max_tilt_rad: float, envelope: Envelope | None = None) -> np.ndarray:
+    """xi_sp = [z, roll, pitch, yaw] from /setpoint/attitude_altitude (altitude inside ``envelope``)."""
     require_frame(msg.header.frame_id, WORLD_FRAME, "setpoint")
     z = float(msg.pose.position.z)
     o = msg.pose.orientation
     q_raw = np.array([o.x, o.y, o.z, o.w], dtype=float)
     if not (math.isfinite(z) and np.all(np.isfinite(q_raw))):
         raise InvalidMessage("setpoint_nonfinite", "setpoint: NaN/inf altitude or orientation")
+    why = envelope.altitude_violation(z) if envelope is not None else None
+    if why is not None:
+        raise InvalidMessage("setpoint_implausible", f"setpoint: {why}")
     q = unit_quaternion(q_raw)
     if q is None:
         raise InvalidMessage("setpoint_quaternion",

@@ -11,8 +11,14 @@ Safety behaviour (README, "dob_controller: bad input"):
 * before the first valid setpoint: zero wrench (motors idle);
 * setpoint older than setpoint_timeout_s: hold level attitude, the last
   yaw and the last altitude setpoint (hover), warn;
-* state rejected (NaN/inf, wrong frame, non-unit quaternion, older than
-  state_timeout_s): no output for it, counted;
+* state rejected (NaN/inf, wrong frame, non-unit quaternion, outside the
+  envelope, older than state_timeout_s, stamped in the future, older than the
+  last step): no output for it, counted by reason (status "rejections");
+* setpoint rejected (the same, altitude outside the envelope, too tilted,
+  stamped in the future): the last good one stays, counted;
+* a non-finite value inside the controller: observer and reference reset to
+  the measured state, counted ("nonfinite_resets"), logged as an error; it
+  never reaches /quad/wrench_cmd;
 * no state for state_timeout_s (steady clock): stop commanding (nothing is
   published until a valid state returns; the simulator or the flight
   controller's own failsafe takes over), say so.
@@ -26,7 +32,9 @@ import sys
 
 from geometry_msgs.msg import AccelStamped, PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
+from precland_common.core.stamps import age_violation
 from precland_common.ros import interfaces
+from precland_common.ros.guard import RejectionLog, guarded
 from precland_common.ros.node_main import run_node
 from precland_common.ros.params import NodeParameters
 from rclpy.clock import Clock, ClockType
@@ -49,7 +57,9 @@ class DobControllerNode(Node):
     def __init__(self, **kwargs):
         super().__init__("dob_controller", **kwargs)
         self.counts = {"steps": 0, "rejected_state": 0, "rejected_setpoint": 0, "stale_state": 0,
-                       "stale_setpoint_steps": 0, "skipped_rate": 0, "saturated_steps": 0}
+                       "stale_setpoint_steps": 0, "skipped_rate": 0, "saturated_steps": 0,
+                       "nonfinite_resets": 0}
+        self.rejections = RejectionLog(self.get_logger())
         # Raises ParameterError naming the parameter: run_node reports it and exits non-zero.
         self.parameters = NodeParameters(self, parameter_specs(), build_settings, apply=self._apply)
         self.settings: ControllerSettings = self.parameters.objects
@@ -61,8 +71,10 @@ class DobControllerNode(Node):
         self._pub_dist = self.create_publisher(AccelStamped, interfaces.DISTURBANCE_ESTIMATE,
                                                interfaces.COMMAND_QOS)
         self._pub_status = self.create_publisher(String, interfaces.CONTROLLER_STATUS, interfaces.STATE_QOS)
-        self.create_subscription(Odometry, interfaces.QUAD_ODOM, self._on_state, interfaces.SENSOR_QOS)
-        self.create_subscription(PoseStamped, interfaces.SETPOINT_ATT_ALT, self._on_setpoint,
+        on_state = guarded(self._on_state, self.rejections, "state")  # no message may kill the node
+        on_setpoint = guarded(self._on_setpoint, self.rejections, "setpoint")
+        self.create_subscription(Odometry, interfaces.QUAD_ODOM, on_state, interfaces.SENSOR_QOS)
+        self.create_subscription(PoseStamped, interfaces.SETPOINT_ATT_ALT, on_setpoint,
                                  interfaces.COMMAND_QOS)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.05, self._watchdog, clock=self._steady)
@@ -86,29 +98,44 @@ class DobControllerNode(Node):
         self._max_tilt_rad = math.radians(settings.top.setpoint_max_tilt_deg)
 
     # -- inputs -------------------------------------------------------------------
-    def _reject(self, counter: str, why: str) -> None:
+    def _reject(self, counter: str, reason: str, why: str) -> None:
         self.counts[counter] += 1
-        self.get_logger().warning(f"{counter}: {why} ({self.counts[counter]} so far)",
-                                  throttle_duration_sec=2.0)
+        self.rejections.reject(reason, why)
+
+    def _now_s(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_setpoint(self, msg: PoseStamped) -> None:
         try:
-            xi_sp = conversions.setpoint_from_pose(msg, self._max_tilt_rad)
+            xi_sp = conversions.setpoint_from_pose(msg, self._max_tilt_rad, self.settings.envelope)
         except conversions.InvalidMessage as exc:
-            self._reject("rejected_setpoint", str(exc))
+            self._reject("rejected_setpoint", exc.reason, str(exc))
             return
-        self._setpoint = (xi_sp, Time.from_msg(msg.header.stamp))
+        stamp = Time.from_msg(msg.header.stamp)
+        # A setpoint from the future would never go stale (the hold would never engage).
+        if age_violation(stamp.nanoseconds * 1e-9, self._now_s(), math.inf) == "future":
+            self._reject("rejected_setpoint", "setpoint_future",
+                         f"setpoint stamped {stamp.nanoseconds * 1e-9 - self._now_s():.3f} s ahead")
+            return
+        self._setpoint = (xi_sp, stamp)
 
     def _on_state(self, msg: Odometry) -> None:
         stamp = Time.from_msg(msg.header.stamp)
         try:
-            state = conversions.state_from_odometry(msg)
+            state = conversions.state_from_odometry(msg, self.settings.envelope)
         except conversions.InvalidMessage as exc:
-            self._reject("rejected_state", str(exc))
+            self._reject("rejected_state", exc.reason, str(exc))
             return
-        age_s = (self.get_clock().now() - stamp).nanoseconds * 1e-9
-        if age_s > self.settings.top.state_timeout_s:
-            self._reject("stale_state", f"state is {age_s:.3f} s old")
+        t_s, now_s = stamp.nanoseconds * 1e-9, self._now_s()
+        age = age_violation(t_s, now_s, self.settings.top.state_timeout_s)
+        if age == "stale":
+            self._reject("stale_state", "state_stale", f"state is {now_s - t_s:.3f} s old")
+            return
+        if age == "future":  # would also block every later state as "too close to the last step"
+            self._reject("rejected_state", "state_future", f"state stamped {t_s - now_s:.3f} s ahead")
+            return
+        if self._last_step_stamp is not None and stamp < self._last_step_stamp:
+            self._reject("rejected_state", "state_out_of_order", "state older than the last step")
             return
         self._last_state_wall = self._steady.now()
         if self._state_stale:
@@ -128,6 +155,11 @@ class DobControllerNode(Node):
         sp_xi, sp_t = (None, None) if self._setpoint is None else (
             self._setpoint[0], self._setpoint[1].nanoseconds * 1e-9)
         step = self.supervisor.step(state, stamp.nanoseconds * 1e-9, sp_xi, sp_t)
+        if step.reset:
+            self.counts["nonfinite_resets"] += 1
+            self.rejections.reject("internal_nonfinite", "a non-finite command or disturbance estimate: "
+                                   "observer and reference reset to the measured state", error=True)
+            self._publish_status()
         if step.mode == IDLE:
             self._set_mode(IDLE, "no setpoint yet: motors idle")
         elif step.mode == HOLD:
@@ -167,7 +199,7 @@ class DobControllerNode(Node):
 
     def _publish_status(self) -> None:
         status = dict(self.counts, mode=self._mode, state_stale=self._state_stale,
-                      controller=self.settings.top.controller)
+                      controller=self.settings.top.controller, rejections=self.rejections.as_dict())
         self._pub_status.publish(String(data=json.dumps(status)))
 
 

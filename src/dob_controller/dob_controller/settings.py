@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from precland_common.core.envelope import ENVELOPE_DOCS, Envelope
 from precland_common.core.params import Doc, ParamSpec, build_dataclass, specs
 from precland_common.core.validation import ParameterError, require_in_range, require_positive
 from precland_common.core.vehicle import VehicleParams
@@ -85,7 +86,8 @@ def parameter_specs() -> list[ParamSpec]:
     return (specs(TopLevel(), TOP_DOCS) + specs(VehicleParams(), VEHICLE_DOCS, "vehicle.")
             + specs(DobGains(), DOB_DOCS, "dob.", skip=("rate_hz",))
             + specs(PidGains(), PID_DOCS, "pid.", skip=("rate_hz",))
-            + specs(ReferenceFilterParams(), REF_DOCS, "reference.", skip=("rate_hz",)))
+            + specs(ReferenceFilterParams(), REF_DOCS, "reference.", skip=("rate_hz",))
+            + specs(Envelope(), ENVELOPE_DOCS, "envelope."))
 
 
 @dataclass(frozen=True)
@@ -95,6 +97,7 @@ class ControllerSettings:
     dob: DobGains
     pid: PidGains
     reference: ReferenceFilterParams
+    envelope: Envelope = Envelope()  # what a state or a setpoint may be (the node's input checks)
 
 
 def build_settings(values: dict) -> ControllerSettings:
@@ -106,7 +109,8 @@ def build_settings(values: dict) -> ControllerSettings:
         vehicle=build_dataclass(VehicleParams, values, "vehicle."),
         dob=build_dataclass(DobGains, values, "dob.", rate_hz=rate),
         pid=build_dataclass(PidGains, values, "pid.", rate_hz=rate),
-        reference=build_dataclass(ReferenceFilterParams, values, "reference.", rate_hz=rate))
+        reference=build_dataclass(ReferenceFilterParams, values, "reference.", rate_hz=rate),
+        envelope=build_dataclass(Envelope, values, "envelope."))
 
 
 def build_supervisor(values: dict | ControllerSettings) -> tuple[ControlSupervisor, VehicleParams]:

@@ -272,3 +272,22 @@ def test_a_reference_bandwidth_the_rate_cannot_represent_is_refused_and_nothing_
     with pytest.raises((ValueError, OverflowError, FloatingPointError)):
         sup.apply(DobGains(k_per_s=(11.0, 20.0, 20.0, 20.0)), bad, 0.5)
     assert sup.controller.gains is gains_before  # the apply failed before changing anything
+
+
+def test_a_non_finite_observer_state_is_reset_and_never_reaches_the_command():
+    from dob_controller.core.reference_filter import ReferenceFilter, ReferenceFilterParams
+    from dob_controller.core.supervisor import ControlSupervisor
+
+    sup = ControlSupervisor(DobController(VehicleParams(), DobGains()),
+                            ReferenceFilter(ReferenceFilterParams()), 0.5)
+    state = AltAttState(np.array([2.0, 0.0, 0.0, 0.0]), np.zeros(4))
+    sp = np.array([2.0, 0.0, 0.0, 0.0])
+    for k in range(100):
+        sup.step(state, k * 0.0025, sp, k * 0.0025)
+    sup.controller._obs.mu[1] = np.nan  # what one overflowing input used to leave behind
+    step = sup.step(state, 0.25, sp, 0.25)
+    assert step.reset and sup.nonfinite_resets == 1
+    assert np.all(np.isfinite(step.u)) and np.all(np.isfinite(step.disturbance_estimate))
+    assert step.u[0] == pytest.approx(VehicleParams().hover_thrust_n, rel=0.05)  # hovering on
+    later = sup.step(state, 0.2525, sp, 0.2525)
+    assert not later.reset and np.all(np.isfinite(later.u))  # and the observer runs again

@@ -254,3 +254,68 @@ def test_invalid_parameter_change_is_refused_at_runtime(rclpy_context):
         assert node.supervisor.controller.gains.k_per_s == (10.0, 25.0, 25.0, 20.0)
     finally:
         node.destroy_node()
+
+
+# -- single hostile messages (issue 16): each once broke the controller ----------------------------
+
+def _hostile_state(stamp, field):
+    msg = _odom(stamp)
+    if field == "twist.linear.z":
+        msg.twist.twist.linear.z = 1e308
+    elif field == "twist.angular.x":
+        msg.twist.twist.angular.x = 1e308
+    elif field == "position.x":
+        msg.pose.pose.position.x = 1e30
+    return msg
+
+
+@pytest.mark.parametrize("field", ["twist.linear.z", "twist.angular.x", "position.x"])
+def test_one_implausible_state_is_rejected_and_the_commands_stay_finite(harness, field):
+    from rclpy.time import Time
+
+    harness.stream(40, setpoint={"z": 2.0})
+    now = harness.node.get_clock().now().nanoseconds
+    harness.pub_odom.publish(_hostile_state(Time(nanoseconds=now + 1_000_000).to_msg(), field))
+    stamps = harness.stream(100, setpoint={"z": 2.0})
+    harness.spin(harness.executor, lambda: stamps[-1] in harness.wrenches, 5.0)
+    got = [w for w in harness.wrenches.values()]
+    assert all(np.all(np.isfinite(w)) for w in got)  # before: every later wrench was NaN
+    assert sum(s in harness.wrenches for s in stamps) >= 50  # still commanding
+    status = harness.last_status(lambda s: s["rejections"].get("odom_implausible", 0) >= 1)
+    assert status["nonfinite_resets"] == 0 and status["mode"] == "track"
+
+
+@pytest.mark.parametrize("z", [1e308, 1e6, -1e6])
+def test_an_implausible_altitude_setpoint_is_rejected(harness, z):
+    harness.stream(40, setpoint={"z": 2.0})
+    stamps = harness.stream(60, setpoint={"z": z})
+    harness.spin(harness.executor, lambda: stamps[-1] in harness.wrenches, 5.0)
+    hover = VEHICLE.mass_kg * GRAVITY_MPS2
+    late = [harness.wrenches[s] for s in stamps[20:] if s in harness.wrenches]
+    assert late and all(abs(w[0] - hover) < 0.25 * hover for w in late)  # before: 56 N (all motors) or 0 N
+    assert all(np.all(np.isfinite(w)) for w in harness.wrenches.values())
+    harness.last_status(lambda s: s["rejections"].get("setpoint_implausible", 0) >= 1)
+
+
+def test_a_future_stamped_state_does_not_stop_the_commands(harness):
+    from rclpy.time import Time
+
+    harness.stream(40, setpoint={"z": 2.0})
+    now = harness.node.get_clock().now().nanoseconds
+    harness.pub_odom.publish(_odom(Time(nanoseconds=now + 3600 * 10**9).to_msg()))
+    stamps = harness.stream(100, setpoint={"z": 2.0})
+    harness.spin(harness.executor, lambda: stamps[-1] in harness.wrenches, 5.0)
+    assert sum(s in harness.wrenches for s in stamps) >= 50  # before: every later state was skipped
+    assert not any(k > now + 10 * 10**9 for k in harness.wrenches)  # nothing stamped in the future
+    harness.last_status(lambda s: s["rejections"].get("state_future", 0) == 1)
+
+
+def test_a_future_stamped_setpoint_goes_stale_like_any_other(harness):
+    from rclpy.time import Time
+
+    harness.stream(40, setpoint={"z": 2.0})
+    now = harness.node.get_clock().now().nanoseconds
+    harness.pub_sp.publish(_setpoint(Time(nanoseconds=now + 3600 * 10**9).to_msg(), z=3.0))
+    harness.stream(200)  # 1 s of states, no fresh setpoint: the hold must engage (timeout 0.5 s)
+    status = harness.last_status(lambda s: s["mode"] == "hold")
+    assert status["rejections"].get("setpoint_future", 0) == 1  # before: it stayed "fresh" for an hour

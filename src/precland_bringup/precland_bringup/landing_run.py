@@ -71,6 +71,7 @@ class RunResult:
     lockstep_timeouts: dict = field(default_factory=dict)
     phases: list = field(default_factory=list)
     bag: str | None = None
+    bag_error: str | None = None  # the recording stopped early (e.g. a full disk)
     report_dir: str | None = None
     logs: dict = field(default_factory=dict)
     wall_time_s: float = 0.0
@@ -193,20 +194,28 @@ class LandingRun:
         result.sim_time_s = float(final.get("t_s") or self._sim_t_s)
         result.wall_time_s = time.monotonic() - wall0
         if recorder is not None:
-            result.bag = str(recorder.path)
+            result.bag, result.bag_error = str(recorder.path), recorder.error
+        if recorder is not None and recorder.error is None:
             from precland_bringup.report import write_report
 
-            row = write_report(recorder.path, self.out / "report", title=self._title())
-            result.row, result.report_dir = row, str(self.out / "report")
-            result.success = result.outcome == "landed" and row["success"]
-        if recorder is None:
+            try:
+                row = write_report(recorder.path, self.out / "report", title=self._title())
+                result.row, result.report_dir = row, str(self.out / "report")
+                result.success = result.outcome == "landed" and row["success"]
+            except OSError as exc:
+                self.log(f"landing_run: the report could not be written: {exc}", file=sys.stderr)
+                recorder = None  # the row from the events below
+        if recorder is None or recorder.error is not None:
             # No bag: the Table-5 row from what the script saw on /sim/events and the planner state.
             from precland_bringup.report import landing_row
 
             result.row = landing_row({"events": self.events, "planner": self.states})
             result.success = result.outcome == "landed" and result.row["success"]
         result.exit_codes = codes
-        (self.out / "result.json").write_text(json.dumps(result.as_dict(), indent=2, default=str))
+        try:
+            (self.out / "result.json").write_text(json.dumps(result.as_dict(), indent=2, default=str))
+        except OSError as exc:
+            self.log(f"landing_run: result.json could not be written: {exc}", file=sys.stderr)
         return result
 
     def _title(self) -> str:
@@ -367,6 +376,14 @@ def main(argv=None) -> int:
     wind = f"{scn.wind_mean_mps} m/s" if scn.wind else "off"
     print(f"landing_run: rover {scn.rover_speed_mps} m/s, wind {wind}, planner {scn.planner_mode}, "
           f"controller {scn.controller}, seed {scn.seed}, ROS domain {run.domain_id}")
+    try:
+        run.out.mkdir(parents=True, exist_ok=True)
+        probe = run.out / ".landing_run_write_test"
+        probe.write_text("")  # fail here, before any node starts, if the folder is not writable
+        probe.unlink()
+    except OSError as exc:
+        print(f"landing_run: cannot write the outputs to {run.out}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
     result = run.run()
     row = result.row
     if row.get("planar_error_m") is not None:
@@ -383,7 +400,10 @@ def main(argv=None) -> int:
     print(f"sim time {result.sim_time_s:.1f} s in {result.wall_time_s:.1f} s wall")
     if result.bag:
         print(f"bag: {result.bag}  (ros2 bag info {result.bag}; Foxglove opens it)")
-        print(f"report: {result.report_dir}/  (landing_table.md, fig12-15 PNGs)")
+        if result.bag_error:
+            print(f"bag: {result.bag_error}; no report", file=sys.stderr)
+        else:
+            print(f"report: {result.report_dir}/  (landing_table.md, fig12-15 PNGs)")
     print(f"logs: {args.out / 'logs'}")
     return 0 if result.success else 1
 

@@ -66,6 +66,7 @@ class BagRecorder:
         self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
         self._writer.open()
         self._closed = False
+        self.error: str | None = None  # the first write error (a full disk): recording stopped there
         self.counts: dict[str, int] = {}
         self._subs = []
         for topic, ros_type, offered in topics:
@@ -77,21 +78,33 @@ class BagRecorder:
     def _callback(self, topic, conn):
         def write(raw: bytes) -> None:
             with self._lock:
-                if self._closed:
+                if self._closed or self.error is not None:
                     return
-                self._writer.write(conn, self._node.get_clock().now().nanoseconds, raw)
+                try:
+                    self._writer.write(conn, self._node.get_clock().now().nanoseconds, raw)
+                except OSError as exc:  # a full disk must not stop the landing: the bag ends here
+                    self.error = f"recording stopped at the first write error: {exc}"
+                    self._node.get_logger().error(self.error)
+                    return
                 self.counts[topic] += 1
         return write
 
     def close(self) -> None:
-        """Finish the file (metadata.yaml, MCAP summary); safe to call twice."""
+        """Finish the file (metadata.yaml, MCAP summary); safe to call twice; never raises.
+
+        After a write error the summary of what was written is still attempted; if that fails
+        too (the disk is still full) ``error`` says so.
+        """
         with self._lock:
             if self._closed:
                 return
             self._closed = True
         for sub in self._subs:
             self._node.destroy_subscription(sub)
-        self._writer.close()
+        try:
+            self._writer.close()
+        except OSError as exc:
+            self.error = (self.error + "; " if self.error else "") + f"closing the bag failed: {exc}"
 
 
 def read_bag(path: Path, topics=None):

@@ -9,7 +9,9 @@ import numpy as np
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from precland_common.core.rotations import rotation_from_quat
+from precland_common.core.vehicle import VehicleParams
 from precland_common.ros.conversions import (
+    InvalidMessage,
     camera_info_from_model,
     image_from_array,
     stamp_from_ns,
@@ -26,10 +28,6 @@ from rover_sim.core.sensors import ImuSample, LidarParams, StateEstimate, StateE
 
 __all__ = ["LIDAR_FRAME", "ROVER_FRAME", "InvalidMessage"]
 UNKNOWN = -1.0  # covariance[0] = -1: not provided (sensor_msgs convention)
-
-
-class InvalidMessage(ValueError):
-    """An input the simulator must not act on; str() says why."""
 
 
 
@@ -154,16 +152,28 @@ def point_msg(t_ns: int, p_W_m: np.ndarray) -> PointStamped:
     return msg
 
 
-def wrench_from_msg(msg: WrenchStamped) -> np.ndarray:
-    """u = [u1 N, u2, u3, u4 N m] of /quad/wrench_cmd; raises InvalidMessage on a bad one."""
+def wrench_from_msg(msg: WrenchStamped, vehicle: VehicleParams | None = None) -> np.ndarray:
+    """u = [u1 N, u2, u3, u4 N m] of /quad/wrench_cmd; raises InvalidMessage on a bad one.
+
+    Reasons: wrench_frame, wrench_nonfinite, wrench_force_xy, wrench_implausible (beyond twice
+    what ``vehicle``'s motors can make: a broken controller, not a command to fly).
+    """
     if msg.header.frame_id not in (BODY_FRAME, ""):
-        raise InvalidMessage(f"wrench frame_id '{msg.header.frame_id}' is not '{BODY_FRAME}'")
+        raise InvalidMessage("wrench_frame", f"wrench frame_id '{msg.header.frame_id}' is not '{BODY_FRAME}'")
     w = msg.wrench
     u = np.array([w.force.z, w.torque.x, w.torque.y, w.torque.z], dtype=float)
     if not np.all(np.isfinite(u)) or not all(math.isfinite(c) for c in (w.force.x, w.force.y)):
-        raise InvalidMessage("wrench holds NaN/inf")
+        raise InvalidMessage("wrench_nonfinite", "wrench holds NaN/inf")
     if abs(w.force.x) > 1e-9 or abs(w.force.y) > 1e-9:
-        raise InvalidMessage("wrench has force.x/y: a quadrotor only makes force along body z")
+        raise InvalidMessage("wrench_force_xy",
+                             "wrench has force.x/y: a quadrotor only makes force along body z")
+    if vehicle is not None:
+        f_max = vehicle.motor_force_max_n
+        limits = np.array([4.0 * f_max, vehicle.arm_length_m * f_max, vehicle.arm_length_m * f_max,
+                           2.0 * vehicle.force_to_torque_m * f_max])
+        if u[0] < -1e-9 or np.any(np.abs(u) > 2.0 * limits):
+            raise InvalidMessage("wrench_implausible", f"wrench {u.tolist()} beyond twice the motors' limits "
+                                                       f"{limits.tolist()}")
     return u
 
 

@@ -15,8 +15,10 @@ import numpy as np
 import rclpy
 from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
+from precland_common.core.stamps import FUTURE_TOLERANCE_S
 from precland_common.ros import interfaces as itf
 from precland_common.ros.conversions import stamp_from_ns, stamp_to_ns
+from precland_common.ros.guard import RejectionLog, guarded
 from precland_common.ros.node_main import run_node
 from precland_common.ros.params import NodeParameters
 from rclpy.clock import Clock, ClockType
@@ -149,20 +151,25 @@ class RoverSimNode(Node):
 
         self._u = np.zeros(4)
         self._odom_msg = self._imu_msg = None
-        self.rejected: dict[str, int] = {}
+        self._newest_odom_stamp_ns: int | None = None
+        self.rejections = RejectionLog(self.get_logger())
         self.lockstep_timeouts: dict[str, int] = {b: 0 for b in ("visible", "setpoint", "wrench")}
         self._barriers = {"visible": _Barrier("visible", True), "setpoint": _Barrier("setpoint", True),
                           "wrench": _Barrier("wrench", False)}
-        self._barriers["wrench"].sub = self.create_subscription(
-            WrenchStamped, itf.WRENCH_CMD, self._on_wrench, itf.COMMAND_QOS)
+        # Guarded: nothing a message does may stop the simulated world (counted, logged).
+        on_wrench = guarded(self._on_wrench, self.rejections, "wrench")
+        self._barriers["wrench"].sub = self.create_subscription(WrenchStamped, itf.WRENCH_CMD, on_wrench,
+                                                                itf.COMMAND_QOS)
         if self._lockstep:
             active = self.node_params.lockstep_barriers
             if "visible" in active:
                 self._barriers["visible"].sub = self.create_subscription(
-                    Bool, itf.LANDING_TARGET_VISIBLE, self._on_visible, itf.COMMAND_QOS)
+                    Bool, itf.LANDING_TARGET_VISIBLE, guarded(self._on_visible, self.rejections, "visible"),
+                    itf.COMMAND_QOS)
             if "setpoint" in active:
+                on_setpoint = guarded(self._on_setpoint, self.rejections, "setpoint")
                 self._barriers["setpoint"].sub = self.create_subscription(
-                    PoseStamped, itf.SETPOINT_ATT_ALT, self._on_setpoint, itf.COMMAND_QOS)
+                    PoseStamped, itf.SETPOINT_ATT_ALT, on_setpoint, itf.COMMAND_QOS)
         self._waiter = _SubscriptionWaiter(self, [b.sub for b in self._barriers.values()])
         self._info = conv.camera_info_msg(0, self.sim_params.camera)
         self._stamp_offset_ns = 0 if self._lockstep else self.get_clock().now().nanoseconds
@@ -186,17 +193,24 @@ class RoverSimNode(Node):
 
     # -- inputs -------------------------------------------------------------------------
     def _reject(self, what: str, message: str) -> None:
-        self.rejected[what] = self.rejected.get(what, 0) + 1
-        self.get_logger().warning(f"rejected {what} ({self.rejected[what]} so far): {message}",
-                                  throttle_duration_sec=2.0)
+        self.rejections.reject(what, message)
+        self._events_dirty = True
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
         try:
-            u = conv.wrench_from_msg(msg)
+            u = conv.wrench_from_msg(msg, self.sim_params.plant.vehicle)
         except conv.InvalidMessage as exc:
-            self._reject("wrench", str(exc))
+            self._reject(exc.reason, str(exc))
             return
         stamp = stamp_to_ns(msg.header.stamp)
+        # A command can answer only a state already published: one stamped later is not a
+        # command for any step (in lockstep it would satisfy every later barrier for ever).
+        newest_ns = self._newest_odom_stamp_ns if self._lockstep else (
+            self.get_clock().now().nanoseconds + int(FUTURE_TOLERANCE_S * 1e9))
+        if newest_ns is None or stamp > newest_ns:
+            self._reject("wrench_future", f"stamped {stamp * 1e-9:.4f} s, after the newest state "
+                                          f"({(newest_ns or 0) * 1e-9:.4f} s)")
+            return
         if stamp < self._barriers["wrench"].stamp_ns:
             self._reject("wrench_stale", f"stamped {stamp * 1e-9:.4f} s, older than the last command "
                                          f"({self._barriers['wrench'].stamp_ns * 1e-9:.4f} s)")
@@ -205,8 +219,13 @@ class RoverSimNode(Node):
         self._barriers["wrench"].received(stamp)
 
     def _on_setpoint(self, msg: PoseStamped) -> None:
-        # Only its stamp matters here (the controller consumes the setpoint itself).
-        self._barriers["setpoint"].received(stamp_to_ns(msg.header.stamp))
+        # Only its stamp matters here (the controller consumes the setpoint itself); one from
+        # after the current step would satisfy every later setpoint barrier.
+        stamp = stamp_to_ns(msg.header.stamp)
+        if stamp > self._stamp(self.sim.t_ns):
+            self._reject("setpoint_future", f"stamped {stamp * 1e-9:.4f} s, after the current step")
+            return
+        self._barriers["setpoint"].received(stamp)
 
     def _on_visible(self, _msg: Bool) -> None:
         self._barriers["visible"].received(None)
@@ -227,7 +246,7 @@ class RoverSimNode(Node):
                                                   "surface": crash.surface},
             "lockstep_timeouts": sum(self.lockstep_timeouts.values()),
             "lockstep_timeouts_by_barrier": dict(self.lockstep_timeouts),
-            "rejected_inputs": dict(self.rejected),
+            "rejected_inputs": self.rejections.as_dict(),
             "finished": self.finished,
             "wall_time_s": self._wall_elapsed(),
             "realtime_factor": sim.t_s / self._wall_elapsed() if self._wall_elapsed() > 0 else None,
@@ -269,6 +288,7 @@ class RoverSimNode(Node):
                 self._pub_imu.publish(self._imu_msg)
             return None
         t = self._stamp(m.estimate_stamp_ns)
+        self._newest_odom_stamp_ns = t
         self._odom_msg = conv.odometry_msg(t, m.estimate, p.estimate, self._odom_msg)
         self._pub_odom.publish(self._odom_msg)
         if m.imu is not None:

@@ -252,9 +252,41 @@ def test_bad_wrench_is_rejected_counted_and_survived(start_node, rclpy_context, 
     _, rec, proc = run_sim(start_node, rclpy_context, executor, spin, nan_sometimes, (
         "-p", "duration_s:=0.5", "-p", "lockstep_timeout_s:=0.3"))
     ev = rec.events[-1]
-    assert ev["rejected_inputs"]["wrench"] == 5  # t = 0, 0.1, 0.2, 0.3, 0.4 s
+    assert ev["rejected_inputs"]["wrench_nonfinite"] == 5  # t = 0, 0.1, 0.2, 0.3, 0.4 s
     assert ev["lockstep_timeouts"] == 5  # a rejected command does not satisfy the barrier
     assert ev["finished"] and proc.stop() == 0
+
+
+def test_one_future_stamped_wrench_neither_blocks_later_commands_nor_fakes_the_barrier(
+        start_node, rclpy_context, executor, spin):
+    """Issue 16: one wrench stamped +3600 s made every later command 'stale' and satisfied every
+    later lockstep wait, so the vehicle flew uncommanded."""
+    sent = []
+
+    def hover_with_one_future_stamp(msg):
+        sent.append(msg)
+        return [VEH.mass_kg * GRAVITY_MPS2, 0.0, 0.0, 0.0]
+
+    class FutureOnce(Responder):
+        def _on_odom(self, msg):
+            super()._on_odom(msg)
+            if len(self.odom) == 40:  # once, at t = 0.1 s: the same command, stamped an hour ahead
+                future = conv_wrench(msg.header.stamp, [VEH.mass_kg * GRAVITY_MPS2, 0, 0, 0])
+                future.header.stamp.sec += 3600
+                self.pub.publish(future)
+
+    node = __import__("rclpy").create_node("rover_sim_test_peer", context=rclpy_context)
+    executor.add_node(node)
+    FutureOnce(node, hover_with_one_future_stamp)
+    rec = Recorder(node)
+    proc = start_node("rover_sim", "rover_sim_node", "--ros-args", "-p", "duration_s:=1.0",
+                      "-p", "initial_z_m:=2.0", "-p", "lockstep_timeout_s:=2.0")
+    assert spin(executor, lambda: rec.finished() or proc.poll() is not None, 60.0), proc.output()[-2000:]
+    ev = rec.events[-1]
+    assert ev["rejected_inputs"].get("wrench_future") == 1
+    assert "wrench_stale" not in ev["rejected_inputs"]  # later commands were taken
+    assert ev["lockstep_timeouts"] == 0 and ev["crash"] is None and ev["touchdown"] is None  # hovered
+    assert proc.stop() == 0
 
 
 def test_runs_without_peers_and_in_real_time(start_node, rclpy_context, executor, spin):

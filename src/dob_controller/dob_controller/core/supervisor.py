@@ -9,6 +9,13 @@ one :class:`ControlSupervisor` step per state sample:
   the last yaw and the last altitude setpoint;
 * otherwise ``track``: the setpoint through the reference filter, which
   starts from the measured state (never a jump).
+
+The supervisor also guards the numbers: if a step's command or disturbance
+estimate is not finite (an input the node's checks missed, a numeric blow-up),
+the observer and the reference are reset to the measured state and the step is
+recomputed; if it is still not finite the command is hover thrust with zero
+torques. ``nonfinite_resets`` counts it and the step says so (``reset``): a
+non-finite value never reaches an output.
 """
 
 from __future__ import annotations
@@ -31,6 +38,7 @@ class SupervisorStep:
     disturbance_estimate: np.ndarray
     output: ControlOutput | None  # None when idle
     setpoint_age_s: float
+    reset: bool = False  # a non-finite value was caught in this step (module docstring)
 
 
 class ControlSupervisor:
@@ -40,6 +48,7 @@ class ControlSupervisor:
         self.reference = reference
         self.setpoint_timeout_s = setpoint_timeout_s
         self._hold_xi = None
+        self.nonfinite_resets = 0
 
     def apply(self, gains, reference: ReferenceFilterParams, setpoint_timeout_s: float) -> None:
         """Run-time change of the controller gains, the reference bandwidths and the timeout.
@@ -71,4 +80,16 @@ class ControlSupervisor:
         if not self.reference.initialised:
             self.reference.reset(state.xi)
         out = self.controller.update(state, self.reference.update(target))
-        return SupervisorStep(mode, out.u, out.disturbance_estimate, out, age_s)
+        if np.all(np.isfinite(out.u)) and np.all(np.isfinite(out.disturbance_estimate)):
+            return SupervisorStep(mode, out.u, out.disturbance_estimate, out, age_s)
+        # A non-finite number inside: start the observer and the reference again from here.
+        self.nonfinite_resets += 1
+        self.controller.reset()
+        self.reference.reset(state.xi)
+        out = self.controller.update(state, self.reference.update(target))
+        if np.all(np.isfinite(out.u)) and np.all(np.isfinite(out.disturbance_estimate)):
+            return SupervisorStep(mode, out.u, out.disturbance_estimate, out, age_s, reset=True)
+        self.controller.reset()
+        self.reference.reset()
+        hover = np.array([self.controller.vehicle.hover_thrust_n, 0.0, 0.0, 0.0])
+        return SupervisorStep(mode, hover, np.zeros(4), None, age_s, reset=True)
