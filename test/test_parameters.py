@@ -196,3 +196,33 @@ def test_integer_start_up_values_for_float_parameters_are_accepted(start_node, p
     got = client.get(name)
     assert got.type == ParameterType.PARAMETER_DOUBLE and got.double_value == float(override.split("=")[1])
     assert proc.poll() is None
+
+
+@pytest.mark.parametrize("pkg, exe", [("dob_controller", "dob_controller_node"),
+                                      ("landing_planner", "landing_planner_node"),
+                                      ("rover_sim", "rover_sim_node")])
+@pytest.mark.parametrize("case", ["typo", "other_node", "missing", "malformed"])
+def test_bad_start_up_parameters_are_one_clear_line_and_exit_2(start_node, tmp_path, pkg, exe, case):
+    """Issue 16: a typo, another node's YAML, a missing or a malformed file started the node
+    silently on its defaults or ended in a traceback."""
+    import time
+
+    path = tmp_path / "params.yaml"
+    if case == "typo":
+        path.write_text(f"{pkg}:\n  ros__parameters:\n    rate_hzz: 400\n")
+    elif case == "other_node":
+        path.write_text("some_other_node:\n  ros__parameters:\n    rate_hz: 400.0\n")
+    elif case == "malformed":
+        path.write_text(f"{pkg}:\n  ros__parameters: [rate_hz: 400\n")
+    proc = start_node(pkg, exe, "--ros-args", "--params-file", str(path))
+    deadline = time.monotonic() + 20.0
+    while proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)  # waiting for the process to exit, not for ROS discovery
+    out = proc.output()
+    assert proc.poll() == 2, out
+    assert "Traceback" not in out and "refusing to start" in out
+    expected = {"typo": "did you mean 'rate_hz'", "other_node": "has no section for node",
+                "missing": "cannot read the parameter file", "malformed": "is not valid YAML"}[case]
+    if pkg == "rover_sim" and case == "typo":
+        expected = "unknown parameter"  # the simulator has no rate_hz: no close name to offer
+    assert expected in out, out
