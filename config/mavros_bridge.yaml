@@ -20,6 +20,19 @@ mavros_bridge:
     # Telemetry.
     telemetry_timeout_s: 0.5
     range_field_of_view_rad: 0.05
+    # Plausibility: telemetry and inputs beyond these are rejected and counted (not flight limits).
+    envelope:
+      max_abs_position_m: 10000.0  # |x|, |y|, |z| of positions (FCU local frame, map)
+      max_speed_mps: 60.0
+      max_body_rate_radps: 35.0    # also the IMU gyro bound
+      min_altitude_m: -100.0       # altitude setpoints
+      max_altitude_m: 500.0
+      max_target_distance_m: 100.0 # /landing_target/odom
+    telemetry_max_accel_mps2: 160.0  # IMU specific force per axis (~16 g)
+    telemetry_max_range_m: 200.0     # downward range readings
+    # FCU time -> ROS time: bound of one sample, time to confirm an FCU clock step.
+    time_outlier_s: 0.05
+    time_step_confirm_s: 1.0
     stream_rate_attitude_hz: 100.0
     stream_rate_position_hz: 50.0
     stream_rate_imu_hz: 100.0
@@ -33,6 +46,7 @@ mavros_bridge:
     climb_rate_gain_per_s: 1.0
     max_climb_rate_mps: 2.5      # = ArduCopter WPNAV_SPEED_UP / 100
     max_descent_rate_mps: 1.5    # = ArduCopter WPNAV_SPEED_DN / 100
+    max_thrust_n: 56.0           # /quad/wrench_cmd u1 beyond this (4 x 14 N motors) is rejected
     # LANDING_TARGET.
     landing_target_frame: "auto" # auto: local_ned on PX4, body_frd on ArduPilot
     landing_target_max_age_s: 0.5

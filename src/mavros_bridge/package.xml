@@ -28,7 +28,6 @@
 
   <test_depend>ament_index_python</test_depend>
   <test_depend>python3-pytest</test_depend>
-  <test_depend>python3-yaml</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -1,4 +1,13 @@
-"""ROS messages <-> bridge core types: pure functions, the only module that knows both."""
+"""ROS messages <-> bridge core types: pure functions, the only module that knows both.
+
+The one conversion path per input message type: each refuses (BadInput with a
+counter key as ``reason``) a wrong frame, NaN/inf, a non-unit quaternion, and
+values outside the physical envelope ('implausible': altitude setpoints
+outside [min_altitude_m, max_altitude_m], thrust above the motors' maximum, a
+target farther than max_target_distance_m or faster than twice max_speed_mps).
+Stamps: 'stale' beyond the age limit, 'future' more than FUTURE_TOLERANCE_S
+ahead of the node's clock (such a message would look fresh for ever).
+"""
 
 from __future__ import annotations
 
@@ -9,7 +18,9 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
+from precland_common.core.envelope import Envelope
 from precland_common.core.rotations import unit_quaternion
+from precland_common.core.stamps import FUTURE_TOLERANCE_S, age_violation
 from precland_common.ros.conversions import stamp_to_s
 from precland_common.ros.interfaces import BODY_FRAME, LIDAR_FRAME, TARGET_RELATIVE_FRAME, WORLD_FRAME
 from sensor_msgs.msg import Imu, Range
@@ -18,6 +29,7 @@ from mavros_bridge.core.fcu import FcuState
 from mavros_bridge.core.telemetry import ImuSample, OdomSample, RangeSample
 
 RANGE_FRAME = LIDAR_FRAME
+DEFAULT_ENVELOPE = Envelope()
 
 
 class BadInput(ValueError):
@@ -74,11 +86,13 @@ def range_msg(sample: RangeSample, stamp: Time) -> Range:
 
 
 def require_recent(stamp: Time, now_s: float, max_age_s: float) -> float:
-    """Stamp in seconds; BadInput('stale') if it is further than max_age_s from now (either side)."""
+    """Stamp in seconds; BadInput('stale') if older than max_age_s, BadInput('future') if more
+    than FUTURE_TOLERANCE_S ahead of now (whatever max_age_s is)."""
     t_s = stamp_to_s(stamp)
-    age_s = now_s - t_s
-    if not -max_age_s <= age_s <= max_age_s:
-        raise BadInput("stale", f"stamp {age_s:+.3f} s from now (limit {max_age_s} s)")
+    why = age_violation(t_s, now_s, max_age_s, FUTURE_TOLERANCE_S)
+    if why is not None:
+        limit = max_age_s if why == "stale" else FUTURE_TOLERANCE_S
+        raise BadInput(why, f"stamp {now_s - t_s:+.3f} s old (limit {limit:g} s)")
     return t_s
 
 
@@ -102,28 +116,41 @@ def _unit_quat(q, what: str) -> np.ndarray:
     return q_xyzw
 
 
-def setpoint_from_pose(msg: PoseStamped) -> tuple[np.ndarray, float]:
+def setpoint_from_pose(msg: PoseStamped, envelope: Envelope = DEFAULT_ENVELOPE) -> tuple[np.ndarray, float]:
     """(q_WB_xyzw, altitude setpoint m) of /setpoint/attitude_altitude."""
     _frame(msg.header, WORLD_FRAME)
     q = _unit_quat(msg.pose.orientation, "orientation")
     z = float(_finite([msg.pose.position.z], "position.z")[0])
+    why = envelope.altitude_violation(z)
+    if why is not None:
+        raise BadInput("implausible", why)
     return q, z
 
 
-def thrust_from_wrench(msg: WrenchStamped) -> float:
-    """u1 (N) of /quad/wrench_cmd (force.z in base_link)."""
+def thrust_from_wrench(msg: WrenchStamped, max_thrust_n: float = math.inf) -> float:
+    """u1 (N) of /quad/wrench_cmd (force.z in base_link), within [0, max_thrust_n]."""
     _frame(msg.header, BODY_FRAME)
     u1 = float(_finite([msg.wrench.force.z], "force.z")[0])
     if u1 < 0.0:
         raise BadInput("negative_thrust", f"force.z = {u1}")
+    if u1 > max_thrust_n:
+        raise BadInput("implausible", f"force.z = {u1:.6g} N beyond the motors' {max_thrust_n:g} N")
     return u1
 
 
-def target_from_odom(msg: Odometry) -> np.ndarray:
-    """r_W = p_target - p_vehicle (ENU axes, m) of /landing_target/odom."""
+def target_from_odom(msg: Odometry, envelope: Envelope = DEFAULT_ENVELOPE) -> np.ndarray:
+    """r_W = p_target - p_vehicle (ENU axes, m) of /landing_target/odom, inside the envelope.
+
+    The relative velocity (twist.linear) is not sent, but a tracker reporting a non-finite or
+    impossible one is broken: its position is not trusted either.
+    """
     _frame(msg.header, TARGET_RELATIVE_FRAME)
-    p = msg.pose.pose.position
+    p, v = msg.pose.pose.position, msg.twist.twist.linear
     r = _finite([p.x, p.y, p.z], "pose.position")
+    v_rel = _finite([v.x, v.y, v.z], "twist.linear")
+    why = envelope.target_violation(r, v_rel)
+    if why is not None:
+        raise BadInput("implausible", why)
     if float(np.linalg.norm(r)) < 1e-6:
         raise BadInput("zero_distance", "target at the vehicle origin")
     return r

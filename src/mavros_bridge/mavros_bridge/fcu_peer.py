@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import threading
 import time
-from collections import defaultdict
+from collections import Counter, defaultdict, deque
 from dataclasses import dataclass, field
 
 from pymavlink import mavutil
@@ -58,7 +58,10 @@ class FcuPeer:
         self.silent = False  # True: send nothing (link loss)
         self.deny_modes: set[str] = set()
         self.received: dict[str, list] = defaultdict(list)  # type -> [(arrival monotonic s, msg)]
+        self.sent: Counter[str] = Counter()  # streamed (good) messages by type
+        self.injected = 0  # messages sent through inject()
         self.lock = threading.Lock()
+        self._outbox: deque = deque()  # (message, system, component), sent by the peer's thread
         self._boot_s = boot_time_s
         self._t0 = time.monotonic()
         self._next: dict[str, float] = {}
@@ -96,12 +99,23 @@ class FcuPeer:
         """Write bytes as they are (fuzzing)."""
         self.link.mav.file.write(data)
 
+    def inject(self, msg, component_id: int | None = None, system_id: int | None = None) -> None:
+        """Queue a message (from ``self.link.mav.*_encode``) for the peer's thread to send, as
+        ours or as ``component_id`` / ``system_id`` (a gimbal, a second autopilot, a spoofer).
+
+        Float fields must fit a float32 (pymavlink cannot pack 1e39; on the wire it is inf)."""
+        self._outbox.append((msg, system_id, component_id))
+
+    def pending(self) -> int:
+        return len(self._outbox)
+
     # --- loop
     def _run(self) -> None:
         while not self._stop.is_set():
             now = time.monotonic()
             for m in self.link.read():
                 self._on_message(m, now)
+            self._send_injected()
             if not self.silent:
                 for mtype, rate in self.rates_hz.items():
                     if rate <= 0.0:
@@ -109,7 +123,26 @@ class FcuPeer:
                     if now >= self._next.get(mtype, 0.0):
                         self._next[mtype] = max(self._next.get(mtype, now) + 1.0 / rate, now)
                         self.link.send(self._encode(mtype))
+                        self.sent[mtype] += 1
             time.sleep(0.001)
+
+    def _send_injected(self) -> None:
+        for _ in range(200):  # at most this many per loop, so the good stream keeps its rate
+            try:
+                msg, system, component = self._outbox.popleft()
+            except IndexError:
+                return
+            if system is None and component is None:
+                self.link.send(msg)
+            else:
+                mav = self.link.mav
+                other = mavlink.MAVLink(mav.file, srcSystem=mav.srcSystem if system is None else system,
+                                        srcComponent=mav.srcComponent if component is None else component)
+                try:
+                    other.send(msg)
+                except (OSError, OverflowError, ValueError):
+                    pass
+            self.injected += 1
 
     def _encode(self, mtype: str):
         s, mav = self.state, self.link.mav

@@ -4,6 +4,12 @@ Timers run on the steady clock: the link, the FCU's failsafes and the
 setpoint stream live in real time, and a paused /clock must not keep a stale
 stream alive. Output stamps are ROS time (the node clock, so use_sim_time is
 honoured): FCU timestamps mapped through :class:`FcuClock`.
+
+No message or call can take the node down: every subscription, timer and
+service handler is guarded (an exception is counted as ``<name>_error``,
+logged, and a service still answers), and every rejection goes through one
+:class:`RejectionLog` (first occurrence of each reason logged at once, then a
+summary), whose counts are in the status JSON.
 """
 
 from __future__ import annotations
@@ -18,6 +24,7 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from precland_common.core.validation import ParameterError
 from precland_common.ros.conversions import stamp_from_s
+from precland_common.ros.guard import RejectionLog, guarded
 from precland_common.ros.interfaces import (
     COMMAND_QOS,
     LANDING_TARGET_ODOM,
@@ -35,6 +42,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from sensor_msgs.msg import Imu, Range
 from std_msgs.msg import Bool, String
@@ -45,7 +53,13 @@ from mavros_bridge.core import commands
 from mavros_bridge.core.fcu import CommandTracker, FcuMonitor, mode_command, resolve_mode, result_name
 from mavros_bridge.core.link import MavlinkLink, load_signing_key
 from mavros_bridge.core.params import BridgeParams, build, parameter_specs
-from mavros_bridge.core.telemetry import ImuSample, OdomSample, RangeSample, TelemetryAssembler
+from mavros_bridge.core.telemetry import (
+    ImuSample,
+    OdomSample,
+    RangeSample,
+    TelemetryAssembler,
+    message_time_s,
+)
 from mavros_bridge.core.timesync import FcuClock
 
 STREAM_MESSAGES = {  # parameter -> MAVLink message id
@@ -54,6 +68,11 @@ STREAM_MESSAGES = {  # parameter -> MAVLink message id
     "stream_rate_imu_hz": mavlink.MAVLINK_MSG_ID_HIGHRES_IMU,
     "stream_rate_range_hz": mavlink.MAVLINK_MSG_ID_DISTANCE_SENSOR,
 }
+# Requests wait in the service's queue while the executor is busy: rclpy's default depth of 10
+# lost 39 of 60 concurrent calls (never answered). A request beyond what the FCU can take is
+# answered "busy" (one outstanding COMMAND_LONG per command).
+SERVICE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=256, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
 
 
 class MavrosBridge(Node):
@@ -64,7 +83,8 @@ class MavrosBridge(Node):
         self.p: BridgeParams = self.parameters.objects
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._t0 = self._now()
-        self.counters: Counter[str] = Counter()
+        self.counters: Counter[str] = Counter()  # events (sent, stream stops, other systems' traffic)
+        self.rejections = RejectionLog(self.get_logger())  # rejected input, by '<source>.<reason>'
         key = None
         if self.p.signing_key_file:
             try:
@@ -76,11 +96,13 @@ class MavrosBridge(Node):
         if key is not None:
             self._link.enable_signing(key, self.p.signing_link_id, self.p.signing_accept_unsigned,
                                       time.time())
-        self._fcu = FcuMonitor(self.p.link_timeout_s, self.p.target_system_id)
-        self._tracker = CommandTracker()
-        self._telemetry = TelemetryAssembler(self.p.telemetry_timeout_s, self.p.range_field_of_view_rad)
-        self._clock_sync = FcuClock()
         p = self.p
+        self._fcu = FcuMonitor(p.link_timeout_s, p.target_system_id, p.target_component_id)
+        self._heartbeats_ignored_seen = 0
+        self._tracker = CommandTracker()
+        self._telemetry = TelemetryAssembler(p.telemetry_timeout_s, p.range_field_of_view_rad, p.envelope,
+                                             p.telemetry_max_accel_mps2, p.telemetry_max_range_m)
+        self._clock_sync = FcuClock(outlier_s=p.time_outlier_s, confirm_s=p.time_step_confirm_s)
         self._stream = commands.SetpointStream(p.setpoint_timeout_s, p.hover_thrust_n, p.hover_throttle,
                                                p.climb_rate_gain_per_s, p.max_climb_rate_mps,
                                                p.max_descent_rate_mps)
@@ -92,31 +114,39 @@ class MavrosBridge(Node):
         self._pub_range = self.create_publisher(Range, QUAD_RANGE, SENSOR_QOS)
         self._pub_connected = self.create_publisher(Bool, "~/connected", STATE_QOS)
         self._pub_status = self.create_publisher(String, "~/status", STATE_QOS)
-        self.create_subscription(PoseStamped, SETPOINT_ATT_ALT, self._on_setpoint, COMMAND_QOS)
-        self.create_subscription(WrenchStamped, WRENCH_CMD, self._on_wrench, COMMAND_QOS)
-        self.create_subscription(Odometry, LANDING_TARGET_ODOM, self._on_landing_target, COMMAND_QOS)
+        log = self.rejections
+        self.create_subscription(PoseStamped, SETPOINT_ATT_ALT, guarded(self._on_setpoint, log, "setpoint"),
+                                 COMMAND_QOS)
+        self.create_subscription(WrenchStamped, WRENCH_CMD, guarded(self._on_wrench, log, "wrench"),
+                                 COMMAND_QOS)
+        self.create_subscription(Odometry, LANDING_TARGET_ODOM,
+                                 guarded(self._on_landing_target, log, "landing_target"), COMMAND_QOS)
         # Services await the FCU's COMMAND_ACK, which the poll timer receives:
         # they must not share its (mutually exclusive) callback group.
         services = ReentrantCallbackGroup()
-        self.create_service(SetBool, "~/arm", self._on_arm, callback_group=services)
+        self.create_service(SetBool, "~/arm", self._guarded_service(self._on_arm, "arm"),
+                            qos_profile=SERVICE_QOS, callback_group=services)
         for role in ("offboard", "land", "hold"):
-            self.create_service(Trigger, f"~/set_mode/{role}", self._mode_service(role),
-                                callback_group=services)
+            self.create_service(Trigger, f"~/set_mode/{role}",
+                                self._guarded_service(self._mode_service(role), f"set_mode_{role}"),
+                                qos_profile=SERVICE_QOS, callback_group=services)
 
         clk = self._steady
         # Bytes are handled as they arrive: a reader thread only waits on the
         # transport (select) and wakes the executor, which does all the work, so
         # every callback stays on one thread. The poll timer is the fallback
         # (and the link-loss watchdog).
-        self._wake = self.create_guard_condition(self._poll)
+        poll = guarded(self._poll, log, "poll")
+        self._wake = self.create_guard_condition(poll)
         self._drained = threading.Event()
         self._stop_reader = threading.Event()
         self._reader = threading.Thread(target=self._wait_for_bytes, name="mavlink_reader", daemon=True)
         self._reader.start()
-        self.create_timer(1.0 / self.p.poll_rate_hz, self._poll, clock=clk)
-        self.create_timer(1.0 / self.p.heartbeat_rate_hz, self._link.send_heartbeat, clock=clk)
-        self.create_timer(1.0 / self.p.setpoint_rate_hz, self._stream_tick, clock=clk)
-        self.create_timer(1.0, self._publish_status, clock=clk)
+        self.create_timer(1.0 / self.p.poll_rate_hz, poll, clock=clk)
+        self.create_timer(1.0 / self.p.heartbeat_rate_hz,
+                          guarded(self._link.send_heartbeat, log, "heartbeat"), clock=clk)
+        self.create_timer(1.0 / self.p.setpoint_rate_hz, guarded(self._stream_tick, log, "stream"), clock=clk)
+        self.create_timer(1.0, guarded(self._publish_status, log, "status"), clock=clk)
         self._link.send_heartbeat()
         self._publish_status()
         signing = "on" if self.p.signing_key_file else "off"
@@ -128,6 +158,7 @@ class MavrosBridge(Node):
         self.p = p
         self._stream.configure(p.setpoint_timeout_s, p.hover_thrust_n, p.hover_throttle,
                                p.climb_rate_gain_per_s, p.max_climb_rate_mps, p.max_descent_rate_mps)
+        self._telemetry.configure(p.envelope, p.telemetry_max_accel_mps2, p.telemetry_max_range_m)
 
     # --- helpers
     def _now(self) -> float:
@@ -137,8 +168,21 @@ class MavrosBridge(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _reject(self, source: str, exc: conv.BadInput) -> None:
-        self.counters[f"{source}.{exc.reason}"] += 1
-        self.get_logger().warning(f"rejected {source} input: {exc}", throttle_duration_sec=2.0)
+        self.rejections.reject(f"{source}.{exc.reason}", f"{source}: {exc}")
+
+    def _guarded_service(self, handler, name: str):
+        """An async service handler that always answers (guarded_service is for plain ones)."""
+        async def wrapper(request, response):
+            self.counters[f"services.{name}.calls"] += 1
+            try:
+                response = await handler(request, response)
+            except Exception as exc:  # noqa: BLE001 - a call must be answered, never crash the node
+                self.rejections.reject(f"{name}_error", f"{type(exc).__name__}: {exc}", error=True)
+                response.success = False
+                response.message = f"refused: {type(exc).__name__}: {exc}"
+            self.counters[f"services.{name}.answered"] += 1
+            return response
+        return wrapper
 
     # --- FCU -> ROS
     def _wait_for_bytes(self) -> None:
@@ -146,7 +190,7 @@ class MavrosBridge(Node):
             fd = self._link.fileno()
             try:
                 readable = fd is not None and select.select([fd], [], [], 0.1)[0]
-            except (OSError, ValueError):  # closed or replaced by a reconnect
+            except (OSError, ValueError, TypeError):  # closed or replaced by a reconnect
                 readable = False
             if not readable:
                 if fd is None:
@@ -166,8 +210,8 @@ class MavrosBridge(Node):
             try:
                 self._handle(msg, now, ros_now)
             except Exception as exc:  # noqa: BLE001 - one odd message must not stop the link
-                self.counters["link.handler_exceptions"] += 1
-                self.get_logger().error(f"dropped {msg.get_type()}: {exc!r}", throttle_duration_sec=2.0)
+                self.rejections.reject("link.handler_exceptions", f"dropped {msg.get_type()}: {exc!r}",
+                                       error=True)
         if self._fcu.update(now):
             self.get_logger().error(f"FCU link lost: no heartbeat for {self.p.link_timeout_s} s")
             self._publish_status()
@@ -186,7 +230,13 @@ class MavrosBridge(Node):
         mtype = msg.get_type()
         if mtype == "HEARTBEAT":
             was_connected = self._fcu.state.connected
-            if self._fcu.on_heartbeat(msg, now):
+            changed = self._fcu.on_heartbeat(msg, now)
+            if self._fcu.ignored_heartbeats != self._heartbeats_ignored_seen:
+                self._heartbeats_ignored_seen = self._fcu.ignored_heartbeats
+                self.rejections.reject("heartbeat.not_fcu", f"autopilot heartbeat from system "
+                                       f"{msg.get_srcSystem()} component {msg.get_srcComponent()}: "
+                                       f"not the FCU (target component {self.p.target_component_id})")
+            if changed:
                 if not was_connected:
                     self._on_connected()
                 self._publish_status()
@@ -202,14 +252,27 @@ class MavrosBridge(Node):
         if mtype == "TIMESYNC":
             self._answer_timesync(msg, ros_now)
             return
+        t_fcu = message_time_s(msg)
+        if t_fcu is not None and not self._clock_sync.observe(t_fcu, ros_now):
+            if not self._clock_sync.confirmed(t_fcu):
+                self.counters["telemetry.waiting_for_clock"] += 1  # the first ~time_step_confirm_s
+                return
+            # Its time disagrees with the FCU clock (one sample must not shift the offset, and a
+            # wrongly stamped message is worse than none): dropped before it touches any state.
+            self.rejections.reject("telemetry.time_outlier", f"{mtype} at FCU time {t_fcu:.3f} s does not "
+                                   f"match the offset {self._clock_sync.boot_offset_s}")
+            return
         before = sum(self._telemetry.rejected.values())
         sample = self._telemetry.handle(msg)
         if sum(self._telemetry.rejected.values()) != before:
-            self.get_logger().warning(f"rejected FCU telemetry: {dict(self._telemetry.rejected)}",
-                                      throttle_duration_sec=2.0)
+            reason, detail = self._telemetry.last_rejection
+            self.rejections.reject(f"telemetry.{reason}", f"{mtype}: {detail}")
         if sample is None:
             return
-        stamp = stamp_from_s(self._clock_sync.to_ros(sample.t_fcu_s, ros_now))
+        t_ros = self._clock_sync.to_ros(sample.t_fcu_s)
+        if t_ros is None:  # a sample whose time was not observed (cannot happen for the types above)
+            return
+        stamp = stamp_from_s(t_ros)
         if isinstance(sample, OdomSample):
             self._stream.set_altitude(float(sample.p_W_m[2]), now)
             self._pub_odom.publish(conv.odom_msg(sample, stamp))
@@ -248,15 +311,19 @@ class MavrosBridge(Node):
             "streaming": self._streaming,
             "thrust_mode": commands.resolve_thrust_mode(self.p.thrust_mode, s.autopilot),
             "link": {k: int(v) for k, v in sorted(self._link.stats.items())},
+            "rejected": self.rejections.as_dict(),
             "telemetry_rejected": {k: int(v) for k, v in sorted(self._telemetry.rejected.items())},
             "fcu_time_offset_s": self._clock_sync.boot_offset_s,
+            "time_sync": self._clock_sync.stats,
         }
-        self._pub_status.publish(String(data=conv.status_json(s, self.counters, extra)))
+        # 'counters': events and rejections in one flat dict (as before); 'rejected': only the latter.
+        counters = self.counters + self.rejections.counts
+        self._pub_status.publish(String(data=conv.status_json(s, counters, extra)))
 
     # --- ROS -> FCU
     def _on_setpoint(self, msg: PoseStamped) -> None:
         try:
-            q, z = conv.setpoint_from_pose(msg)
+            q, z = conv.setpoint_from_pose(msg, self.p.envelope)
             conv.require_recent(msg.header.stamp, self._ros_now(), self.p.setpoint_timeout_s)
         except conv.BadInput as exc:
             return self._reject("setpoint", exc)
@@ -264,7 +331,7 @@ class MavrosBridge(Node):
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
         try:
-            u1 = conv.thrust_from_wrench(msg)
+            u1 = conv.thrust_from_wrench(msg, self.p.max_thrust_n)
             conv.require_recent(msg.header.stamp, self._ros_now(), self.p.setpoint_timeout_s)
         except conv.BadInput as exc:
             return self._reject("wrench", exc)
@@ -296,25 +363,34 @@ class MavrosBridge(Node):
 
     def _on_landing_target(self, msg: Odometry) -> None:
         try:
-            r_W = conv.target_from_odom(msg)
+            r_W = conv.target_from_odom(msg, self.p.envelope)
             stamp_s = conv.require_recent(msg.header.stamp, self._ros_now(), self.p.landing_target_max_age_s)
             q_WB = self._telemetry.q_WB_xyzw
             position = self._telemetry.latest_position
             if not self._fcu.state.connected or q_WB is None or position is None:
                 raise conv.BadInput("no_vehicle_state", "no FCU attitude/position yet")
+            frame = commands.resolve_landing_target_frame(self.p.landing_target_frame,
+                                                          self._fcu.state.autopilot)
+            try:
+                target = commands.landing_target(frame, r_W, q_WB, position[1])
+            except commands.NotEncodable as exc:  # behind the envelope check: should never happen
+                raise conv.BadInput("not_encodable", str(exc)) from exc
         except conv.BadInput as exc:
             return self._reject("landing_target", exc)
-        frame = commands.resolve_landing_target_frame(self.p.landing_target_frame, self._fcu.state.autopilot)
-        target = commands.landing_target(frame, r_W, q_WB, position[1])
         t_boot = self._clock_sync.boot_time_of(stamp_s)
-        self._link.send_landing_target(target, int(max(0.0, t_boot or 0.0) * 1e6))
-        self.counters["landing_target.sent"] += 1
+        if self._link.send_landing_target(target, int(max(0.0, t_boot or 0.0) * 1e6)):
+            self.counters["landing_target.sent"] += 1
+        else:
+            self.counters["landing_target.not_sent"] += 1
 
     # --- services
     async def _command(self, command: int, *params: float) -> tuple[bool, str]:
         s = self._fcu.state
         if not s.connected:
             return False, "FCU not connected"
+        if self._tracker.busy(command):
+            self.counters["commands.busy"] += 1
+            return False, "busy: the same command is still waiting for the FCU's COMMAND_ACK; try again"
         future = Future()
         self._tracker.start(command, self._now(), self.p.command_ack_timeout_s, future.set_result)
         self._link.send_command_long(s.system_id, self.p.target_component_id, command, *params)

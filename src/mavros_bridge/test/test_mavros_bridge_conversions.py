@@ -68,7 +68,7 @@ def test_require_recent_both_sides():
     assert conv.require_recent(stamp, 100.15, 0.2) == 100.0
     with pytest.raises(conv.BadInput, match="stale"):
         conv.require_recent(stamp, 100.25, 0.2)
-    with pytest.raises(conv.BadInput, match="stale"):
+    with pytest.raises(conv.BadInput, match="future"):
         conv.require_recent(stamp, 99.7, 0.2)  # from the future
 
 
@@ -92,3 +92,56 @@ def test_status_json_is_strict_json():
                             {"setpoint.stale": 3}, {"fcu_time_offset_s": None})
     data = json.loads(text)
     assert data["connected"] and data["mode"] == "OFFBOARD" and data["counters"] == {"setpoint.stale": 3}
+
+
+# --- issue 16: plausibility and future stamps (each failed before the hardening)
+def target(x=0.5, y=0.0, z=-2.0, vx=0.0):
+    t = Odometry()
+    t.header.frame_id = "quad_enu"
+    t.pose.pose.position.x, t.pose.pose.position.y, t.pose.pose.position.z = x, y, z
+    t.twist.twist.linear.x = vx
+    return t
+
+
+@pytest.mark.parametrize("x", [1e30, 3e38, 1e39, 150.0])
+def test_landing_target_beyond_the_envelope_is_refused(x):
+    """1e30 and 3e38 went to the FCU as LANDING_TARGET; 1e39 killed the node in pymavlink."""
+    with pytest.raises(conv.BadInput) as err:
+        conv.target_from_odom(target(x=x))
+    assert err.value.reason == "implausible"
+
+
+def test_landing_target_bounds_come_from_the_envelope():
+    from precland_common.core.envelope import Envelope
+
+    assert np.allclose(conv.target_from_odom(target(x=90.0)), [90.0, 0.0, -2.0])
+    with pytest.raises(conv.BadInput, match="implausible"):
+        conv.target_from_odom(target(x=90.0), Envelope(max_target_distance_m=50.0))
+    with pytest.raises(conv.BadInput, match="implausible"):
+        conv.target_from_odom(target(vx=1e30))  # relative velocity
+    with pytest.raises(conv.BadInput, match="not_finite"):
+        conv.target_from_odom(target(vx=math.nan))
+
+
+def test_setpoint_altitude_and_thrust_beyond_the_envelope_are_refused():
+    with pytest.raises(conv.BadInput, match="implausible"):
+        conv.setpoint_from_pose(pose(z=1e6))
+    with pytest.raises(conv.BadInput, match="implausible"):
+        conv.setpoint_from_pose(pose(z=-1e6))
+    w = WrenchStamped()
+    w.header.frame_id = "base_link"
+    w.wrench.force.z = 1e30
+    with pytest.raises(conv.BadInput, match="implausible"):
+        conv.thrust_from_wrench(w, max_thrust_n=56.0)
+
+
+def test_future_stamps_are_refused_as_future_whatever_the_age_limit():
+    """A landing target 0.3 s ahead passed the old symmetric check (limit 0.5 s)."""
+    stamp = Time(sec=100, nanosec=300_000_000)
+    with pytest.raises(conv.BadInput) as err:
+        conv.require_recent(stamp, 100.0, 0.5)
+    assert err.value.reason == "future"
+    assert conv.require_recent(stamp, 100.15, 0.5) == pytest.approx(100.3)  # 0.15 s ahead: tolerated
+    with pytest.raises(conv.BadInput) as err:
+        conv.require_recent(Time(sec=3700), 100.0, 10.0)
+    assert err.value.reason == "future"

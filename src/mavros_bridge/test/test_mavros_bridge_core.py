@@ -63,23 +63,22 @@ def test_default_parameters_valid_and_hover_from_vehicle_model():
 
 
 def test_readme_documents_every_parameter():
-    import dataclasses
+    from mavros_bridge.core.params import parameter_specs
 
     text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    missing = [f.name for f in dataclasses.fields(BridgeParams) if f"`{f.name}`" not in text]
+    missing = [s.name for s in parameter_specs() if f"`{s.name}`" not in text]
     assert missing == []
 
 
 def test_config_yaml_lists_every_parameter_with_the_defaults():
-    import dataclasses
-
-    import yaml
+    from mavros_bridge.core.params import parameter_specs
+    from precland_common.core.params import load_params_file
 
     path = Path(__file__).resolve().parents[1] / "config" / "mavros_bridge.yaml"
-    values = yaml.safe_load(path.read_text())["mavros_bridge"]["ros__parameters"]
-    fields = {f.name: f.default for f in dataclasses.fields(BridgeParams)}
-    assert set(values) == set(fields)
-    for name, default in fields.items():
+    values = load_params_file(path, "mavros_bridge")  # flat, dotted names (envelope.*)
+    defaults = {s.name: s.default for s in parameter_specs()}
+    assert set(values) == set(defaults)
+    for name, default in defaults.items():
         expected = pytest.approx(default) if isinstance(default, float) else default
         assert values[name] == expected, name
 
@@ -88,31 +87,41 @@ def test_config_yaml_lists_every_parameter_with_the_defaults():
 def test_offset_is_the_minimum_delay_sample():
     est = OffsetEstimator(drift_allowance=0.0)
     true_offset = 1000.0
-    delays = [0.004, 0.001, 0.010, 0.0015, 0.020]
-    for i, d in enumerate(delays):
-        est.update(0.1 * i, 0.1 * i + true_offset + d)
+    delays = [0.004, 0.001, 0.010, 0.0015, 0.020] * 4
+    accepted = [est.update(0.1 * i, 0.1 * i + true_offset + d) for i, d in enumerate(delays)]
+    assert not any(accepted[:10])  # nothing before the first vote (1 s) confirmed the FCU clock
+    assert all(accepted[10:])
     assert est.offset_s == pytest.approx(true_offset + 0.001)
 
 
-def test_offset_follows_drift_and_resets_on_reboot():
-    est = OffsetEstimator(drift_allowance=1e-3, reboot_threshold_s=1.0)
+def test_offset_follows_drift_and_a_reboot():
+    est = OffsetEstimator(drift_allowance=1e-3)
     # FCU clock runs 1e-4 slow: offset grows 1e-4 s per s; every sample has 1 ms delay.
     for k in range(1001):
         t_ros = 10.0 + k * 0.1
         est.update((t_ros - 10.0) * (1 - 1e-4) + 5.0, t_ros + 0.001)
     expected = 100.0 + 10.0 - (100.0 * (1 - 1e-4) + 5.0) + 0.001
     assert est.offset_s == pytest.approx(expected, abs=2e-4)
-    est.update(0.5, 200.0)  # FCU rebooted
-    assert est.resets == 1 and est.offset_s == pytest.approx(199.5)
+    assert est.corrections == 0
+    # FCU rebooted (its time restarts at 0.5 s): refused at first, taken after one vote window.
+    assert not est.update(0.5, 200.0)
+    accepted = [est.update(0.5 + 0.01 * k, 200.0 + 0.01 * k) for k in range(1, 300)]
+    assert est.corrections >= 1 and est.offset_s == pytest.approx(199.5, abs=1e-3)
+    assert all(accepted[150:])
 
 
 def test_fcu_clock_separates_boot_and_unix_time_bases():
     clock = FcuClock(drift_allowance=0.0)
-    assert clock.to_ros(12.0, 1012.002) == pytest.approx(1012.002)
+    assert clock.to_ros(12.0) is None and clock.boot_time_of(1000.0) is None  # nothing confirmed yet
     unix = 1.7e9
-    assert clock.to_ros(unix, 1012.003) == pytest.approx(1012.003)
-    assert clock.to_ros(13.0, 1013.001) == pytest.approx(1013.001)  # boot base unaffected by unix
-    assert clock.boot_time_of(1013.5) == pytest.approx(13.499)  # offset = min delay sample
+    for k in range(12):  # boot time 2 ms behind ROS time + 1000 s; UNIX time 3 ms behind ROS time
+        clock.observe(12.0 + 0.1 * k, 1012.002 + 0.1 * k)
+        clock.observe(unix + 0.1 * k, 1012.003 + 0.1 * k)
+    assert clock.confirmed(12.0) and clock.confirmed(unix)
+    assert clock.to_ros(12.0) == pytest.approx(1012.002) and clock.to_ros(unix) == pytest.approx(1012.003)
+    assert clock.observe(13.3, 1013.301)  # 1 ms faster: the new minimum, the boot base only
+    assert clock.to_ros(13.0) == pytest.approx(1013.001) and clock.to_ros(unix) == pytest.approx(1012.003)
+    assert clock.boot_time_of(1013.5) == pytest.approx(13.499)
 
 
 # --- telemetry
@@ -496,3 +505,166 @@ def test_load_signing_key_formats(tmp_path):
     empty.write_text("  \n")
     with pytest.raises(ValueError):
         load_signing_key(empty)
+
+
+# --- issue 16: hostile input (each of these failed before the hardening)
+def test_one_future_fcu_time_cannot_shift_the_offset():
+    """One message 0.9 s ahead used to pull the lower envelope down 0.9 s for hours."""
+    est = OffsetEstimator()
+    true_offset = 1000.0
+    for k in range(200):  # 2 s of 100 Hz telemetry, 1 ms transport delay
+        est.update(5.0 + 0.01 * k, 5.0 + 0.01 * k + true_offset + 0.001)
+    assert est.offset_s == pytest.approx(true_offset + 0.001, abs=1e-4)
+    assert not est.update(7.0 + 0.9, 7.0 + true_offset + 0.001)  # FCU time 0.9 s ahead: an outlier
+    assert est.offset_s == pytest.approx(true_offset + 0.001, abs=1e-4)
+    for k in range(1, 10):
+        assert est.update(7.0 + 0.01 * k, 7.0 + 0.01 * k + true_offset + 0.001)
+    assert est.offset_s == pytest.approx(true_offset + 0.001, abs=1e-4)
+    assert est.outliers == 1 and est.corrections == 0
+
+
+def test_a_small_time_error_moves_the_offset_by_at_most_the_bound_and_is_undone():
+    est = OffsetEstimator(outlier_s=0.05, confirm_s=1.0)
+    for k in range(100):
+        est.update(0.01 * k, 0.01 * k + 1000.001)
+    assert est.update(1.0 + 0.04, 1.0 + 1000.001)  # 40 ms ahead: within the bound, taken
+    assert est.offset_s == pytest.approx(1000.001 - 0.04, abs=1e-6)
+    for k in range(1, 300):  # good samples only: the window minimum lifts the estimate back
+        est.update(1.0 + 0.01 * k, 1.0 + 0.01 * k + 1000.001)
+    assert est.offset_s == pytest.approx(1000.001, abs=1e-4)
+
+
+@pytest.mark.parametrize("step_s", [0.5, -0.3, -2.0, 50.0])
+def test_a_genuine_fcu_clock_step_is_followed_within_seconds(step_s):
+    """FCU time jumps by step_s (ahead > 0, back < 0; -2 s is like a reboot): after at most
+    two 1 s vote windows the offset is the new one; until then samples ahead of the old
+    offset are refused (never stamped with it)."""
+    est = OffsetEstimator()
+    rng = np.random.default_rng(2)
+    for k in range(250):  # ROS time = FCU time + 50 s, 2 ms delay
+        est.update(100.0 + 0.01 * k, 150.002 + 0.01 * k)
+    t_step = 152.5
+    recovered_at = None
+    for k in range(400):  # 4 s after the step; delays 2-12 ms
+        t_ros = t_step + 0.01 * k
+        accepted = est.update(t_ros - 50.0 + step_s - float(rng.uniform(0.002, 0.012)), t_ros)
+        if recovered_at is None and abs(est.offset_s - (50.002 - step_s)) < 0.003:
+            recovered_at = t_ros - t_step
+        if recovered_at is None and step_s > 0:
+            assert not accepted
+    assert recovered_at is not None and recovered_at <= 2.0, recovered_at
+    assert est.offset_s == pytest.approx(50.002 - step_s, abs=3e-3)
+
+
+def test_interleaved_hostile_times_never_trigger_a_step():
+    """Half the messages with times jumping (also the very first one): after the first vote
+    window the offset is right and stays right; good samples are never refused after it."""
+    est = OffsetEstimator()
+    rng = np.random.default_rng(5)
+    for k in range(2000):
+        t = 10.0 + 0.005 * k
+        if k % 2 == 0:
+            jump = float(rng.choice([0.9, 3600.0, -0.5, -10.0, 1e6, 0.2, -0.2]))
+            est.update(max(0.0, t + jump), t + 20.001)
+        else:
+            assert est.update(t, t + 20.001) or t < 11.0
+        if t > 11.0:
+            assert est.offset_s == pytest.approx(20.001, abs=1e-3), k
+    assert est.outliers > 500
+
+
+def test_telemetry_beyond_float32_or_physical_limits_is_rejected():
+    """The bridge used to forward 3e38 positions, rates and IMU readings."""
+    enc, tel = fcu_encoder(), make_assembler()
+    assert tel.handle(enc.local_position_ned_encode(1000, 3e38, 0.0, 0.0, 0.0, 0.0, 0.0)) is None
+    assert tel.rejected["position_implausible"] == 1 and tel.latest_position is None
+    tel.handle(enc.local_position_ned_encode(1000, 0.0, 0.0, -1.0, 100.0, 0.0, 0.0))  # 100 m/s
+    assert tel.rejected["position_implausible"] == 2 and tel.latest_position is None
+    tel.handle(enc.local_position_ned_encode(1000, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0))
+    assert tel.handle(enc.attitude_quaternion_encode(1000, 1, 0, 0, 0, 3e38, 0, 0)) is None
+    assert tel.handle(enc.attitude_encode(1000, 0.0, 0.0, 1e30, 0.0, 0.0, 0.0)) is None
+    assert tel.rejected["attitude_implausible"] == 2
+    assert tel.handle(enc.highres_imu_encode(2_000_000, 3e38, 0, -9.81, 0, 0, 0,
+                                             0, 0, 0, 0, 0, 0, 0, 0x3F)) is None
+    assert tel.handle(enc.highres_imu_encode(2_000_000, 0, 0, -9.81, 0, 3e38, 0,
+                                             0, 0, 0, 0, 0, 0, 0, 0x3F)) is None
+    assert tel.rejected["imu_implausible"] == 2
+    # SCALED_IMU at its int16 limits: 32.8 g is beyond any flight (default bound 160 m/s^2).
+    assert tel.handle(enc.scaled_imu_encode(9000, 32767, 0, 0, 0, 0, 0, 0, 0, 0)) is None
+    assert tel.rejected["imu_implausible"] == 3
+    # Range: beyond the plausible maximum -> rejected; a 3e38 field of view -> the parameter's.
+    assert tel.handle(enc.distance_sensor_encode(500, 10, 60000, 50000, 0, 0, 25, 0)) is None
+    assert tel.rejected["range_implausible"] == 1
+    s = tel.handle(enc.distance_sensor_encode(500, 10, 1200, 153, 0, 0, 25, 0, horizontal_fov=3e38))
+    assert s.field_of_view_rad == pytest.approx(0.05)
+    # Good values still pass.
+    assert isinstance(tel.handle(enc.attitude_quaternion_encode(1010, 1, 0, 0, 0, 0.1, 0, 0)), OdomSample)
+
+
+def test_heartbeat_from_another_component_of_the_fcu_system_is_ignored():
+    """A heartbeat from system 1, component 2 used to take over: telemetry of (1, 1) was dropped."""
+    mon = FcuMonitor(link_timeout_s=1.5)  # target system 0 (lock on), component 1
+    assert mon.on_heartbeat(heartbeat(fcu_encoder()), 0.0)
+    assert (mon.state.system_id, mon.state.component_id) == (1, 1)
+    other = mavlink.MAVLink(None, srcSystem=1, srcComponent=2)
+    assert not mon.on_heartbeat(heartbeat(other, autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA), 0.5)
+    assert (mon.state.system_id, mon.state.component_id, mon.state.autopilot) == (1, 1, "px4")
+    assert mon.ignored_heartbeats == 1
+    # Locked on: system AND component are kept, also across a link loss.
+    assert mon.update(2.1) and not mon.state.connected
+    assert not mon.on_heartbeat(heartbeat(fcu_encoder(system_id=7)), 2.2)
+    assert not mon.on_heartbeat(heartbeat(other), 2.3)
+    assert mon.on_heartbeat(heartbeat(fcu_encoder()), 2.4) and mon.state.component_id == 1
+    # A configured target: only that system and component, from the start.
+    mon = FcuMonitor(1.5, target_system_id=3, target_component_id=1)
+    assert not mon.on_heartbeat(heartbeat(fcu_encoder(system_id=1)), 0.0)
+    assert not mon.on_heartbeat(heartbeat(mavlink.MAVLink(None, srcSystem=3, srcComponent=2)), 0.0)
+    assert mon.on_heartbeat(heartbeat(fcu_encoder(system_id=3)), 0.0)
+
+
+@pytest.mark.parametrize("r", [[1e39, 0.0, -2.0], [math.inf, 0.0, -2.0], [math.nan, 0.0, -2.0],
+                               [3e38, 3e38, -3e38]])  # the last: each fits a float32, the distance not
+def test_landing_target_that_cannot_be_encoded_is_refused(r):
+    """The last line behind the envelope check of the conversion (which refuses 1e30 already)."""
+    with pytest.raises(commands.NotEncodable):
+        commands.landing_target("body_frd", r, quat_from_euler(0.0, 0.0, 0.0))
+    with pytest.raises(commands.NotEncodable):
+        commands.landing_target("local_ned", [0.5, 0.0, -2.0], quat_from_euler(0.0, 0.0, 0.0),
+                                p_vehicle_W_m=[r[0] * 2.0, 0.0, 0.0])
+
+
+@pytest.mark.parametrize("q,thrust", [([math.nan, 0.0, 0.0, 1.0], 0.5), ([0.0, 0.0, 0.0, 1.0], math.nan),
+                                      ([math.inf, 0.0, 0.0, 1.0], 0.5)])
+def test_attitude_target_refuses_non_finite_and_clamps_thrust(q, thrust):
+    with pytest.raises(commands.NotEncodable):
+        commands.attitude_target(q, thrust)
+    assert commands.attitude_target([0.0, 0.0, 0.0, 1.0], 7.0).thrust == 1.0
+
+
+def test_link_refuses_to_send_what_pymavlink_cannot_pack():
+    """pymavlink raised OverflowError inside the callback (1e39 beyond float32): the node died."""
+    link = link_pair_free()
+    try:
+        bad = commands.LandingTarget(12, 1e39, 0.0, 2.0, 0.0, 0.0, 2.0)
+        assert link.send_landing_target(bad, 1000) is False  # must not raise
+        assert link.stats["encode_errors"] == 1
+    finally:
+        link.close()
+
+
+def test_envelope_and_bounds_are_parameters():
+    from mavros_bridge.core.params import build, parameter_specs
+
+    by_name = {s.name: s for s in parameter_specs()}
+    for name in ("envelope.max_abs_position_m", "envelope.max_speed_mps", "envelope.max_body_rate_radps",
+                 "envelope.min_altitude_m", "envelope.max_altitude_m", "envelope.max_target_distance_m",
+                 "max_thrust_n", "telemetry_max_accel_mps2", "telemetry_max_range_m"):
+        assert by_name[name].doc.runtime, name
+    p = build({"envelope.max_target_distance_m": 30.0})
+    assert p.envelope.max_target_distance_m == 30.0
+    with pytest.raises(ParameterError) as err:
+        build({"envelope.min_altitude_m": 600.0})
+    assert err.value.name == "envelope.min_altitude_m"
+    with pytest.raises(ParameterError) as err:
+        build({"max_thrust_n": 10.0})  # below the hover thrust
+    assert err.value.name == "max_thrust_n"

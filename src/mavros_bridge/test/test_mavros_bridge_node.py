@@ -297,3 +297,113 @@ def test_bad_start_up_exits_nonzero_with_a_clear_message(start_node, param, expe
         time.sleep(0.05)  # waiting for process exit, not for ROS discovery
     assert proc.poll() == code
     assert expected in proc.output()
+
+
+# --- issue 16: single hostile messages and calls (each of these failed before the hardening)
+def target_odom(node, x, y=0.0, z=-2.0, stamp_offset_s=0.0):
+    t = Odometry()
+    t.header.stamp = (node.get_clock().now() + Duration(seconds=stamp_offset_s)).to_msg()
+    t.header.frame_id, t.child_frame_id = "quad_enu", "landing_target"
+    t.pose.pose.position.x, t.pose.pose.position.y, t.pose.pose.position.z = x, y, z
+    return t
+
+
+def counter(h, name):
+    return h.last_status().get("counters", {}).get(name, 0)
+
+
+def test_landing_target_beyond_float32_does_not_kill_the_node(start_node, rclpy_context, executor, spin,
+                                                              peer_factory, param_client):
+    """x = 1e39 killed the node (OverflowError in pymavlink); 1e30 and 3e38 went to the FCU."""
+    port = free_udp_port()
+    proc = start_bridge(start_node, port)
+    h = Harness(rclpy_context, executor)
+    peer = peer_factory(port, autopilot="px4", rates_hz={"HEARTBEAT": 4.0})
+    assert spin(executor, lambda: h.got["odom"] and h.last_status().get("connected"), 15.0), proc.output()
+    for x in (1e39, 1e30, 3e38, -1e39):
+        for _ in range(3):
+            h.pub_target.publish(target_odom(h.node, x))
+            spin(executor, lambda: False, 0.02)
+    assert spin(executor, lambda: counter(h, "landing_target.implausible") >= 12, 5.0), h.last_status()
+    assert proc.poll() is None, proc.output()
+    assert peer.messages("LANDING_TARGET") == []
+    # Good targets still go out, and the bound is a run-time parameter.
+    h.pub_target.publish(target_odom(h.node, 0.5))
+    assert spin(executor, lambda: len(peer.messages("LANDING_TARGET")) == 1, 5.0)
+    ok, reason = param_client("mavros_bridge").set("envelope.max_target_distance_m", "1.0")
+    assert ok, reason
+    h.pub_target.publish(target_odom(h.node, 0.5))  # 2.06 m away: now beyond the envelope
+    assert spin(executor, lambda: counter(h, "landing_target.implausible") >= 13, 5.0)
+    assert len(peer.messages("LANDING_TARGET")) == 1 and proc.poll() is None
+
+
+def test_heartbeat_from_another_component_does_not_take_over(start_node, rclpy_context, executor, spin,
+                                                            peer_factory):
+    """A HEARTBEAT from the FCU's system with another component made the bridge drop the FCU's telemetry."""
+    port = free_udp_port()
+    proc = start_bridge(start_node, port)
+    h = Harness(rclpy_context, executor)
+    peer = peer_factory(port, autopilot="px4", rates_hz={"HEARTBEAT": 4.0})
+    assert spin(executor, lambda: h.got["odom"] and h.last_status().get("autopilot") == "px4", 15.0), \
+        proc.output()
+    mav = peer.link.mav
+    for _ in range(5):  # an autopilot-looking heartbeat from component 2 of system 1
+        peer.inject(mav.heartbeat_encode(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                                         0, 0, mavlink.MAV_STATE_ACTIVE), component_id=2)
+    assert spin(executor, lambda: peer.pending() == 0, 5.0)
+    n = len(h.got["odom"])
+    assert spin(executor, lambda: len(h.got["odom"]) > n + 50, 5.0), h.last_status()
+    assert spin(executor, lambda: counter(h, "heartbeat.not_fcu") >= 5, 5.0), h.last_status()
+    assert h.last_status()["autopilot"] == "px4" and proc.poll() is None
+
+
+def test_future_stamped_inputs_are_refused_as_future(start_node, rclpy_context, executor, spin, peer_factory):
+    """With setpoint_timeout_s 1 s, setpoints stamped 0.5 s ahead were taken (and looked fresh)."""
+    port = free_udp_port()
+    proc = start_bridge(start_node, port, "setpoint_timeout_s:=1.0")
+    h = Harness(rclpy_context, executor)
+    peer = peer_factory(port, autopilot="px4", rates_hz={"HEARTBEAT": 4.0})
+    assert spin(executor, lambda: h.got["odom"] and h.last_status().get("connected"), 15.0), proc.output()
+    h.stamp_offset_s = 0.5
+    h.sending = True
+
+    def targets_refused():
+        h.pub_target.publish(target_odom(h.node, 0.5, stamp_offset_s=0.3))  # depth-1 QoS: keep sending
+        return counter(h, "landing_target.future") >= 5
+
+    assert spin(executor, targets_refused, 5.0), h.last_status()
+    assert spin(executor, lambda: counter(h, "setpoint.future") > 10 and counter(h, "wrench.future") > 10,
+                5.0), h.last_status()
+    assert peer.messages("SET_ATTITUDE_TARGET") == [] and peer.messages("LANDING_TARGET") == []
+    h.stamp_offset_s = 0.0  # good stamps: the stream starts
+    assert spin(executor, lambda: len(peer.messages("SET_ATTITUDE_TARGET")) >= 5, 5.0)
+    assert proc.poll() is None
+
+
+def test_sixty_concurrent_service_calls_are_all_answered(start_node, rclpy_context, executor, spin,
+                                                        peer_factory):
+    """40 of 60 concurrent calls never reached the handlers (rclpy's default request queue of 10)."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    port = free_udp_port()
+    proc = start_bridge(start_node, port)
+    h = Harness(rclpy_context, executor)
+    peer_factory(port, autopilot="px4", rates_hz={"HEARTBEAT": 4.0})
+    assert spin(executor, lambda: h.last_status().get("connected"), 15.0), proc.output()
+    # The clients of one service share its reply topic: with rclpy's default depth of 10 a client
+    # in a burst of 60 replies can lose its own (a client-side limit, not the bridge's).
+    deep = QoSProfile(depth=256, reliability=ReliabilityPolicy.RELIABLE)
+    clients = [h.node.create_client(SetBool, "/mavros_bridge/arm", qos_profile=deep) if i % 2 else
+               h.node.create_client(Trigger, "/mavros_bridge/set_mode/hold", qos_profile=deep)
+               for i in range(60)]
+    assert spin(executor, lambda: all(c.service_is_ready() for c in clients), 30.0)
+    futures = [c.call_async(SetBool.Request(data=True) if i % 2 else Trigger.Request())
+               for i, c in enumerate(clients)]
+    assert spin(executor, lambda: all(f.done() for f in futures), 30.0), \
+        f"{sum(not f.done() for f in futures)} of 60 calls never answered"
+    answers = [f.result() for f in futures]
+    assert any(a.success for a in answers)  # the FCU accepted some; the rest were told why not
+    assert all(a.success or "busy" in a.message for a in answers), [a.message for a in answers]
+    assert spin(executor, lambda: counter(h, "services.arm.answered") == 30
+                and counter(h, "services.set_mode_hold.answered") == 30, 5.0), h.last_status()
+    assert counter(h, "services.arm.calls") == 30 and proc.poll() is None

@@ -21,6 +21,12 @@ ArduPilot's AC_PrecLand_Companion inverts as LOS = (-tan(angle_y),
 tan(angle_x), 1)). ``local_ned`` (PX4, MAV_FRAME_LOCAL_NED = 1): x, y, z =
 absolute target position in the FCU's local NED frame (vehicle position +
 relative vector), which is what PX4's landing_target_estimator reads.
+
+Encodability: MAVLink floats are float32. Inputs are checked against the
+envelope where they arrive (``conversions``); as a last line, every field
+built here is checked once more (:class:`NotEncodable` for a value that is not
+finite or beyond float32, which pymavlink would refuse with OverflowError or
+send as inf), and ``thrust`` is clamped to [0, 1].
 """
 
 from __future__ import annotations
@@ -37,6 +43,17 @@ TYPE_MASK_ATTITUDE_THRUST = 7  # ignore body roll/pitch/yaw rates
 MAV_FRAME_LOCAL_NED = 1
 MAV_FRAME_BODY_FRD = 12
 LANDING_TARGET_TYPE_LIGHT_BEACON = 0
+FLOAT32_MAX = 3.4028234663852886e38
+
+
+class NotEncodable(ValueError):
+    """A command field that MAVLink (float32) cannot carry: never sent."""
+
+
+def require_encodable(what: str, *values: float) -> None:
+    for v in values:
+        if not (math.isfinite(v) and abs(v) <= FLOAT32_MAX):
+            raise NotEncodable(f"{what} = {v!r} cannot be sent as a MAVLink float32")
 
 
 def resolve_thrust_mode(thrust_mode: str, autopilot: str) -> str:
@@ -74,7 +91,11 @@ class AttitudeTarget:
 
 
 def attitude_target(q_WB_xyzw, thrust: float) -> AttitudeTarget:
-    return AttitudeTarget(frames.quat_wxyz_from_xyzw(frames.quat_ned_frd_from_enu_flu(q_WB_xyzw)), thrust)
+    """SET_ATTITUDE_TARGET fields; NotEncodable for a non-finite quaternion or thrust."""
+    require_encodable("quaternion", *(float(c) for c in q_WB_xyzw))
+    require_encodable("thrust", thrust)
+    q_wxyz = [float(c) for c in frames.quat_wxyz_from_xyzw(frames.quat_ned_frd_from_enu_flu(q_WB_xyzw))]
+    return AttitudeTarget(q_wxyz, min(1.0, max(0.0, float(thrust))))
 
 
 @dataclass(frozen=True)
@@ -138,7 +159,10 @@ class SetpointStream:
             if not self._fresh(self.altitude, now_s):
                 return StreamDecision(None, "altitude_stale")
             thrust = climb_rate_thrust(altitude_sp, self.altitude.value, self._gain, self._up, self._down)
-        return StreamDecision(attitude_target(q_WB, thrust), "ok")
+        try:
+            return StreamDecision(attitude_target(q_WB, thrust), "ok")
+        except NotEncodable:
+            return StreamDecision(None, "not_encodable")
 
 
 @dataclass(frozen=True)
@@ -160,9 +184,13 @@ def landing_target(frame: str, r_W_m, q_WB_xyzw, p_vehicle_W_m=None) -> LandingT
     """LANDING_TARGET from the target position relative to the vehicle, r_W (ENU axes).
 
     ``q_WB_xyzw`` (the vehicle's attitude) gives the body-frame vector and the
-    angles; ``p_vehicle_W_m`` is required for ``local_ned``.
+    angles; ``p_vehicle_W_m`` is required for ``local_ned``. NotEncodable if a
+    field would not fit a MAVLink float32.
     """
     r_W = np.asarray(r_W_m, dtype=float)
+    require_encodable("target position", *r_W)
+    if p_vehicle_W_m is not None:
+        require_encodable("vehicle position", *np.asarray(p_vehicle_W_m, dtype=float))
     r_frd = frames.frd_from_flu(rotation_from_quat(np.asarray(q_WB_xyzw, dtype=float)).T @ r_W)
     distance = float(np.linalg.norm(r_W))
     angle_x = math.atan2(r_frd[1], r_frd[2])
@@ -177,4 +205,7 @@ def landing_target(frame: str, r_W_m, q_WB_xyzw, p_vehicle_W_m=None) -> LandingT
         mav_frame = MAV_FRAME_LOCAL_NED
     else:
         raise ValueError(f"unknown landing target frame {frame!r}")
-    return LandingTarget(mav_frame, float(x), float(y), float(z), angle_x, angle_y, distance)
+    target = LandingTarget(mav_frame, float(x), float(y), float(z), angle_x, angle_y, distance)
+    require_encodable("LANDING_TARGET", target.x_m, target.y_m, target.z_m, target.angle_x_rad,
+                      target.angle_y_rad, target.distance_m)
+    return target

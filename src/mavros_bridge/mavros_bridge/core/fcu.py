@@ -2,7 +2,12 @@
 
 * :class:`FcuMonitor` locks on to the autopilot's heartbeat (type, autopilot,
   armed flag, mode name) and declares the link lost when no heartbeat from it
-  arrived for ``link_timeout_s``; time is passed in, never read.
+  arrived for ``link_timeout_s``; time is passed in, never read. Only the
+  configured component (``target_component_id``) of the configured system
+  (``target_system_id``, or with 0 the system of the first autopilot
+  heartbeat, kept for good) is the FCU: a heartbeat from another component of
+  the same system (a second autopilot, a companion, a spoofer) is ignored and
+  counted, so it can neither take over nor blind the bridge.
 * :func:`mode_command` gives the MAV_CMD_DO_SET_MODE parameters of a mode name
   for PX4 (main/sub mode) or ArduCopter (custom mode number).
 * :class:`CommandTracker` pairs COMMAND_LONG requests with their COMMAND_ACK
@@ -62,16 +67,22 @@ def mode_name(msg) -> str:
 
 
 class FcuMonitor:
-    def __init__(self, link_timeout_s: float, target_system_id: int = 0):
+    def __init__(self, link_timeout_s: float, target_system_id: int = 0, target_component_id: int = 1):
         self._timeout_s = link_timeout_s
         self._target = target_system_id
+        self._component = target_component_id
         self.state = FcuState()
+        self.ignored_heartbeats = 0  # autopilot-looking heartbeats from another system or component
 
     def is_autopilot_heartbeat(self, msg) -> bool:
+        """An autopilot's heartbeat from the FCU's (configured or locked) system and component."""
         if msg.type in _NOT_AUTOPILOT_TYPES or msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID:
             return False
         locked = self.state.system_id or self._target
-        return not locked or msg.get_srcSystem() == locked
+        if msg.get_srcComponent() != self._component or (locked and msg.get_srcSystem() != locked):
+            self.ignored_heartbeats += 1
+            return False
+        return True
 
     def on_heartbeat(self, msg, now_s: float) -> bool:
         """Track one HEARTBEAT; returns True if it changed connected/armed/mode."""
@@ -141,15 +152,19 @@ def result_name(result: int) -> str:
 
 
 class CommandTracker:
-    """One outstanding COMMAND_LONG per command id; later requests replace earlier ones."""
+    """One outstanding COMMAND_LONG per command id: the FCU's COMMAND_ACK names only the command,
+    so a second request of the same command before the first is acknowledged is refused
+    (:meth:`busy`), not sent: each caller gets the FCU's answer to its own request."""
 
     def __init__(self):
         self._pending: dict[int, PendingCommand] = {}
 
+    def busy(self, command: int) -> bool:
+        return command in self._pending
+
     def start(self, command: int, now_s: float, timeout_s: float, on_done) -> PendingCommand:
-        old = self._pending.pop(command, None)
-        if old is not None:
-            self._finish(old, ACK_TIMEOUT)
+        if command in self._pending:
+            raise RuntimeError(f"command {command} is still waiting for its COMMAND_ACK")
         pending = PendingCommand(command, now_s + timeout_s, callbacks=[on_done])
         self._pending[command] = pending
         return pending

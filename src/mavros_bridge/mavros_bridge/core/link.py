@@ -15,6 +15,7 @@ units since 2015-01-01); the caller passes the UNIX time in.
 from __future__ import annotations
 
 import hashlib
+import struct
 from collections import Counter
 from pathlib import Path
 
@@ -155,36 +156,46 @@ class MavlinkLink:
         return out
 
     # --- send
-    def send(self, msg) -> None:
+    def send(self, msg) -> bool:
+        """Send one message; False (counted, never raised) if it cannot be packed or written.
+
+        pymavlink raises OverflowError for a float beyond float32 and struct.error for an
+        integer out of its field's range: the caller's checks should have caught both, this is
+        the last line so that no value can take the node down."""
         try:
             self.mav.send(msg)
-            self.stats["sent"] += 1
         except OSError:
             self.stats["transport_errors"] += 1
+            return False
+        except (OverflowError, struct.error, ValueError, TypeError):
+            self.stats["encode_errors"] += 1
+            return False
+        self.stats["sent"] += 1
+        return True
 
-    def send_heartbeat(self) -> None:
-        self.send(self.mav.heartbeat_encode(
+    def send_heartbeat(self) -> bool:
+        return self.send(self.mav.heartbeat_encode(
             mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
             mavlink.MAV_STATE_ACTIVE))
 
     def send_attitude_target(self, target: AttitudeTarget, time_boot_ms: int, system: int,
-                             component: int) -> None:
-        self.send(self.mav.set_attitude_target_encode(
+                             component: int) -> bool:
+        return self.send(self.mav.set_attitude_target_encode(
             int(time_boot_ms) & 0xFFFFFFFF, system, component, target.type_mask, target.q_wxyz,
             0.0, 0.0, 0.0, target.thrust))
 
-    def send_landing_target(self, target: LandingTarget, time_usec: int) -> None:
-        self.send(self.mav.landing_target_encode(
+    def send_landing_target(self, target: LandingTarget, time_usec: int) -> bool:
+        return self.send(self.mav.landing_target_encode(
             max(0, int(time_usec)), 0, target.frame, target.angle_x_rad, target.angle_y_rad,
             target.distance_m, 0.0, 0.0, target.x_m, target.y_m, target.z_m, [1.0, 0.0, 0.0, 0.0],
             target.target_type, target.position_valid))
 
-    def send_timesync_reply(self, our_time_ns: int, request_ts1: int) -> None:
-        self.send(self.mav.timesync_encode(max(1, int(our_time_ns)), int(request_ts1)))
+    def send_timesync_reply(self, our_time_ns: int, request_ts1: int) -> bool:
+        return self.send(self.mav.timesync_encode(max(1, int(our_time_ns)), int(request_ts1)))
 
-    def send_command_long(self, system: int, component: int, command: int, *params: float) -> None:
+    def send_command_long(self, system: int, component: int, command: int, *params: float) -> bool:
         p = [float(v) for v in params] + [0.0] * (7 - len(params))
-        self.send(self.mav.command_long_encode(system, component, command, 0, *p))
+        return self.send(self.mav.command_long_encode(system, component, command, 0, *p))
 
     def fileno(self) -> int | None:
         """The transport's file descriptor, for select() (None if it has none right now)."""

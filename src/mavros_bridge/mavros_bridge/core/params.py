@@ -1,15 +1,17 @@
 """Parameters of the bridge: one frozen dataclass, validated on construction, and its documentation.
 
-Link, identity, signing, stream rates and the thrust mode are read-only after
-start-up; the setpoint-stream tuning (hover throttle, climb-rate limits,
-timeouts), the landing-target settings and the mode names may change while
-connected (no reconnect, the stream keeps its inputs).
+Link, identity, signing, stream rates, the thrust mode and the time-sync bounds
+are read-only after start-up; the setpoint-stream tuning (hover throttle,
+climb-rate limits, timeouts), the landing-target settings, the mode names and
+the plausibility bounds (``envelope.*``, ``max_thrust_n``, ``telemetry_max_*``)
+may change while connected (no reconnect, the stream keeps its inputs).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
+from precland_common.core.envelope import ENVELOPE_DOCS, Envelope
 from precland_common.core.params import Doc, ParamSpec, build_dataclass, specs
 from precland_common.core.validation import (
     ParameterError,
@@ -45,6 +47,14 @@ class BridgeParams:
     # Telemetry.
     telemetry_timeout_s: float = 0.5  # position older than this (FCU time) -> no odom
     range_field_of_view_rad: float = 0.05  # used when DISTANCE_SENSOR has no horizontal_fov
+    # Plausibility of telemetry and inputs (beyond: a broken sensor, a unit error or an attack).
+    envelope: Envelope = field(default_factory=Envelope)  # position, speed, rates, altitude, target
+    telemetry_max_accel_mps2: float = 160.0  # each IMU axis; ~16 g, an accelerometer's range
+    telemetry_max_range_m: float = 200.0  # a downward range reading beyond this is rejected
+    # FCU time -> ROS time: one sample may move the offset by at most time_outlier_s; a step is
+    # taken once consistent samples have shown it for time_step_confirm_s.
+    time_outlier_s: float = 0.05
+    time_step_confirm_s: float = 1.0
     # Rates asked of the FCU (MAV_CMD_SET_MESSAGE_INTERVAL) on connection; 0 leaves its own.
     stream_rate_attitude_hz: float = 100.0  # ATTITUDE_QUATERNION
     stream_rate_position_hz: float = 50.0  # LOCAL_POSITION_NED
@@ -59,6 +69,7 @@ class BridgeParams:
     climb_rate_gain_per_s: float = 1.0
     max_climb_rate_mps: float = 2.5  # = ArduCopter WPNAV_SPEED_UP (cm/s) / 100
     max_descent_rate_mps: float = 1.5  # = ArduCopter WPNAV_SPEED_DN (cm/s) / 100
+    max_thrust_n: float = 4.0 * VehicleParams().motor_force_max_n  # u1 beyond the motors: rejected
     # Landing target.
     landing_target_frame: str = "auto"
     landing_target_max_age_s: float = 0.5  # older /landing_target/odom (header stamp) is dropped
@@ -86,8 +97,13 @@ class BridgeParams:
         for name in ("heartbeat_rate_hz", "link_timeout_s", "poll_rate_hz", "telemetry_timeout_s",
                      "range_field_of_view_rad", "setpoint_rate_hz", "setpoint_timeout_s",
                      "hover_thrust_n", "climb_rate_gain_per_s", "max_climb_rate_mps",
-                     "max_descent_rate_mps", "command_ack_timeout_s", "landing_target_max_age_s"):
+                     "max_descent_rate_mps", "command_ack_timeout_s", "landing_target_max_age_s",
+                     "telemetry_max_accel_mps2", "telemetry_max_range_m", "time_outlier_s",
+                     "time_step_confirm_s"):
             require_positive(name, getattr(self, name))
+        if not self.max_thrust_n > self.hover_thrust_n:  # also refuses NaN
+            raise ParameterError("max_thrust_n", f"must be above hover_thrust_n ({self.hover_thrust_n:g} N), "
+                                                 f"got {self.max_thrust_n!r}")
         for name in ("stream_rate_attitude_hz", "stream_rate_position_hz", "stream_rate_imu_hz",
                      "stream_rate_range_hz"):
             require_non_negative(name, getattr(self, name))
@@ -121,7 +137,16 @@ DOCS = {
     "signing_link_id": Doc("our signing link id", low=0, high=255, unit="-"),
     "signing_accept_unsigned": Doc("with signing on, still accept unsigned incoming messages"),
     "telemetry_timeout_s": Doc("max FCU-time gap between attitude and position for odometry", low=0.0),
-    "range_field_of_view_rad": Doc("Range.field_of_view when DISTANCE_SENSOR gives none", low=0.0),
+    "range_field_of_view_rad": Doc("Range.field_of_view when DISTANCE_SENSOR gives none (or one "
+                                   "outside (0, pi])", low=0.0),
+    **{f"envelope.{name}": doc for name, doc in ENVELOPE_DOCS.items()},
+    "telemetry_max_accel_mps2": Doc("IMU specific force beyond this on any axis is rejected", low=0.0,
+                                    runtime=True),
+    "telemetry_max_range_m": Doc("DISTANCE_SENSOR readings beyond this are rejected", low=0.0, runtime=True),
+    "time_outlier_s": Doc("one FCU timestamp may move the FCU-to-ROS offset by at most this; further "
+                          "ahead is refused", low=0.0),
+    "time_step_confirm_s": Doc("an FCU clock step is taken after consistent samples for this long",
+                               low=0.0),
     "stream_rate_attitude_hz": Doc("ATTITUDE_QUATERNION rate requested from the FCU, 0 = leave", low=0.0),
     "stream_rate_position_hz": Doc("LOCAL_POSITION_NED rate requested from the FCU, 0 = leave", low=0.0),
     "stream_rate_imu_hz": Doc("HIGHRES_IMU rate requested from the FCU, 0 = leave", low=0.0),
@@ -137,6 +162,8 @@ DOCS = {
                                  low=0.0, runtime=True),
     "max_climb_rate_mps": Doc("climb_rate mode: ArduCopter WPNAV_SPEED_UP / 100", low=0.0, runtime=True),
     "max_descent_rate_mps": Doc("climb_rate mode: ArduCopter WPNAV_SPEED_DN / 100", low=0.0, runtime=True),
+    "max_thrust_n": Doc("/quad/wrench_cmd force.z beyond this (the motors' maximum) is rejected",
+                        low=0.0, runtime=True),
     "landing_target_frame": Doc("auto | body_frd (ArduPilot) | local_ned (PX4) for LANDING_TARGET",
                                 choices=LANDING_TARGET_FRAMES, runtime=True),
     "landing_target_max_age_s": Doc("/landing_target/odom older than this is dropped", low=0.0, runtime=True),

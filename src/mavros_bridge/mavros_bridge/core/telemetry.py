@@ -14,8 +14,19 @@ local position and turns each incoming message into at most one sample:
   below the minimum -> the minimum, beyond the maximum -> +inf, like the
   simulator's lidar.
 
-Malformed values (NaN, a zero quaternion, an unknown distance) are rejected
-and counted in ``rejected`` by reason; they never raise.
+Malformed values (NaN, a zero quaternion, an unknown distance) and
+implausible ones are rejected and counted in ``rejected`` by reason; they never
+raise. Finite is not enough: MAVLink floats are float32, so 3e38 is a valid
+field, and a broken estimator can send it. Position, speed and body rates must
+lie inside the :class:`~precland_common.core.envelope.Envelope`, Euler angles
+within +-2 pi, IMU specific force within ``max_accel_mps2`` per axis, gyro
+rates within the envelope's body rate, downward ranges within ``max_range_m``
+(``*_implausible``). A rejected LOCAL_POSITION_NED is never stored, so the
+last good one ages out (``position_stale``).
+
+The FCU time of a message (:func:`message_time_s`) is checked by the node's
+clock sync before the message gets here: one with an outlier time is dropped
+without touching the assembler's state.
 """
 
 from __future__ import annotations
@@ -25,6 +36,7 @@ from collections import Counter
 from dataclasses import dataclass
 
 import numpy as np
+from precland_common.core.envelope import Envelope
 from precland_common.core.rotations import quat_from_euler, rotation_from_quat, unit_quaternion
 from precland_common.core.vehicle import GRAVITY_MPS2
 
@@ -32,6 +44,19 @@ from mavros_bridge.core import frames
 
 MAV_SENSOR_ROTATION_PITCH_270 = 25  # facing down
 UINT16_MAX = 65535
+MAX_EULER_ANGLE_RAD = 2.0 * math.pi  # MAVLink ATTITUDE is in [-pi, pi]; beyond 2 pi is garbage
+TIME_BOOT_MS_TYPES = ("ATTITUDE_QUATERNION", "ATTITUDE", "LOCAL_POSITION_NED", "SCALED_IMU",
+                      "DISTANCE_SENSOR")
+
+
+def message_time_s(msg) -> float | None:
+    """FCU time (s) of a telemetry message the assembler uses, None for other messages."""
+    mtype = msg.get_type()
+    if mtype in TIME_BOOT_MS_TYPES:
+        return msg.time_boot_ms * 1e-3
+    if mtype == "HIGHRES_IMU":
+        return msg.time_usec * 1e-6
+    return None
 
 
 @dataclass(frozen=True)
@@ -65,15 +90,29 @@ def _finite(*values) -> bool:
     return all(math.isfinite(float(v)) for v in values)
 
 
+def _max_abs(*values) -> float:
+    return max(abs(float(v)) for v in values)
+
+
 class TelemetryAssembler:
-    def __init__(self, telemetry_timeout_s: float, range_field_of_view_rad: float):
+    def __init__(self, telemetry_timeout_s: float, range_field_of_view_rad: float,
+                 envelope: Envelope | None = None, max_accel_mps2: float = 160.0,
+                 max_range_m: float = 200.0):
         self._timeout_s = telemetry_timeout_s
         self._fov_rad = range_field_of_view_rad
+        self.configure(envelope or Envelope(), max_accel_mps2, max_range_m)
         self.rejected: Counter[str] = Counter()
+        self.last_rejection: tuple[str, str] | None = None  # (reason, detail) of the latest
         self._q_WB: np.ndarray | None = None
         self._t_att_quat_s: float | None = None
         self._t_highres_s: float | None = None
         self._position: tuple[float, np.ndarray, np.ndarray] | None = None  # t, p_W, v_W
+
+    def configure(self, envelope: Envelope, max_accel_mps2: float, max_range_m: float) -> None:
+        """(Re)set the plausibility bounds (a run-time parameter change); the state is kept."""
+        self._envelope = envelope
+        self._max_accel = max_accel_mps2
+        self._max_range_m = max_range_m
 
     @property
     def q_WB_xyzw(self) -> np.ndarray | None:
@@ -84,8 +123,9 @@ class TelemetryAssembler:
         """(FCU time s, p_W_m, v_W_mps) of the latest LOCAL_POSITION_NED."""
         return self._position
 
-    def _reject(self, reason: str) -> None:
+    def _reject(self, reason: str, detail: str = "") -> None:
         self.rejected[reason] += 1
+        self.last_rejection = (reason, detail)
 
     def handle(self, msg) -> OdomSample | ImuSample | RangeSample | None:
         """Process one pymavlink message; returns the sample it completes, if any."""
@@ -100,6 +140,9 @@ class TelemetryAssembler:
         q_NF = unit_quaternion(frames.quat_xyzw_from_wxyz([m.q1, m.q2, m.q3, m.q4]))
         if q_NF is None:  # the workspace's one tolerance (precland_common.core.rotations)
             return self._reject("attitude_not_unit")
+        if _max_abs(m.rollspeed, m.pitchspeed, m.yawspeed) > self._envelope.max_body_rate_radps:
+            return self._reject("attitude_implausible", f"body rates beyond "
+                                f"{self._envelope.max_body_rate_radps:g} rad/s")
         self._t_att_quat_s = t
         return self._attitude(t, q_NF, (m.rollspeed, m.pitchspeed, m.yawspeed))
 
@@ -109,6 +152,11 @@ class TelemetryAssembler:
             return None  # ATTITUDE_QUATERNION is streaming: use it only
         if not _finite(m.roll, m.pitch, m.yaw, m.rollspeed, m.pitchspeed, m.yawspeed):
             return self._reject("attitude_not_finite")
+        if _max_abs(m.roll, m.pitch, m.yaw) > MAX_EULER_ANGLE_RAD:
+            return self._reject("attitude_implausible", "Euler angle beyond 2 pi")
+        if _max_abs(m.rollspeed, m.pitchspeed, m.yawspeed) > self._envelope.max_body_rate_radps:
+            return self._reject("attitude_implausible", f"body rates beyond "
+                                f"{self._envelope.max_body_rate_radps:g} rad/s")
         return self._attitude(t, quat_from_euler(m.roll, m.pitch, m.yaw),
                               (m.rollspeed, m.pitchspeed, m.yawspeed))
 
@@ -126,18 +174,32 @@ class TelemetryAssembler:
     def _on_local_position_ned(self, m):
         if not _finite(m.x, m.y, m.z, m.vx, m.vy, m.vz):
             return self._reject("position_not_finite")
-        self._position = (m.time_boot_ms * 1e-3, frames.enu_from_ned([m.x, m.y, m.z]),
-                          frames.enu_from_ned([m.vx, m.vy, m.vz]))
+        p_W, v_W = frames.enu_from_ned([m.x, m.y, m.z]), frames.enu_from_ned([m.vx, m.vy, m.vz])
+        why = self._envelope.state_violation(p_W, v_W, np.zeros(3))
+        if why is not None:
+            return self._reject("position_implausible", why)
+        self._position = (m.time_boot_ms * 1e-3, p_W, v_W)
         return None
 
     # --- IMU
     def _on_highres_imu(self, m):
         if not _finite(m.xacc, m.yacc, m.zacc, m.xgyro, m.ygyro, m.zgyro):
             return self._reject("imu_not_finite")
+        if not self._imu_plausible((m.xacc, m.yacc, m.zacc), (m.xgyro, m.ygyro, m.zgyro)):
+            return None
         t = m.time_usec * 1e-6
         self._t_highres_s = t
         return ImuSample(t, frames.flu_from_frd([m.xacc, m.yacc, m.zacc]),
                          frames.flu_from_frd([m.xgyro, m.ygyro, m.zgyro]), self._q_WB)
+
+    def _imu_plausible(self, f_frd, w_frd) -> bool:
+        if _max_abs(*f_frd) > self._max_accel:
+            self._reject("imu_implausible", f"specific force beyond {self._max_accel:g} m/s^2")
+            return False
+        if _max_abs(*w_frd) > self._envelope.max_body_rate_radps:
+            self._reject("imu_implausible", f"gyro beyond {self._envelope.max_body_rate_radps:g} rad/s")
+            return False
+        return True
 
     def _on_scaled_imu(self, m):
         t = m.time_boot_ms * 1e-3
@@ -146,6 +208,8 @@ class TelemetryAssembler:
         milli_g = 1e-3 * GRAVITY_MPS2
         f_frd = np.array([m.xacc, m.yacc, m.zacc], dtype=float) * milli_g
         w_frd = np.array([m.xgyro, m.ygyro, m.zgyro], dtype=float) * 1e-3
+        if not self._imu_plausible(f_frd, w_frd):
+            return None
         return ImuSample(t, frames.flu_from_frd(f_frd), frames.flu_from_frd(w_frd), self._q_WB)
 
     # --- range
@@ -160,6 +224,10 @@ class TelemetryAssembler:
             range_m = math.inf
         else:
             range_m = max(m.current_distance, m.min_distance) * 1e-2
-        fov = m.horizontal_fov if _finite(m.horizontal_fov) and m.horizontal_fov > 0.0 else self._fov_rad
+            if range_m > self._max_range_m:
+                return self._reject("range_implausible", f"{range_m:g} m beyond {self._max_range_m:g} m")
+        fov = m.horizontal_fov
+        if not (_finite(fov) and 0.0 < fov <= math.pi):
+            fov = self._fov_rad  # none, or nonsense (a field of view is at most pi)
         return RangeSample(m.time_boot_ms * 1e-3, range_m, m.min_distance * 1e-2, m.max_distance * 1e-2,
                            float(fov))
