@@ -45,6 +45,7 @@ DISTURBANCE_ESTIMATE = "/dob/disturbance_estimate"  # geometry_msgs/AccelStamped
 # STATE_QOS: std_msgs/String, JSON.
 PLANNER_STATE = "/landing_planner/state"
 CONTROLLER_STATUS = "/dob_controller/status"
+TRACKER_STATUS = "/ir_beacon_tracker/status"  # rejection counts by reason, filter phase
 SIM_EVENTS = "/sim/events"  # the simulator's touchdowns, crash, lockstep timeouts, rejected inputs
 
 # Services (std_srvs/Trigger) and the planner's lifecycle (lifecycle_msgs).
