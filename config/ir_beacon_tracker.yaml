@@ -80,3 +80,17 @@ ir_beacon_tracker:
     max_pending_frames: 3
     # image older than this (node clock, honours use_sim_time) is stale; 0 disables [s]
     max_image_age_s: 0.5
+    # Plausibility envelope (precland_common.core.envelope, the same bounds in every node):
+    # /quad/odom beyond it is rejected (odom_implausible), an estimate beyond it is never published.
+    # inputs with |x|, |y| or |z| beyond this are rejected (a broken estimate) [m]
+    envelope.max_abs_position_m: 10000.0
+    # vehicle speeds beyond this are rejected [m/s]
+    envelope.max_speed_mps: 60.0
+    # body rates beyond this are rejected [rad/s]
+    envelope.max_body_rate_radps: 35.0
+    # altitude setpoints below this are rejected (not used by the tracker) [m]
+    envelope.min_altitude_m: -100.0
+    # altitude setpoints above this are rejected (not used by the tracker) [m]
+    envelope.max_altitude_m: 500.0
+    # target estimates farther than this are rejected [m]
+    envelope.max_target_distance_m: 100.0

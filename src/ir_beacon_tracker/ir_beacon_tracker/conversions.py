@@ -2,7 +2,10 @@
 
 Functions that take a message raise :class:`InvalidMessage` with a short
 ``reason`` (used as the rejection counter's key) when the message cannot be
-used.
+used. Plausibility, not only finiteness: /quad/odom goes through the shared
+conversion with the node's :class:`Envelope`, a CameraInfo must describe a
+camera that can exist, and an estimate is checked against the envelope
+before it is published (:func:`estimate_violation`).
 """
 
 from __future__ import annotations
@@ -12,6 +15,8 @@ import math
 import numpy as np
 from builtin_interfaces.msg import Time
 from nav_msgs.msg import Odometry
+from precland_common.core.camera import CameraModel
+from precland_common.core.envelope import Envelope
 from precland_common.ros.conversions import (
     InvalidMessage,
     camera_model_from_info,
@@ -24,8 +29,45 @@ from sensor_msgs.msg import Image, Range
 from ir_beacon_tracker.core.history import RangeSample
 from ir_beacon_tracker.core.tracker import TargetEstimate
 
-__all__ = ["InvalidMessage", "camera_model_from_info", "image_to_array",
-           "vehicle_state_from_odometry", "range_sample_from_msg", "target_odom_msg"]
+__all__ = ["InvalidMessage", "camera_from_info", "camera_model_from_info", "estimate_violation",
+           "image_to_array", "vehicle_state_from_odometry", "range_sample_from_msg", "target_odom_msg"]
+
+# Bounds of a camera that can exist (the IR-LOCK: 320 x 200 px, f ~ 277 px). Beyond them a
+# CameraInfo is a broken or hostile message: a focal length of 1e-300 px puts every ray at
+# infinity, one of 1e300 px every ray on the optical axis.
+FOCAL_RANGE_PX = (1.0, 1.0e5)
+MAX_ABS_DISTORTION = 1.0e3
+
+
+def camera_from_info(msg) -> CameraModel:
+    """The shared CameraInfo conversion plus plausibility; InvalidMessage('camera_info' or
+    'camera_info_implausible')."""
+    cam = camera_model_from_info(msg)
+    low, high = FOCAL_RANGE_PX
+    if not (low <= cam.fx_px <= high and low <= cam.fy_px <= high):
+        raise InvalidMessage("camera_info_implausible",
+                             f"focal lengths {cam.fx_px:.6g}, {cam.fy_px:.6g} px outside "
+                             f"[{low:g}, {high:g}] px")
+    if not (0.0 <= cam.cx_px <= cam.width_px and 0.0 <= cam.cy_px <= cam.height_px):
+        raise InvalidMessage("camera_info_implausible",
+                             f"principal point ({cam.cx_px:.6g}, {cam.cy_px:.6g}) px outside the "
+                             f"{cam.width_px}x{cam.height_px} image")
+    if any(abs(d) > MAX_ABS_DISTORTION for d in cam.distortion):
+        raise InvalidMessage("camera_info_implausible", f"distortion coefficients {list(cam.distortion)}")
+    return cam
+
+
+def estimate_violation(estimate: TargetEstimate, envelope: Envelope) -> str | None:
+    """Why an estimate must not be published (non-finite, or beyond the envelope), or None."""
+    e = estimate
+    numbers = np.concatenate([np.ravel(a) for a in (e.p_rel_W_m, e.v_rel_W_mps, e.P_p_m2, e.P_v_rel_m2ps2)])
+    if not np.all(np.isfinite(numbers)):
+        return "non-finite position, velocity or covariance"
+    why = envelope.target_violation(e.p_rel_W_m, e.v_rel_W_mps)
+    if why is None and e.turn_rate_radps is not None and not (
+            abs(e.turn_rate_radps) <= envelope.max_body_rate_radps):
+        why = f"turn rate {e.turn_rate_radps:.3g} rad/s beyond {envelope.max_body_rate_radps:g} rad/s"
+    return why
 
 
 def image_to_array(msg: Image) -> np.ndarray:

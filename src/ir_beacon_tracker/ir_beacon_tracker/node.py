@@ -1,28 +1,38 @@
 """ir_beacon_tracker_node: camera + odometry + lidar -> /landing_target/odom and /visible.
 
 Thin ROS wrapper around :class:`ir_beacon_tracker.core.tracker.BeaconTracker`:
-parameters, subscriptions, publications, rejection counters and throttled
-warnings. Every output carries the stamp of the image it was computed from.
+parameters, subscriptions, publications, the input and output checks that need
+the node's clock or its envelope, rejection counters and the status topic.
+Every output carries the stamp of the image it was computed from.
+
+No message may crash or blind the node: every callback is guarded (an exception
+is counted as ``<callback>_error`` and logged), every rejection is counted by
+reason (first occurrence logged at once, then a throttled summary:
+:class:`precland_common.ros.guard.RejectionLog`) and published on
+``/ir_beacon_tracker/status``.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import sys
-from collections import Counter
 
 from nav_msgs.msg import Odometry
+from precland_common.core.stamps import age_violation
 from precland_common.ros import interfaces as itf
-from precland_common.ros.conversions import stamp_to_ns
+from precland_common.ros.conversions import stamp_from_ns, stamp_to_ns
+from precland_common.ros.guard import RejectionLog, guarded
 from precland_common.ros.node_main import run_node
 from precland_common.ros.params import NodeParameters
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image, Range
-from std_msgs.msg import Bool
+from std_msgs.msg import Bool, String
 
 from ir_beacon_tracker.conversions import (
     InvalidMessage,
-    camera_model_from_info,
+    camera_from_info,
+    estimate_violation,
     image_to_array,
     range_sample_from_msg,
     target_odom_msg,
@@ -32,7 +42,14 @@ from ir_beacon_tracker.core.tracker import BeaconTracker, CameraFrame, FrameResu
 from ir_beacon_tracker.parameters import build, parameter_specs
 
 NODE_NAME = "ir_beacon_tracker"
-FRAME_NOTES_WARNED = ("saturated", "too_many_candidates")
+# std_msgs/String JSON, STATE_QOS. Not (yet) in precland_common.ros.interfaces.
+STATUS_TOPIC = itf.TRACKER_STATUS
+STATUS_PERIOD_S = 1.0  # the status is published at least this often (node clock) ...
+STATUS_MIN_INTERVAL_S = 0.1  # ... and on a change, at most this often
+FRAME_NOTES_COUNTED = ("saturated", "too_many_candidates")
+# REP 117: +inf = no return within max_range, -inf = closer than min_range. Valid readings with
+# no usable distance (the altitude fallback is used): counted, never warned.
+RANGE_INF_REASONS = {math.inf: "range_no_return", -math.inf: "range_too_close"}
 
 
 class IrBeaconTrackerNode(Node):
@@ -43,23 +60,29 @@ class IrBeaconTrackerNode(Node):
         detector, mount, tracker_params, self.node_params = self.parameters.objects
         self.tracker = BeaconTracker(tracker_params, detector, mount)
         self.camera = None
-        self._stamps: dict[int, object] = {}
-        self.rejections: Counter[str] = Counter()
-        self._loggers: dict[str, object] = {}
+        self.log = RejectionLog(self.get_logger())
+        # Frames processed but refused by the detector as a whole: not input errors, counted apart.
+        self.frame_notes = RejectionLog(self.get_logger().get_child("frames"))
         self._held_image: Image | None = None
-        self.range_no_return = 0
-        self.frame_notes: Counter[str] = Counter()
         self.n_frames_out = 0
+        self._status_dirty = True
+        self._status_t_ns: int | None = None
+        self._phase = self.tracker.phase
 
         self.pub_odom = self.create_publisher(Odometry, itf.LANDING_TARGET_ODOM, itf.COMMAND_QOS)
         self.pub_visible = self.create_publisher(Bool, itf.LANDING_TARGET_VISIBLE, itf.COMMAND_QOS)
-        self.create_subscription(CameraInfo, itf.CAMERA_INFO, self._on_camera_info, itf.SENSOR_QOS)
-        self.create_subscription(Image, itf.CAMERA_IMAGE, self._on_image, itf.SENSOR_QOS)
-        self.create_subscription(Odometry, itf.QUAD_ODOM, self._on_odom, itf.SENSOR_QOS)
-        self.create_subscription(Range, itf.QUAD_RANGE, self._on_range, itf.SENSOR_QOS)
+        self.pub_status = self.create_publisher(String, STATUS_TOPIC, itf.STATE_QOS)
+        for msg_type, topic, callback, name in (
+                (CameraInfo, itf.CAMERA_INFO, self._on_camera_info, "camera_info"),
+                (Image, itf.CAMERA_IMAGE, self._on_image, "image"),
+                (Odometry, itf.QUAD_ODOM, self._on_odom, "odom"),
+                (Range, itf.QUAD_RANGE, self._on_range, "range")):
+            self.create_subscription(msg_type, topic, guarded(callback, self.log, name), itf.SENSOR_QOS)
+        self.create_timer(STATUS_MIN_INTERVAL_S, guarded(self._on_status_timer, self.log, "status"))
         self.get_logger().info(
-            f"tracking the IR beacon on {itf.CAMERA_IMAGE}; publishing {itf.LANDING_TARGET_ODOM} "
-            f"and {itf.LANDING_TARGET_VISIBLE}")
+            f"tracking the IR beacon on {itf.CAMERA_IMAGE}; publishing {itf.LANDING_TARGET_ODOM}, "
+            f"{itf.LANDING_TARGET_VISIBLE} and {STATUS_TOPIC}")
+        self._publish_status()
 
     def _apply(self, objects, changed: set) -> None:
         """A run-time change: the next frame uses it; the filter state is kept."""
@@ -67,18 +90,15 @@ class IrBeaconTrackerNode(Node):
         self.tracker.reconfigure(tracker_params, detector, mount)
 
     # --- rejection bookkeeping ----------------------------------------------------------------
-    def _reason_logger(self, reason: str):
-        # One child logger per reason: rclpy throttles per logger and call site, so one
-        # frequent reason cannot hide another.
-        if reason not in self._loggers:
-            self._loggers[reason] = self.get_logger().get_child(reason)
-        return self._loggers[reason]
+    def _reject(self, reason: str, detail: str = "", error: bool = False) -> None:
+        self.log.reject(reason, detail, error)
+        self._status_changed()
 
-    def _reject(self, reason: str, detail: str = "") -> None:
-        self.rejections[reason] += 1
-        self._reason_logger(reason).warning(
-            f"rejected input ({reason}{': ' + detail if detail else ''}); rejections so far: "
-            f"{dict(self.rejections)}", throttle_duration_sec=2.0)
+    def _count_quietly(self, reason: str, first_text: str) -> None:
+        """Count a valid message that carries nothing usable: in the status, never warned."""
+        if self.log.counts[reason] == 0:
+            self.get_logger().info(f"{first_text} (counted in {STATUS_TOPIC}, not warned)")
+        self.log.counts[reason] += 1
 
     def _convert(self, function, msg):
         """function(msg), or None after counting and warning when the message is unusable."""
@@ -88,9 +108,47 @@ class IrBeaconTrackerNode(Node):
             self._reject(exc.reason, str(exc))
             return None
 
+    def _now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
+
+    def _age_violation(self, t_s: float, max_age_s: float = math.inf) -> str | None:
+        """'stale' / 'future' against the node clock; None also while the clock has not started
+        (sim time before the first /clock): nothing to compare with."""
+        now_ns = self._now_ns()
+        if now_ns <= 0:
+            return None
+        return age_violation(t_s, now_ns * 1e-9, max_age_s)
+
+    def _ahead_text(self, t_s: float) -> str:
+        return f"stamped {t_s - self._now_ns() * 1e-9:.3f} s ahead of the node clock"
+
+    # --- status -------------------------------------------------------------------------------
+    def _status_changed(self) -> None:
+        self._status_dirty = True
+        now_ns = self._now_ns()
+        if self._status_t_ns is None or not 0 <= now_ns - self._status_t_ns < STATUS_MIN_INTERVAL_S * 1e9:
+            self._publish_status()
+
+    def _on_status_timer(self) -> None:
+        if self.tracker.phase is not self._phase:
+            self._phase, self._status_dirty = self.tracker.phase, True
+        elapsed_ns = self._now_ns() - (self._status_t_ns or 0)
+        if elapsed_ns < 0 or elapsed_ns >= STATUS_PERIOD_S * 1e9 or self._status_dirty:
+            self._publish_status()
+
+    def _publish_status(self) -> None:
+        now_ns = self._now_ns()
+        status = {"t": round(now_ns * 1e-9, 3), "phase": self.tracker.phase.value,
+                  "camera_info": self.camera is not None, "frames_out": self.n_frames_out,
+                  "rejected": self.log.as_dict(), "frame_notes": self.frame_notes.as_dict()}
+        self.pub_status.publish(String(data=json.dumps(status, separators=(",", ":"))))
+        self._status_t_ns, self._status_dirty = now_ns, False
+
     # --- callbacks ----------------------------------------------------------------------------
     def _on_camera_info(self, msg: CameraInfo) -> None:
-        self.camera = self._convert(camera_model_from_info, msg)
+        camera = self._convert(camera_from_info, msg)
+        if camera is not None:
+            self.camera = camera  # an invalid CameraInfo is one bad message: the last valid model stays
         held, self._held_image = self._held_image, None
         if held is not None and self.camera is not None:
             self._on_image(held)
@@ -105,23 +163,35 @@ class IrBeaconTrackerNode(Node):
             return
         if msg.header.frame_id != itf.CAMERA_OPTICAL_FRAME:
             self._reject("image_frame_id",
-                         f"expected '{itf.CAMERA_OPTICAL_FRAME}', got '{msg.header.frame_id}'")
+                         f"expected '{itf.CAMERA_OPTICAL_FRAME}', got '{msg.header.frame_id[:40]}'")
+            return
+        if msg.header.stamp.nanosec >= 1_000_000_000:
+            self._reject("bad_stamp", f"nanosec {msg.header.stamp.nanosec} >= 1e9")
             return
         image = self._convert(image_to_array, msg)
         if image is None:
             return
         key = stamp_to_ns(msg.header.stamp)
         max_age_s = self.node_params.max_image_age_s
-        now_ns = self.get_clock().now().nanoseconds
-        if max_age_s > 0.0 and now_ns > 0 and (now_ns - key) * 1e-9 > max_age_s:
-            self._reject("stale_image", f"{(now_ns - key) * 1e-9:.3f} s old")
+        why = self._age_violation(key * 1e-9, max_age_s if max_age_s > 0.0 else math.inf)
+        if why == "stale":
+            self._reject("stale_image", f"{(self._now_ns() - key) * 1e-9:.3f} s old")
             return
-        self._stamps[key] = msg.header.stamp
+        if why == "future":
+            # A wrong clock: the frame would wait for odometry that never comes (and, processed,
+            # make every later frame 'out_of_order').
+            self._reject("image_future", self._ahead_text(key * 1e-9))
+            return
         self._emit(self.tracker.submit_frame(CameraFrame(key * 1e-9, image, self.camera, key)))
 
     def _on_odom(self, msg: Odometry) -> None:
-        sample = self._convert(vehicle_state_from_odometry, msg)
+        envelope = self.node_params.envelope
+        sample = self._convert(lambda m: vehicle_state_from_odometry(m, envelope), msg)
         if sample is None:
+            return
+        if self._age_violation(sample.t_s) == "future":
+            # As the newest sample it would push every real one out of the history.
+            self._reject("odom_future", self._ahead_text(sample.t_s))
             return
         accepted, results = self.tracker.add_odom(sample)
         if not accepted:
@@ -130,10 +200,13 @@ class IrBeaconTrackerNode(Node):
 
     def _on_range(self, msg: Range) -> None:
         sample, low, high = range_sample_from_msg(msg)
+        if self._age_violation(sample.t_s) == "future":
+            self._reject("range_future", self._ahead_text(sample.t_s))
+            return
         if math.isinf(sample.range_m):
-            # REP-117: +inf = no return within max_range, -inf = closer than min_range. Valid
-            # messages with no usable distance: the altitude fallback is used, no warning.
-            self.range_no_return += 1
+            self._count_quietly(RANGE_INF_REASONS[sample.range_m],
+                                f"lidar range {sample.range_m} (REP 117: no usable distance): "
+                                "altitude fallback")
             return
         if not self.tracker.add_range(sample, low, high):
             self._reject("range_invalid", f"range {sample.range_m} outside [{low}, {high}] or not finite")
@@ -141,18 +214,26 @@ class IrBeaconTrackerNode(Node):
     # --- output -------------------------------------------------------------------------------
     def _emit(self, results: list[FrameResult]) -> None:
         for result in results:
-            stamp = self._stamps.pop(result.key, None)
+            if result.filter_reset is not None:
+                self._reject(result.filter_reset, f"filter state not finite at t = {result.t_s:.3f} s: "
+                                                  "reset to empty", error=True)
             if result.rejected is not None:
                 self._reject(result.rejected, f"frame at t = {result.t_s:.3f} s")
                 continue
-            if result.frame_note in FRAME_NOTES_WARNED:
-                self.frame_notes[result.frame_note] += 1
-                self._reason_logger(result.frame_note).warning(
-                    f"frame without usable blobs ({result.frame_note}); so far {dict(self.frame_notes)}",
-                    throttle_duration_sec=2.0)
-            self.pub_visible.publish(Bool(data=bool(result.visible)))
-            if result.estimate is not None and stamp is not None:
-                self.pub_odom.publish(target_odom_msg(result.estimate, stamp))
+            if result.frame_note in FRAME_NOTES_COUNTED:
+                self.frame_notes.reject(result.frame_note, f"frame at t = {result.t_s:.3f} s")
+                self._status_changed()
+            visible, estimate = bool(result.visible), result.estimate
+            if estimate is not None:
+                why = estimate_violation(estimate, self.node_params.envelope)
+                if why is not None:
+                    # Beyond what the camera can see: the filter state is wrong, not the world.
+                    self._reject("estimate_implausible", f"{why}: not published, filter reset", error=True)
+                    self.tracker.reset()
+                    visible, estimate = False, None
+            self.pub_visible.publish(Bool(data=visible))
+            if estimate is not None:
+                self.pub_odom.publish(target_odom_msg(estimate, stamp_from_ns(result.key)))
                 self.n_frames_out += 1
 
 

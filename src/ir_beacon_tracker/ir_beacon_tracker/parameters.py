@@ -1,8 +1,11 @@
 """The node's parameters: names, documentation, and the dataclasses they build (no ROS).
 
 ROS parameter names are ``<prefix><field>``: detector fields under
-``detector.``, camera mounting under ``camera_mount.``, everything else
-(measurement model, filter, synchronisation, node) without a prefix.
+``detector.``, camera mounting under ``camera_mount.``, the plausibility
+bounds of the inputs and the output under ``envelope.``
+(:class:`precland_common.core.envelope.Envelope`, shared by every node),
+everything else (measurement model, filter, synchronisation, node) without a
+prefix.
 Everything may change while tracking (:meth:`BeaconTracker.reconfigure`
 keeps the filter state) except the sizes of the odometry and lidar
 histories, which are read-only after start-up.
@@ -10,9 +13,10 @@ histories, which are read-only after start-up.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from precland_common.core.camera import CameraMount
+from precland_common.core.envelope import ENVELOPE_DOCS, Envelope
 from precland_common.core.params import Doc, ParamSpec, build_dataclass, specs
 from precland_common.core.validation import require_non_negative
 
@@ -23,6 +27,9 @@ from ir_beacon_tracker.core.tracker import TrackerParams
 @dataclass(frozen=True)
 class NodeParams:
     max_image_age_s: float = 0.5  # image older than this (node clock) is stale; 0 disables
+    # Plausibility of /quad/odom and of the published estimate (the node's, not the core's: the
+    # in-process campaign runs the core on the simulator's own values).
+    envelope: Envelope = field(default_factory=Envelope)
 
     def __post_init__(self):
         require_non_negative("max_image_age_s", self.max_image_age_s)
@@ -99,6 +106,7 @@ DOCS: dict[str, Doc] = {
     "max_pending_frames": _run("frames kept waiting for odometry that covers their stamp", unit="-", low=1),
     "max_image_age_s": _run("image older than this (node clock, honours use_sim_time) is stale; 0 disables",
                             low=0.0),
+    **{f"envelope.{name}": doc for name, doc in ENVELOPE_DOCS.items()},
 }
 
 
@@ -106,8 +114,7 @@ def parameter_specs() -> list[ParamSpec]:
     """Every ROS parameter of ir_beacon_tracker_node."""
     out = []
     for prefix, cls in GROUPS:
-        docs = {name[len(prefix):]: doc for name, doc in DOCS.items()
-                if name.startswith(prefix) and "." not in name[len(prefix):]}
+        docs = {name[len(prefix):]: doc for name, doc in DOCS.items() if name.startswith(prefix)}
         out += specs(cls(), docs, prefix)
     return out
 

@@ -49,3 +49,38 @@ def test_target_odometry_layout_matches_the_contract():
     cov_v = np.array(msg.twist.covariance).reshape(6, 6)
     assert np.array_equal(cov_p[:3, :3], P_p) and np.array_equal(cov_v[:3, :3], P_v)
     assert np.all(np.diag(cov_p)[3:] == 1e6) and np.all(cov_p[:3, 3:] == 0.0)
+
+
+@pytest.mark.parametrize("field,value", [("fx_px", 1e-300), ("fy_px", 1e30), ("cx_px", 1e30),
+                                         ("cy_px", -5.0)])
+def test_a_camera_info_of_a_camera_that_cannot_exist_is_rejected(field, value):
+    from ir_beacon_tracker.conversions import camera_from_info
+    from precland_common.core.camera import CameraModel
+    from precland_common.ros.conversions import camera_info_from_model
+
+    assert camera_from_info(camera_info_from_model(CameraModel())) == CameraModel()
+    msg = camera_info_from_model(CameraModel())
+    k = list(msg.k)
+    k[{"fx_px": 0, "fy_px": 4, "cx_px": 2, "cy_px": 5}[field]] = value
+    msg.k = k
+    with pytest.raises(InvalidMessage) as info:
+        camera_from_info(msg)
+    assert info.value.reason in ("camera_info_implausible", "camera_info")
+
+
+def test_an_estimate_beyond_the_envelope_or_not_finite_is_never_published():
+    from ir_beacon_tracker.conversions import estimate_violation
+    from precland_common.core.envelope import Envelope
+
+    def est(p=(0.2, -0.1, -2.8), v=(0.5, 0.0, 0.0), turn_rate=None, P=None):
+        P = np.eye(3) * 0.01 if P is None else P
+        return TargetEstimate(1.0, np.array(p), np.array(v), np.zeros(3), P, np.eye(3) * 0.01,
+                              turn_rate_radps=turn_rate)
+
+    env = Envelope()
+    assert estimate_violation(est(), env) is None and estimate_violation(est(turn_rate=0.4), env) is None
+    assert "target" in estimate_violation(est(p=(0.0, 0.0, -150.0)), env)
+    assert "relative speed" in estimate_violation(est(v=(1e30, 0.0, 0.0)), env)
+    assert "turn rate" in estimate_violation(est(turn_rate=1e308), env)
+    assert "non-finite" in estimate_violation(est(P=np.full((3, 3), np.nan)), env)
+    assert estimate_violation(est(p=(0.0, 0.0, -150.0)), Envelope(max_target_distance_m=200.0)) is None

@@ -476,3 +476,47 @@ def test_reconfigure_while_tracking_keeps_the_filter_and_uses_the_new_values():
     assert tracker.model.sigma_a()[0] == 2.0  # the process model was rebuilt from the new values
     with pytest.raises(ValueError, match="odom_history_s"):
         tracker.reconfigure(dataclasses.replace(PARAMS, odom_history_s=2.0), DetectorParams(), MOUNT)
+
+
+def test_frames_stamped_far_ahead_cannot_push_good_frames_out_of_the_pending_queue():
+    """Issue 16: a frame the odometry can never reach (a wrong clock, an hour ahead) must not
+    take a place in the pending queue from the good frames behind it."""
+    tracker = _tracker()
+    for k in range(3):
+        tracker.add_odom(_level(0.05 * k))
+    for k in range(3):
+        assert tracker.submit_frame(_frame(3600.0 + 0.02 * k)) == []  # waits: odometry never gets there
+    good = []
+    for k in range(3, 20):
+        t = 0.05 * k
+        results = tracker.submit_frame(_frame(t - 0.02))  # 30 ms ahead of the odometry: waits
+        _, more = tracker.add_odom(_level(t))
+        good += [r for r in results + more if r.t_s < 100.0]
+    assert len(good) == 17 and all(r.rejected is None for r in good), [r.rejected for r in good]
+    assert good[-1].estimate is not None
+
+
+def test_a_non_finite_filter_state_resets_the_filter_and_never_reaches_an_output():
+    """Odometry at 1e308 m/s is finite, but its displacement overflows: the filter resets to
+    EMPTY (reported in the frame result) instead of publishing inf/NaN, then tracks again."""
+    tracker = _tracker()
+
+    def odom(t, v_x=0.0):
+        return VehicleState(t, np.array([0.0, 0.0, 2.2]), np.array([v_x, 0.0, 0.0]),
+                            np.array([0.0, 0.0, 0.0, 1.0]), np.zeros(3))
+
+    results = []
+    for k in range(80):
+        t = 0.02 * k
+        v_x = 1e308 if k == 20 else 0.0
+        tracker.add_odom(odom(t - 0.01, v_x))
+        tracker.add_odom(odom(t, v_x))
+        results += tracker.submit_frame(_frame(t))
+    assert all(r.rejected is None for r in results)
+    for r in results:
+        if r.estimate is not None:
+            e = r.estimate
+            assert np.all(np.isfinite(np.concatenate((e.p_rel_W_m, e.v_rel_W_mps, e.P_p_m2.ravel()))))
+    resets = [r for r in results if r.filter_reset is not None]
+    assert resets and resets[0].filter_reset == "filter_reset_nonfinite"
+    assert results[-1].estimate is not None and results[-1].phase is Phase.TRACKING

@@ -1,5 +1,6 @@
 """The installed node, started as `ros2 run` would, fed synthetic camera, odometry and lidar."""
 
+import json
 import math
 import time
 
@@ -11,20 +12,22 @@ from precland_common.core.camera import CameraModel, CameraMount
 from precland_common.ros import interfaces as itf
 from precland_common.ros.conversions import camera_info_from_model, image_from_array, stamp_from_s
 from sensor_msgs.msg import CameraInfo, Image, Range
-from std_msgs.msg import Bool
+from std_msgs.msg import Bool, String
 
+STATUS_TOPIC = itf.TRACKER_STATUS
 CAM = CameraModel()
 P_REL_W = np.array([0.2, -0.15, -2.8])  # beacon relative to the vehicle; the lidar sees the top
 ALTITUDE_M = 3.0
 
 
-def _odom(t_s: float, q=(0.0, 0.0, 0.0, 1.0)) -> Odometry:
+def _odom(t_s: float, q=(0.0, 0.0, 0.0, 1.0), v_x_mps: float = 0.0) -> Odometry:
     msg = Odometry()
     msg.header.stamp = stamp_from_s(t_s)
     msg.header.frame_id, msg.child_frame_id = itf.WORLD_FRAME, itf.BODY_FRAME
     msg.pose.pose.position.z = ALTITUDE_M
     o = msg.pose.pose.orientation
     o.x, o.y, o.z, o.w = q
+    msg.twist.twist.linear.x = v_x_mps
     return msg
 
 
@@ -48,9 +51,11 @@ class Harness:
         self.pub_image = n.create_publisher(Image, itf.CAMERA_IMAGE, itf.SENSOR_QOS)
         self.pub_odom = n.create_publisher(Odometry, itf.QUAD_ODOM, itf.SENSOR_QOS)
         self.pub_range = n.create_publisher(Range, itf.QUAD_RANGE, itf.SENSOR_QOS)
-        self.target, self.visible = [], []
+        self.target, self.visible, self.status = [], [], []
         n.create_subscription(Odometry, itf.LANDING_TARGET_ODOM, self.target.append, itf.COMMAND_QOS)
         n.create_subscription(Bool, itf.LANDING_TARGET_VISIBLE, self.visible.append, itf.COMMAND_QOS)
+        n.create_subscription(String, STATUS_TOPIC, lambda m: self.status.append(json.loads(m.data)),
+                              itf.STATE_QOS)
 
     def wait_connected(self, node_proc, timeout_s=20.0):
         pubs = (self.pub_info, self.pub_image, self.pub_odom, self.pub_range)
@@ -59,22 +64,32 @@ class Harness:
                        and self.node.count_publishers(itf.LANDING_TARGET_VISIBLE) > 0, timeout_s)
         assert ok, node_proc.output()
 
-    def send_frames(self, n_frames, image_fn, odom_q=(0.0, 0.0, 0.0, 1.0), info=True):
+    def send_frames(self, n_frames, image_fn, odom_q=(0.0, 0.0, 0.0, 1.0), info=True, odom_fn=None):
+        """``odom_fn(t) -> Odometry`` replaces the two odometry messages of each frame."""
         stamps = []
         rng = np.random.default_rng(0)
+        odom_fn = odom_fn or (lambda t: _odom(t, odom_q))
         for _ in range(n_frames):
             t = time.time()  # stamps follow the wall clock: the node rejects stale images
             if info:
                 self.pub_info.publish(camera_info_from_model(CAM))
-            self.pub_odom.publish(_odom(t, odom_q))
+            self.pub_odom.publish(odom_fn(t))
             self.pub_range.publish(_range(t))
-            self.pub_odom.publish(_odom(t + 0.0025, odom_q))
+            self.pub_odom.publish(odom_fn(t + 0.0025))
             self.pub_image.publish(image_fn(t, rng))
             stamps.append(stamp_from_s(t))
             deadline = time.monotonic() + 0.02
             while time.monotonic() < deadline:
                 self.executor.spin_once(timeout_sec=0.005)
         return stamps
+
+    def track(self, node_proc, n_estimates=5, max_batches=30):
+        """Good frames in batches until the node publishes estimates (discovery may lose the first)."""
+        for _ in range(max_batches):
+            self.send_frames(10, _beacon_image)
+            if self.spin(self.executor, lambda: len(self.target) >= n_estimates, 0.5):
+                return
+        raise AssertionError(f"no estimates: {node_proc.output()}")
 
 
 def _beacon_image(t_s, rng, encoding="mono8", frame_id=itf.CAMERA_OPTICAL_FRAME):
@@ -142,3 +157,108 @@ def test_node_refuses_an_invalid_parameter_and_exits_non_zero(start_node):
         time.sleep(0.05)
     assert proc.poll() not in (None, 0)
     assert "gate_chi2" in proc.output()
+
+
+def _finite_and_near(msg, max_distance_m=100.0) -> bool:
+    p, v = msg.pose.pose.position, msg.twist.twist.linear
+    values = [p.x, p.y, p.z, v.x, v.y, v.z, *msg.pose.covariance, *msg.twist.covariance,
+              msg.twist.twist.angular.z]
+    return all(math.isfinite(x) for x in values) and math.hypot(p.x, p.y, p.z) <= max_distance_m
+
+
+def test_images_stamped_in_the_future_are_rejected_and_cannot_blind_the_tracker(start_node, harness, spin):
+    """Issue 16: three images stamped in the future filled the pending queue; every later good
+    frame was dropped as no_vehicle_state for the rest of the flight."""
+    proc = start_node("ir_beacon_tracker", "ir_beacon_tracker_node")
+    harness.wait_connected(proc)
+    harness.track(proc)
+    harness.send_frames(5, lambda t, rng: _beacon_image(t + 3600.0, rng))
+    before = len(harness.target)
+    harness.send_frames(40, _beacon_image)
+    assert spin(harness.executor, lambda: len(harness.target) >= before + 20, 10.0), proc.output()
+    assert spin(harness.executor, lambda: harness.status and harness.status[-1]["rejected"].get(
+        "image_future", 0) >= 1, 10.0), harness.status[-1:]
+    assert "image_future" in proc.output()
+    assert proc.poll() is None
+
+
+def test_odometry_stamped_in_the_future_is_rejected_and_cannot_poison_the_history(start_node, harness, spin):
+    """One /quad/odom an hour ahead used to push every real sample out of the odometry history."""
+    proc = start_node("ir_beacon_tracker", "ir_beacon_tracker_node")
+    harness.wait_connected(proc)
+    harness.track(proc)
+    harness.pub_odom.publish(_odom(time.time() + 3600.0))
+    spin(harness.executor, lambda: False, 0.2)
+    before = len(harness.target)
+    harness.send_frames(30, _beacon_image)
+    assert spin(harness.executor, lambda: len(harness.target) >= before + 15, 10.0), proc.output()
+    assert spin(harness.executor, lambda: harness.status and harness.status[-1]["rejected"].get(
+        "odom_future", 0) >= 1, 10.0), harness.status[-1:]
+    assert proc.poll() is None
+
+
+def test_implausible_odometry_is_rejected_and_the_output_stays_finite_and_near(start_node, harness, spin):
+    """One odometry at 1e308 m/s is finite and used to overflow the filter (NaN estimates)."""
+    proc = start_node("ir_beacon_tracker", "ir_beacon_tracker_node")
+    harness.wait_connected(proc)
+    harness.track(proc)
+    harness.send_frames(10, _beacon_image, odom_fn=lambda t: _odom(t, v_x_mps=1e308))
+    before = len(harness.target)
+    harness.send_frames(30, _beacon_image)
+    assert spin(harness.executor, lambda: len(harness.target) >= before + 15, 10.0), proc.output()
+    assert all(_finite_and_near(m) for m in harness.target)
+    assert spin(harness.executor, lambda: harness.status and harness.status[-1]["rejected"].get(
+        "odom_implausible", 0) >= 10, 10.0), harness.status[-1:]
+    assert proc.poll() is None
+
+
+def test_status_topic_publishes_the_rejection_counts_by_reason(start_node, harness, spin):
+    proc = start_node("ir_beacon_tracker", "ir_beacon_tracker_node")
+    harness.wait_connected(proc)
+    assert spin(harness.executor, lambda: bool(harness.status), 10.0), "no status"
+    harness.track(proc)  # the node hears us
+    harness.send_frames(3, lambda t, rng: _beacon_image(t, rng, "bgr8"))
+    harness.send_frames(4, _beacon_image, odom_q=(math.nan, 0.0, 0.0, 1.0))
+    bad_range = _range(time.time())
+    bad_range.range = math.nan
+    harness.pub_range.publish(bad_range)
+
+    def counted():
+        rejected = harness.status[-1]["rejected"]
+        return (rejected.get("encoding", 0) >= 3 and rejected.get("odom_nonfinite", 0) >= 8
+                and rejected.get("range_invalid", 0) >= 1)
+
+    assert spin(harness.executor, counted, 10.0), harness.status[-1]
+    # A late subscriber (transient local) still gets the current counts.
+    late = []
+    harness.node.create_subscription(String, STATUS_TOPIC, lambda m: late.append(json.loads(m.data)),
+                                     itf.STATE_QOS)
+    assert spin(harness.executor, lambda: bool(late) and late[-1]["rejected"].get("encoding", 0) >= 3, 10.0)
+    for reason in ("encoding", "odom_nonfinite", "range_invalid"):
+        assert f"rejected ({reason})" in proc.output()  # first occurrence logged at once
+    assert proc.poll() is None
+
+
+def test_envelope_parameters_can_change_at_run_time(start_node, harness, param_client, spin):
+    proc = start_node("ir_beacon_tracker", "ir_beacon_tracker_node")
+    client = param_client("ir_beacon_tracker")
+    assert client.get("envelope.max_target_distance_m").double_value == 100.0
+    ok, reason = client.set("envelope.max_target_distance_m", "1.0")  # the beacon is 2.8 m away
+    assert ok, reason
+    harness.wait_connected(proc)
+
+    def refused():
+        return bool(harness.status) and harness.status[-1]["rejected"].get("estimate_implausible", 0) >= 1
+
+    for _ in range(30):
+        harness.send_frames(10, _beacon_image)
+        if spin(harness.executor, refused, 0.5):
+            break
+    assert refused(), harness.status[-1:]
+    assert harness.target == []  # nothing beyond the envelope is ever published
+    ok, reason = client.set("envelope.max_target_distance_m", "100")
+    assert ok, reason
+    harness.track(proc)
+    ok, reason = client.set("envelope.min_altitude_m", "1000.0")
+    assert not ok and "envelope.min_altitude_m" in reason
+    assert proc.poll() is None

@@ -29,3 +29,15 @@ def test_installed_share_has_package_xml_and_config():
     share = Path(get_package_share_directory("ir_beacon_tracker"))
     assert (share / "package.xml").is_file()
     assert (share / "config" / "ir_beacon_tracker.yaml").is_file()
+
+
+def test_the_envelope_parameters_are_declared_with_the_shared_defaults_and_change_at_run_time():
+    from ir_beacon_tracker.parameters import parameter_specs
+    from precland_common.core.envelope import ENVELOPE_DOCS, Envelope
+
+    specs = {s.name: s for s in parameter_specs()}
+    for name in ENVELOPE_DOCS:
+        spec = specs[f"envelope.{name}"]
+        assert spec.default == getattr(Envelope(), name) and spec.doc.runtime, name
+    *_, node = build({"envelope.max_target_distance_m": 20})
+    assert node.envelope == Envelope(max_target_distance_m=20.0)

@@ -29,6 +29,12 @@ Per camera frame (time t = the exposure stamp):
    that runs out restarts it.
 6. An estimate is output while tracking, also for frames without a fused
    detection (prediction only) until the reset timeout.
+
+The tracker guards its own state: a filter state or covariance that is not
+finite (an overflow no plausibility check upstream caught) resets the filter
+to EMPTY, is reported in the frame's ``filter_reset`` and never reaches an
+estimate. These guards only read the normal path's numbers, so a normal
+frame is processed bit for bit as without them.
 """
 
 from __future__ import annotations
@@ -156,6 +162,7 @@ class FrameResult:
     plane: PlaneHeight | None = None
     key: int = 0
     fused_uv_px: np.ndarray | None = None  # pixel of the fused blob when visible
+    filter_reset: str | None = None  # 'filter_reset_nonfinite' / '_linalg': the filter was emptied
 
 
 @dataclass
@@ -168,6 +175,13 @@ class _FilterState:
     t_init_start_s: float = -math.inf
     n_init: int = 0  # detections fused since the start
     P_v_fused: np.ndarray = field(default_factory=lambda: np.eye(3))  # velocity covariance at last fusion
+
+
+def _estimate_is_finite(e: TargetEstimate) -> bool:
+    arrays = (e.p_rel_W_m, e.v_rel_W_mps, e.v_target_W_mps, e.P_p_m2, e.P_v_rel_m2ps2, e.a_target_W_mps2,
+              e.b_odom_W_mps)
+    return all(bool(np.all(np.isfinite(a))) for a in arrays) and (
+        e.turn_rate_radps is None or math.isfinite(e.turn_rate_radps))
 
 
 class BeaconTracker:
@@ -226,7 +240,10 @@ class BeaconTracker:
         self._pending.sort(key=lambda f: f.t_s)
         results = []
         while len(self._pending) > self.params.max_pending_frames:
-            dropped = self._pending.pop(0)
+            # The newest goes: the queue keeps the frames the odometry reaches first, so a frame
+            # stamped far ahead (a wrong clock) is always the first to go and can never push out
+            # the good frames behind it (dropping the oldest let three such frames blind us).
+            dropped = self._pending.pop()
             results.append(FrameResult(dropped.t_s, "no_vehicle_state", key=dropped.key))
         return results + self._drain()
 
@@ -257,6 +274,26 @@ class BeaconTracker:
 
     def process_frame(self, frame: CameraFrame) -> FrameResult:
         """Process one frame now (the odometry must already cover its stamp)."""
+        try:
+            return self._process(frame)
+        except np.linalg.LinAlgError:
+            # A singular innovation covariance: only a broken state gets here. Start again.
+            self.reset()
+            return FrameResult(frame.t_s, None, key=frame.key, filter_reset="filter_reset_linalg")
+
+    def _state_is_finite(self, state: _FilterState | None) -> bool:
+        return state is None or bool(np.all(np.isfinite(state.x)) and np.all(np.isfinite(state.P)))
+
+    def _guard_state(self) -> str | None:
+        """Reset a non-finite main filter (and drop a non-finite candidate); the reason, or None."""
+        if not self._state_is_finite(self._cand):
+            self._cand = None
+        if self._f.phase is not Phase.EMPTY and not self._state_is_finite(self._f):
+            self.reset()
+            return "filter_reset_nonfinite"
+        return None
+
+    def _process(self, frame: CameraFrame) -> FrameResult:
         reason = self._check_frame(frame)
         if reason is not None:
             return FrameResult(frame.t_s, reason, key=frame.key)
@@ -277,6 +314,8 @@ class BeaconTracker:
             f = self._f
         if f.phase is not Phase.EMPTY:
             self._predict(t, vehicle)
+        filter_reset = self._guard_state()
+        f = self._f
 
         detection = detect_blobs(frame.image, self.detector, self._camera_height_m(t))
         note = detection.refused
@@ -306,10 +345,14 @@ class BeaconTracker:
                     if switched is not None:
                         fused, _, plane = switched
                         visible, note = True, "switched"
+        filter_reset = self._guard_state() or filter_reset
         f = self._f
         estimate = self._estimate(t, vehicle) if f.phase is Phase.TRACKING else None
+        if estimate is not None and not _estimate_is_finite(estimate):
+            self.reset()
+            f, estimate, visible, filter_reset = self._f, None, False, "filter_reset_nonfinite"
         return FrameResult(t, None, visible, estimate, f.phase, detection.blobs, note, plane, frame.key,
-                           None if fused is None else fused.uv_px)
+                           None if fused is None else fused.uv_px, filter_reset)
 
     def _camera_height_m(self, t: float) -> float | None:
         """Camera above the surface under the vehicle (lidar, no tilt correction), for the blob-size gate.
@@ -366,6 +409,8 @@ class BeaconTracker:
             return None, None
         meas = measurement_from_ray(n_C, R_WB, camera, self.mount, plane.height_m, p.pixel_sigma_px,
                                     plane.sigma_m, sigma_att)
+        if meas is not None and not (np.all(np.isfinite(meas.p_rel_W_m)) and np.all(np.isfinite(meas.R_m2))):
+            return None, None  # e.g. absurd intrinsics: never into the filter
         return meas, plane
 
     def _new_state(self, t: float, meas: PositionMeasurement) -> _FilterState:
