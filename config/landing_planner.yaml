@@ -63,4 +63,11 @@ landing_planner:
     landed_hold_s: 0.5  # landed: all landed conditions held this long (s)
     landed_push_down_m: 1.0  # after touchdown the altitude setpoint is this far below the touchdown z (m)
     done_delay_s: 1.0  # time from LANDED to DONE (s)
+    # Plausibility envelope (precland_common.core.envelope, the same bounds in every node); run-time.
+    envelope.max_abs_position_m: 10000.0  # inputs with |x|, |y| or |z| beyond this are rejected (a broken estimate) (m)
+    envelope.max_speed_mps: 60.0  # vehicle speeds beyond this are rejected (m/s)
+    envelope.max_body_rate_radps: 35.0  # body rates beyond this are rejected; also the target's turn rate (rad/s)
+    envelope.min_altitude_m: -100.0  # altitude setpoints below this are never published (m)
+    envelope.max_altitude_m: 500.0  # altitude setpoints above this are never published (m)
+    envelope.max_target_distance_m: 100.0  # target estimates farther than this are rejected (m)
     autostart: false  # configure and activate at start-up (exit 1 if configure fails)

@@ -2,9 +2,12 @@
 
 Every ``*_from_msg`` raises :class:`InputRejected` (with a short reason the node
 counts by) for a message the planner must not use: wrong frame_id, NaN/inf,
-a non-unit quaternion, a range outside the sensor's own limits. /quad/odom goes
-through the shared conversion (precland_common.ros.conversions), so its
-reasons are the same in every node.
+a non-unit quaternion, a range outside the sensor's own limits, and, with the
+node's :class:`Envelope`, a value that is finite but physically impossible
+(finite is not enough: an odometry x of 1e30 m commanded a full tilt). /quad/odom
+goes through the shared conversion (precland_common.ros.conversions), so its
+reasons are the same in every node. :func:`setpoint_violation` is the last
+check before a setpoint is published.
 """
 
 from __future__ import annotations
@@ -12,8 +15,10 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 from geometry_msgs.msg import PointStamped, PoseStamped
 from nav_msgs.msg import Odometry
+from precland_common.core.envelope import Envelope
 from precland_common.core.rotations import quat_from_euler
 from precland_common.ros.conversions import (
     InvalidMessage,
@@ -44,35 +49,50 @@ def _frame(frame_id: str, expected: str, what: str) -> None:
         raise InputRejected(exc.reason, str(exc)) from None
 
 
-def vehicle_from_odom(msg: Odometry) -> VehicleState:
-    """/quad/odom: pose in map (ENU), twist in base_link (FLU) -> velocity rotated to map axes."""
+def vehicle_from_odom(msg: Odometry, envelope: Envelope | None = None) -> VehicleState:
+    """/quad/odom: pose in map (ENU), twist in base_link (FLU) -> velocity rotated to map axes;
+    'odom_implausible' outside ``envelope``."""
     try:
-        return vehicle_state_from_odometry(msg)
+        return vehicle_state_from_odometry(msg, envelope)
     except InvalidMessage as exc:
         raise InputRejected(exc.reason, str(exc)) from None
 
 
 def range_from_msg(msg: Range) -> RangeSample:
-    """/quad/range: reject NaN/inf and readings outside the sensor's declared [min_range, max_range]."""
+    """/quad/range: reject NaN/inf and readings outside the sensor's declared [min_range, max_range].
+
+    REP 117: +inf is 'range_no_return' (nothing within max_range), -inf 'range_too_close' (closer
+    than min_range): valid readings without a distance, which the node counts but does not warn.
+    """
     r = float(msg.range)
+    if math.isinf(r):
+        raise InputRejected("range_no_return" if r > 0.0 else "range_too_close",
+                            f"range: {r} (REP 117: {'no return' if r > 0.0 else 'too close'})")
     if not math.isfinite(r):
-        raise InputRejected("range_nan", f"range: {r} (no return)")
+        raise InputRejected("range_nan", f"range: {r}")
     if msg.max_range > msg.min_range and not msg.min_range <= r <= msg.max_range:
         raise InputRejected("range_out_of_limits",
                             f"range: {r:.3f} m outside the sensor's [{msg.min_range}, {msg.max_range}] m")
     return RangeSample(stamp_to_s(msg.header.stamp), r)
 
 
-def gps_from_msg(msg: PointStamped) -> GpsFix:
+def gps_from_msg(msg: PointStamped, envelope: Envelope | None = None) -> GpsFix:
     _frame(msg.header.frame_id, WORLD_FRAME, "gps")
     p = vec3(msg.point)
     if not all_finite(p):
         raise InputRejected("gps_nan", "gps: NaN/inf position")
+    if envelope is not None and float(np.max(np.abs(p))) > envelope.max_abs_position_m:
+        raise InputRejected("gps_implausible",
+                            f"gps: position {p.tolist()} beyond +-{envelope.max_abs_position_m:g} m")
     return GpsFix(stamp_to_s(msg.header.stamp), p)
 
 
-def target_from_odom(msg: Odometry) -> TargetEstimate:
-    """/landing_target/odom: p_target - p_vehicle, v_target - v_vehicle (ENU axes), stamped at exposure."""
+def target_from_odom(msg: Odometry, envelope: Envelope | None = None) -> TargetEstimate:
+    """/landing_target/odom: p_target - p_vehicle, v_target - v_vehicle (ENU axes), stamped at exposure.
+
+    'target_implausible' outside ``envelope``: farther than max_target_distance_m, a relative speed
+    beyond twice max_speed_mps, or a turn rate beyond max_body_rate_radps (a = w x v_T overflowed).
+    """
     _frame(msg.header.frame_id, TARGET_RELATIVE_FRAME, "target")
     p_rel = vec3(msg.pose.pose.position)
     v_rel = vec3(msg.twist.twist.linear)
@@ -82,6 +102,12 @@ def target_from_odom(msg: Odometry) -> TargetEstimate:
     # and below the "not estimated" marker.
     turn_rate, turn_var = float(msg.twist.twist.angular.z), float(msg.twist.covariance[35])
     known = math.isfinite(turn_rate) and math.isfinite(turn_var) and 0.0 <= turn_var < UNKNOWN_VARIANCE
+    if envelope is not None:
+        why = envelope.target_violation(p_rel, v_rel)
+        if why is None and known and abs(turn_rate) > envelope.max_body_rate_radps:
+            why = f"turn rate {turn_rate:.3g} rad/s beyond {envelope.max_body_rate_radps:g} rad/s"
+        if why is not None:
+            raise InputRejected("target_implausible", f"target: {why}")
     return TargetEstimate(stamp_to_s(msg.header.stamp), p_rel, v_rel, turn_rate if known else None)
 
 
@@ -99,15 +125,35 @@ def setpoint_to_pose(sp: Setpoint, stamp) -> PoseStamped:
     return msg
 
 
+def setpoint_violation(msg: PoseStamped, envelope: Envelope, tilt_max_deg: float) -> str | None:
+    """Why a setpoint message must not go out (the last check before publishing), or None:
+    a non-finite number, a non-unit quaternion, a tilt beyond ``tilt_max_deg`` or an altitude
+    outside the envelope."""
+    p, o = msg.pose.position, msg.pose.orientation
+    q = np.array([o.x, o.y, o.z, o.w])
+    if not all_finite(q, [p.x, p.y, p.z]):
+        return "non-finite setpoint"
+    if abs(float(np.linalg.norm(q)) - 1.0) > 1e-9:
+        return f"quaternion norm {float(np.linalg.norm(q)):.9f}"
+    # cos(tilt) = R_33 = 1 - 2 (x^2 + y^2): the angle between body z and map z.
+    tilt_deg = math.degrees(math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (q[0] ** 2 + q[1] ** 2)))))
+    if tilt_deg > tilt_max_deg + 1e-6:
+        return f"tilt {tilt_deg:.3f} deg beyond {tilt_max_deg:g} deg"
+    return envelope.altitude_violation(float(p.z))
+
+
 def state_json(phase: Phase | None, attempt: int, reason: str, t_s: float, mode: str | None,
-               lifecycle: str = "active", error: str = "") -> str:
+               lifecycle: str = "active", error: str = "", rejected: dict | None = None) -> str:
     """/landing_planner/state payload: one compact JSON object.
 
     ``phase`` is None while unconfigured (no planner): "phase" is then "UNCONFIGURED" and
-    "error" holds why the last configure failed, if it did.
+    "error" holds why the last configure failed, if it did. ``rejected``: the node's
+    rejection counts by reason (inputs, refused calls, guarded faults), when given.
     """
     out = {"phase": phase.value if phase is not None else "UNCONFIGURED", "attempt": attempt,
            "reason": reason, "t": round(t_s, 3), "mode": mode, "lifecycle": lifecycle}
     if error:
         out["error"] = error
+    if rejected is not None:
+        out["rejected"] = {k: int(v) for k, v in sorted(rejected.items())}
     return json.dumps(out, separators=(",", ":"))

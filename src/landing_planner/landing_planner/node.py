@@ -11,27 +11,41 @@ that a request before configure/activate is answered with a clear refusal and
 the lifecycle state (with a failed configure's reason) is visible.
 
 Parameters (precland_common.ros.params): every change is validated through
-PlannerParams and refused with the reason. While configured, gains, limits and
-thresholds apply at the next step (the mission state is kept), except what a
-phase fixes when it is entered (the fallback spot, the abort altitude) and the
-prediction horizon of a target estimate already received; rate_hz and
-schedule_mode change only while unconfigured; autostart is read-only.
+PlannerParams (and the shared Envelope for ``envelope.*``) and refused with the
+reason. While configured, gains, limits, thresholds and the envelope apply at
+the next step (the mission state is kept), except what a phase fixes when it
+is entered (the fallback spot, the abort altitude) and the prediction horizon
+of a target estimate already received; rate_hz and schedule_mode change only
+while unconfigured; autostart is read-only.
+
+No message or call may take the node down: every callback, timer and service
+handler is guarded (an exception is counted as ``<name>_error``, logged, and a
+service still answers), an invalid lifecycle transition is refused and answered
+(success false), every input is checked for plausibility against the envelope
+and for its stamp against the node clock, and no setpoint leaves the node
+unless it is finite, level within tilt_max_deg and inside the envelope's
+altitudes. Rejections are counted by reason (RejectionLog: the first of each
+kind is logged at once, then a summary at most every 5 s) and published in the
+"rejected" object of /landing_planner/state, on change (at most every
+STATE_MIN_INTERVAL_S) and at 1 Hz while active.
 """
 
 from __future__ import annotations
 
 import sys
-from collections import Counter
 
 import rclpy
 from geometry_msgs.msg import PointStamped, PoseStamped
 from nav_msgs.msg import Odometry
-from precland_common.core.params import Doc, ParamSpec
+from precland_common.core.envelope import ENVELOPE_DOCS, Envelope
+from precland_common.core.params import Doc, ParamSpec, build_dataclass, specs
 from precland_common.core.validation import ParameterError
 from precland_common.ros import interfaces as itf
+from precland_common.ros.guard import RejectionLog, guarded, guarded_service
 from precland_common.ros.node_main import run_node, spin_until_shutdown
 from precland_common.ros.params import NodeParameters
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Range
 from std_msgs.msg import Bool, String
 from std_srvs.srv import Trigger
@@ -42,30 +56,44 @@ from landing_planner.core.planner import LandingPlanner
 from landing_planner.core.types import InputRejected
 
 NODE_NAME = "landing_planner"
-WARN_THROTTLE_S = 2.0
 AUTOSTART = ParamSpec("autostart", False,
                       Doc("configure and activate at start-up (exit 1 if configure fails)", read_only=True))
 # Read once at start-up: declared read-only, and a bad value stops the node (it cannot be fixed
 # later), unlike the planner's own parameters, whose errors are reported by configure.
 PLANNER_FIELDS = frozenset(PlannerParams.__dataclass_fields__)
+# Plausibility bounds of the inputs and the setpoint: the node's, not the core's (the in-process
+# campaign runs the core on the simulator's own values).
+ENVELOPE_SPECS = specs(Envelope(), ENVELOPE_DOCS, "envelope.")
+# The default service queue (10) dropped 40 of 60 concurrent start/abort calls unanswered.
+SERVICE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                         reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+STATE_MIN_INTERVAL_S = 0.2  # /landing_planner/state on a change of the counts, at most this often
+# Valid messages with nothing usable (REP 117 ranges) and the planner's own idle steps: counted in
+# "rejected", not warned (no_setpoint: first occurrence and summaries only, no state publication).
+QUIET_REASONS = frozenset({"range_no_return", "range_too_close"})
 
 
-def build_params(values: dict) -> PlannerParams:
-    return make_params({k: v for k, v in values.items() if k in PLANNER_FIELDS})
+def build_params(values: dict) -> tuple[PlannerParams, Envelope]:
+    return (make_params({k: v for k, v in values.items() if k in PLANNER_FIELDS}),
+            build_dataclass(Envelope, values, "envelope."))
 
 
 class LandingPlannerNode(LifecycleNode):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        self._specs = {s.name: s for s in parameter_specs()}
+        self._specs = {s.name: s for s in [*parameter_specs(), *ENVELOPE_SPECS]}
+        self.log = RejectionLog(self.get_logger())  # counts for the node's life (not reset by configure)
+        self._state_t_ns: int | None = None
+        self._state_dirty = False
         # Start-up errors are deferred (the node comes up unconfigured and configure reports them),
         # except autostart's, which raise ParameterError (run_node: exit 2).
         self.parameters = NodeParameters(self, [*self._specs.values(), AUTOSTART], build_params,
                                          apply=self._apply, refuse=self._refuse_change,
                                          defer_errors=True, static_read_only=False)
         self.params: PlannerParams | None = None
+        objects = self.parameters.objects
+        self.envelope: Envelope = objects[1] if objects is not None else Envelope()
         self.planner: LandingPlanner | None = None
-        self.rejected: Counter = Counter()
         self._active = False
         self._lifecycle = "unconfigured"
         self._configure_error = ""
@@ -75,8 +103,16 @@ class LandingPlannerNode(LifecycleNode):
         # A plain publisher (not a lifecycle one): the state, and why configure failed, must be
         # visible while unconfigured too.
         self._state_pub = self.create_publisher(String, itf.PLANNER_STATE, itf.STATE_QOS)
-        self.create_service(Trigger, itf.START_LANDING_SRV, self._on_start)
-        self.create_service(Trigger, itf.ABORT_SRV, self._on_abort)
+        for srv, handler, name in ((itf.START_LANDING_SRV, self._on_start, "start_landing"),
+                                   (itf.ABORT_SRV, self._on_abort, "abort")):
+            self.create_service(Trigger, srv, guarded_service(handler, self.log, name),
+                                qos_profile=SERVICE_QOS)
+        # rclpy's ChangeState handler raises RCLError ("Transition is not registered") on a
+        # transition the current state does not have, which kills the node: check it first.
+        change_state = self._service_change_state
+        self._lifecycle_change_state = change_state.callback
+        change_state.callback = guarded_service(self._on_change_state, self.log, "change_state")
+        self.create_timer(STATE_MIN_INTERVAL_S, guarded(self._on_state_timer, self.log, "state_timer"))
         if self.parameters.startup_error is not None:  # say it now, not only at the first configure
             self.get_logger().error(f"{self._startup_error_text()}")
         # After an accepted change the last configure's error is out of date: the state shows
@@ -94,16 +130,32 @@ class LandingPlannerNode(LifecycleNode):
                     "(deactivate and clean up the lifecycle node first)")
         return None
 
-    def _apply(self, params: PlannerParams, changed: set) -> None:
+    def _apply(self, objects: tuple[PlannerParams, Envelope], changed: set) -> None:
         """While configured: the next planner step uses the new values; the mission is kept."""
+        params, self.envelope = objects
         if self.planner is not None:
             self.planner.set_params(params)
             self.params = params
 
     # -------------------------------------------------------------- lifecycle
+    def _on_change_state(self, request, response):
+        """lifecycle_msgs/ChangeState: a transition the current state does not have is refused
+        (success false, counted, logged) instead of raising inside rclpy."""
+        current = self._state_machine.current_state[1]
+        available = {tid: label for tid, label, *_ in self._state_machine.available_transitions}
+        wanted = request.transition.label
+        ok = wanted in available.values() if wanted else request.transition.id in available
+        if not ok:
+            self._reject("lifecycle_transition_refused",
+                         f"transition {wanted or request.transition.id} is not possible from '{current}' "
+                         f"(possible: {', '.join(f'{label} ({tid})' for tid, label in available.items())})")
+            response.success = False
+            return response
+        return self._lifecycle_change_state(request, response)
+
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         try:
-            self.params = self.parameters.build_current()
+            self.params, self.envelope = self.parameters.build_current()
         except ParameterError as err:
             self._configure_error = f"configure failed: {err}"
             self.get_logger().error(self._configure_error)
@@ -111,14 +163,14 @@ class LandingPlannerNode(LifecycleNode):
             return TransitionCallbackReturn.FAILURE
         self._configure_error = ""
         self.planner = LandingPlanner(self.params)
-        self.rejected.clear()
         self._subs = [
-            self.create_subscription(Odometry, itf.QUAD_ODOM, self._on_odom, itf.SENSOR_QOS),
-            self.create_subscription(Range, itf.QUAD_RANGE, self._on_range, itf.SENSOR_QOS),
-            self.create_subscription(PointStamped, itf.ROVER_GPS, self._on_gps, itf.SENSOR_QOS),
-            self.create_subscription(Odometry, itf.LANDING_TARGET_ODOM, self._on_target, itf.COMMAND_QOS),
-            self.create_subscription(Bool, itf.LANDING_TARGET_VISIBLE, self._on_visible, itf.COMMAND_QOS),
-        ]
+            self.create_subscription(msg_type, topic, guarded(callback, self.log, name), qos)
+            for msg_type, topic, callback, name, qos in (
+                (Odometry, itf.QUAD_ODOM, self._on_odom, "odom", itf.SENSOR_QOS),
+                (Range, itf.QUAD_RANGE, self._on_range, "range", itf.SENSOR_QOS),
+                (PointStamped, itf.ROVER_GPS, self._on_gps, "gps", itf.SENSOR_QOS),
+                (Odometry, itf.LANDING_TARGET_ODOM, self._on_target, "target", itf.COMMAND_QOS),
+                (Bool, itf.LANDING_TARGET_VISIBLE, self._on_visible, "visible", itf.COMMAND_QOS))]
         self._setpoint_pub = self.create_lifecycle_publisher(PoseStamped, itf.SETPOINT_ATT_ALT,
                                                              itf.COMMAND_QOS)
         # Wall clock: a timer at rate_hz. Sim time: a timer 10x faster that steps on the first
@@ -129,8 +181,9 @@ class LandingPlannerNode(LifecycleNode):
         self._dt_ns = round(1e9 * self.params.dt_s)
         self._last_tick = None
         period_s = self.params.dt_s / 10.0 if self._sim_time else self.params.dt_s
-        self._timers = [self.create_timer(period_s, self._on_timer, autostart=False),
-                        self.create_timer(1.0, self._publish_state, autostart=False)]
+        self._timers = [
+            self.create_timer(period_s, guarded(self._on_timer, self.log, "step"), autostart=False),
+            self.create_timer(1.0, guarded(self._publish_state, self.log, "state"), autostart=False)]
         self._lifecycle = "inactive"
         self.get_logger().info(f"configured: mode {self.params.schedule_mode}, {self.params.rate_hz:g} Hz")
         self._publish_state()
@@ -180,12 +233,19 @@ class LandingPlannerNode(LifecycleNode):
     def _now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def _reject(self, err: InputRejected) -> None:
-        self.rejected[err.reason] += 1
-        self.get_logger().warning(f"rejected input ({err.reason}, {self.rejected[err.reason]} so far): {err}",
-                                  throttle_duration_sec=WARN_THROTTLE_S)
+    def _reject(self, reason: str, detail: str = "", error: bool = False, publish: bool = True) -> None:
+        if reason in QUIET_REASONS:
+            if self.log.counts[reason] == 0:
+                self.get_logger().info(f"{detail}: counted in {itf.PLANNER_STATE}, not warned")
+            self.log.counts[reason] += 1
+            return
+        self.log.reject(reason, detail, error)
+        if publish:
+            self._state_changed()
 
     def _feed(self, update: str, convert, msg, kind: str) -> None:
+        """convert(msg) -> the stamp against the node clock (every stamped input: stale or in the
+        future) -> the planner; a rejection at any stage is counted by its reason."""
         if self.planner is None:
             return
         try:
@@ -193,19 +253,19 @@ class LandingPlannerNode(LifecycleNode):
             self.planner.check_age(kind, item.t_s, self._now_s())
             getattr(self.planner, update)(item)
         except InputRejected as err:
-            self._reject(err)
+            self._reject(err.reason, str(err))
 
     def _on_odom(self, msg: Odometry) -> None:
-        self._feed("update_vehicle", conv.vehicle_from_odom, msg, "odom")
+        self._feed("update_vehicle", lambda m: conv.vehicle_from_odom(m, self.envelope), msg, "odom")
 
     def _on_range(self, msg: Range) -> None:
         self._feed("update_range", conv.range_from_msg, msg, "range")
 
     def _on_gps(self, msg: PointStamped) -> None:
-        self._feed("update_gps", conv.gps_from_msg, msg, "gps")
+        self._feed("update_gps", lambda m: conv.gps_from_msg(m, self.envelope), msg, "gps")
 
     def _on_target(self, msg: Odometry) -> None:
-        self._feed("update_target", conv.target_from_odom, msg, "target")
+        self._feed("update_target", lambda m: conv.target_from_odom(m, self.envelope), msg, "target")
 
     def _on_visible(self, msg: Bool) -> None:
         if self.planner is not None:
@@ -225,15 +285,21 @@ class LandingPlannerNode(LifecycleNode):
 
     def _step(self, now) -> None:
         result = self.planner.step(now.nanoseconds * 1e-9)
+        if result.fault:
+            self._reject(result.fault, result.reason, error=True)
         if result.changed:
             self.get_logger().info(f"{result.phase.value} (attempt {result.attempt}): {result.reason}")
             self._publish_state()
         if result.setpoint is None:
-            self.rejected["no_setpoint"] += 1
-            self.get_logger().warning(f"no setpoint published: {result.no_output_reason}",
-                                      throttle_duration_sec=WARN_THROTTLE_S)
+            # Expected while odometry is missing: counted and summarised, not a state change.
+            self._reject("no_setpoint", result.no_output_reason, publish=False)
             return
-        self._setpoint_pub.publish(conv.setpoint_to_pose(result.setpoint, now.to_msg()))
+        msg = conv.setpoint_to_pose(result.setpoint, now.to_msg())
+        why = conv.setpoint_violation(msg, self.envelope, self.params.tilt_max_deg)
+        if why is not None:  # the last line of defence: the controller then holds
+            self._reject("setpoint_implausible", f"{why}: not published", error=True)
+            return
+        self._setpoint_pub.publish(msg)
 
     def _after_parameter_change(self, params) -> None:
         self._configure_error = ""
@@ -243,16 +309,30 @@ class LandingPlannerNode(LifecycleNode):
         err = self.parameters.startup_error
         return "" if err is None else f"start-up parameters invalid, configure will fail: {err}"
 
+    def _state_changed(self) -> None:
+        """The counts changed: publish the state now, or at the next state tick if one just went."""
+        now_ns = self.get_clock().now().nanoseconds
+        if self._state_t_ns is None or not 0 <= now_ns - self._state_t_ns < STATE_MIN_INTERVAL_S * 1e9:
+            self._publish_state()
+        else:
+            self._state_dirty = True
+
+    def _on_state_timer(self) -> None:
+        if self._state_dirty:
+            self._publish_state()
+
     def _publish_state(self) -> None:
         pl = self.planner
+        rejected = self.log.as_dict()
         if pl is None:  # unconfigured: the lifecycle state, and why configure failed (or will)
             error = self._configure_error or self._startup_error_text()
             data = conv.state_json(None, 0, error or "unconfigured", self._now_s(), None, self._lifecycle,
-                                   error)
+                                   error, rejected)
         else:
             data = conv.state_json(pl.phase, pl.attempt, pl.reason, self._now_s(), self.params.schedule_mode,
-                                   self._lifecycle)
+                                   self._lifecycle, rejected=rejected)
         self._state_pub.publish(String(data=data))
+        self._state_t_ns, self._state_dirty = self.get_clock().now().nanoseconds, False
 
     # --------------------------------------------------------------- services
     def _refusal(self) -> str | None:

@@ -12,6 +12,7 @@ from landing_planner.core.params import PlannerParams
 from landing_planner.core.phases import Phase
 from landing_planner.core.types import InputRejected, Setpoint
 from nav_msgs.msg import Odometry
+from precland_common.core.envelope import ENVELOPE_DOCS, Envelope
 from precland_common.core.rotations import euler_from_quat, quat_from_euler
 from sensor_msgs.msg import Range
 
@@ -69,7 +70,10 @@ def test_range_limits_and_gps():
     msg.min_range, msg.max_range = 0.05, 40.0
     msg.range = 1.5
     assert conv.range_from_msg(msg).range_m == 1.5
-    for value, reason in ((math.inf, "range_nan"), (math.nan, "range_nan"), (0.01, "range_out_of_limits")):
+    # REP 117: +inf is "no return" (nothing within max_range), -inf "closer than min_range":
+    # valid readings without a usable distance, not NaN.
+    for value, reason in ((math.inf, "range_no_return"), (-math.inf, "range_too_close"),
+                          (math.nan, "range_nan"), (0.01, "range_out_of_limits")):
         msg.range = value
         with pytest.raises(InputRejected) as err:
             conv.range_from_msg(msg)
@@ -106,4 +110,57 @@ def test_shipped_config_is_valid_and_matches_the_defaults():
     path = Path(__file__).resolve().parents[1] / "config" / "landing_planner.yaml"
     values = yaml.safe_load(path.read_text())["landing_planner"]["ros__parameters"]
     assert values.pop("autostart") is False
+    envelope = {k.removeprefix("envelope."): values.pop(k) for k in list(values) if k.startswith("envelope.")}
     assert PlannerParams(**values) == PlannerParams()
+    assert Envelope(**envelope) == Envelope() and set(envelope) == set(ENVELOPE_DOCS)
+
+
+def _target(p=(0.5, -0.2, -1.8), v=(0.0, 0.0, 0.0), turn_rate=None):
+    msg = odom(frame="quad_enu", p=p, v_B=v)
+    if turn_rate is not None:
+        msg.twist.twist.angular.z, msg.twist.covariance[35] = turn_rate, 0.01
+    return msg
+
+
+@pytest.mark.parametrize(("msg", "reason"), [
+    (odom(p=(1e308, 0.0, 0.0)), "odom_implausible"),
+    (odom(p=(1e30, 0.0, 0.0)), "odom_implausible"),
+    (odom(v_B=(0.0, 0.0, 1e308)), "odom_implausible"),
+])
+def test_implausible_odometry_is_rejected_by_the_envelope(msg, reason):
+    """Issue 16: finite is not enough (x = 1e308 gave NaN roll/pitch, 1e30 a full tilt)."""
+    with pytest.raises(InputRejected) as err:
+        conv.vehicle_from_odom(msg, Envelope())
+    assert err.value.reason == reason
+
+
+@pytest.mark.parametrize(("msg", "ok"), [
+    (_target(), True),
+    (_target(p=(1e30, 0.0, -2.0)), False),
+    (_target(p=(0.0, 0.0, -150.0)), False),  # beyond max_target_distance_m
+    (_target(v=(1e30, 0.0, 0.0)), False),
+    (_target(turn_rate=0.5), True),
+    (_target(turn_rate=1e308), False),  # a = w x v overflowed to NaN in the planner
+])
+def test_implausible_target_estimates_are_rejected_by_the_envelope(msg, ok):
+    if ok:
+        conv.target_from_odom(msg, Envelope())
+        return
+    with pytest.raises(InputRejected) as err:
+        conv.target_from_odom(msg, Envelope())
+    assert err.value.reason == "target_implausible"
+
+
+def test_implausible_gps_is_rejected_by_the_envelope():
+    gps = PointStamped()
+    gps.header.frame_id = "map"
+    gps.point.y = 1e30
+    with pytest.raises(InputRejected) as err:
+        conv.gps_from_msg(gps, Envelope())
+    assert err.value.reason == "gps_implausible"
+
+
+def test_state_json_carries_the_rejection_counts():
+    data = json.loads(conv.state_json(Phase.IDLE, 0, "idle", 1.0, "improved",
+                                      rejected={"range_no_return": 3, "odom_frame": 1}))
+    assert data["rejected"] == {"odom_frame": 1, "range_no_return": 3}

@@ -6,7 +6,7 @@ import time
 
 import pytest
 import rclpy
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PointStamped, PoseStamped
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from nav_msgs.msg import Odometry
@@ -36,6 +36,7 @@ class Peer:
         self.range_pub = n.create_publisher(Range, itf.QUAD_RANGE, itf.SENSOR_QOS)
         self.target_pub = n.create_publisher(Odometry, itf.LANDING_TARGET_ODOM, itf.COMMAND_QOS)
         self.visible_pub = n.create_publisher(Bool, itf.LANDING_TARGET_VISIBLE, itf.COMMAND_QOS)
+        self.gps_pub = n.create_publisher(PointStamped, itf.ROVER_GPS, itf.SENSOR_QOS)
         self.setpoints, self.states = [], []
         n.create_subscription(PoseStamped, itf.SETPOINT_ATT_ALT, self.setpoints.append, itf.COMMAND_QOS)
         n.create_subscription(String, itf.PLANNER_STATE, lambda m: self.states.append(json.loads(m.data)),
@@ -66,14 +67,26 @@ class Peer:
         """Publish odometry, range and (optionally) the tracker at 100 Hz from this node."""
         self.vehicle_timer = self.node.create_timer(0.01, self._publish_vehicle)
 
-    def publish_odom(self, stamp):
+    def odom_msg(self, stamp, x_m=0.0):
         odom = Odometry()
         odom.header.stamp = stamp
         odom.header.frame_id = itf.WORLD_FRAME
         odom.child_frame_id = itf.BODY_FRAME
+        odom.pose.pose.position.x = x_m
         odom.pose.pose.position.z = self.z_m
         odom.pose.pose.orientation.w = 1.0
-        self.odom_pub.publish(odom)
+        return odom
+
+    def publish_odom(self, stamp, x_m=0.0):
+        self.odom_pub.publish(self.odom_msg(stamp, x_m))
+
+    def rejected(self):
+        """The rejection counts of the newest /landing_planner/state."""
+        return self.states[-1].get("rejected", {}) if self.states else {}
+
+    def wait_rejected(self, reason, count=1):
+        ok = self.spin(self.executor, lambda: self.rejected().get(reason, 0) >= count, TIMEOUT_S)
+        assert ok, f"{reason} not counted {count} times: {self.rejected()}"
 
     def publish_clock_and_odom(self, clock_pub, t_ns):
         from rosgraph_msgs.msg import Clock
@@ -159,7 +172,7 @@ def test_lifecycle_and_mission_through_the_real_services(start_node, peer):
     assert reply.success, reply.message
     peer.wait_phase("SEARCH")
     assert peer.states[-1]["attempt"] == 1 and "search attempt 1" in peer.states[-1]["reason"]
-    assert set(peer.states[-1]) == {"phase", "attempt", "reason", "t", "mode", "lifecycle"}
+    assert set(peer.states[-1]) == {"phase", "attempt", "reason", "t", "mode", "lifecycle", "rejected"}
     assert peer.wait_setpoints(5)[-1].pose.position.z == pytest.approx(4.0)
     assert not peer.trigger(peer.start).success  # already landing
 
@@ -215,7 +228,8 @@ def test_nan_or_stale_target_never_produces_a_descent(start_node, peer, repo_roo
     assert min(s.pose.position.z for s in batch) >= 2.0 - 1e-9
     assert {s["phase"] for s in peer.states} <= {"UNCONFIGURED", "IDLE", "START", "SEARCH"}
     reason = "target_nan" if bad == "nan" else "target_stale"
-    assert peer.spin(peer.executor, lambda: f"rejected input ({reason}" in proc.output(), TIMEOUT_S)
+    assert peer.spin(peer.executor, lambda: f"rejected ({reason})" in proc.output(), TIMEOUT_S)
+    peer.wait_rejected(reason)
     # The same geometry with a good estimate does descend (the check above can fail).
     peer.target, peer.target_nan = ([0.0, 0.0, -1.8], 0.04), False
     peer.wait_phase("DESCEND")
@@ -301,3 +315,158 @@ def test_sim_time_drives_the_timer_and_the_stamps(start_node, peer):
     assert all(5.0 < t < sim["t_ns"] * 1e-9 + 1e-9 for t in stamps)
     assert all(b > a for a, b in zip(stamps, stamps[1:]))
     assert batch[-1].pose.position.z == pytest.approx(1.5)
+
+
+def _tilt_deg(sp) -> float:
+    o = sp.pose.orientation
+    return math.degrees(math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (o.x * o.x + o.y * o.y)))))
+
+
+def _finite(sp) -> bool:
+    o, p = sp.pose.orientation, sp.pose.position
+    return all(math.isfinite(v) for v in (o.x, o.y, o.z, o.w, p.x, p.y, p.z))
+
+
+def test_invalid_lifecycle_transitions_are_refused_and_the_node_stays_up(start_node, peer):
+    """Issue 16: ChangeState activate while unconfigured raised 'Transition is not registered'
+    in the service handler and took the node down."""
+    proc = start_node("landing_planner", "landing_planner_node")
+    assert peer.state_id() == State.PRIMARY_STATE_UNCONFIGURED
+    assert not peer.transition(Transition.TRANSITION_ACTIVATE)  # not from unconfigured
+    assert not peer.transition(Transition.TRANSITION_DEACTIVATE)
+    assert not peer.transition(99)  # no such transition at all
+    request = ChangeState.Request()
+    request.transition.label = "take_off"
+    assert not peer.call(peer.change, request).success
+    assert peer.state_id() == State.PRIMARY_STATE_UNCONFIGURED and proc.poll() is None
+    assert peer.transition(Transition.TRANSITION_CONFIGURE)
+    assert not peer.transition(Transition.TRANSITION_CONFIGURE)  # configured already (a second landing_run)
+    assert peer.transition(Transition.TRANSITION_ACTIVATE)
+    assert peer.state_id() == State.PRIMARY_STATE_ACTIVE
+    peer.wait_rejected("lifecycle_transition_refused", 4)
+    assert "rejected (lifecycle_transition_refused)" in proc.output()
+    assert proc.poll() is None
+
+
+@pytest.mark.parametrize("what, value", [("odom_x", 1e308), ("odom_x", 1e30), ("target_x", 1e30)])
+def test_implausible_vehicle_or_target_never_reaches_the_setpoint(start_node, peer, what, value):
+    """Issue 16: one odometry with x = 1e308 gave NaN roll/pitch, x = 1e30 a full tilt; a target
+    1e30 m away the same."""
+    proc = start_node("landing_planner", "landing_planner_node", "--ros-args", "-p", "autostart:=true")
+    peer.start_vehicle()
+    peer.wait_phase("IDLE")
+    peer.wait_setpoints(10)
+    start = len(peer.setpoints)
+    if what == "target_x":
+        peer.target = ([value, 0.0, -1.8], 0.04)
+        assert peer.trigger(peer.start).success
+    for _ in range(30):
+        if what == "odom_x":
+            peer.publish_odom(peer.node.get_clock().now().to_msg(), x_m=value)
+        peer.spin_for(0.02)
+    batch = peer.wait_setpoints(20)
+    batch = peer.setpoints[start:]
+    assert all(_finite(sp) for sp in batch), "non-finite setpoint"
+    assert max(_tilt_deg(sp) for sp in batch) < 1.0  # hovering over a still target: level
+    peer.wait_rejected("odom_implausible" if what == "odom_x" else "target_implausible")
+    assert proc.poll() is None
+
+
+def test_every_rejection_reason_is_counted_on_the_state_topic_and_logged_once(start_node, peer):
+    """Issue 16: the reasons shared one warning throttled to 2 s (7 of ~30 kinds ever appeared)
+    and the counts were published nowhere; +inf range ('no return') was logged as range_nan."""
+    proc = start_node("landing_planner", "landing_planner_node", "--ros-args", "-p", "autostart:=true")
+    peer.start_vehicle()
+    peer.wait_phase("IDLE")
+    peer.spin(peer.executor, lambda: peer.gps_pub.get_subscription_count() > 0, TIMEOUT_S)
+    now = peer.node.get_clock().now()
+
+    def stamp(dt_s=0.0):
+        return (now + rclpy.duration.Duration(seconds=dt_s)).to_msg()
+
+    expected = {}
+
+    def send(pub, msg, reason):
+        # One at a time: the tracker topics keep only the last message (COMMAND_QOS, depth 1).
+        expected[reason] = expected.get(reason, 0) + 1
+        pub.publish(msg)
+        peer.wait_rejected(reason, expected[reason])
+
+    for _ in range(3):
+        rng = Range(min_range=0.05, max_range=40.0, range=math.inf)
+        rng.header.stamp = stamp()
+        send(peer.range_pub, rng, "range_no_return")
+    rng = Range(min_range=0.05, max_range=40.0, range=math.nan)
+    rng.header.stamp = stamp()
+    send(peer.range_pub, rng, "range_nan")
+    gps = PointStamped()
+    gps.header.stamp, gps.header.frame_id = stamp(), "wgs84"
+    send(peer.gps_pub, gps, "gps_frame")
+    gps = PointStamped()
+    gps.header.stamp, gps.header.frame_id = stamp(), itf.WORLD_FRAME
+    gps.point.x = 1e30
+    send(peer.gps_pub, gps, "gps_implausible")
+    odom = peer.odom_msg(stamp())
+    odom.pose.pose.orientation.w = 0.0
+    send(peer.odom_pub, odom, "odom_quaternion")
+    odom = peer.odom_msg(stamp())
+    odom.header.frame_id = "odom"
+    send(peer.odom_pub, odom, "odom_frame")
+    send(peer.odom_pub, peer.odom_msg(stamp(3600.0)), "odom_future")
+    target = Odometry()
+    target.header.stamp, target.header.frame_id = stamp(), itf.TARGET_RELATIVE_FRAME
+    target.pose.pose.position.y = math.inf
+    send(peer.target_pub, target, "target_nan")
+    target = Odometry()
+    target.header.stamp, target.header.frame_id = stamp(3600.0), itf.TARGET_RELATIVE_FRAME
+    send(peer.target_pub, target, "target_future")
+    for reason, count in expected.items():
+        peer.wait_rejected(reason, count)
+    out = proc.output()
+    for reason in expected:
+        if reason != "range_no_return":
+            assert f"rejected ({reason})" in out, reason  # the first of each kind at once
+    assert "range_no_return" not in out and "range_nan" in out  # a no-return range is not warned
+    assert proc.poll() is None
+
+
+def test_sixty_concurrent_start_and_abort_calls_are_all_answered(start_node, peer):
+    """Issue 16: of 60 concurrent start/abort calls 40 were never answered (service queue of 10).
+
+    Two callers, 30 calls each in one burst (each client's own queue holds them). Each client
+    is first answered once: a response to a client the server has not discovered yet is lost
+    in any ROS 2 service (the server waits 100 ms for it), which is not what this tests.
+    """
+    from rclpy.qos import QoSProfile
+
+    proc = start_node("landing_planner", "landing_planner_node", "--ros-args", "-p", "autostart:=true")
+    peer.start_vehicle()
+    peer.wait_phase("IDLE")
+    deep = QoSProfile(depth=100)
+    clients = {srv: peer.node.create_client(Trigger, srv, qos_profile=deep)
+               for srv in (itf.ABORT_SRV, itf.START_LANDING_SRV)}
+    for client in clients.values():
+        peer.trigger(client)  # the first: abort refused (idle), start accepted
+    calls = [clients[itf.START_LANDING_SRV if i % 2 == 0 else itf.ABORT_SRV].call_async(Trigger.Request())
+             for i in range(60)]
+    assert peer.spin(peer.executor, lambda: all(f.done() for f in calls), 30.0), \
+        f"{sum(not f.done() for f in calls)} of 60 calls never answered"
+    replies = [f.result() for f in calls]
+    assert all(r.message for r in replies)
+    assert any(r.success for r in replies[1::2])  # an abort went through; the rest were refused, with why
+    assert proc.poll() is None
+
+
+def test_envelope_parameters_apply_while_configured(start_node, peer, param_client):
+    proc = start_node("landing_planner", "landing_planner_node", "--ros-args", "-p", "autostart:=true")
+    peer.start_vehicle()
+    peer.wait_phase("IDLE")
+    client = param_client("landing_planner")
+    assert client.get("envelope.max_target_distance_m").double_value == 100.0
+    ok, reason = client.set("envelope.max_target_distance_m", "1")  # the target below is 1.8 m away
+    assert ok, reason
+    peer.target = ([0.0, 0.0, -1.8], 0.04)
+    peer.wait_rejected("target_implausible", 5)
+    ok, reason = client.set("envelope.min_altitude_m", "600.0")  # above max_altitude_m
+    assert not ok and "envelope.min_altitude_m" in reason
+    assert proc.poll() is None

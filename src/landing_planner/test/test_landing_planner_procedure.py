@@ -564,3 +564,36 @@ def test_set_params_in_flight_keeps_the_mission_and_takes_effect_at_the_next_ste
     assert b.planner._detectors.landed.params.landed_hold_s == 0.2 and b.planner.inputs.params is faster
     with pytest.raises(ValueError, match="schedule_mode"):
         b.planner.set_params(dataclasses.replace(faster, schedule_mode="paper"))
+
+
+def test_a_non_finite_setpoint_resets_the_mission_to_a_hold_and_is_never_output():
+    """Issue 16: the core guards its own state. Odometry x = 1e308 is finite (the node's envelope
+    rejects it, the core alone does not), but 2.5/s x 1e308 m overflows: NaN roll/pitch."""
+    b = Bench()
+    b.tick(5)
+    b.p = np.array([1e308, 0.0, 2.2])
+    r = b.tick()
+    assert r.fault == "setpoint_nonfinite" and r.phase is Phase.IDLE
+    sp = r.setpoint
+    assert all(math.isfinite(v) for v in (sp.z_sp_m, sp.roll_rad, sp.pitch_rad, sp.yaw_rad, *sp.aim_W_m))
+    b.p = np.array([0.0, 0.0, 2.2])  # back: the hold at 1e308 m overflows once more, then holds here
+    for _ in range(3):
+        sp = b.tick().setpoint
+        assert all(math.isfinite(v) for v in (sp.z_sp_m, sp.roll_rad, sp.pitch_rad, *sp.aim_W_m))
+    r = b.tick()
+    assert r.fault == "" and r.setpoint.roll_rad == 0.0 and r.setpoint.pitch_rad == 0.0
+    assert r.setpoint.z_sp_m == 2.2
+
+
+def test_a_non_finite_velocity_integral_resets_the_landing_to_a_hold():
+    b = Bench()
+    b.rel = [0.05, 0.0, -2.0]
+    b.start()
+    b.until(Phase.DESCEND, 5.0)
+    b.planner._mission.integral_W_mps2 = np.array([math.nan, 0.0])  # whatever got it there
+    r = b.tick()
+    assert r.fault == "state_nonfinite" and r.phase is Phase.IDLE and "non-finite" in r.reason
+    sp = r.setpoint
+    assert all(math.isfinite(v) for v in (sp.z_sp_m, sp.roll_rad, sp.pitch_rad, sp.yaw_rad))
+    assert sp.z_sp_m == pytest.approx(b.p[2])  # hold where it is: no descent, no climb
+    assert all(np.isfinite(b.planner._mission.integral_W_mps2))

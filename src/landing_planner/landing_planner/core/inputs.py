@@ -30,6 +30,7 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
+from precland_common.core import stamps
 
 from landing_planner.core.control import saturate_norm
 from landing_planner.core.params import PlannerParams
@@ -47,8 +48,11 @@ GPS_VELOCITY_WINDOW_S = 1.5  # fixes used for the GPS velocity fit
 # An estimate is ignored once /landing_target/visible has said false this long: the flag and
 # the estimate of one image arrive in either order, so the first blind frame is not dropped.
 BLIND_GRACE_S = 0.05
-FUTURE_TOLERANCE_S = 0.2
+FUTURE_TOLERANCE_S = stamps.FUTURE_TOLERANCE_S  # 0.2 s, the same for every node
 NO_FLOOR_M = -math.inf  # surface z when nothing below is known: the descent has no floor
+# REP 117 ranges without a distance: valid readings (the node counts them without a warning).
+RANGE_INF = {True: ("range_no_return", "range +inf: no return within max_range (REP 117)"),
+             False: ("range_too_close", "range -inf: closer than min_range (REP 117)")}
 
 
 @dataclass(frozen=True)
@@ -100,10 +104,11 @@ class PlannerInputs:
         p = self.params
         max_age_s = {"odom": p.odom_timeout_s, "range": p.range_timeout_s, "gps": p.gps_timeout_s,
                      "target": p.target_stale_s}[kind]
+        why = stamps.age_violation(t_s, t_now_s, max_age_s, FUTURE_TOLERANCE_S)
         age_s = t_now_s - t_s
-        if age_s > max_age_s:
+        if why == "stale":
             raise InputRejected(f"{kind}_stale", f"{kind} stamped {age_s:.3f} s ago (limit {max_age_s} s)")
-        if age_s < -FUTURE_TOLERANCE_S:
+        if why == "future":
             raise InputRejected(f"{kind}_future",
                                 f"{kind} stamped {-age_s:.3f} s in the future: clocks differ?")
 
@@ -118,8 +123,10 @@ class PlannerInputs:
 
     def update_range(self, sample: RangeSample) -> None:
         p = self.params
+        if math.isinf(sample.range_m):  # REP 117: +inf no return, -inf closer than min_range
+            raise InputRejected(*RANGE_INF[sample.range_m > 0.0])
         if not all_finite(sample.t_s, sample.range_m):
-            raise InputRejected("range_nan", "range is NaN/inf (no return)")
+            raise InputRejected("range_nan", "range is NaN")
         if not p.range_min_m <= sample.range_m <= p.range_max_m:
             raise InputRejected("range_out_of_limits",
                                 f"range {sample.range_m:.3f} m outside [{p.range_min_m}, {p.range_max_m}] m")

@@ -12,6 +12,12 @@ One ``step(t)``: observe (vehicle, visibility, target relative to the vehicle, p
 touchdown miss, height) -> evaluate the conditions (the detectors update here) -> transition,
 running the new phase's entry action -> the phase's setpoint. Map frame ENU, times in
 seconds on the node clock.
+
+The planner guards its own state: a setpoint or mission state (altitude and yaw setpoints,
+hold point, velocity-loop integral, target track) that is not finite resets the mission to
+a hold where the vehicle is (IDLE: the landing stops until a new start), is reported in
+``StepResult.fault`` and never reaches an output. The guard only reads the normal path's
+numbers: a finite step is computed bit for bit as without it.
 """
 
 from __future__ import annotations
@@ -41,7 +47,14 @@ from landing_planner.core.phases import (
     transition,
 )
 from landing_planner.core.schedule import touchdown_miss_m
-from landing_planner.core.types import GpsFix, RangeSample, Setpoint, TargetEstimate, VehicleState
+from landing_planner.core.types import (
+    GpsFix,
+    RangeSample,
+    Setpoint,
+    TargetEstimate,
+    VehicleState,
+    all_finite,
+)
 
 # The module constants stay importable from here (they live with the part that uses them).
 __all__ = ["BLIND_GRACE_S", "EDGE_CONFIRM_SAMPLES", "EDGE_WINDOW_S", "FUTURE_TOLERANCE_S",
@@ -57,6 +70,7 @@ class StepResult:
     reason: str  # reason of the last transition
     changed: bool  # a transition happened in this step
     no_output_reason: str = ""
+    fault: str = ""  # 'setpoint_nonfinite' / 'state_nonfinite': the mission was reset to a hold
 
 
 class LandingPlanner:
@@ -159,7 +173,39 @@ class LandingPlanner:
         if tr.changed:
             self._enter(tr, t_s, vehicle)
         setpoint = BEHAVIOURS[self.phase].setpoint(obs, self._mission, self._detectors, inputs, p)
+        fault = self._fault(setpoint)
+        if fault:
+            return self._hold_after_fault(t_s, vehicle, fault)
         return StepResult(setpoint, self.phase, self.attempt, self.reason, tr.changed)
+
+    # ----------------------------------------------------------------- guards
+    def _fault(self, setpoint: Setpoint) -> str:
+        """'state_nonfinite' / 'setpoint_nonfinite' if anything the next steps build on is not finite."""
+        m, target = self._mission, self.inputs.target
+        state = [m.integral_W_mps2, *(v for v in (m.z_sp_m, m.yaw_sp_rad, m.hold_W_m, m.approach_z_m,
+                                                    m.touchdown_z_m) if v is not None)]
+        if target is not None:
+            state += [target.p_T_W_m, target.v_T_W_mps, target.a_T_W_mps2]
+        if not all_finite(*state):
+            return "state_nonfinite"
+        if not all_finite(setpoint.z_sp_m, setpoint.roll_rad, setpoint.pitch_rad, setpoint.yaw_rad,
+                          setpoint.aim_W_m):
+            return "setpoint_nonfinite"
+        return ""
+
+    def _hold_after_fault(self, t_s: float, vehicle: VehicleState, fault: str) -> StepResult:
+        """A broken internal value: stop the landing and hold where the vehicle is (IDLE)."""
+        was = self.phase.value
+        self.reset()
+        self.inputs.target = None  # the track may be what broke; the next estimate starts a new one
+        self.reason = f"{fault.replace('_', ' ').replace('nonfinite', 'non-finite')} in {was}: holding here"
+        self._mission.hold_here(t_s, vehicle)
+        obs = Observation(t_s, vehicle, False, None, None, math.inf, None, self.inputs.fresh_range_m(t_s))
+        setpoint = BEHAVIOURS[self.phase].setpoint(obs, self._mission, self._detectors, self.inputs,
+                                                   self.params)
+        if self._fault(setpoint):  # not even a hold is finite: output nothing
+            return StepResult(None, self.phase, self.attempt, self.reason, True, "non-finite hold", fault)
+        return StepResult(setpoint, self.phase, self.attempt, self.reason, True, "", fault)
 
     # ---------------------------------------------------------------- helpers
     def _conditions(self, obs: Observation) -> Conditions:
