@@ -36,10 +36,13 @@ from precland_common.ros.processes import NodeProcess
 from rclpy.executors import SingleThreadedExecutor
 
 YAW_STEP_RAD = 1e-3  # setpoint sequence number encoded in the yaw
+# telemetry sequence number encoded in the roll rate, small enough to stay inside the bridge's
+# telemetry_max_body_rate_radps (35 rad/s) for 30,000 samples and exact in float32
+RATE_STEP_RADPS = 1e-3
 
 
 class TaggedPeer(FcuPeer):
-    """Puts a sequence number in ATTITUDE_QUATERNION.rollspeed and records the send time."""
+    """Puts a sequence number in ATTITUDE_QUATERNION.rollspeed (x RATE_STEP_RADPS), records the send time."""
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
@@ -49,7 +52,7 @@ class TaggedPeer(FcuPeer):
     def _encode(self, mtype):
         if mtype == "ATTITUDE_QUATERNION":
             self.seq += 1
-            self.state.rates_frd_radps = [float(self.seq), 0.0, 0.0]
+            self.state.rates_frd_radps = [self.seq * RATE_STEP_RADPS, 0.0, 0.0]
             self.sent_wall[self.seq] = time.time()
         return super()._encode(mtype)
 
@@ -82,7 +85,7 @@ def run(rate_hz: float, seconds: float, domain: int) -> dict:
     peer.state.p_ned_m = [0.0, 0.0, -2.0]
     odom = []  # (seq, receive wall, stamp)
     node.create_subscription(Odometry, QUAD_ODOM, lambda m: odom.append(
-        (int(round(m.twist.twist.angular.x)), time.time(),
+        (int(round(m.twist.twist.angular.x / RATE_STEP_RADPS)), time.time(),
          m.header.stamp.sec + m.header.stamp.nanosec * 1e-9)), SENSOR_QOS)
     pub_sp = node.create_publisher(PoseStamped, SETPOINT_ATT_ALT, COMMAND_QOS)
     pub_w = node.create_publisher(WrenchStamped, WRENCH_CMD, COMMAND_QOS)

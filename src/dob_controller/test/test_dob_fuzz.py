@@ -63,9 +63,9 @@ def test_fuzzed_inputs_never_make_a_bad_command(start_node, rclpy_context, execu
     assert run.wait_matched()
     run.attack(20, hostile_fraction=0.0)  # good traffic first: the controller is tracking
     run.attack(rounds_from_env(600))
+    recovered = run.recover(100, itf.WRENCH_CMD) if proc.poll() is None else 0
+    report = {**run.report(), "recovered_outputs": recovered}
+    record("dob_controller", report, proc)
     assert proc.poll() is None, proc.output()[-3000:]
-    assert run.recover(100, itf.WRENCH_CMD) >= 50  # commanding again (best-effort odometry)
-    report = run.report()
-    record("dob_controller", report)
+    assert recovered >= 50  # commanding again (best-effort odometry)
     assert report["hostile"] > 200 and report["violations"] == [], report["violations"][:5]
-    assert proc.poll() is None

@@ -84,7 +84,7 @@ def test_ir_beacon_tracker_survives_hostile_input_and_recovers(start_node, rclpy
     report = {**run.report(), "duration_s": round(time.monotonic() - t0, 1), "recovered_outputs": recovered}
     if statuses:
         report["rejected"] = json.loads(statuses[-1].data)["rejected"]
-    record("ir_beacon_tracker", report)
+    record("ir_beacon_tracker", report, proc)
     print(report)
     assert proc.poll() is None, proc.output()
     assert report["hostile"] > ROUNDS  # about half of 4 messages a round (some cannot be serialised)

@@ -115,7 +115,7 @@ def test_landing_planner_survives_hostile_input_and_recovers(start_node, rclpy_c
     report = {**run.report(), "duration_s": round(time.monotonic() - t0, 1), "recovered_outputs": recovered}
     report["rejected"] = json.loads(run.outputs[itf.PLANNER_STATE][-1].data).get("rejected", {})
     report["phase_after"] = phase()
-    record("landing_planner", report)
+    record("landing_planner", report, proc)
     print(report)
     assert proc.poll() is None, proc.output()
     assert report["hostile"] > ROUNDS  # about half of 5 messages a round

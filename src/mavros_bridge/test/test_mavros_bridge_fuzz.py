@@ -230,7 +230,7 @@ def test_ros_side_fuzz(start_node, rclpy_context, executor, spin, peer_at):
                    "fcu_received": {t: len(peer.messages(t))
                                     for t in ("SET_ATTITUDE_TARGET", "LANDING_TARGET")},
                    "fcu_violations": fcu_violations[:20], "crashed": proc.poll() is not None})
-    record("mavros_bridge_ros_side", report)
+    record("mavros_bridge_ros_side", report, proc)
     print(f"ros side: {report['good']} good + {report['hostile']} hostile in {attack_s:.1f} s, "
           f"outputs {report['outputs']}, FCU got {report['fcu_received']}")
     assert report["hostile"] > ROS_SIDE_ROUNDS  # ~1.5 per round
@@ -370,6 +370,7 @@ def test_fcu_side_fuzz(start_node, rclpy_context, executor, spin, peer_at):
     # Good telemetry comes back: fresh odometry with the peer's good values.
     n = {k: len(v) for k, v in outputs.items()}
     assert spin(executor, lambda: all(len(outputs[k]) > n[k] + 10 for k in n), 10.0), proc.output()
+    recovered = sum(len(outputs[k]) - n[k] for k in n)
     assert np.allclose(vec(outputs["odom"][-1].pose.pose.position), [1.0, 3.0, 2.0], atol=1e-5)
     # The FCU-to-ROS offset never left its bound (time_outlier_s 0.05 s + loopback delay) during the attack.
     truth = true_offset_s(peer)
@@ -382,9 +383,10 @@ def test_fcu_side_fuzz(start_node, rclpy_context, executor, spin, peer_at):
               "hostile_by_kind": dict(sorted(hostile.by_kind.items())),
               "outputs": {k: len(v) for k, v in outputs.items()}, "violations": violations[:20],
               "duration_s": round(attack_s, 2), "offset_error_max_s": round(worst, 4),
+              "recovered_outputs": recovered,
               "rejected": last.get("rejected", {}), "time_sync": last.get("time_sync", {}),
               "crashed": proc.poll() is not None}
-    record("mavros_bridge_fcu_side", report)
+    record("mavros_bridge_fcu_side", report, proc)
     print(f"fcu side: {report['good']} good + {report['hostile']} hostile in {attack_s:.1f} s, "
           f"outputs {report['outputs']}, offset error max {worst * 1e3:.1f} ms, "
           f"rejected {report['rejected']}")

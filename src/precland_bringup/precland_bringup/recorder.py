@@ -36,6 +36,7 @@ RECORDED_TOPICS = (
     (itf.DISTURBANCE_ESTIMATE, "geometry_msgs/msg/AccelStamped", itf.COMMAND_QOS),
     (itf.PLANNER_STATE, "std_msgs/msg/String", itf.STATE_QOS),
     (itf.CONTROLLER_STATUS, "std_msgs/msg/String", itf.STATE_QOS),
+    (itf.TRACKER_STATUS, "std_msgs/msg/String", itf.STATE_QOS),
     (itf.SIM_EVENTS, "std_msgs/msg/String", itf.STATE_QOS),
 )
 

@@ -49,10 +49,11 @@ def test_fuzzed_commands_never_reach_the_plant(start_node, rclpy_context, execut
                   outputs={itf.QUAD_ODOM: (Odometry, itf.SENSOR_QOS, _state_ok)}, seed=17)
     assert run.wait_matched()
     run.attack(rounds_from_env(500), hostile_fraction=0.5, period_s=0.002)
+    recovered = run.recover(50, itf.QUAD_ODOM) if proc.poll() is None else 0
+    report = {**run.report(), "recovered_outputs": recovered}
+    record("rover_sim", report, proc)
     assert proc.poll() is None, proc.output()[-3000:]
-    assert run.recover(50, itf.QUAD_ODOM) > 0
-    report = run.report()
-    record("rover_sim", report)
+    assert recovered > 0
     assert report["hostile"] > 150 and report["violations"] == [], report["violations"][:5]
     assert spin(executor, lambda: events and sum(events[-1]["rejected_inputs"].values()) > 0, 5.0)
     assert not any(k.endswith("_error") for k in events[-1]["rejected_inputs"]), events[-1]["rejected_inputs"]

@@ -224,11 +224,17 @@ def rounds_from_env(default: int) -> int:
     return int(os.environ.get("PRECLAND_FUZZ_ROUNDS", default))
 
 
-def record(name: str, report: dict) -> None:
-    """Append ``report`` to ``PRECLAND_FUZZ_REPORT`` (JSON lines) if set: the soak benchmark's input."""
+def record(name: str, report: dict, proc=None) -> None:
+    """Append ``report`` to ``PRECLAND_FUZZ_REPORT`` (JSON lines) if set: the soak benchmark's input.
+
+    ``proc`` (the node's process, anything with ``poll()``) adds ``crashed``: call this before
+    asserting that the node is alive, so a crash reaches the soak's table, not only pytest's.
+    """
     import json
     import os
 
+    if proc is not None:
+        report = {**report, "crashed": proc.poll() is not None}
     path = os.environ.get("PRECLAND_FUZZ_REPORT")
     if path:
         with open(path, "a") as f:
