@@ -1,8 +1,10 @@
 """Fixtures shared by every package's tests and the integration tests in test/.
 
-Isolation: each test that touches ROS gets its own ROS_DOMAIN_ID (picked from
-a pool, never 0) and discovery stays on localhost, so tests never see each
-other's nodes, nor nodes of another test run on the same machine. In-process
+Isolation: each test that touches ROS gets its own ROS_DOMAIN_ID, leased from
+precland_common.ros.domains (a lock file per id, shared with the start script
+and the benchmarks, so concurrent runs on one machine never share a domain;
+never 0) and discovery stays on localhost, so tests never see each other's
+nodes, nor nodes of another test run on the same machine. In-process
 nodes use a private rclpy Context; nodes in other processes get the same
 domain through their environment.
 """
@@ -10,27 +12,18 @@ domain through their environment.
 from __future__ import annotations
 
 import os
-import random
 import time
 from pathlib import Path
 
 import pytest
 
-_DOMAIN_RNG = random.Random(os.getpid() ^ time.time_ns())
-_used_domains: set[int] = set()
-
-
-def _new_domain_id() -> int:
-    while True:
-        domain = _DOMAIN_RNG.randint(1, 200)
-        if domain not in _used_domains:
-            _used_domains.add(domain)
-            return domain
-
 
 @pytest.fixture
-def ros_domain_id() -> int:
-    return _new_domain_id()
+def ros_domain_id():
+    from precland_common.ros.domains import lease_domain
+
+    with lease_domain() as lease:
+        yield lease.domain_id
 
 
 @pytest.fixture
@@ -92,11 +85,13 @@ def start_node(ros_env, tmp_path: Path):
 
     started = []
 
-    def _start(package: str, executable: str, *args: str, env_extra: dict | None = None):
+    def _start(package: str, executable: str, *args: str, env_extra: dict | None = None,
+               sigint_ignored: bool = False):
         env = dict(ros_env)
         env.update(env_extra or {})
         log = tmp_path / f"{executable}-{len(started)}.log"
-        proc = NodeProcess(package, executable, args=list(args), env=env, log_path=log)
+        proc = NodeProcess(package, executable, args=list(args), env=env, log_path=log,
+                           sigint_ignored=sigint_ignored)
         started.append(proc)
         return proc
 

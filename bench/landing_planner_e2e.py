@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import random
 import sys
 import tempfile
 import time
@@ -25,6 +24,7 @@ from pathlib import Path
 
 import rclpy
 from precland_common.ros import interfaces as itf
+from precland_common.ros.domains import lease_domain
 from precland_common.ros.processes import NodeProcess
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
@@ -42,7 +42,8 @@ def main() -> int:
     ap.add_argument("--planner-arg", action="append", default=[], help="extra landing_planner_node argument")
     args = ap.parse_args()
 
-    domain = random.Random(os.getpid() ^ time.time_ns()).randint(150, 230)
+    lease = lease_domain()  # held until exit: no other run on this machine gets this domain
+    domain = lease.domain_id
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                PYTHONUNBUFFERED="1")
     env.pop("ROS_STATIC_PEERS", None)

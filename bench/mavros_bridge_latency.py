@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import random
 import socket
 import tempfile
 import time
@@ -31,6 +30,7 @@ from mavros_bridge.core import frames
 from mavros_bridge.fcu_peer import FcuPeer
 from nav_msgs.msg import Odometry
 from precland_common.core.rotations import euler_from_quat, quat_from_euler
+from precland_common.ros.domains import lease_domain
 from precland_common.ros.interfaces import COMMAND_QOS, QUAD_ODOM, SENSOR_QOS, SETPOINT_ATT_ALT, WRENCH_CMD
 from precland_common.ros.processes import NodeProcess
 from rclpy.executors import SingleThreadedExecutor
@@ -152,7 +152,10 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--rates", type=float, nargs="+", default=[100.0, 250.0])
     args = ap.parse_args()
-    rows = [run(r, args.seconds, random.randint(100, 200)) for r in args.rates]
+    rows = []
+    for r in args.rates:
+        with lease_domain() as lease:  # a ROS domain no other run on this machine holds
+            rows.append(run(r, args.seconds, lease.domain_id))
     print("| attitude+IMU rate | FCU->ROS latency p50 / p95 / max (ms) | stamp error p50 / max (ms) "
           "| odom delivered | setpoint age at send p50 / p95 / max (ms) | bridge CPU |")
     print("|---|---|---|---|---|---|")

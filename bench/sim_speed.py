@@ -26,7 +26,6 @@ import json
 import math
 import os
 import platform
-import random
 import re
 import sys
 import tempfile
@@ -35,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 from precland_common.core.vehicle import GRAVITY_MPS2
+from precland_common.ros.domains import lease_domain
 from rover_sim.core.camera import CameraParams, CameraRenderer
 from rover_sim.core.quadrotor import PlantParams, QuadrotorPlant, QuadState
 from rover_sim.core.sim import SimParams, Simulation
@@ -89,7 +89,8 @@ def bench_lockstep(sim_seconds: float, timeout_s: float) -> dict:
         return {"lockstep_realtime_factor": None,
                 "lockstep_error": f"dob_controller_node not installed: {exc}"}
     env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(100, 200))
+    lease = lease_domain()  # held while this function runs: no other run gets the domain
+    env["ROS_DOMAIN_ID"] = str(lease.domain_id)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["PYTHONUNBUFFERED"] = "1"
     with tempfile.TemporaryDirectory() as tmp:

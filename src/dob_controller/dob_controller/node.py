@@ -19,7 +19,8 @@ Safety behaviour (README, "dob_controller: bad input"):
 * a non-finite value inside the controller: observer and reference reset to
   the measured state, counted ("nonfinite_resets"), logged as an error; it
   never reaches /quad/wrench_cmd;
-* no state for state_timeout_s (steady clock): stop commanding (nothing is
+* no state for state_timeout_s (node clock: sim time under use_sim_time, so a
+  slow process in a lockstep simulation is not a lost state): stop commanding (nothing is
   published until a valid state returns; the simulator or the flight
   controller's own failsafe takes over), say so.
 """
@@ -37,7 +38,6 @@ from precland_common.ros import interfaces
 from precland_common.ros.guard import RejectionLog, guarded
 from precland_common.ros.node_main import run_node
 from precland_common.ros.params import NodeParameters
-from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.time import Time
 from std_msgs.msg import String
@@ -76,13 +76,14 @@ class DobControllerNode(Node):
         self.create_subscription(Odometry, interfaces.QUAD_ODOM, on_state, interfaces.SENSOR_QOS)
         self.create_subscription(PoseStamped, interfaces.SETPOINT_ATT_ALT, on_setpoint,
                                  interfaces.COMMAND_QOS)
-        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(0.05, self._watchdog, clock=self._steady)
-        self.create_timer(1.0, self._publish_status, clock=self._steady)  # and on every change
+        # Watchdog and status on the node's clock: sim time when use_sim_time (1 Hz of sim time
+        # in a bag), the system clock on a vehicle.
+        self.create_timer(0.05, self._watchdog)
+        self.create_timer(1.0, self._publish_status)  # and on every change
 
         self._setpoint = None  # (xi_sp, stamp Time)
         self._last_step_stamp = None
-        self._last_state_wall = None
+        self._last_state_time = None
         self._state_stale = False
         self._mode = IDLE
         top = self.settings.top
@@ -137,7 +138,7 @@ class DobControllerNode(Node):
         if self._last_step_stamp is not None and stamp < self._last_step_stamp:
             self._reject("rejected_state", "state_out_of_order", "state older than the last step")
             return
-        self._last_state_wall = self._steady.now()
+        self._last_state_time = self.get_clock().now()
         if self._state_stale:
             self._state_stale = False
             self.get_logger().info("state is back: commanding again")
@@ -187,9 +188,9 @@ class DobControllerNode(Node):
             self._publish_status()
 
     def _watchdog(self) -> None:
-        if self._last_state_wall is None or self._state_stale:
+        if self._last_state_time is None or self._state_stale:
             return
-        silent_s = (self._steady.now() - self._last_state_wall).nanoseconds * 1e-9
+        silent_s = (self.get_clock().now() - self._last_state_time).nanoseconds * 1e-9
         if silent_s > self.settings.top.state_timeout_s:
             self._state_stale = True
             self.counts["stale_state"] += 1

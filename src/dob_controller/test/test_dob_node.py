@@ -99,8 +99,13 @@ class Harness:
         assert self.wrenches, "no wrench from dob_controller_node"
         self.wrenches.clear()
 
-    def stream(self, n, setpoint=None, odom_kw=None, period_s=0.005):
-        """Publish n states ``period_s`` apart (stamps from now on); returns the stamps in ns."""
+    def stream(self, n, setpoint=None, odom_kw=None, period_s=0.005, answered=False):
+        """Publish n states ``period_s`` apart (stamps from now on); returns the stamps in ns.
+
+        ``answered``: publish the next state only once the wrench for this one arrived (at most
+        2 s), as the lockstep simulator does, so a busy machine cannot make the node drop
+        states from its queue.
+        """
         from rclpy.time import Time
 
         stamps = []
@@ -112,6 +117,8 @@ class Harness:
             if setpoint is not None:
                 self.pub_sp.publish(_setpoint(stamp, **setpoint))
             self.pub_odom.publish(_odom(stamp, **(odom_kw or {})))
+            if answered:
+                self.spin(self.executor, lambda t=t_ns: t in self.wrenches, 2.0, step_s=period_s / 4)
             self.spin(self.executor, lambda t=t_ns: self.node.get_clock().now().nanoseconds >= t, 1.0,
                       step_s=period_s / 4)
             t_ns += step_ns
@@ -137,20 +144,18 @@ def harness(rclpy_context, executor, spin, start_node):
 
 
 def test_idle_until_setpoint_then_bounded_wrench_one_per_state(harness):
-    stamps = harness.stream(40)
-    harness.spin(harness.executor, lambda: stamps[-1] in harness.wrenches, 2.0)
+    stamps = harness.stream(40, answered=True)
     idle = [harness.wrenches[s] for s in stamps if s in harness.wrenches]
-    assert len(idle) >= 20  # best-effort state: a loaded 2-core machine may drop some
+    assert len(idle) >= 20  # best-effort state: a state older than state_timeout_s is refused
     assert all(np.all(w == 0.0) for w in idle)  # motors idle before any setpoint
 
     n_before = len(harness.wrenches)
-    stamps = harness.stream(200, setpoint={"z": 2.0})
-    harness.spin(harness.executor, lambda: stamps[-1] in harness.wrenches, 2.0)
+    stamps = harness.stream(200, setpoint={"z": 2.0}, answered=True)
     got = [harness.wrenches[s] for s in stamps if s in harness.wrenches]
     # Exactly one command per state, stamped with it: nothing else comes out.
     assert len(harness.wrenches) - n_before == len(got)
-    # Best-effort state: a loaded 2-core machine may drop some.
-    assert len(got) >= 0.5 * len(stamps)
+    # Each state waited for its answer; only one the node saw too late (state_timeout_s) is lost.
+    assert len(got) >= 0.9 * len(stamps)
     hover = VEHICLE.mass_kg * GRAVITY_MPS2
     for w in got[20:]:
         assert 0.0 <= w[0] <= 4 * VEHICLE.motor_force_max_n

@@ -155,10 +155,9 @@ def test_lifecycle_and_mission_through_the_real_services(start_node, peer):
     assert peer.state_id() == State.PRIMARY_STATE_ACTIVE
     peer.wait_phase("IDLE")
     first = peer.wait_setpoints(20)
-    t0 = time.monotonic()
+    # The 100 Hz cadence is checked in sim time (test_sim_time_lockstep_gets_a_setpoint_at_every_
+    # multiple_of_dt); here the node is on the wall clock, whose rate a busy machine decides.
     batch = peer.wait_setpoints(100)
-    rate_hz = 100 / (time.monotonic() - t0)
-    assert 60.0 < rate_hz < 140.0  # 100 Hz on a shared 2-core machine
     sp = batch[-1]
     assert sp.header.frame_id == "map"
     assert sp.pose.position.z == pytest.approx(2.0)  # idle: hold the current altitude

@@ -447,8 +447,10 @@ def test_tcp_transport_both_ways():
         fcu.close()
 
 
-def test_tcp_link_reconnects_after_the_fcu_restarts():
+def test_tcp_link_reconnects_after_the_fcu_restarts(monkeypatch):
     import socket
+
+    from pymavlink import mavutil
 
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -470,10 +472,12 @@ def test_tcp_link_reconnects_after_the_fcu_restarts():
     try:
         assert exchange(fcu, bridge)
         fcu.close()  # FCU reboots: the connection drops and nothing listens
-        t0 = time.monotonic()
-        for _ in range(60):
-            bridge.read()  # EOF, then refused reconnects: counted, never raised, spaced out
-        assert time.monotonic() - t0 < 1.0  # and no blocking retry sleeps
+        slept = []  # pymavlink's reconnect path sleeps (1 s per retry) inside recv()
+        with monkeypatch.context() as m:
+            m.setattr(mavutil.time, "sleep", lambda s: slept.append(s))
+            for _ in range(60):
+                bridge.read()  # EOF, then refused reconnects: counted, never raised, spaced out
+        assert slept == []  # no blocking retry sleeps (measured in calls, not in wall time)
         assert 1 <= bridge.stats["transport_errors"] <= 3
         fcu = MavlinkLink(f"tcpin:127.0.0.1:{port}", 1, 1)
         assert exchange(fcu, bridge)

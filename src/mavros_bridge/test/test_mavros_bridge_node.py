@@ -199,11 +199,16 @@ def test_px4_end_to_end(start_node, rclpy_context, executor, spin, peer_factory)
     assert res.success and peer.mode() == "OFFBOARD"
     assert spin(executor, lambda: h.last_status().get("armed") and h.last_status()["mode"] == "OFFBOARD", 5)
 
-    # Stale input stops the stream within setpoint_timeout_s (+ one period).
+    # Stale input stops the stream (how soon, setpoint_timeout_s, is measured on an injected
+    # clock in test_setpoint_stream_stops_on_stale_inputs; wall-clock bounds flake under load).
+    def stopped():
+        counters = h.last_status().get("counters", {})
+        return sum(v for k, v in counters.items() if k.startswith("stream.stopped."))
+
+    stopped_before = stopped()
     h.sending = False
-    t_stop = time.monotonic()
-    assert spin(executor, lambda: time.monotonic() - peer.messages("SET_ATTITUDE_TARGET")[-1][0] > 0.5, 3.0)
-    assert peer.messages("SET_ATTITUDE_TARGET")[-1][0] - t_stop < 0.2 + 0.02 + 0.1
+    assert spin(executor, lambda: time.monotonic() - peer.messages("SET_ATTITUDE_TARGET")[-1][0] > 0.5, 10.0)
+    assert spin(executor, lambda: stopped() > stopped_before, 5.0), h.last_status()  # and says why
     # NaN setpoints are rejected and counted, and never restart the stream.
     n_before = len(peer.messages("SET_ATTITUDE_TARGET"))
     h.setpoint_q = np.array([float("nan"), 0.0, 0.0, 1.0])
@@ -236,12 +241,11 @@ def test_px4_end_to_end(start_node, rclpy_context, executor, spin, peer_factory)
     assert spin(executor, lambda: h.last_status().get("link", {}).get("bad_data", 0) >= 100, 3.0)
     assert proc.poll() is None
 
-    # Link loss: FCU silent -> /mavros_bridge/connected false within link_timeout_s (+ margin).
+    # Link loss: FCU silent -> /mavros_bridge/connected false (after link_timeout_s: measured on
+    # an injected clock in test_fcu_monitor_tracks_heartbeat_and_detects_link_loss).
     peer.silent = True
-    t_silent = time.monotonic()
-    assert spin(executor, lambda: h.got["connected"][-1] is False, 3.0)
-    assert time.monotonic() - t_silent < 1.0 + 0.5
-    assert spin(executor, lambda: h.last_status()["link_losses"] == 1, 1.0)
+    assert spin(executor, lambda: h.got["connected"][-1] is False, 10.0)
+    assert spin(executor, lambda: h.last_status()["link_losses"] == 1, 5.0)
     peer.silent = False
     assert spin(executor, lambda: h.got["connected"][-1] is True, 3.0)
     assert proc.poll() is None

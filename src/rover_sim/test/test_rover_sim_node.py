@@ -294,12 +294,13 @@ def test_runs_without_peers_and_in_real_time(start_node, rclpy_context, executor
     # still reaches a late subscriber (transient local) while it lingers
     _, rec, proc = run_sim(start_node, rclpy_context, executor, spin, None, (
         "-p", "duration_s:=0.5", "-p", "lockstep_startup_timeout_s:=0.0"))
-    assert rec.events[-1]["lockstep_timeouts"] == 0 and rec.events[-1]["realtime_factor"] > 1.0
+    # (how fast: bench/sim_speed.py; a real-time factor is a wall-clock figure, not a test)
+    assert rec.events[-1]["lockstep_timeouts"] == 0 and rec.events[-1]["t_s"] == pytest.approx(0.5)
     assert proc.stop() == 0
     _, rec, _ = run_sim(start_node, rclpy_context, executor, spin, None, (
         "-p", "duration_s:=0.5", "-p", "mode:=realtime"))
     ev = rec.events[-1]
-    assert ev["t_s"] == pytest.approx(0.5) and ev["realtime_factor"] == pytest.approx(1.0, abs=0.25)
+    assert ev["t_s"] == pytest.approx(0.5)
     assert not rec.msgs[itf.CLOCK]  # no /clock in real time
 
 

@@ -1,0 +1,78 @@
+"""ROS domain ids that no other run on this machine holds: one lock file per id.
+
+Tests and start scripts each need a private DDS domain (with localhost discovery) so that
+two runs never see each other's nodes. Picking at random collides sooner or later; this
+takes an exclusive ``flock`` on ``<lock_dir>/domain-<id>.lock`` for as long as the lease is
+held. The kernel drops the lock when the holder exits, even on SIGKILL, so a crashed run
+never leaks an id. Within one process the ids are handed out round-robin from a random
+start, so an id is reused only after every other one: a node of the previous test that is
+still shutting down never meets the next test's nodes.
+
+Ids 1-101 only: on Linux the DDS ports of ids above 101 fall into the ephemeral port range
+(ROS 2 docs, "The ROS_DOMAIN_ID"), and 0 is everybody's default.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import random
+import tempfile
+from pathlib import Path
+
+FIRST_DOMAIN_ID = 1
+LAST_DOMAIN_ID = 101
+_next_offset = random.Random(os.getpid() ^ int.from_bytes(os.urandom(4), "little")).randrange(
+    LAST_DOMAIN_ID - FIRST_DOMAIN_ID + 1)
+
+
+def default_lock_dir() -> Path:
+    """``$PRECLAND_DOMAIN_LOCK_DIR`` or a directory in the system temp dir, shared by every user."""
+    env = os.environ.get("PRECLAND_DOMAIN_LOCK_DIR")
+    return Path(env) if env else Path(tempfile.gettempdir()) / "precland-ros-domains"
+
+
+class DomainLease:
+    """An exclusively held ROS domain id; :meth:`release` (or leaving the ``with``) frees it."""
+
+    def __init__(self, domain_id: int, fd: int):
+        self.domain_id = domain_id
+        self._fd: int | None = fd
+
+    def release(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)  # closing drops the flock
+            self._fd = None
+
+    def __enter__(self) -> DomainLease:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+    def __del__(self):
+        self.release()
+
+
+def lease_domain(lock_dir: Path | None = None) -> DomainLease:
+    """The next free domain id, locked; RuntimeError if all 101 are held."""
+    global _next_offset
+    lock_dir = Path(lock_dir) if lock_dir is not None else default_lock_dir()
+    lock_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        os.chmod(lock_dir, 0o1777)  # every user's runs share the ids (sticky: nobody deletes another's)
+    except PermissionError:
+        pass  # made by another user, who set the mode
+    n = LAST_DOMAIN_ID - FIRST_DOMAIN_ID + 1
+    for i in range(n):
+        domain_id = FIRST_DOMAIN_ID + (_next_offset + i) % n
+        fd = os.open(lock_dir / f"domain-{domain_id}.lock", os.O_RDWR | os.O_CREAT, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            continue
+        _next_offset = (_next_offset + i + 1) % n
+        return DomainLease(domain_id, fd)
+    raise RuntimeError(f"all ROS domain ids {FIRST_DOMAIN_ID}-{LAST_DOMAIN_ID} are held by other runs "
+                       f"(lock files in {lock_dir})")

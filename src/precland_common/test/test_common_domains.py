@@ -1,0 +1,59 @@
+"""precland_common.ros.domains: ROS domain ids leased through lock files."""
+
+import signal
+import subprocess
+import sys
+import textwrap
+
+import pytest
+from precland_common.ros import domains
+from precland_common.ros.domains import FIRST_DOMAIN_ID, LAST_DOMAIN_ID, lease_domain
+
+N_IDS = LAST_DOMAIN_ID - FIRST_DOMAIN_ID + 1
+
+
+def test_leases_are_distinct_in_range_and_reused_only_after_every_other(tmp_path):
+    leases = [lease_domain(tmp_path) for _ in range(N_IDS)]
+    ids = [lease.domain_id for lease in leases]
+    assert sorted(ids) == list(range(FIRST_DOMAIN_ID, LAST_DOMAIN_ID + 1))  # never 0, never > 101
+    with pytest.raises(RuntimeError, match="all ROS domain ids"):
+        lease_domain(tmp_path)
+    leases[5].release()
+    assert lease_domain(tmp_path).domain_id == ids[5]  # the one freed
+    for lease in leases:
+        lease.release()
+    # Released one by one, handed out round-robin: the next one is not the last one used.
+    first = lease_domain(tmp_path)
+    first.release()
+    second = lease_domain(tmp_path)
+    second.release()
+    assert second.domain_id != first.domain_id
+
+
+def test_an_id_held_by_another_process_is_skipped_and_freed_when_it_dies(tmp_path):
+    holder = subprocess.Popen([sys.executable, "-c", textwrap.dedent(f"""
+        import sys, time
+        from precland_common.ros.domains import lease_domain
+        leases = [lease_domain({str(tmp_path)!r}) for _ in range({N_IDS})]
+        print("held", flush=True)
+        time.sleep(60)
+        """)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(RuntimeError):
+            lease_domain(tmp_path)
+        holder.send_signal(signal.SIGKILL)  # no clean-up: the kernel drops its locks
+        holder.wait(10)
+        lease = lease_domain(tmp_path)
+        assert FIRST_DOMAIN_ID <= lease.domain_id <= LAST_DOMAIN_ID
+        lease.release()
+    finally:
+        holder.kill()
+        holder.wait()
+
+
+def test_lock_dir_from_the_environment(monkeypatch, tmp_path):
+    monkeypatch.setenv("PRECLAND_DOMAIN_LOCK_DIR", str(tmp_path / "locks"))
+    assert domains.default_lock_dir() == tmp_path / "locks"
+    with lease_domain() as lease:
+        assert (tmp_path / "locks" / f"domain-{lease.domain_id}.lock").exists()
