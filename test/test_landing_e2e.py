@@ -8,6 +8,7 @@ controller as separate processes, started as `ros2 run` starts them.
 from __future__ import annotations
 
 import os
+import re
 from collections import Counter
 
 import pytest
@@ -43,12 +44,12 @@ def landed(tmp_path_factory):
     One seed, not a statistic: bench/campaign.py measures 200 randomized
     landings (README); lockstep makes this one repeatable to the millimetre.
     """
-    import random
+    from precland_common.ros.domains import lease_domain
 
     tmp = tmp_path_factory.mktemp("landing")
-    domain = random.Random(os.getpid()).randint(201, 230)
     scn = LandingScenario(time_limit_s=60.0)  # the defaults are the main job's scenario
-    return _run(tmp, domain, scn, record=True)
+    with lease_domain() as lease:
+        return _run(tmp, lease.domain_id, scn, record=True)
 
 
 def test_lands_on_the_rover_at_2mps_with_wind_within_10cm(landed):
@@ -59,6 +60,10 @@ def test_lands_on_the_rover_at_2mps_with_wind_within_10cm(landed):
     assert result.row["planar_error_m"] < 0.10
     assert not result.died
     assert _pids_gone(run)  # every node and its children stopped
+    # One touchdown line at INFO, however often the gear hops while the vehicle settles.
+    sim_log = open(result.logs["rover_sim"]).read().splitlines()
+    touchdown_lines = [line for line in sim_log if re.search(r"\[INFO\].*touchdown \d+:", line)]
+    assert len(touchdown_lines) == 1 and "touchdown 1:" in touchdown_lines[0], sim_log[-20:]
 
 
 def test_recording_reads_back_with_counts_and_types(landed):
@@ -78,7 +83,16 @@ def test_recording_reads_back_with_counts_and_types(landed):
     # their last sample (commands: reliable, depth 1; sensors: best effort), so a Python
     # recorder on a loaded machine may miss some: counts are bounded, not exact.
     span_s = (stamps["/clock"][1] - stamps["/clock"][0]) * 1e-9
-    assert span_s >= sim_s - 1.5  # the simulator's last event report may lag its clock
+    # The summary's sim time is the newest /clock (the last step), not the simulator's last event.
+    assert abs(span_s - sim_s) < 0.1, (span_s, sim_s)
+    # Offered QoS stored, so `ros2 bag play` replays the state topics transient-local.
+    import yaml
+
+    meta = yaml.safe_load(open(os.path.join(result.bag, "metadata.yaml")))["rosbag2_bagfile_information"]
+    qos = {t["topic_metadata"]["name"]: t["topic_metadata"]["offered_qos_profiles"]
+           for t in meta["topics_with_message_count"]}
+    assert qos["/landing_planner/state"][0]["durability"] == "transient_local"
+    assert qos["/quad/odom"][0]["reliability"] == "best_effort"
     rates = (("/quad/odom", 400), ("/quad/wrench_cmd", 400), ("/setpoint/attitude_altitude", 100),
              ("/camera/image_raw", 50), ("/landing_target/visible", 50), ("/quad/range", 100))
     for topic, rate_hz in rates:

@@ -29,7 +29,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import random
 import shutil
 import signal
 import sys
@@ -38,6 +37,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from precland_common.ros import interfaces as itf
+from precland_common.ros.domains import lease_domain
 from precland_common.ros.processes import NodeProcess
 
 from precland_bringup.scenario import LandingScenario, params_file
@@ -51,7 +51,7 @@ EXECUTABLES = {
 
 
 class Stop(Exception):
-    """Raised by the SIGTERM handler to leave the run through the clean-up path."""
+    """Raised by the SIGINT/SIGTERM handler to leave the run through the clean-up path."""
 
 
 def ros_arg(value) -> str:
@@ -110,8 +110,9 @@ class LandingRun:
         self.scn = scn
         self.out = Path(out)
         self.record = record
-        self.domain_id = domain_id if domain_id is not None else random.Random(
-            os.getpid() ^ time.time_ns()).randint(101, 230)
+        # A leased id: no other landing_run, test or benchmark on this machine holds it.
+        self._lease = lease_domain() if domain_id is None else None
+        self.domain_id = domain_id if domain_id is not None else self._lease.domain_id
         self.wall_limit_s = wall_limit_s if wall_limit_s is not None else 60.0 + 10.0 * scn.time_limit_s
         self.log = log
         self.procs: dict[str, NodeProcess] = {}
@@ -158,11 +159,15 @@ class LandingRun:
         prepare_output(self.out, self.log)
         (self.out / "scenario.json").write_text(json.dumps(self.scn.overrides(), indent=2))
         wall0 = time.monotonic()
-        previous = signal.signal(signal.SIGTERM, self._on_sigterm)
+        # Our own handlers, also when started with SIGINT ignored (``landing_run &`` in a script):
+        # both signals leave through the clean-up below; rclpy's handlers would shut the context
+        # down under the recorder's feet instead.
+        previous = {sig: signal.signal(sig, self._on_stop_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
         import rclpy
+        from rclpy.signals import SignalHandlerOptions
 
         context = rclpy.Context()
-        rclpy.init(context=context, domain_id=self.domain_id)
+        rclpy.init(context=context, domain_id=self.domain_id, signal_handler_options=SignalHandlerOptions.NO)
         node = recorder = None
         result = RunResult("interrupted", False)
         try:
@@ -186,12 +191,17 @@ class LandingRun:
             if node is not None:
                 node.destroy_node()
             context.try_shutdown()
-            signal.signal(signal.SIGTERM, previous)
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+            if self._lease is not None:
+                self._lease.release()
         result.logs = {n: str(p.log_path) for n, p in self.procs.items()}
         result.phases = [(s["t"], s["phase"], s["attempt"], s["reason"]) for s in self.states]
         final = self.events[-1] if self.events else {}
         result.lockstep_timeouts = final.get("lockstep_timeouts_by_barrier") or {}
-        result.sim_time_s = float(final.get("t_s") or self._sim_t_s)
+        # The last simulated step: the newest /clock (the simulator's last event can be older,
+        # e.g. its touchdown, when the run ends at the planner's DONE).
+        result.sim_time_s = max(float(final.get("t_s") or 0.0), self._sim_t_s)
         result.wall_time_s = time.monotonic() - wall0
         if recorder is not None:
             result.bag, result.bag_error = str(recorder.path), recorder.error
@@ -222,7 +232,7 @@ class LandingRun:
         s = self.scn
         return f"(rover {s.rover_speed_mps:.1f} m/s, {s.planner_mode}, {s.controller}, seed {s.seed})"
 
-    def _on_sigterm(self, signum, frame):
+    def _on_stop_signal(self, signum, frame):
         raise Stop()
 
     def _make_node(self, context):

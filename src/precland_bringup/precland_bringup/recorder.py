@@ -14,6 +14,7 @@ from pathlib import Path
 
 from precland_common.ros import interfaces as itf
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
@@ -56,6 +57,21 @@ def _reader_qos(offered: QoSProfile) -> QoSProfile:
                                   else DurabilityPolicy.VOLATILE))
 
 
+# rosbag2's "infinite" duration in metadata.yaml (rmw's RMW_DURATION_INFINITE as sec/nsec).
+_INFINITE = QosTime(sec=2147483647, nsec=4294967295)
+
+
+def _bag_qos(offered: QoSProfile) -> Qos:
+    """The publisher's offered QoS as rosbag2 stores it, so `ros2 bag play` offers the same
+    (a transient-local state topic replays transient-local: a late subscriber still gets it).
+    rclpy's and rosbags' policy enums share rmw's numbering."""
+    return Qos(history=QosHistory(int(offered.history)), depth=int(offered.depth),
+               reliability=QosReliability(int(offered.reliability)),
+               durability=QosDurability(int(offered.durability)),
+               deadline=_INFINITE, lifespan=_INFINITE, liveliness=QosLiveliness.AUTOMATIC,
+               liveliness_lease_duration=_INFINITE, avoid_ros_namespace_conventions=False)
+
+
 class BagRecorder:
     """Subscribes ``node`` to ``topics`` and writes them to ``path`` (a new folder)."""
 
@@ -71,7 +87,8 @@ class BagRecorder:
         self.counts: dict[str, int] = {}
         self._subs = []
         for topic, ros_type, offered in topics:
-            conn = self._writer.add_connection(topic, ros_type, typestore=self._typestore)
+            conn = self._writer.add_connection(topic, ros_type, typestore=self._typestore,
+                                               offered_qos_profiles=[_bag_qos(offered)])
             self.counts[topic] = 0
             self._subs.append(node.create_subscription(
                 _python_type(ros_type), topic, self._callback(topic, conn), _reader_qos(offered), raw=True))

@@ -19,7 +19,7 @@ from precland_common.core.stamps import FUTURE_TOLERANCE_S
 from precland_common.ros import interfaces as itf
 from precland_common.ros.conversions import stamp_from_ns, stamp_to_ns
 from precland_common.ros.guard import RejectionLog, guarded
-from precland_common.ros.node_main import run_node
+from precland_common.ros.node_main import STOP_REQUESTED, run_node
 from precland_common.ros.params import NodeParameters
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks
@@ -36,6 +36,7 @@ from rover_sim.params import NodeParams, build_all, parameter_specs
 SIM_EVENTS = itf.SIM_EVENTS  # std_msgs/String, JSON, STATE_QOS
 _NO_EVENTS = PublisherEventCallbacks(use_default_callbacks=False)
 LINGER_GRACE_S = 0.5  # after a /sim/events subscriber matched: time to deliver the outcome
+STOP_POLL_S = 0.1  # a barrier wait looks at STOP_REQUESTED at least this often (wall clock)
 SERVICE_EVERY_STEPS = 100  # lockstep: let the executor run the node's other entities this often
 
 
@@ -311,8 +312,12 @@ class RoverSimNode(Node):
         was_crashed = self.sim.crash is not None
         new = self.sim.step(self._u)
         if new or (self.sim.crash is not None and not was_crashed):
-            for td in new:
-                self.get_logger().info(f"touchdown: {json.dumps(td.as_dict())}")
+            first = len(self.sim.touchdowns) - len(new) + 1
+            for n, td in enumerate(new, first):
+                # The first contact once at INFO; the hops on the gear after it (dozens while
+                # the vehicle settles) at DEBUG: all are in /sim/events, scored where it rests.
+                log = self.get_logger().info if n == 1 else self.get_logger().debug
+                log(f"touchdown {n}: {json.dumps(td.as_dict())}")
             self._publish_events()
         d = self.node_params.duration_s
         if d > 0.0 and self.sim.t_s >= d - 1e-9:
@@ -335,6 +340,8 @@ class RoverSimNode(Node):
                 return barrier.stamp_ns >= stamp_ns
         deadline = time.monotonic() + self.node_params.lockstep_timeout_s
         while not held():
+            if STOP_REQUESTED.is_set():  # SIGINT/SIGTERM: the main loop stops after this step
+                return
             left = deadline - time.monotonic()
             if left <= 0.0:
                 self.lockstep_timeouts[name] += 1
@@ -347,7 +354,7 @@ class RoverSimNode(Node):
                     + ("; not waiting for it until it publishes again" if barrier.can_stall
                        else "; going on with the last command"), throttle_duration_sec=2.0)
                 return
-            self._waiter.wait(executor, left)
+            self._waiter.wait(executor, min(left, STOP_POLL_S))
 
     def wait_for_peers(self, executor) -> bool:
         """Before the first lockstep step: publishers of lockstep_wait_for, and our odom matched."""
@@ -359,16 +366,16 @@ class RoverSimNode(Node):
                 return False
             return "wrench" not in wanted or self._pub_odom.get_subscription_count() > 0
 
-        while not ready() and time.monotonic() < deadline:
+        while not ready() and time.monotonic() < deadline and not STOP_REQUESTED.is_set():
             executor.spin_once(timeout_sec=0.05)
-        if not ready():
+        if not ready() and not STOP_REQUESTED.is_set():
             self.get_logger().warning(f"lockstep: starting without publishers for {wanted} "
                                       f"after {self.node_params.lockstep_startup_timeout_s} s")
             return False
         # Matching is per endpoint: our writer seeing their reader does not mean their
         # reader has seen our writer yet (a best-effort first odometry would be lost).
         settle_until = time.monotonic() + self.node_params.lockstep_startup_settle_s
-        while time.monotonic() < settle_until:
+        while time.monotonic() < settle_until and not STOP_REQUESTED.is_set():
             executor.spin_once(timeout_sec=0.05)
         return True
 
@@ -424,7 +431,7 @@ class RoverSimNode(Node):
 
 
 def main(args=None) -> int:
-    return run_node(RoverSimNode, "rover_sim", args, spin=_run)
+    return run_node(RoverSimNode, "rover_sim", args, spin=_run, own_signals=True)
 
 
 def _run(node: RoverSimNode) -> int:
@@ -433,15 +440,17 @@ def _run(node: RoverSimNode) -> int:
     try:
         if node.node_params.mode == "lockstep":
             node.wait_for_peers(executor)
-            while rclpy.ok() and not node.finished:
+            while rclpy.ok() and not node.finished and not STOP_REQUESTED.is_set():
                 node.lockstep_step(executor)
                 if node.sim.k % SERVICE_EVERY_STEPS == 0:  # parameter services, graph events
                     executor.spin_once(timeout_sec=0.0)
         else:
-            while rclpy.ok() and not node.finished:
+            while rclpy.ok() and not node.finished and not STOP_REQUESTED.is_set():
                 executor.spin_once(timeout_sec=0.1)
-        node.get_logger().info(f"finished at t = {node.sim.t_s:.3f} s: {json.dumps(node._summary())}")
-        node.linger(executor)
+        node.get_logger().info(f"{'stopped' if STOP_REQUESTED.is_set() else 'finished'} at "
+                               f"t = {node.sim.t_s:.3f} s: {json.dumps(node._summary())}")
+        if not STOP_REQUESTED.is_set():
+            node.linger(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import signal
+import threading
 from collections.abc import Callable
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
+from rclpy.signals import SignalHandlerOptions
 
 from precland_common.core.validation import ParameterError
 
@@ -18,6 +21,11 @@ def spin_until_shutdown(node) -> int:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        if rclpy.ok():
+            raise
+        # A signal shut the context down just before or as spin started (the executor's guard
+        # condition cannot be made on a dead context): that is the way out, not an error.
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
@@ -62,15 +70,28 @@ def params_file_problems(argv: list[str], node_name: str) -> list[str]:
     return problems
 
 
+STOP_REQUESTED = threading.Event()  # set by SIGINT/SIGTERM when a node handles its own signals
+
+
+def _request_stop(signum, frame) -> None:
+    STOP_REQUESTED.set()
+
+
 def run_node(make_node: Callable, name: str, args=None,
              spin: Callable[[object], int] = spin_until_shutdown,
-             startup_errors: dict | None = None) -> int:
+             startup_errors: dict | None = None, own_signals: bool = False) -> int:
     """``rclpy.init``, build the node, ``spin(node)``; a refused start-up is logged and exits non-zero.
 
     A ParameterError (it names the parameter) or a parameter file that is missing, malformed
     or for another node exits with EXIT_BAD_PARAMETERS and one clear line; ``startup_errors``
     maps further exception types to (exit code, message prefix), e.g. a MAVLink link that
     cannot be opened.
+
+    Signals: by default rclpy's handlers shut the context down on SIGINT/SIGTERM (also when
+    the process was started with SIGINT ignored) and ``rclpy.spin`` returns. A node with its
+    own loop (``own_signals=True``, the lockstep simulator) would then publish on a dead
+    context mid-step; it gets Python handlers instead that set :data:`STOP_REQUESTED`, which
+    its loop checks between steps, and shuts the context down itself after its last publish.
     """
     import sys
 
@@ -79,11 +100,19 @@ def run_node(make_node: Callable, name: str, args=None,
         for problem in problems:
             print(f"[FATAL] [{name}]: refusing to start: {problem}", file=sys.stderr, flush=True)
         return EXIT_BAD_PARAMETERS
-    rclpy.init(args=args)
+    if own_signals:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        for sig in (signal.SIGINT, signal.SIGTERM):  # installed even if inherited as ignored
+            signal.signal(sig, _request_stop)
+    else:
+        rclpy.init(args=args)
     refusals = {ParameterError: (EXIT_BAD_PARAMETERS, "refusing to start")}
     refusals.update(startup_errors or {})
     try:
         node = make_node()
+    except KeyboardInterrupt:  # Ctrl-C while starting up
+        rclpy.try_shutdown()
+        return 0
     except tuple(refusals) as exc:
         code, prefix = next(v for t, v in refusals.items() if isinstance(exc, t))
         rclpy.logging.get_logger(name).fatal(f"{prefix}: {exc}")
