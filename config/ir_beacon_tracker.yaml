@@ -28,8 +28,21 @@ ir_beacon_tracker:
     pixel_sigma_px: 0.5
     # attitude error of the odometry, each axis [rad]
     attitude_sigma_rad: 0.01
-    # image stamp jitter; adds |body rate| * this to the attitude sigma [s]
+    # per-frame image stamp jitter the offset cannot explain (white); Pixy polled at 50 Hz: 0.006 [s]
     timestamp_sigma_s: 0.002
+    # estimate the camera time offset t_d = image stamp - exposure online (images stamped on arrival);
+    # false: t_d = time_offset_initial_s [-]
+    time_offset_estimation: false
+    # prior of the camera time offset t_d (stamped at exposure: 0) [s]
+    time_offset_initial_s: 0.0
+    # prior sigma of t_d; also its largest uncertainty [s]
+    time_offset_sigma_s: 0.03
+    # lower bound of t_d (the search grid starts here) [s]
+    time_offset_min_s: -0.05
+    # upper bound of t_d (max - min <= odom_history_s - 0.1) [s]
+    time_offset_max_s: 0.15
+    # how fast t_d may drift (random walk) [s/sqrt(s)]
+    time_offset_random_walk_s_per_sqrt_s: 0.0005
     # lidar range noise [m]
     range_sigma_m: 0.03
     # largest |lidar stamp - image stamp| for a lidar sample to be used [s]

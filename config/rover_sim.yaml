@@ -5,7 +5,8 @@ rover_sim:
     # --- node / scenario
     mode: 'lockstep'
     lockstep_barriers: ['visible', 'setpoint', 'wrench']
-    lockstep_timeout_s: 0.5
+    lockstep_timeout_s: 3.0
+    lockstep_pause_at_s: -1.0
     lockstep_startup_timeout_s: 10.0
     lockstep_wait_for: ['wrench']
     lockstep_startup_settle_s: 0.5
@@ -101,6 +102,10 @@ rover_sim:
     camera.cx_px: 159.5
     camera.cy_px: 99.5
     camera.latency_s: 0.02
+    camera.stamp_on_arrival: false     # true: stamp = delivery (Pixy via a companion), see README
+    camera.latency_jitter_s: 0.0       # uniform +- this per frame (Pixy polled at 50 Hz: 0.01)
+    camera.latency_drift_std_s: 0.0
+    camera.latency_drift_time_constant_s: 30.0
     camera.mount_offset_B_m: [0.0, 0.0, -0.05]
     camera.mount_R_BC: [0.0, -1.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0, -1.0]
     camera.beacon_radius_m: 0.02

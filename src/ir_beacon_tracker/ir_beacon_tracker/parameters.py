@@ -68,7 +68,18 @@ DOCS: dict[str, Doc] = {
     "camera_mount.p_BC_B_m": _run("camera centre in the body frame FLU"),
     "pixel_sigma_px": _run("centroid noise, each image axis", low=0.0),
     "attitude_sigma_rad": _run("attitude error of the odometry, each axis", low=0.0),
-    "timestamp_sigma_s": _run("image stamp jitter; adds |body rate| * this to the attitude sigma", low=0.0),
+    "timestamp_sigma_s": _run("per-frame image stamp jitter the offset cannot explain (white); Pixy polled "
+                              "at 50 Hz: 0.006", low=0.0),
+    "time_offset_estimation": _run("estimate the camera time offset t_d = image stamp - exposure online "
+                                   "(images stamped on arrival); false: t_d = time_offset_initial_s",
+                                   unit="-"),
+    "time_offset_initial_s": _run("prior of the camera time offset t_d (stamped at exposure: 0)",
+                                  low=-0.5, high=0.9),
+    "time_offset_sigma_s": _run("prior sigma of t_d; also its largest uncertainty", low=0.0),
+    "time_offset_min_s": _run("lower bound of t_d (the search grid starts here)", low=-0.5, high=0.9),
+    "time_offset_max_s": _run("upper bound of t_d (max - min <= odom_history_s - 0.1)", low=-0.5, high=0.9),
+    "time_offset_random_walk_s_per_sqrt_s": _run("how fast t_d may drift (random walk)", unit="s/sqrt(s)",
+                                                 low=0.0),
     "range_sigma_m": _run("lidar range noise", low=0.0),
     "range_max_age_s": Doc("largest |lidar stamp - image stamp| for a lidar sample to be used "
                            "(sizes the lidar history)", low=0.0),

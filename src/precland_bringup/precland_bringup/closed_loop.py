@@ -128,7 +128,10 @@ class InProcessLanding:
             if est is None:  # a state estimate with latency: nothing yet, motors idle
                 sim.step(np.zeros(4))
                 continue
-            vehicle = VehicleState(t, est.p_W_m, est.v_W_mps, est.q_WB_xyzw, est.w_B_radps)
+            # Stamped with the estimate's own time, as the node publishes /quad/odom (with
+            # estimate.latency_s > 0 it is older than t; stamping it t misplaced every image).
+            t_est = m.estimate_stamp_ns * 1e-9
+            vehicle = VehicleState(t_est, est.p_W_m, est.v_W_mps, est.q_WB_xyzw, est.w_B_radps)
             self._feed(planner.update_vehicle, vehicle)
             _, results = self.tracker.add_odom(vehicle)
             self._to_planner(t, results)
@@ -159,7 +162,7 @@ class InProcessLanding:
                     self._setpoint = (np.array([s.z_sp_m, s.roll_rad, s.pitch_rad, s.yaw_rad]), t)
             state = state_from_vehicle(vehicle)
             sp_xi, sp_t = self._setpoint if self._setpoint is not None else (None, None)
-            u = self.supervisor.step(state, t, sp_xi, sp_t).u
+            u = self.supervisor.step(state, t_est, sp_xi, sp_t).u  # the node: the odometry's stamp
             if sim.step(u) and self._turning_at_touchdown is None:  # first contact: was the rover turning?
                 self._turning_at_touchdown = abs(sim.rover_state.yaw_rate_radps) > TURNING_RADPS
             if sim.crash is not None or done_t is not None:

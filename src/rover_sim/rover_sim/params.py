@@ -15,7 +15,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from precland_common.core.params import Doc, ParamSpec, build, flatten, specs
-from precland_common.core.validation import ParameterError, require_non_negative, require_positive
+from precland_common.core.validation import (
+    ParameterError,
+    require_finite,
+    require_non_negative,
+    require_positive,
+)
 
 from rover_sim.core.sim import SimParams
 
@@ -26,7 +31,8 @@ BARRIERS = ("visible", "setpoint", "wrench")
 class NodeParams:
     mode: str = "lockstep"  # 'lockstep' or 'realtime'
     lockstep_barriers: tuple[str, ...] = BARRIERS
-    lockstep_timeout_s: float = 0.5
+    lockstep_timeout_s: float = 3.0  # the dead-node limit, not a pace: below it lockstep waits
+    lockstep_pause_at_s: float = -1.0
     lockstep_startup_timeout_s: float = 10.0
     lockstep_wait_for: tuple[str, ...] = ("wrench",)
     lockstep_startup_settle_s: float = 0.5
@@ -44,6 +50,7 @@ class NodeParams:
             if bad:
                 raise ParameterError(name, f"unknown barrier(s) {bad}; known: {list(BARRIERS)}")
         require_positive("lockstep_timeout_s", self.lockstep_timeout_s)
+        require_finite("lockstep_pause_at_s", self.lockstep_pause_at_s)
         require_non_negative("lockstep_startup_timeout_s", self.lockstep_startup_timeout_s)
         require_non_negative("lockstep_startup_settle_s", self.lockstep_startup_settle_s)
         require_positive("setpoint_rate_hz", self.setpoint_rate_hz)
@@ -59,7 +66,13 @@ DOCS = {
     "lockstep_barriers": "which outputs lockstep waits for: 'visible' (tracker, per image), "
                          "'setpoint' (planner, at setpoint_rate_hz), 'wrench' (controller, every step); "
                          "a barrier whose topic has no publisher is skipped",
-    "lockstep_timeout_s": "wall-clock wait per barrier before the step goes on (counted, reported)",
+    "lockstep_timeout_s": "dead-node limit: a barrier peer silent this long (wall clock) is declared dead "
+                          "(counted, reported) and not waited for until it publishes again; one that "
+                          "leaves the graph is declared dead at once. Below it lockstep always waits, so "
+                          "a slow process never changes the flight",
+    "lockstep_pause_at_s": "hold before the step that reaches this sim time until /sim/resume "
+                           "(std_srvs/Trigger) is called ('paused' in /sim/events); the start script "
+                           "starts the landing there, at an exact sim time; < 0: never",
     "lockstep_startup_timeout_s": "wall-clock wait before the first step for publishers of lockstep_wait_for",
     "lockstep_wait_for": "barrier topics that must have a publisher before the first step",
     "lockstep_startup_settle_s": "once they have, wait this much longer (wall clock) so both sides of "
@@ -160,7 +173,13 @@ DOCS = {
     "camera.fy_px": "focal length y (100 / tan(17.5 deg))",
     "camera.cx_px": "principal point x",
     "camera.cy_px": "principal point y",
-    "camera.latency_s": "exposure to delivery delay (whole steps); header.stamp = exposure time",
+    "camera.latency_s": "exposure to delivery delay (whole steps; the mean with jitter or drift)",
+    "camera.stamp_on_arrival": "header.stamp = delivery instant (a Pixy sends no exposure time, so a "
+                               "companion stamps on arrival); false: the exposure instant",
+    "camera.latency_jitter_s": "per-frame latency jitter, uniform within +- this (Pixy polled over I2C "
+                               "at 50 Hz: 0.01); delivery rounded to whole steps, in order",
+    "camera.latency_drift_std_s": "slowly drifting part of the latency: Gauss-Markov std",
+    "camera.latency_drift_time_constant_s": "correlation time of the latency drift",
     "camera.mount_offset_B_m": "camera position in base_link (FLU)",
     "camera.mount_R_BC": "camera_optical -> base_link rotation, row-major 3x3 (default: looking down, "
                          "image x = -y_B, image y = -x_B)",

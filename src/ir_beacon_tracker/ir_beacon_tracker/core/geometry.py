@@ -107,6 +107,23 @@ def measurement_from_ray(n_C: np.ndarray, R_WB: np.ndarray, camera: CameraModel,
     return PositionMeasurement(p0, J @ J.T)
 
 
+_RATE_STEP_S = 1e-3  # finite-difference step of plane_point_rate (body rates ~1 rad/s: ~1 mrad)
+
+
+def plane_point_rate(n_C: np.ndarray, R_WB: np.ndarray, w_B_radps: np.ndarray, climb_mps: float,
+                     mount: CameraMount, height_above_plane_m: float) -> np.ndarray | None:
+    """How fast the plane point seen along a fixed n_C moves (m/s, ENU axes) as the vehicle turns at
+    w_B (R_WB' = R_WB [w_B]x) and climbs at climb_mps: what pairing an image with the odometry of the
+    wrong instant does to the measurement (the tracker's time-offset Jacobian). None if the ray
+    leaves the plane."""
+    p0 = intersect_plane(n_C, R_WB, mount, height_above_plane_m)
+    p1 = intersect_plane(n_C, R_WB @ _small_rotation(np.asarray(w_B_radps, dtype=float) * _RATE_STEP_S),
+                         mount, height_above_plane_m + climb_mps * _RATE_STEP_S)
+    if p0 is None or p1 is None:
+        return None
+    return (p1 - p0) / _RATE_STEP_S
+
+
 @dataclass(frozen=True)
 class PlaneHeight:
     height_m: float  # vehicle origin above the beacon plane

@@ -56,6 +56,12 @@ class _TimedBuffer:
     def oldest_t_s(self) -> float | None:
         return self._t[0] if self._t else None
 
+    def samples_between(self, t0_s: float, t1_s: float) -> list:
+        """The stored samples that bracket [t0, t1] (one before and one after, where they exist)."""
+        i0 = max(bisect.bisect_right(self._t, t0_s) - 1, 0)
+        i1 = bisect.bisect_left(self._t, t1_s) + 1
+        return self._items[i0:i1]
+
     def clear(self) -> None:
         self._t.clear()
         self._items.clear()

@@ -1,10 +1,11 @@
 """The whole tracker: frame -> detection -> measurement -> filter -> estimate (no ROS).
 
-Per camera frame (time t = the exposure stamp):
+Per camera frame (stamp t; exposure at t - t_d on the odometry clock, t_d the
+camera time offset, estimated online, see "Time offset" below):
 
-1. The frame waits until the odometry history covers t (the image arrives
-   after its exposure; odometry may still be in flight), then the vehicle
-   state at t is interpolated (or carried forward from the newest sample by
+1. The frame waits until the odometry history covers t_p = t - t_d_hat (the
+   image arrives after its exposure; odometry may still be in flight), then
+   the vehicle state at t_p is interpolated (or carried forward from the newest sample by
    up to ``odom_max_extrapolation_s``: a lockstep simulator with zero camera
    latency publishes the image before that step's odometry and waits for our
    answer). Frames with no vehicle state, the wrong size or
@@ -28,7 +29,24 @@ Per camera frame (time t = the exposure stamp):
    ``init_detections`` detections are fused within ``init_window_s``; a window
    that runs out restarts it.
 6. An estimate is output while tracking, also for frames without a fused
-   detection (prediction only) until the reset timeout.
+   detection (prediction only) until the reset timeout. The filter lives at
+   t_p; the estimate is carried to the frame's stamp t (the node publishes
+   it with that stamp).
+
+Time offset. A Pixy sends no exposure time, so real images are stamped on
+arrival, 20-60 ms after the exposure, and the offset drifts. t_d is
+estimated online by core/time_offset.py from the detections themselves
+(prior ``time_offset_initial_s`` +- ``time_offset_sigma_s``, random walk
+``time_offset_random_walk_s_per_sqrt_s``, bounds ``time_offset_min_s`` ..
+``time_offset_max_s``; ``time_offset_estimation`` false keeps the prior
+value). Its uncertainty enters every measurement: with G = d(point)/d(pairing
+instant) (the vehicle turning and climbing under a fixed pixel, from the
+odometry) R grows by sigma_td^2 G G^T, and per-frame jitter
+(``timestamp_sigma_s``) by sigma_j^2 h h^T with h = G - v_rel (the point and
+the frame's instant both move). So an offset not yet known widens the gate
+instead of rejecting the beacon. The estimate belongs to the camera, not to
+a track: it survives filter resets. Every FrameResult reports it
+(``time_offset_s``, ``time_offset_sigma_s``).
 
 The tracker guards its own state: a filter state or covariance that is not
 finite (an overflow no plausibility check upstream caught) resets the filter
@@ -39,6 +57,7 @@ frame is processed bit for bit as without them.
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import math
 from dataclasses import dataclass, field
@@ -62,8 +81,10 @@ from ir_beacon_tracker.core.geometry import (
     intersect_plane,
     measurement_from_ray,
     plane_height_from_lidar,
+    plane_point_rate,
 )
 from ir_beacon_tracker.core.history import OdomHistory, RangeHistory, RangeSample
+from ir_beacon_tracker.core.time_offset import Detection, TimeOffsetEstimator, TimeOffsetParams
 
 
 @dataclass(frozen=True)
@@ -71,7 +92,7 @@ class TrackerParams:
     # Measurement model.
     pixel_sigma_px: float = 0.5
     attitude_sigma_rad: float = 0.01
-    timestamp_sigma_s: float = 0.002  # stamp jitter: adds |w| * this to the attitude sigma
+    timestamp_sigma_s: float = 0.002  # per-frame stamp jitter the offset cannot explain (white)
     range_sigma_m: float = 0.03
     range_max_age_s: float = 0.05
     altitude_sigma_m: float = 0.5  # fallback without a lidar sample
@@ -99,6 +120,14 @@ class TrackerParams:
     odom_max_gap_s: float = 0.1
     odom_max_extrapolation_s: float = 0.005  # frames newer than the odometry by up to this are processed
     max_pending_frames: int = 3
+    # Camera time offset t_d = image stamp - exposure instant (odometry clock), estimated online.
+    # Off by default: on the ideal simulator (stamped at exposure) it still costs accuracy (README).
+    time_offset_estimation: bool = False  # False: t_d stays at time_offset_initial_s
+    time_offset_initial_s: float = 0.0  # prior mean (stamped at exposure: 0; on arrival: the pipeline lag)
+    time_offset_sigma_s: float = 0.03  # prior sigma
+    time_offset_min_s: float = -0.05
+    time_offset_max_s: float = 0.15
+    time_offset_random_walk_s_per_sqrt_s: float = 0.0005  # how fast the offset may drift
 
     def __post_init__(self):
         for name in ("pixel_sigma_px", "range_sigma_m", "range_max_age_s", "altitude_sigma_m",
@@ -109,8 +138,19 @@ class TrackerParams:
                      "target_accel_time_constant_s", "vehicle_velocity_time_constant_s"):
             require_positive(name, getattr(self, name))
         for name in ("attitude_sigma_rad", "timestamp_sigma_s", "platform_height_m",
-                     "vehicle_velocity_sigma_mps", "odom_max_extrapolation_s"):
+                     "vehicle_velocity_sigma_mps", "odom_max_extrapolation_s", "time_offset_sigma_s",
+                     "time_offset_random_walk_s_per_sqrt_s"):
             require_non_negative(name, getattr(self, name))
+        if not isinstance(self.time_offset_estimation, bool):
+            raise ParameterError("time_offset_estimation",
+                                 f"must be true or false, got {self.time_offset_estimation!r}")
+        require_in_range("time_offset_min_s", self.time_offset_min_s, -0.5, self.time_offset_max_s)
+        # The estimator pairs each image with the odometry at every offset in the bounds: the
+        # history must hold them all (with a margin for the odometry still in flight).
+        require_in_range("time_offset_max_s", self.time_offset_max_s - self.time_offset_min_s, 0.0,
+                         self.odom_history_s - 0.1)
+        require_in_range("time_offset_initial_s", self.time_offset_initial_s, self.time_offset_min_s,
+                         self.time_offset_max_s)
         require_in_range("beacon_plane_z_m", self.beacon_plane_z_m, -1000.0, 10000.0)
         for name in ("switch_detections", "init_detections", "max_pending_frames"):
             value = getattr(self, name)
@@ -163,6 +203,19 @@ class FrameResult:
     key: int = 0
     fused_uv_px: np.ndarray | None = None  # pixel of the fused blob when visible
     filter_reset: str | None = None  # 'filter_reset_nonfinite' / '_linalg': the filter was emptied
+    time_offset_s: float | None = None  # camera time offset estimate t_d after this frame
+    time_offset_sigma_s: float | None = None
+
+
+@dataclass(frozen=True)
+class _Candidate:
+    """One back-projected blob: the measurement and how it moves with the pairing instant."""
+
+    blob: Blob
+    n_C: np.ndarray  # undistorted normalised coordinates of the blob
+    meas: PositionMeasurement
+    plane: PlaneHeight
+    G_mps: np.ndarray  # d(measured point)/d(pairing time), ENU axes
 
 
 @dataclass
@@ -185,7 +238,7 @@ def _estimate_is_finite(e: TargetEstimate) -> bool:
 
 
 class BeaconTracker:
-    """Owns the odometry/range histories, pending frames and the filter state."""
+    """Owns the odometry/range histories, pending frames, the filter state and the time offset."""
 
     def __init__(self, params: TrackerParams, detector: DetectorParams, mount: CameraMount):
         self.odom = OdomHistory(params.odom_history_s, params.odom_max_gap_s, params.odom_max_extrapolation_s)
@@ -195,9 +248,15 @@ class BeaconTracker:
         self._cand: _FilterState | None = None  # track of what the main filter gates out
         self._t_last_frame_s = -math.inf
         self._set(params, detector, mount)
+        self.offset = TimeOffsetEstimator(self._offset_params(params), params.time_offset_estimation)
 
     # Fields that size the histories: fixed for the tracker's life (read-only parameters).
     HISTORY_FIELDS = ("odom_history_s", "odom_max_gap_s", "odom_max_extrapolation_s", "range_max_age_s")
+
+    @staticmethod
+    def _offset_params(p: TrackerParams) -> TimeOffsetParams:
+        return TimeOffsetParams(p.time_offset_initial_s, p.time_offset_sigma_s, p.time_offset_min_s,
+                                p.time_offset_max_s, p.time_offset_random_walk_s_per_sqrt_s)
 
     def _set(self, params: TrackerParams, detector: DetectorParams, mount: CameraMount) -> None:
         model = kalman.ProcessModel(params.target_accel_sigma_horizontal_mps2,
@@ -210,13 +269,16 @@ class BeaconTracker:
     def reconfigure(self, params: TrackerParams, detector: DetectorParams, mount: CameraMount) -> None:
         """New measurement/process-model parameters, detector or mount while tracking.
 
-        The filter state (estimate, covariance, phase), the histories and pending frames are
-        kept: the next frame is processed with the new values. The history sizes cannot change.
+        The filter state (estimate, covariance, phase, time offset), the histories and pending
+        frames are kept: the next frame is processed with the new values (the offset is moved into
+        new bounds; with the estimation switched off it is set to ``time_offset_initial_s``). The
+        history sizes cannot change.
         """
         for name in self.HISTORY_FIELDS:
             if getattr(params, name) != getattr(self.params, name):
                 raise ValueError(f"{name} cannot change while running")
         self._set(params, detector, mount)
+        self.offset.reconfigure(self._offset_params(params), params.time_offset_estimation)
 
     # --- inputs -----------------------------------------------------------------------------
     def add_odom(self, sample: VehicleState) -> tuple[bool, list[FrameResult]]:
@@ -234,7 +296,7 @@ class BeaconTracker:
         if reason is not None:
             return [FrameResult(frame.t_s, reason, key=frame.key)]
         oldest = self.odom.oldest_t_s
-        if oldest is not None and frame.t_s < oldest:
+        if oldest is not None and frame.t_s - self._offset_s() < oldest:
             return [FrameResult(frame.t_s, "no_vehicle_state", key=frame.key)]
         self._pending.append(frame)
         self._pending.sort(key=lambda f: f.t_s)
@@ -251,9 +313,18 @@ class BeaconTracker:
     def phase(self) -> Phase:
         return self._f.phase
 
+    @property
+    def time_offset(self) -> tuple[float, float]:
+        """(t_d, its sigma) in s: image stamp minus exposure instant on the odometry clock."""
+        return self.offset.value_s, self.offset.sigma_s
+
     def reset(self) -> None:
+        """Empty the filter; the time offset is kept (a property of the camera, not of a track)."""
         self._f = _FilterState()
         self._cand = None
+
+    def _offset_s(self) -> float:
+        return self.offset.value_s
 
     # --- processing -------------------------------------------------------------------------
     def _check_frame(self, frame: CameraFrame) -> str | None:
@@ -268,18 +339,20 @@ class BeaconTracker:
 
     def _drain(self) -> list[FrameResult]:
         results = []
-        while self._pending and self.odom.covers(self._pending[0].t_s):
+        while self._pending and self.odom.covers(self._pending[0].t_s - self._offset_s()):
             results.append(self.process_frame(self._pending.pop(0)))
         return results
 
     def process_frame(self, frame: CameraFrame) -> FrameResult:
-        """Process one frame now (the odometry must already cover its stamp)."""
+        """Process one frame now (the odometry must already cover its pairing instant)."""
         try:
-            return self._process(frame)
+            result = self._process(frame)
         except np.linalg.LinAlgError:
             # A singular innovation covariance: only a broken state gets here. Start again.
             self.reset()
-            return FrameResult(frame.t_s, None, key=frame.key, filter_reset="filter_reset_linalg")
+            result = FrameResult(frame.t_s, None, key=frame.key, filter_reset="filter_reset_linalg")
+        td, sigma = self.time_offset
+        return dataclasses.replace(result, time_offset_s=td, time_offset_sigma_s=sigma)
 
     def _state_is_finite(self, state: _FilterState | None) -> bool:
         return state is None or bool(np.all(np.isfinite(state.x)) and np.all(np.isfinite(state.P)))
@@ -300,12 +373,15 @@ class BeaconTracker:
         t = frame.t_s
         if t <= self._t_last_frame_s:
             return FrameResult(t, "out_of_order", key=frame.key)
-        vehicle = self.odom.at(t)
+        td_used = self._offset_s()
+        t_p = t - td_used  # the odometry instant this image is paired with
+        vehicle = self.odom.at(t_p)
         if vehicle is None:
             return FrameResult(t, "no_vehicle_state", key=frame.key)
         self._t_last_frame_s = t
         p, f = self.params, self._f
 
+        # Timeouts count on the stamps (frame to frame), the filter lives at the pairing instants.
         if f.phase is not Phase.EMPTY and t - f.t_last_fused_s > p.reset_timeout_s:
             self.reset()
             f = self._f
@@ -313,46 +389,56 @@ class BeaconTracker:
             self.reset()
             f = self._f
         if f.phase is not Phase.EMPTY:
-            self._predict(t, vehicle)
+            self._predict(t_p, vehicle)
         filter_reset = self._guard_state()
         f = self._f
 
-        detection = detect_blobs(frame.image, self.detector, self._camera_height_m(t))
+        detection = detect_blobs(frame.image, self.detector, self._camera_height_m(t_p))
         note = detection.refused
         R_WB = rotation_from_quat(vehicle.q_WB_xyzw)
         measurements = []
         plane = None
         for blob in detection.blobs:
-            meas, plane_b = self._measure(blob, frame.camera, vehicle, R_WB)
-            if meas is not None:
-                measurements.append((blob, meas, plane_b))
+            item = self._measure(blob, frame.camera, vehicle, R_WB)
+            if item is not None:
+                measurements.append(item)
         visible, fused = False, None
         if measurements:
             if f.phase is Phase.EMPTY:
-                fused, meas, plane = measurements[0]
-                self._start(t, meas)
+                fused = measurements[0]
+                plane = fused.plane
+                self._start(t_p, t, fused.meas)
                 visible, note = True, "started"
             else:
-                best = self._best_in_gate(f, measurements)
+                best = self._best_in_gate(f, measurements, vehicle)
                 if best is not None:
                     self._fuse(f, t, best[1])
-                    fused, _, plane = best
+                    fused, plane = best[0], best[0].plane
                     self._cand = None
                     visible = True
                 else:
                     note = "gated"
-                    switched = self._feed_candidate(t, vehicle, measurements)
+                    switched = self._feed_candidate(t_p, t, vehicle, measurements)
                     if switched is not None:
-                        fused, _, plane = switched
+                        fused, plane = switched, switched.plane
                         visible, note = True, "switched"
+        if fused is None and note == "gated" and len(measurements) == 1:
+            fused_or_only = measurements[0]  # gated, maybe by a wrong offset: the search can tell
+        else:
+            fused_or_only = fused
+        if fused_or_only is not None:
+            R_xy = fused_or_only.meas.R_m2[:2, :2]
+            sigma_m = max(math.sqrt(0.5 * float(R_xy[0, 0] + R_xy[1, 1])), 0.01)
+            self.offset.add(Detection(t, fused_or_only.n_C, fused_or_only.plane.height_m, sigma_m),
+                            self.odom, self.mount)
         filter_reset = self._guard_state() or filter_reset
         f = self._f
-        estimate = self._estimate(t, vehicle) if f.phase is Phase.TRACKING else None
+        estimate = self._estimate(t, t_p, vehicle) if f.phase is Phase.TRACKING else None
         if estimate is not None and not _estimate_is_finite(estimate):
             self.reset()
             f, estimate, visible, filter_reset = self._f, None, False, "filter_reset_nonfinite"
         return FrameResult(t, None, visible, estimate, f.phase, detection.blobs, note, plane, frame.key,
-                           None if fused is None else fused.uv_px, filter_reset)
+                           None if fused is None else fused.blob.uv_px, filter_reset)
 
     def _camera_height_m(self, t: float) -> float | None:
         """Camera above the surface under the vehicle (lidar, no tilt correction), for the blob-size gate.
@@ -391,29 +477,43 @@ class BeaconTracker:
         return v_xy / speed
 
     def _measure(self, blob: Blob, camera: CameraModel, vehicle: VehicleState,
-                 R_WB: np.ndarray) -> tuple[PositionMeasurement | None, PlaneHeight | None]:
+                 R_WB: np.ndarray) -> _Candidate | None:
         p = self.params
-        sigma_att = math.hypot(p.attitude_sigma_rad,
-                               p.timestamp_sigma_s * float(np.linalg.norm(vehicle.w_B_radps)))
         n_C = camera.pixels_to_normalised(blob.uv_px)[0]
         # First pass assumes the lidar sees the platform top, to place the beacon; the
         # second pass uses that place to decide what the lidar hit.
         first = self._plane_height(vehicle.t_s, vehicle, R_WB, None)
         if first is None:
-            return None, None
+            return None
         p_first = intersect_plane(n_C, R_WB, self.mount, first.height_m)
         if p_first is None:
-            return None, None
+            return None
         plane = self._plane_height(vehicle.t_s, vehicle, R_WB, p_first[:2])
         if plane is None:
-            return None, None
+            return None
         meas = measurement_from_ray(n_C, R_WB, camera, self.mount, plane.height_m, p.pixel_sigma_px,
-                                    plane.sigma_m, sigma_att)
-        if meas is not None and not (np.all(np.isfinite(meas.p_rel_W_m)) and np.all(np.isfinite(meas.R_m2))):
-            return None, None  # e.g. absurd intrinsics: never into the filter
-        return meas, plane
+                                    plane.sigma_m, p.attitude_sigma_rad)
+        if meas is None:
+            return None
+        G = plane_point_rate(n_C, R_WB, vehicle.w_B_radps, float(vehicle.v_W_mps[2]), self.mount,
+                             plane.height_m)
+        if G is None or not (np.all(np.isfinite(meas.p_rel_W_m)) and np.all(np.isfinite(meas.R_m2))
+                             and np.all(np.isfinite(G))):
+            return None  # e.g. absurd intrinsics: never into the filter
+        return _Candidate(blob, n_C, meas, plane, G)
 
-    def _new_state(self, t: float, meas: PositionMeasurement) -> _FilterState:
+    def _timed(self, state: _FilterState, item: _Candidate,
+               vehicle: VehicleState) -> tuple[np.ndarray, np.ndarray]:
+        """(z, R) of one blob against one filter, R with the timing terms (module docstring):
+        the offset's sigma moves the point by G per second; per-frame jitter moves the point
+        and the frame's instant, hence the predicted relative motion: h = G - v_rel."""
+        h = item.G_mps - (state.x[kalman.V_T] - vehicle.v_W_mps + state.x[kalman.B_V])
+        R = (item.meas.R_m2 + self.offset.var_s2 * np.outer(item.G_mps, item.G_mps)
+             + self.params.timestamp_sigma_s ** 2 * np.outer(h, h))
+        return item.meas.p_rel_W_m, R
+
+    def _new_state(self, t: float, t_stamp: float, meas: PositionMeasurement) -> _FilterState:
+        """A filter at pairing instant t started by the frame stamped t_stamp."""
         p = self.params
         P = np.zeros((kalman.N, kalman.N))
         P[kalman.P_REL, kalman.P_REL] = meas.R_m2
@@ -424,50 +524,53 @@ class BeaconTracker:
         x = np.zeros(kalman.N)
         x[kalman.P_REL] = meas.p_rel_W_m
         state = _FilterState(x=x, P=P, t_s=t,
-                             phase=Phase.INITIALISING, t_last_fused_s=t, t_init_start_s=t, n_init=1,
-                             P_v_fused=P[3:6, 3:6].copy())
+                             phase=Phase.INITIALISING, t_last_fused_s=t_stamp, t_init_start_s=t_stamp,
+                             n_init=1, P_v_fused=P[3:6, 3:6].copy())
         if p.init_detections <= 1:
             state.phase = Phase.TRACKING
         return state
 
-    def _start(self, t: float, meas: PositionMeasurement) -> None:
-        self._f = self._new_state(t, meas)
+    def _start(self, t: float, t_stamp: float, meas: PositionMeasurement) -> None:
+        self._f = self._new_state(t, t_stamp, meas)
         self._cand = None
 
-    def _best_in_gate(self, state: _FilterState, measurements: list) -> tuple | None:
-        """(blob, measurement, plane) with the smallest innovation d^2 inside the gate, or None."""
+    def _best_in_gate(self, state: _FilterState, measurements: list[_Candidate],
+                      vehicle: VehicleState) -> tuple[_Candidate, tuple] | None:
+        """(blob item, (z, R)) with the smallest innovation d^2 inside the gate, or None."""
         best, best_d2 = None, self.params.gate_chi2
         for item in measurements:
-            _, _, d2 = kalman.innovation(state.x, state.P, item[1].p_rel_W_m, item[1].R_m2)
+            zR = self._timed(state, item, vehicle)
+            _, _, d2 = kalman.innovation(state.x, state.P, zR[0], zR[1])
             if d2 <= best_d2:
-                best, best_d2 = item, d2
+                best, best_d2 = (item, zR), d2
         return best
 
-    def _fuse(self, state: _FilterState, t: float, meas: PositionMeasurement) -> None:
-        state.x, state.P = kalman.update(state.x, state.P, meas.p_rel_W_m, meas.R_m2)
-        state.t_last_fused_s = t
+    def _fuse(self, state: _FilterState, t_stamp: float, zR: tuple) -> None:
+        state.x, state.P = kalman.update(state.x, state.P, zR[0], zR[1])
+        state.t_last_fused_s = t_stamp
         state.P_v_fused = state.P[3:6, 3:6].copy()
         state.n_init += 1
         if state.phase is Phase.INITIALISING and state.n_init >= self.params.init_detections:
             state.phase = Phase.TRACKING
 
-    def _feed_candidate(self, t: float, vehicle: VehicleState, measurements: list) -> tuple | None:
+    def _feed_candidate(self, t: float, t_stamp: float, vehicle: VehicleState,
+                        measurements: list[_Candidate]) -> _Candidate | None:
         """Track what the main filter gates out; switch to it once it is a consistent track.
         Returns the fused item on a switch."""
         p, c = self.params, self._cand
         best = None
-        if c is not None and t - c.t_last_fused_s <= p.init_window_s:
+        if c is not None and t_stamp - c.t_last_fused_s <= p.init_window_s:
             c.x, c.P = self._propagate(c.x, c.P, c.t_s, t, vehicle.v_W_mps)
             c.t_s = t
-            best = self._best_in_gate(c, measurements)
+            best = self._best_in_gate(c, measurements, vehicle)
         if best is None:
-            self._cand = self._new_state(t, measurements[0][1])
+            self._cand = self._new_state(t, t_stamp, measurements[0].meas)
             return None
-        self._fuse(c, t, best[1])
-        if c.n_init >= p.switch_detections and not self._implausible_stop(c, t):
+        self._fuse(c, t_stamp, best[1])
+        if c.n_init >= p.switch_detections and not self._implausible_stop(c, t_stamp):
             c.phase = Phase.TRACKING
             self._f, self._cand = c, None
-            return best
+            return best[0]
         return None
 
     def _implausible_stop(self, cand: _FilterState, t: float) -> bool:
@@ -503,9 +606,22 @@ class BeaconTracker:
             f.x, f.P = self._propagate(f.x, f.P, f.t_s, t, vehicle.v_W_mps)
             f.t_s = t
 
-    def _estimate(self, t: float, vehicle: VehicleState) -> TargetEstimate:
+    def _estimate(self, t_stamp: float, t_p: float, vehicle: VehicleState) -> TargetEstimate:
+        """The filter (at the pairing instant t_p) carried to the image stamp, where the node
+        publishes it: by t_d_hat of target and vehicle motion (nothing when t_d_hat = 0)."""
         f = self._f
-        return self._estimate_from(t, f.x, f.P, vehicle.v_W_mps)
+        if t_stamp == t_p:
+            return self._estimate_from(t_stamp, f.x, f.P, vehicle.v_W_mps)
+        now = self.odom.at(t_stamp)
+        v_now = vehicle.v_W_mps if now is None else now.v_W_mps
+        if t_stamp > t_p:
+            x, P = self._propagate(f.x, f.P, t_p, t_stamp, v_now)
+        else:  # a negative offset (odometry stamped late): the mean moved back, no noise taken off
+            dt = t_stamp - t_p
+            back = self.odom.displacement(t_stamp, t_p)  # vehicle motion from t_stamp to t_p
+            d_V = v_now * dt if back is None else -back
+            x, P = kalman.transition(dt, self.model) @ f.x + kalman.input_vector(d_V), f.P
+        return self._estimate_from(t_stamp, x, P, v_now)
 
     def _estimate_from(self, t: float, x: np.ndarray, P: np.ndarray,
                        v_odom_W_mps: np.ndarray) -> TargetEstimate:

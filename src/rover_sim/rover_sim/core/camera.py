@@ -27,6 +27,20 @@ random row each time, all from the seeded Generator): drawing 64 000
 normals per frame would cost more than the rest of the frame. Only a window
 of +-4 sigma around each blob is touched (added in float, rounded, clipped
 at 255).
+
+Timing (:class:`CameraTiming`). Each frame is delivered ``latency_s`` after
+its exposure, plus optional per-frame jitter (uniform within
++-``latency_jitter_s``) and a slowly drifting part (first-order Gauss-Markov,
+``latency_drift_std_s`` over ``latency_drift_time_constant_s``), rounded to
+whole steps and never before the previous frame. ``stamp_on_arrival`` says
+what the stamp is: false (default) the exposure instant, as if the camera
+reported it; true the delivery instant, as a companion computer stamps a
+Pixy's blocks, which carry no exposure time. The defaults (20 ms, no
+jitter, no drift, stamped at exposure) are the behaviour before issue 13.
+Values for a Pixy on I2C (README "Camera timing"): ArduPilot reads the
+IR-LOCK at 50 Hz (AP_IRLock_I2C.cpp, ``register_periodic_callback(20000,
+...)``), so a frame waits 0-20 ms for the next poll: +-10 ms around the mean;
+the pipeline to the companion adds 20-60 ms (issue 13).
 """
 
 from __future__ import annotations
@@ -46,6 +60,8 @@ from precland_common.core.validation import (
     require_positive,
 )
 
+from rover_sim.core.noise import DelayLine, GaussMarkov
+
 
 @dataclass(frozen=True)
 class CameraParams:
@@ -56,7 +72,13 @@ class CameraParams:
     fy_px: float = pinhole.DEFAULT_FY_PX  # 317.2
     cx_px: float = pinhole.DEFAULT_CX_PX
     cy_px: float = pinhole.DEFAULT_CY_PX
-    latency_s: float = 0.02  # exposure to delivery
+    latency_s: float = 0.02  # exposure to delivery (the mean when jitter or drift are on)
+    # Timing (see the module docstring): stamp = delivery instant instead of exposure, the
+    # per-frame jitter (uniform half-width) and the slowly drifting part of the latency.
+    stamp_on_arrival: bool = False
+    latency_jitter_s: float = 0.0  # Pixy on I2C polled at 50 Hz: 0.01
+    latency_drift_std_s: float = 0.0
+    latency_drift_time_constant_s: float = 30.0
     mount_offset_B_m: tuple[float, float, float] = pinhole.DEFAULT_P_BC_B_M
     mount_R_BC: tuple[float, ...] = pinhole.DEFAULT_R_BC_ROWMAJOR
     beacon_radius_m: float = 0.02  # emitting area of the IR-LOCK MarkOne beacon (~4 cm across)
@@ -77,9 +99,10 @@ class CameraParams:
     def __post_init__(self):
         for name in ("rate_hz", "width_px", "height_px", "fx_px", "fy_px", "beacon_radius_m",
                      "beacon_flux_dn_at_1m", "blob_min_sigma_px", "distractor_area_m",
-                     "distractor_flux_dn_at_1m"):
+                     "distractor_flux_dn_at_1m", "latency_drift_time_constant_s"):
             require_positive(name, getattr(self, name))
-        for name in ("latency_s", "background_dn", "noise_std_dn", "distractor_count"):
+        for name in ("latency_s", "background_dn", "noise_std_dn", "distractor_count", "latency_jitter_s",
+                     "latency_drift_std_s"):
             require_non_negative(name, getattr(self, name))
         require_in_range("noise_bank_frames", self.noise_bank_frames, 1, 64)
         require_finite("occlusion_start_s", self.occlusion_start_s)
@@ -191,3 +214,39 @@ class CameraRenderer:
         gv = np.exp(-0.5 * ((np.arange(v0, v1) - proj.v_px) / sigma) ** 2)
         win = img[v0:v1, u0:u1] + peak * np.outer(gv, gu)
         img[v0:v1, u0:u1] = np.clip(np.rint(win), 0.0, 255.0)
+
+
+class CameraTiming(DelayLine):
+    """When each frame is delivered and what it is stamped with (module docstring: Timing).
+
+    A DelayLine whose latency is drawn per frame; ``pop_due`` gives (stamp_ns, frame)."""
+
+    def __init__(self, params: CameraParams, step_ns: int, rng: np.random.Generator):
+        super().__init__(round(params.latency_s * 1e9))
+        self.params = params
+        self._step_ns = int(step_ns)
+        self._rng = rng
+        self._drift = (GaussMarkov(params.latency_drift_std_s, params.latency_drift_time_constant_s,
+                                   1.0 / params.rate_hz, rng) if params.latency_drift_std_s > 0.0 else None)
+        self._last_delivery_ns: int | None = None
+        self.last_latency_s = params.latency_s  # of the newest frame pushed (truth, for tests)
+
+    def _draw_latency_ns(self) -> int:
+        p = self.params
+        if self._drift is None and p.latency_jitter_s <= 0.0:
+            return self.latency_ns  # no draw: the default run's random streams stay as they were
+        latency_s = p.latency_s
+        if self._drift is not None:
+            latency_s += float(self._drift.step()[0])
+        if p.latency_jitter_s > 0.0:
+            latency_s += float(self._rng.uniform(-p.latency_jitter_s, p.latency_jitter_s))
+        return max(0, int(round(latency_s * 1e9 / self._step_ns))) * self._step_ns
+
+    def push(self, exposure_ns: int, frame) -> None:
+        delivery_ns = exposure_ns + self._draw_latency_ns()
+        if self._last_delivery_ns is not None:  # the link delivers in order, one frame per step at most
+            delivery_ns = max(delivery_ns, self._last_delivery_ns + self._step_ns)
+        self._last_delivery_ns = delivery_ns
+        self.last_latency_s = (delivery_ns - exposure_ns) * 1e-9
+        stamp_ns = delivery_ns if self.params.stamp_on_arrival else exposure_ns
+        self._queue.append((delivery_ns, stamp_ns, frame))

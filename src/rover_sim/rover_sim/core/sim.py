@@ -31,7 +31,7 @@ from precland_common.core.validation import (
     require_positive,
 )
 
-from rover_sim.core.camera import CameraParams, CameraRenderer, Frame
+from rover_sim.core.camera import CameraParams, CameraRenderer, CameraTiming, Frame
 from rover_sim.core.disturbances import (
     PaperDisturbanceParams,
     WindModel,
@@ -162,7 +162,8 @@ def _latest(delivered: list) -> tuple:
 class Simulation:
     def __init__(self, params: SimParams):
         self.params = params
-        rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(params.seed).spawn(8)]
+        # spawn(n) children are indexed: the 9th (camera timing, issue 13) leaves the first 8 unchanged.
+        rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(params.seed).spawn(9)]
         self._rng_dist, self._rng_wind = rngs[0], rngs[1]
         self.rover = Rover(params.rover, rngs[2])
         q0 = quat_from_euler(0.0, 0.0, math.radians(params.initial_yaw_deg))
@@ -178,7 +179,7 @@ class Simulation:
         self.lidar = LidarModel(params.lidar, rngs[5])
         self.camera = CameraRenderer(params.camera, rngs[6])
         self.rover_gps = RoverGpsModel(params.rover_gps, rngs[7])
-        self._camera_delay = DelayLine(round(params.camera.latency_s * 1e9))
+        self._camera_delay = CameraTiming(params.camera, params.dt_ns, rngs[8])
         self._lidar_delay = DelayLine(round(params.lidar.latency_s * 1e9))
         self._gps_delay = DelayLine(round(params.rover_gps.latency_s * 1e9))
         self._estimate_delay = DelayLine(round(params.estimate.latency_s * 1e9))
