@@ -12,11 +12,18 @@ disturbed by other load on a shared machine). Figures (JSON keys):
   sim_steps_per_s           Simulation.sense() + Simulation.step(): physics, rover, disturbances
                             and every sensor model at its rate (camera frames included)
   camera_frames_per_s       CameraRenderer.render of a 320 x 200 mono8 frame with the beacon in view
-  lockstep_realtime_factor  simulated seconds per wall second of rover_sim_node in lockstep with
-                            dob_controller_node (both as processes, use_sim_time on the
+  lockstep_realtime_factor  (a) simulated seconds per wall second of rover_sim_node in lockstep
+                            with dob_controller_node (both as processes, use_sim_time on the
                             controller), measured by the simulator from its first step to the
-                            end of --lockstep-seconds of simulated time
-Goals (issue 3): physics >= 40 000 steps/s, lockstep >= 2 x real time.
+                            end of --lockstep-seconds of simulated time; median of --loop-repeats
+  all_nodes_realtime_factor (b) the same for the main job's landing (precland_bringup.landing_run,
+                            all four nodes, no recording): the simulator's own figure at its last
+                            report; median of --loop-repeats landings
+  recorded_realtime_factor  (c) (b) with the rosbag2 recorder in the start script's process
+  *_cpu_s_per_sim_s         where the time goes: CPU seconds (user + system) of each process per
+                            simulated second, medians over the same runs
+Goals (issue 3): physics >= 40 000 steps/s, lockstep >= 2 x real time; (issue 12): (b) >= 3,
+(c) >= 2 on a 2-core machine.
 """
 
 from __future__ import annotations
@@ -27,6 +34,7 @@ import math
 import os
 import platform
 import re
+import statistics
 import sys
 import tempfile
 import time
@@ -116,6 +124,58 @@ def bench_lockstep(sim_seconds: float, timeout_s: float) -> dict:
             "lockstep_timeouts": summary["lockstep_timeouts"]}
 
 
+def _cpu_s(pid: int) -> float | None:
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def bench_full_loop(record: bool, time_limit_s: float) -> dict:
+    """One main-job landing through landing_run: the simulator's real-time factor and CPU per process."""
+    from precland_bringup.landing_run import LandingRun
+    from precland_bringup.scenario import LandingScenario
+
+    cpu = {}
+
+    def sample_cpu(run, _sim_t_s):  # each loop turn: the last reading before the nodes stop
+        for name, proc in run.procs.items():
+            c = _cpu_s(proc.pid)
+            if c is not None:
+                cpu[name] = c
+
+    own0 = os.times()
+    with tempfile.TemporaryDirectory() as tmp:
+        run = LandingRun(LandingScenario(time_limit_s=time_limit_s), Path(tmp) / "run", record=record,
+                         log=lambda *a, **k: None)
+        run.hooks.append(sample_cpu)
+        result = run.run()
+    own = os.times()
+    final = run.events[-1] if run.events else {}
+    sim_s = float(final.get("t_s") or 0.0)
+    if not sim_s or not final.get("wall_time_s"):
+        return {"error": f"no simulator report ({result.outcome})"}
+    script = "landing_run" + (" + recorder" if record else "")
+    cpu[script] = (own.user - own0.user) + (own.system - own0.system)
+    return {"realtime_factor": sim_s / final["wall_time_s"], "sim_s": sim_s, "outcome": result.outcome,
+            "lockstep_timeouts": final.get("lockstep_timeouts"),
+            "cpu_s_per_sim_s": {k: v / sim_s for k, v in cpu.items()}}
+
+
+def _median_runs(runs: list[dict], prefix: str) -> dict:
+    ok = [r for r in runs if "realtime_factor" in r]
+    if not ok:
+        return {f"{prefix}_realtime_factor": None, f"{prefix}_errors": [r.get("error") for r in runs]}
+    out = {f"{prefix}_realtime_factor": statistics.median(r["realtime_factor"] for r in ok),
+           f"{prefix}_realtime_factors": [round(r["realtime_factor"], 3) for r in ok],
+           f"{prefix}_lockstep_timeouts": [r["lockstep_timeouts"] for r in ok]}
+    names = sorted({n for r in ok for n in r["cpu_s_per_sim_s"]})
+    out[f"{prefix}_cpu_s_per_sim_s"] = {
+        n: round(statistics.median(r["cpu_s_per_sim_s"].get(n, 0.0) for r in ok), 3) for n in names}
+    return out
+
+
 def best_of(repeats: int, fn, n: int) -> float:
     """Highest rate of ``repeats`` runs (like timeit's min): the run least disturbed by other load."""
     return max(fn(n) for _ in range(repeats))
@@ -131,6 +191,8 @@ def main(argv=None) -> int:
     parser.add_argument("--lockstep-seconds", type=float, default=10.0)
     parser.add_argument("--lockstep-timeout-s", type=float, default=120.0)
     parser.add_argument("--skip-lockstep", action="store_true")
+    parser.add_argument("--loop-repeats", type=int, default=3, help="runs per lockstep figure (median)")
+    parser.add_argument("--landing-time-limit", type=float, default=20.0, help="sim s per landing run")
     args = parser.parse_args(argv)
     res = {}
     res["physics_steps_per_s"] = best_of(args.repeats, bench_physics, args.physics_steps)
@@ -140,16 +202,28 @@ def main(argv=None) -> int:
     if args.skip_lockstep:
         res["lockstep_realtime_factor"] = None
     else:
-        res.update(bench_lockstep(args.lockstep_seconds, args.lockstep_timeout_s))
+        runs = [bench_lockstep(args.lockstep_seconds, args.lockstep_timeout_s)
+                for _ in range(args.loop_repeats)]
+        ok = [r for r in runs if r.get("lockstep_realtime_factor") is not None]
+        res.update(runs[-1] if not ok else dict(
+            ok[0], lockstep_realtime_factor=statistics.median(r["lockstep_realtime_factor"] for r in ok),
+            lockstep_realtime_factors=[round(r["lockstep_realtime_factor"], 3) for r in ok]))
+        for prefix, record in (("all_nodes", False), ("recorded", True)):
+            res.update(_median_runs([bench_full_loop(record, args.landing_time_limit)
+                                     for _ in range(args.loop_repeats)], prefix))
     res["machine"] = {"python": platform.python_version(), "cpus": os.cpu_count(),
                       "platform": platform.platform()}
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(res, indent=2))
     for key in ("physics_steps_per_s", "physics_realtime_factor", "sim_steps_per_s", "camera_frames_per_s",
-                "lockstep_realtime_factor", "lockstep_timeouts"):
+                "lockstep_realtime_factor", "lockstep_timeouts", "all_nodes_realtime_factor",
+                "recorded_realtime_factor"):
         if key in res:
             v = res[key]
             print(f"{key:26s} {v:,.2f}" if isinstance(v, float) else f"{key:26s} {v}")
+    for prefix in ("all_nodes", "recorded"):
+        for name, v in res.get(f"{prefix}_cpu_s_per_sim_s", {}).items():
+            print(f"  {prefix} CPU s per sim s  {name:24s} {v:.3f}")
     if res.get("lockstep_error"):
         print(res["lockstep_error"], file=sys.stderr)
     print(f"json: {args.json}")

@@ -21,8 +21,9 @@ def _quiet(*args, **kwargs):
     pass
 
 
-def _run(tmp_path, ros_domain_id, scn, record=False, hooks=()):
-    run = LandingRun(scn, tmp_path / "run", record=record, domain_id=ros_domain_id, log=_quiet)
+def _run(tmp_path, ros_domain_id, scn, record=False, hooks=(), extra_overrides=None):
+    run = LandingRun(scn, tmp_path / "run", record=record, domain_id=ros_domain_id, log=_quiet,
+                     extra_overrides=extra_overrides)
     run.hooks.extend(hooks)
     return run, run.run()
 
@@ -147,7 +148,9 @@ def test_controller_killed_mid_flight_is_reported_and_everything_stops(tmp_path,
             os.killpg(run.procs["dob_controller"].pid, 9)
 
     scn = LandingScenario(rover_speed_mps=2.0, seed=4, time_limit_s=60.0)
-    run, result = _run(tmp_path, ros_domain_id, scn, hooks=[kill_controller])
+    # A 2 s dead-node limit instead of 10 s: the same path, a shorter test.
+    run, result = _run(tmp_path, ros_domain_id, scn, hooks=[kill_controller],
+                       extra_overrides={"rover_sim": {"lockstep_timeout_s": 2.0}})
     assert killed
     assert result.outcome == "node_died"
     assert "dob_controller" in result.died

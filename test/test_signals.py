@@ -71,7 +71,11 @@ def test_landing_run_stops_every_node_on_sigint_with_sigint_ignored_at_start(tmp
          "--time-limit", "60"], env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
         start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
     try:
-        assert wait_until(lambda: (out / "logs" / "rover_sim.log").exists() or proc.poll() is not None, 60.0)
+        # Once the simulator runs (a SIGINT while a Python process is still importing its site
+        # module ends in a traceback no code of ours can catch).
+        sim_log = out / "logs" / "rover_sim.log"
+        assert wait_until(lambda: (sim_log.exists() and "lockstep" in sim_log.read_text(errors="replace"))
+                          or proc.poll() is not None, 90.0)
         proc.send_signal(signal.SIGINT)
         text, _ = proc.communicate(timeout=60.0)
     finally:

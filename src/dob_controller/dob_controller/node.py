@@ -73,9 +73,12 @@ class DobControllerNode(Node):
         self._pub_status = self.create_publisher(String, interfaces.CONTROLLER_STATUS, interfaces.STATE_QOS)
         on_state = guarded(self._on_state, self.rejections, "state")  # no message may kill the node
         on_setpoint = guarded(self._on_setpoint, self.rejections, "setpoint")
-        self.create_subscription(Odometry, interfaces.QUAD_ODOM, on_state, interfaces.SENSOR_QOS)
+        # Setpoint first: when a setpoint and a state are both waiting, rclpy's executor takes
+        # them in creation order, so the state is answered with the newest setpoint (in lockstep
+        # the planner's setpoint for t_k is always published before the state of t_k).
         self.create_subscription(PoseStamped, interfaces.SETPOINT_ATT_ALT, on_setpoint,
                                  interfaces.COMMAND_QOS)
+        self.create_subscription(Odometry, interfaces.QUAD_ODOM, on_state, interfaces.SENSOR_QOS)
         # Watchdog and status on the node's clock: sim time when use_sim_time (1 Hz of sim time
         # in a bag), the system clock on a vehicle.
         self.create_timer(0.05, self._watchdog)

@@ -271,8 +271,14 @@ class LandingPlannerNode(LifecycleNode):
         self._feed("update_target", lambda m: conv.target_from_odom(m, self.envelope), msg, "target")
 
     def _on_visible(self, msg: Bool) -> None:
+        # std_msgs/Bool has no stamp: it is timed with the newest vehicle state, not the node
+        # clock. In lockstep the Bool of an image and the next /clock can be waiting together,
+        # and rclpy's executor takes /clock (the time source's subscription, created first)
+        # before it: on the clock the time would depend on the scheduler; the newest odometry
+        # is the same on every run (the state of t_k is published only after the answer).
         if self.planner is not None:
-            self.planner.update_visibility(self._now_s(), msg.data)
+            t_s = self.planner.inputs.newest_vehicle_t_s
+            self.planner.update_visibility(self._now_s() if t_s is None else t_s, msg.data)
 
     # ------------------------------------------------------------------- step
     def _on_timer(self) -> None:

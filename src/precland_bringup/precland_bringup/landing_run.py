@@ -106,7 +106,7 @@ class LandingRun:
     """One landing. ``run()`` blocks; tests may reach ``procs`` (e.g. to kill a node)."""
 
     def __init__(self, scn: LandingScenario, out: Path, record: bool = True, domain_id: int | None = None,
-                 wall_limit_s: float | None = None, log=print):
+                 wall_limit_s: float | None = None, log=print, extra_overrides: dict | None = None):
         self.scn = scn
         self.out = Path(out)
         self.record = record
@@ -120,6 +120,7 @@ class LandingRun:
         self.events: list[dict] = []
         self._sim_t_s = 0.0
         self.hooks = []  # callables(run, sim_t_s) called every loop turn (tests use them)
+        self.extra_overrides = extra_overrides or {}  # node -> {parameter: value}, after the scenario's
 
     # -- processes -------------------------------------------------------------------
     def _env(self) -> dict:
@@ -138,6 +139,10 @@ class LandingRun:
             # Do not step before the planner and the tracker are there too: a vehicle
             # started in the air falls while nobody commands it.
             overrides["lockstep_wait_for"] = ["wrench", "setpoint", "visible"]
+            # Hold the world before the step that reaches start_landing_at_s: the request is
+            # answered while every clock stands still, so the landing starts at an exact sim time.
+            overrides["lockstep_pause_at_s"] = float(self.scn.start_landing_at_s)
+        overrides.update(self.extra_overrides.get(node, {}))
         args = ["--ros-args", "--params-file", str(params_file(node))]
         for name, value in overrides.items():
             args += ["-p", f"{name}:={ros_arg(value)}"]
@@ -290,6 +295,7 @@ class LandingRun:
 
         node.create_subscription(Clock, itf.CLOCK, self._on_clock, itf.SENSOR_QOS)
         start = node.create_client(Trigger, itf.START_LANDING_SRV)
+        resume = node.create_client(Trigger, itf.SIM_RESUME_SRV)
         started = False
         last_phase = None
         deadline = time.monotonic() + self.wall_limit_s
@@ -306,15 +312,23 @@ class LandingRun:
                 for name, code in dead.items():
                     self.log(f"landing_run: {EXECUTABLES[name]} died (exit code {code}); "
                              f"log: {self.procs[name].log_path}", file=sys.stderr)
-                self._spin_briefly(1.0)  # the simulator's last /sim/events (lost commands)
+                # The simulator's report of the commands that never came: it declares the peer
+                # dead after its dead-node limit (or at once when the peer leaves the graph).
+                end = time.monotonic() + float(self._sim_param("lockstep_timeout_s", 3.0)) + 2.0
+                while (not (self.events and self.events[-1].get("lockstep_timeouts", 0) > 0)
+                       and "rover_sim" not in self._dead() and time.monotonic() < end):
+                    self._spin_batch()
+                self._spin_briefly(0.5)
                 return RunResult("node_died", False, died=dead)
-            if not started and self._sim_t_s >= self.scn.start_landing_at_s:
+            if not started and self.events and self.events[-1].get("paused"):
+                # The world stands at start_landing_at_s: start, then let it go on.
                 reply = self._call(start, Trigger.Request())
-                if reply.success:
-                    started = True
-                    self.log(f"landing_run: start_landing: {reply.message}")
-                elif self._sim_t_s > self.scn.start_landing_at_s + 5.0:
+                if not reply.success:
                     raise RuntimeError(f"start_landing refused: {reply.message}")
+                started = True
+                self.log(f"landing_run: start_landing at t = {self._sim_t_s:.4f} s: {reply.message}")
+                if not self._call(resume, Trigger.Request()).success:
+                    raise RuntimeError(f"{itf.SIM_RESUME_SRV} refused: the simulator was not paused")
             final = self.events[-1] if self.events else {}
             if final.get("crash"):
                 self.log(f"landing_run: crash: {final['crash']['reason']}", file=sys.stderr)
@@ -328,6 +342,10 @@ class LandingRun:
             if time.monotonic() > deadline:
                 self.log(f"landing_run: wall-clock guard {self.wall_limit_s:.0f} s reached", file=sys.stderr)
                 return RunResult("time_limit", False)
+
+    def _sim_param(self, name: str, default):
+        return self.extra_overrides.get("rover_sim", {}).get(name, self.scn.overrides()["rover_sim"].get(
+            name, default))
 
     def _spin_batch(self, max_callbacks: int = 500) -> None:
         """Wait up to 20 ms for work, then run what is ready (spin_once runs one callback):

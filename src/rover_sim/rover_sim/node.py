@@ -18,7 +18,7 @@ from nav_msgs.msg import Odometry
 from precland_common.core.stamps import FUTURE_TOLERANCE_S
 from precland_common.ros import interfaces as itf
 from precland_common.ros.conversions import stamp_from_ns, stamp_to_ns
-from precland_common.ros.guard import RejectionLog, guarded
+from precland_common.ros.guard import RejectionLog, guarded, guarded_service
 from precland_common.ros.node_main import STOP_REQUESTED, run_node
 from precland_common.ros.params import NodeParameters
 from rclpy.clock import Clock, ClockType
@@ -28,6 +28,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import CameraInfo, Image, Imu, Range
 from std_msgs.msg import Bool, String
+from std_srvs.srv import Trigger
 
 from rover_sim import conversions as conv
 from rover_sim.core.sim import SimParams, Simulation
@@ -82,12 +83,15 @@ class _Barrier:
     'wrench' and 'setpoint' are stamped: the barrier for step k holds once a
     message stamped >= t_k has arrived. /landing_target/visible is a
     std_msgs/Bool without a header, so its barrier counts: one Bool per
-    published image. A peer that legitimately goes quiet (the planner before
-    start_landing, the tracker without camera_info) would cost a timeout per
-    step; after one timeout a 'visible'/'setpoint' barrier is *stalled* and
+    published image. Lockstep waits for as long as it takes: a slow process
+    never changes the flight. A peer is declared dead when it leaves the graph
+    or stays silent for lockstep_timeout_s (the dead-node limit, wall clock):
+    counted as a timeout. A 'visible'/'setpoint' barrier is then *stalled*,
     skipped until that topic delivers again (messages are still taken while
-    waiting for the wrench). The wrench barrier never stalls: the controller
-    answers every /quad/odom, so each missing answer is a counted timeout.
+    waiting for others). The wrench barrier never stalls (each missing answer
+    is one counted timeout, the step goes on with the last command) unless
+    the controller has left the graph: then the vehicle falls instead of the
+    world waiting the limit at every step.
     """
 
     def __init__(self, name: str, can_stall: bool):
@@ -179,6 +183,9 @@ class RoverSimNode(Node):
         self.finished = False
         self._wall_start: float | None = None
         self._clock_sent_k = -1
+        self.paused, self._resumed = False, False
+        self.create_service(Trigger, itf.SIM_RESUME_SRV,
+                            guarded_service(self._on_resume, self.rejections, "resume"))
         self._publish_events()
         if not self._lockstep:
             self._wall0 = self._wall_start = time.monotonic()
@@ -249,6 +256,7 @@ class RoverSimNode(Node):
             "lockstep_timeouts_by_barrier": dict(self.lockstep_timeouts),
             "rejected_inputs": self.rejections.as_dict(),
             "finished": self.finished,
+            "paused": self.paused,
             "wall_time_s": self._wall_elapsed(),
             "realtime_factor": sim.t_s / self._wall_elapsed() if self._wall_elapsed() > 0 else None,
         }
@@ -343,18 +351,39 @@ class RoverSimNode(Node):
             if STOP_REQUESTED.is_set():  # SIGINT/SIGTERM: the main loop stops after this step
                 return
             left = deadline - time.monotonic()
-            if left <= 0.0:
+            gone = not barrier.present()  # its publisher left the graph
+            if left <= 0.0 or gone:
                 self.lockstep_timeouts[name] += 1
                 self._events_dirty = True
-                if barrier.can_stall:
+                if barrier.can_stall or gone:
                     barrier.stalled_at = barrier.count
+                limit_s = self.node_params.lockstep_timeout_s
+                why = "its publisher left" if gone else f"nothing within {limit_s} s"
                 self.get_logger().warning(
-                    f"lockstep: no {name} for the output stamped {stamp_ns * 1e-9:.4f} s within "
-                    f"{self.node_params.lockstep_timeout_s} s ({self.lockstep_timeouts[name]} timeouts)"
-                    + ("; not waiting for it until it publishes again" if barrier.can_stall
-                       else "; going on with the last command"), throttle_duration_sec=2.0)
+                    f"lockstep: {name} peer declared dead at the output stamped {stamp_ns * 1e-9:.4f} s "
+                    f"({why}; {self.lockstep_timeouts[name]} timeouts); "
+                    + ("not waiting for it until it publishes again" if barrier.can_stall or gone
+                       else "going on with the last command"),
+                    throttle_duration_sec=2.0)
                 return
             self._waiter.wait(executor, min(left, STOP_POLL_S))
+
+    def _hold(self, executor) -> None:
+        """lockstep_pause_at_s: serve (services, parameters) until /sim/resume, then go on."""
+        self.paused = True
+        self._publish_events()
+        self.get_logger().info(f"lockstep: paused at t = {self.sim.t_s:.4f} s until {itf.SIM_RESUME_SRV}")
+        while not self._resumed and rclpy.ok() and not STOP_REQUESTED.is_set():
+            executor.spin_once(timeout_sec=STOP_POLL_S)
+        self.paused = False
+        self._publish_events()
+
+    def _on_resume(self, _request, response):
+        response.success = self.paused
+        response.message = "resumed" if self.paused else "not paused"
+        if self.paused:
+            self._resumed = True
+        return response
 
     def wait_for_peers(self, executor) -> bool:
         """Before the first lockstep step: publishers of lockstep_wait_for, and our odom matched."""
@@ -388,7 +417,9 @@ class RoverSimNode(Node):
         m = self.sim.sense()
         for stamp in self._publish_camera(m.camera):
             self._wait(executor, "visible", stamp)
-        if self.sim.k % self._every_setpoint == 0:
+        # The planner's timer first fires one period after t = 0 (rclpy timers start counting
+        # when created): no setpoint is stamped 0, so step 0 has no setpoint barrier.
+        if self.sim.k % self._every_setpoint == 0 and self.sim.k > 0:
             self._wait(executor, "setpoint", m.stamp_ns)
         odom_stamp = self._publish_state(m)
         self._publish_slow(m)
@@ -396,7 +427,11 @@ class RoverSimNode(Node):
             self._wait(executor, "wrench", odom_stamp)
         # /clock t_{k+1} goes out before integrating [t_k, t_{k+1}): nothing of step k+1 is
         # observable yet, and the peers' handling of the clock overlaps our physics and sensing.
-        self._pub_clock.publish(conv.clock_msg(self.sim.t_ns + self._dt_ns))
+        next_ns = self.sim.t_ns + self._dt_ns
+        pause_at = self.node_params.lockstep_pause_at_s
+        if pause_at >= 0.0 and not self._resumed and next_ns >= round(pause_at * 1e9):
+            self._hold(executor)  # the peers' clocks stand at t_k until /sim/resume
+        self._pub_clock.publish(conv.clock_msg(next_ns))
         self._clock_sent_k = self.sim.k + 1
         self._advance()
         self._publish_events(force=False)

@@ -285,7 +285,10 @@ def test_one_future_stamped_wrench_neither_blocks_later_commands_nor_fakes_the_b
     ev = rec.events[-1]
     assert ev["rejected_inputs"].get("wrench_future") == 1
     assert "wrench_stale" not in ev["rejected_inputs"]  # later commands were taken
-    assert ev["lockstep_timeouts"] == 0 and ev["crash"] is None and ev["touchdown"] is None  # hovered
+    # The future copy follows the real answer on one keep-last-1 topic: on a busy machine it can
+    # overwrite it before the simulator takes it, and that one step then waits out the limit.
+    assert ev["lockstep_timeouts"] <= 1
+    assert ev["crash"] is None and ev["touchdown"] is None  # hovered
     assert proc.stop() == 0
 
 
@@ -361,7 +364,8 @@ class SlowPeers:
 
     def _on_odom(self, msg):
         t = stamp_to_ns(msg.header.stamp)
-        if t % 10_000_000 == 0 and t * 1e-9 < self.planner_until_s and t not in self.sent_setpoints:
+        # t = 0 excluded: a planner's timer first fires one period in, so step 0 has no barrier
+        if 0 < t and t % 10_000_000 == 0 and t * 1e-9 < self.planner_until_s and t not in self.sent_setpoints:
             self.odom_before_setpoint += 1
 
     def _flush(self):

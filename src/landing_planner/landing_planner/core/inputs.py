@@ -196,6 +196,11 @@ class PlannerInputs:
         return self._visible_flag[0] - self._blind_since_t_s
 
     # ---------------------------------------------------------------- queries
+    @property
+    def newest_vehicle_t_s(self) -> float | None:
+        """Stamp of the newest odometry (None before the first)."""
+        return self._odom[-1].t_s if self._odom else None
+
     def fresh_vehicle(self, t_s: float) -> VehicleState | None:
         """The last odometry, or None if it is more than odom_timeout_s old at ``t_s``."""
         if not self._odom or t_s - self._odom[-1].t_s > self.params.odom_timeout_s:

@@ -53,6 +53,7 @@ START_LANDING_SRV = "/landing_planner/start_landing"
 ABORT_SRV = "/landing_planner/abort"
 PLANNER_CHANGE_STATE_SRV = "/landing_planner/change_state"
 PLANNER_GET_STATE_SRV = "/landing_planner/get_state"
+SIM_RESUME_SRV = "/sim/resume"  # std_srvs/Trigger: the lockstep simulator goes on after lockstep_pause_at_s
 
 WORLD_FRAME = "map"
 BODY_FRAME = "base_link"
