@@ -72,12 +72,15 @@ class IrBeaconTrackerNode(Node):
         self.pub_odom = self.create_publisher(Odometry, itf.LANDING_TARGET_ODOM, itf.COMMAND_QOS)
         self.pub_visible = self.create_publisher(Bool, itf.LANDING_TARGET_VISIBLE, itf.COMMAND_QOS)
         self.pub_status = self.create_publisher(String, STATUS_TOPIC, itf.STATE_QOS)
-        for msg_type, topic, callback, name in (
-                (CameraInfo, itf.CAMERA_INFO, self._on_camera_info, "camera_info"),
-                (Image, itf.CAMERA_IMAGE, self._on_image, "image"),
-                (Odometry, itf.QUAD_ODOM, self._on_odom, "odom"),
-                (Range, itf.QUAD_RANGE, self._on_range, "range")):
-            self.create_subscription(msg_type, topic, guarded(callback, self.log, name), itf.SENSOR_QOS)
+        # Histories first, with deep queues: rclpy's executor takes messages that wait together
+        # in creation order, so an image is matched against every odometry and lidar sample that
+        # arrived before it, whatever the load (in lockstep the result is then the same each run).
+        for msg_type, topic, callback, name, qos in (
+                (Odometry, itf.QUAD_ODOM, self._on_odom, "odom", itf.SENSOR_HISTORY_QOS),
+                (Range, itf.QUAD_RANGE, self._on_range, "range", itf.SENSOR_HISTORY_QOS),
+                (CameraInfo, itf.CAMERA_INFO, self._on_camera_info, "camera_info", itf.SENSOR_QOS),
+                (Image, itf.CAMERA_IMAGE, self._on_image, "image", itf.SENSOR_QOS)):
+            self.create_subscription(msg_type, topic, guarded(callback, self.log, name), qos)
         self.create_timer(STATUS_MIN_INTERVAL_S, guarded(self._on_status_timer, self.log, "status"))
         self.get_logger().info(
             f"tracking the IR beacon on {itf.CAMERA_IMAGE}; publishing {itf.LANDING_TARGET_ODOM}, "

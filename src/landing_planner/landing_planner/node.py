@@ -169,9 +169,9 @@ class LandingPlannerNode(LifecycleNode):
         self._subs = [
             self.create_subscription(msg_type, topic, guarded(callback, self.log, name), qos)
             for msg_type, topic, callback, name, qos in (
-                (Odometry, itf.QUAD_ODOM, self._on_odom, "odom", itf.SENSOR_QOS),
-                (Range, itf.QUAD_RANGE, self._on_range, "range", itf.SENSOR_QOS),
-                (PointStamped, itf.ROVER_GPS, self._on_gps, "gps", itf.SENSOR_QOS),
+                (Odometry, itf.QUAD_ODOM, self._on_odom, "odom", itf.SENSOR_HISTORY_QOS),
+                (Range, itf.QUAD_RANGE, self._on_range, "range", itf.SENSOR_HISTORY_QOS),
+                (PointStamped, itf.ROVER_GPS, self._on_gps, "gps", itf.SENSOR_HISTORY_QOS),
                 (Odometry, itf.LANDING_TARGET_ODOM, self._on_target, "target", itf.COMMAND_QOS),
                 (Bool, itf.LANDING_TARGET_VISIBLE, self._on_visible, "visible", itf.COMMAND_QOS))]
         self._setpoint_pub = self.create_lifecycle_publisher(PoseStamped, itf.SETPOINT_ATT_ALT,
@@ -287,6 +287,12 @@ class LandingPlannerNode(LifecycleNode):
         now = self.get_clock().now()
         if self._sim_time:
             tick = now.nanoseconds // self._dt_ns
+            if self._last_tick is None and (now.nanoseconds == 0 or now.nanoseconds % self._dt_ns):
+                # The first step waits for the next multiple of dt: stepping at whatever clock
+                # update came first after activation would publish a setpoint off the grid the
+                # lockstep simulator waits on, and the controller might see it or not.
+                self._last_tick = tick
+                return
             if self._last_tick is not None and tick <= self._last_tick:
                 return
             self._last_tick = tick
