@@ -19,11 +19,16 @@ import pytest
 
 
 @pytest.fixture
-def ros_domain_id():
+def ros_domain_lease():
     from precland_common.ros.domains import lease_domain
 
     with lease_domain() as lease:
-        yield lease.domain_id
+        yield lease
+
+
+@pytest.fixture
+def ros_domain_id(ros_domain_lease) -> int:
+    return ros_domain_lease.domain_id
 
 
 @pytest.fixture
@@ -79,7 +84,7 @@ def spin():
 
 
 @pytest.fixture
-def start_node(ros_env, tmp_path: Path):
+def start_node(ros_env, ros_domain_lease, tmp_path: Path):
     """Factory: start_node(package, executable, *args) -> NodeProcess, stopped at teardown."""
     from precland_common.ros.processes import NodeProcess
 
@@ -91,7 +96,7 @@ def start_node(ros_env, tmp_path: Path):
         env.update(env_extra or {})
         log = tmp_path / f"{executable}-{len(started)}.log"
         proc = NodeProcess(package, executable, args=list(args), env=env, log_path=log,
-                           sigint_ignored=sigint_ignored)
+                           sigint_ignored=sigint_ignored, pass_fds=ros_domain_lease.fds)
         started.append(proc)
         return proc
 

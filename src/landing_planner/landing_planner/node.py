@@ -169,9 +169,9 @@ class LandingPlannerNode(LifecycleNode):
         self._subs = [
             self.create_subscription(msg_type, topic, guarded(callback, self.log, name), qos)
             for msg_type, topic, callback, name, qos in (
-                (Odometry, itf.QUAD_ODOM, self._on_odom, "odom", itf.SENSOR_HISTORY_QOS),
-                (Range, itf.QUAD_RANGE, self._on_range, "range", itf.SENSOR_HISTORY_QOS),
-                (PointStamped, itf.ROVER_GPS, self._on_gps, "gps", itf.SENSOR_HISTORY_QOS),
+                (Odometry, itf.QUAD_ODOM, self._on_odom, "odom", itf.SENSOR_QOS),
+                (Range, itf.QUAD_RANGE, self._on_range, "range", itf.SENSOR_QOS),
+                (PointStamped, itf.ROVER_GPS, self._on_gps, "gps", itf.SENSOR_QOS),
                 (Odometry, itf.LANDING_TARGET_ODOM, self._on_target, "target", itf.COMMAND_QOS),
                 (Bool, itf.LANDING_TARGET_VISIBLE, self._on_visible, "visible", itf.COMMAND_QOS))]
         self._setpoint_pub = self.create_lifecycle_publisher(PoseStamped, itf.SETPOINT_ATT_ALT,

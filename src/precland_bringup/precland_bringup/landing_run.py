@@ -147,7 +147,9 @@ class LandingRun:
         for name, value in overrides.items():
             args += ["-p", f"{name}:={ros_arg(value)}"]
         log_path = self.out / "logs" / f"{node}.log"
-        self.procs[node] = NodeProcess(node, EXECUTABLES[node], args, env=self._env(),
+        # The nodes hold the domain's lock too: one that outlives this script keeps the id taken.
+        fds = self._lease.fds if self._lease is not None else ()
+        self.procs[node] = NodeProcess(node, EXECUTABLES[node], args, env=self._env(), pass_fds=fds,
                                        log_path=log_path, name=node)
 
     def stop_all(self) -> dict:
@@ -348,11 +350,21 @@ class LandingRun:
             name, default))
 
     def _spin_batch(self, max_callbacks: int = 500) -> None:
-        """Wait up to 20 ms for work, then run what is ready (spin_once runs one callback):
-        the recorder sees ~2,000 messages per second of sim time."""
+        """Wait up to 20 ms for work, then run what is ready, until nothing is (the recorder sees
+        ~2,000 messages per second of sim time). Stopping at the first empty wait matters: 500
+        unconditional spin_once(0) calls a batch made this process the busiest of the run
+        (1.4 CPU s per sim s, on a 2-core machine shared with four nodes)."""
+        from rclpy.executors import ShutdownException, TimeoutException
+
         self._executor.spin_once(timeout_sec=0.02)
         for _ in range(max_callbacks):
-            self._executor.spin_once(timeout_sec=0.0)
+            try:
+                handler, _, _ = self._executor.wait_for_ready_callbacks(timeout_sec=0.0)
+            except (TimeoutException, ShutdownException):
+                return
+            handler()
+            if handler.exception() is not None:
+                raise handler.exception()
 
     def _spin_briefly(self, seconds: float) -> None:
         end = time.monotonic() + seconds

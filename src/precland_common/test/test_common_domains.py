@@ -57,3 +57,19 @@ def test_lock_dir_from_the_environment(monkeypatch, tmp_path):
     assert domains.default_lock_dir() == tmp_path / "locks"
     with lease_domain() as lease:
         assert (tmp_path / "locks" / f"domain-{lease.domain_id}.lock").exists()
+
+
+def test_a_child_given_the_lock_keeps_the_id_after_the_parent_released_it(tmp_path):
+    """A node that outlives its start script (the script released its lease) keeps the id taken."""
+    leases = [lease_domain(tmp_path) for _ in range(N_IDS)]
+    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"], pass_fds=leases[0].fds)
+    try:
+        for lease in leases:
+            lease.release()
+        again = [lease_domain(tmp_path) for _ in range(N_IDS - 1)]  # every id but the child's
+        assert leases[0].domain_id not in {lease.domain_id for lease in again}  # the child holds it
+        with pytest.raises(RuntimeError):
+            lease_domain(tmp_path)
+    finally:
+        child.kill()
+        child.wait()

@@ -4,9 +4,10 @@ Tests and start scripts each need a private DDS domain (with localhost discovery
 two runs never see each other's nodes. Picking at random collides sooner or later; this
 takes an exclusive ``flock`` on ``<lock_dir>/domain-<id>.lock`` for as long as the lease is
 held. The kernel drops the lock when the holder exits, even on SIGKILL, so a crashed run
-never leaks an id. Within one process the ids are handed out round-robin from a random
-start, so an id is reused only after every other one: a node of the previous test that is
-still shutting down never meets the next test's nodes.
+never leaks an id. Node processes started on the domain inherit the lock (``lease.fds`` in
+``NodeProcess(pass_fds=...)``): the id stays taken while any of them lives, so a node that
+outlives its start script cannot meet the next run's nodes. Within one process the ids are
+handed out round-robin from a random start, so an id is reused only after every other one.
 
 Ids 1-101 only: on Linux the DDS ports of ids above 101 fall into the ephemeral port range
 (ROS 2 docs, "The ROS_DOMAIN_ID"), and 0 is everybody's default.
@@ -38,6 +39,11 @@ class DomainLease:
     def __init__(self, domain_id: int, fd: int):
         self.domain_id = domain_id
         self._fd: int | None = fd
+
+    @property
+    def fds(self) -> tuple[int, ...]:
+        """The lock's file descriptor, for ``subprocess.Popen(pass_fds=...)`` (empty once released)."""
+        return () if self._fd is None else (self._fd,)
 
     def release(self) -> None:
         if self._fd is not None:

@@ -17,9 +17,10 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 SENSOR_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=5,
     reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
-# For a subscriber that keeps a history of a sensor stream (the tracker's and planner's
-# odometry and lidar histories): the same best effort, a deeper queue, so a busy node takes
-# every sample instead of whichever five were last; the history then does not depend on load.
+# For a subscriber that keeps a history of a sensor stream (the tracker's odometry and lidar
+# histories, matched to image stamps): the same best effort, a deeper queue, so a busy node
+# takes every sample instead of whichever five were last. Not for a node that checks each
+# sample's age against its clock (the planner): a backlog would arrive stale.
 SENSOR_HISTORY_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=100,
     reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)

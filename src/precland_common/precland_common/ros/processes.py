@@ -39,15 +39,17 @@ class NodeProcess:
     """One node in its own process group; ``stop()`` is safe to call twice."""
 
     def __init__(self, package: str, executable: str, args=(), env=None,
-                 log_path: Path | None = None, name: str | None = None, sigint_ignored: bool = False):
-        """``sigint_ignored``: start it as a shell script's ``cmd &`` does (SIGINT ignored), for tests."""
+                 log_path: Path | None = None, name: str | None = None, sigint_ignored: bool = False,
+                 pass_fds: tuple[int, ...] = ()):
+        """``sigint_ignored``: start it as a shell script's ``cmd &`` does (SIGINT ignored), for tests.
+        ``pass_fds``: e.g. a domain lease's lock (``DomainLease.fds``), held while the node lives."""
         self.name = name or executable
         self.path = find_executable(package, executable)
         self.log_path = log_path
         self._log = open(log_path, "wb") if log_path else subprocess.DEVNULL
         self.proc = subprocess.Popen(
             [str(self.path), *args], env=env, stdout=self._log, stderr=subprocess.STDOUT,
-            stdin=subprocess.DEVNULL, start_new_session=True,
+            stdin=subprocess.DEVNULL, start_new_session=True, pass_fds=pass_fds,
             preexec_fn=(lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)) if sigint_ignored else None)
 
     @property
