@@ -115,13 +115,13 @@ class LandingPlannerNode(LifecycleNode):
         self.create_timer(STATE_MIN_INTERVAL_S, guarded(self._on_state_timer, self.log, "state_timer"))
         if self.parameters.startup_error is not None:  # say it now, not only at the first configure
             self.get_logger().error(f"{self._startup_error_text()}")
-        elif not self.get_parameter("autostart").value:
-            self.get_logger().info("unconfigured: configure and activate through the lifecycle "
-                                   f"services ({itf.PLANNER_CHANGE_STATE_SRV}) or start with autostart:=true")
         # After an accepted change the last configure's error is out of date: the state shows
         # what is wrong now (a remaining start-up error, or nothing) at once.
         self.add_post_set_parameters_callback(self._after_parameter_change)
         self._publish_state()
+        if self.parameters.startup_error is None and not self.get_parameter("autostart").value:
+            self.get_logger().info("unconfigured: configure and activate through the lifecycle "
+                                   f"services ({itf.PLANNER_CHANGE_STATE_SRV}) or start with autostart:=true")
 
     # ------------------------------------------------------------- parameters
     def _refuse_change(self, names: set) -> str | None:

@@ -118,4 +118,8 @@ def run_node(make_node: Callable, name: str, args=None,
         rclpy.logging.get_logger(name).fatal(f"{prefix}: {exc}")
         rclpy.try_shutdown()
         return code
+    except Exception:
+        if rclpy.ok():
+            raise
+        return 0  # a signal shut the context down while the node was being built: a clean stop
     return spin(node)
