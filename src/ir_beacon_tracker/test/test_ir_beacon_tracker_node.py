@@ -91,6 +91,18 @@ class Harness:
                 return
         raise AssertionError(f"no estimates: {node_proc.output()}")
 
+    def rejected(self, reason):
+        """The newest status's count of ``reason`` (0 before any status)."""
+        return self.status[-1]["rejected"].get(reason, 0) if self.status else 0
+
+    def tracks_again_and_counted(self, node_proc, reason, count, n_frames=30, n_estimates=15):
+        """Good frames after an attack: the estimates resume and ``reason`` was counted ``count`` times."""
+        before = len(self.target)
+        self.send_frames(n_frames, _beacon_image)
+        assert self.spin(self.executor, lambda: len(self.target) >= before + n_estimates, 10.0), \
+            node_proc.output()
+        assert self.spin(self.executor, lambda: self.rejected(reason) >= count, 10.0), self.status[-1:]
+
 
 def _beacon_image(t_s, rng, encoding="mono8", frame_id=itf.CAMERA_OPTICAL_FRAME):
     img, _ = render_beacon(P_REL_W, np.array([0.0, 0.0, 0.0, 1.0]), CAM, CameraMount(), rng)
@@ -173,11 +185,7 @@ def test_images_stamped_in_the_future_are_rejected_and_cannot_blind_the_tracker(
     harness.wait_connected(proc)
     harness.track(proc)
     harness.send_frames(5, lambda t, rng: _beacon_image(t + 3600.0, rng))
-    before = len(harness.target)
-    harness.send_frames(40, _beacon_image)
-    assert spin(harness.executor, lambda: len(harness.target) >= before + 20, 10.0), proc.output()
-    assert spin(harness.executor, lambda: harness.status and harness.status[-1]["rejected"].get(
-        "image_future", 0) >= 1, 10.0), harness.status[-1:]
+    harness.tracks_again_and_counted(proc, "image_future", 1, n_frames=40, n_estimates=20)
     assert "image_future" in proc.output()
     assert proc.poll() is None
 
@@ -189,11 +197,7 @@ def test_odometry_stamped_in_the_future_is_rejected_and_cannot_poison_the_histor
     harness.track(proc)
     harness.pub_odom.publish(_odom(time.time() + 3600.0))
     spin(harness.executor, lambda: False, 0.2)
-    before = len(harness.target)
-    harness.send_frames(30, _beacon_image)
-    assert spin(harness.executor, lambda: len(harness.target) >= before + 15, 10.0), proc.output()
-    assert spin(harness.executor, lambda: harness.status and harness.status[-1]["rejected"].get(
-        "odom_future", 0) >= 1, 10.0), harness.status[-1:]
+    harness.tracks_again_and_counted(proc, "odom_future", 1)
     assert proc.poll() is None
 
 
@@ -203,12 +207,8 @@ def test_implausible_odometry_is_rejected_and_the_output_stays_finite_and_near(s
     harness.wait_connected(proc)
     harness.track(proc)
     harness.send_frames(10, _beacon_image, odom_fn=lambda t: _odom(t, v_x_mps=1e308))
-    before = len(harness.target)
-    harness.send_frames(30, _beacon_image)
-    assert spin(harness.executor, lambda: len(harness.target) >= before + 15, 10.0), proc.output()
+    harness.tracks_again_and_counted(proc, "odom_implausible", 10)
     assert all(_finite_and_near(m) for m in harness.target)
-    assert spin(harness.executor, lambda: harness.status and harness.status[-1]["rejected"].get(
-        "odom_implausible", 0) >= 10, 10.0), harness.status[-1:]
     assert proc.poll() is None
 
 
@@ -248,7 +248,7 @@ def test_envelope_parameters_can_change_at_run_time(start_node, harness, param_c
     harness.wait_connected(proc)
 
     def refused():
-        return bool(harness.status) and harness.status[-1]["rejected"].get("estimate_implausible", 0) >= 1
+        return harness.rejected("estimate_implausible") >= 1
 
     for _ in range(30):
         harness.send_frames(10, _beacon_image)

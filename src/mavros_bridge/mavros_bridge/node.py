@@ -24,7 +24,7 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from precland_common.core.validation import ParameterError
 from precland_common.ros.conversions import stamp_from_s
-from precland_common.ros.guard import RejectionLog, guarded
+from precland_common.ros.guard import RejectionLog, guarded, guarded_async_service
 from precland_common.ros.interfaces import (
     COMMAND_QOS,
     LANDING_TARGET_ODOM,
@@ -171,15 +171,12 @@ class MavrosBridge(Node):
         self.rejections.reject(f"{source}.{exc.reason}", f"{source}: {exc}")
 
     def _guarded_service(self, handler, name: str):
-        """An async service handler that always answers (guarded_service is for plain ones)."""
+        """An async service handler that always answers, its calls and answers counted."""
+        answering = guarded_async_service(handler, self.rejections, name)
+
         async def wrapper(request, response):
             self.counters[f"services.{name}.calls"] += 1
-            try:
-                response = await handler(request, response)
-            except Exception as exc:  # noqa: BLE001 - a call must be answered, never crash the node
-                self.rejections.reject(f"{name}_error", f"{type(exc).__name__}: {exc}", error=True)
-                response.success = False
-                response.message = f"refused: {type(exc).__name__}: {exc}"
+            response = await answering(request, response)
             self.counters[f"services.{name}.answered"] += 1
             return response
         return wrapper

@@ -477,7 +477,7 @@ def test_tcp_link_reconnects_after_the_fcu_restarts(monkeypatch):
             m.setattr(mavutil.time, "sleep", lambda s: slept.append(s))
             for _ in range(60):
                 bridge.read()  # EOF, then refused reconnects: counted, never raised, spaced out
-        assert slept == []  # no blocking retry sleeps (measured in calls, not in wall time)
+        assert slept == []  # pymavlink never entered its retry sleep (a count of calls, no clock)
         assert 1 <= bridge.stats["transport_errors"] <= 3
         fcu = MavlinkLink(f"tcpin:127.0.0.1:{port}", 1, 1)
         assert exchange(fcu, bridge)

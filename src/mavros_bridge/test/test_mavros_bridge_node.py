@@ -207,8 +207,14 @@ def test_px4_end_to_end(start_node, rclpy_context, executor, spin, peer_factory)
 
     stopped_before = stopped()
     h.sending = False
-    assert spin(executor, lambda: time.monotonic() - peer.messages("SET_ATTITUDE_TARGET")[-1][0] > 0.5, 10.0)
-    assert spin(executor, lambda: stopped() > stopped_before, 5.0), h.last_status()  # and says why
+    assert spin(executor, lambda: stopped() > stopped_before, 10.0), h.last_status()  # it says why
+    # ... and sends nothing while stopped: between two later status reports (the count grows each
+    # period it sends nothing), not one setpoint more. Events, not a wall-clock gap.
+    s1 = stopped()
+    assert spin(executor, lambda: stopped() > s1, 10.0)
+    n_stopped, s2 = len(peer.messages("SET_ATTITUDE_TARGET")), stopped()
+    assert spin(executor, lambda: stopped() > s2, 10.0)
+    assert len(peer.messages("SET_ATTITUDE_TARGET")) == n_stopped
     # NaN setpoints are rejected and counted, and never restart the stream.
     n_before = len(peer.messages("SET_ATTITUDE_TARGET"))
     h.setpoint_q = np.array([float("nan"), 0.0, 0.0, 1.0])

@@ -7,7 +7,7 @@ import pytest
 from precland_common.core.envelope import Envelope
 from precland_common.core.stamps import FUTURE_TOLERANCE_S, age_violation
 from precland_common.core.validation import ParameterError
-from precland_common.ros.guard import RejectionLog, guarded, guarded_service
+from precland_common.ros.guard import RejectionLog, guarded, guarded_async_service, guarded_service
 from precland_common.ros.node_main import params_file_problems
 from precland_common.testing.fuzz import all_finite_numbers, mutate
 
@@ -77,6 +77,14 @@ def test_a_guarded_callback_counts_instead_of_raising_and_a_service_still_answer
 
     res = guarded_service(handler, log, "change_state")(None, Response())
     assert res.success is False and "Transition is not registered" in res.message
+
+    async def awaiting(_req, res):  # a coroutine handler (the bridge's, awaiting the FCU)
+        raise TimeoutError("no COMMAND_ACK")
+
+    import asyncio
+
+    res = asyncio.run(guarded_async_service(awaiting, log, "arm")(None, Response()))
+    assert res.success is False and "no COMMAND_ACK" in res.message and log.counts["arm_error"] == 1
 
 
 def test_parameter_files_are_checked_before_the_node_starts(tmp_path):

@@ -347,11 +347,14 @@ class RoverSimNode(Node):
             def held() -> bool:
                 return barrier.stamp_ns >= stamp_ns
         deadline = time.monotonic() + self.node_params.lockstep_timeout_s
+        silent = False  # woken once already without the barrier holding
         while not held():
             if STOP_REQUESTED.is_set():  # SIGINT/SIGTERM: the main loop stops after this step
                 return
             left = deadline - time.monotonic()
-            gone = not barrier.present()  # its publisher left the graph
+            # Its publisher left the graph: a graph query, so not before the first wait (the
+            # barrier usually holds after it), not on every step of this 400 Hz loop.
+            gone = silent and not barrier.present()
             if left <= 0.0 or gone:
                 self.lockstep_timeouts[name] += 1
                 self._events_dirty = True
@@ -367,6 +370,7 @@ class RoverSimNode(Node):
                     throttle_duration_sec=2.0)
                 return
             self._waiter.wait(executor, min(left, STOP_POLL_S))
+            silent = True
 
     def _hold(self, executor) -> None:
         """lockstep_pause_at_s: serve (services, parameters) until /sim/resume, then go on."""

@@ -6,9 +6,9 @@ all counts at most every ``summary_period_s``; nodes publish ``counts`` on their
 
 :func:`guarded` wraps a subscription callback (or a timer): anything it raises is counted as
 ``<name>_error``, logged (first occurrence, then in the summary) and swallowed, so one message
-the checks did not foresee cannot take the node down. :func:`guarded_service` does the same for
-a service handler and still answers: success false and the error as the message, where the
-response has those fields.
+the checks did not foresee cannot take the node down. :func:`guarded_service` (and
+:func:`guarded_async_service` for a coroutine) does the same for a service handler and still
+answers: success false and the error as the message, where the response has those fields.
 """
 
 from __future__ import annotations
@@ -54,16 +54,30 @@ def guarded(callback: Callable, log: RejectionLog, name: str) -> Callable:
     return wrapper
 
 
+def _refused(log: RejectionLog, name: str, exc: Exception, response):
+    log.reject(f"{name}_error", f"{type(exc).__name__}: {exc}", error=True)
+    if hasattr(response, "success"):
+        response.success = False
+    if hasattr(response, "message"):
+        response.message = f"refused: {type(exc).__name__}: {exc}"
+    return response
+
+
 def guarded_service(handler: Callable, log: RejectionLog, name: str) -> Callable:
     """A service handler that always answers; an exception becomes success false with its text."""
     def wrapper(request, response):
         try:
             return handler(request, response)
         except Exception as exc:  # noqa: BLE001
-            log.reject(f"{name}_error", f"{type(exc).__name__}: {exc}", error=True)
-            if hasattr(response, "success"):
-                response.success = False
-            if hasattr(response, "message"):
-                response.message = f"refused: {type(exc).__name__}: {exc}"
-            return response
+            return _refused(log, name, exc, response)
+    return wrapper
+
+
+def guarded_async_service(handler: Callable, log: RejectionLog, name: str) -> Callable:
+    """:func:`guarded_service` for a coroutine handler (one that awaits, e.g. an FCU's answer)."""
+    async def wrapper(request, response):
+        try:
+            return await handler(request, response)
+        except Exception as exc:  # noqa: BLE001
+            return _refused(log, name, exc, response)
     return wrapper
