@@ -316,7 +316,7 @@ class LandingRun:
                              f"log: {self.procs[name].log_path}", file=sys.stderr)
                 # The simulator's report of the commands that never came: it declares the peer
                 # dead after its dead-node limit (or at once when the peer leaves the graph).
-                end = time.monotonic() + float(self._sim_param("lockstep_timeout_s", 3.0)) + 2.0
+                end = time.monotonic() + float(self._sim_param("lockstep_timeout_s")) + 2.0
                 while (not (self.events and self.events[-1].get("lockstep_timeouts", 0) > 0)
                        and "rover_sim" not in self._dead() and time.monotonic() < end):
                     self._spin_batch()
@@ -345,9 +345,12 @@ class LandingRun:
                 self.log(f"landing_run: wall-clock guard {self.wall_limit_s:.0f} s reached", file=sys.stderr)
                 return RunResult("time_limit", False)
 
-    def _sim_param(self, name: str, default):
-        return self.extra_overrides.get("rover_sim", {}).get(name, self.scn.overrides()["rover_sim"].get(
-            name, default))
+    def _sim_param(self, name: str):
+        """A simulator node parameter as this run sets it (its default where the run does not)."""
+        from rover_sim.params import NodeParams
+
+        overrides = {**self.scn.overrides()["rover_sim"], **self.extra_overrides.get("rover_sim", {})}
+        return overrides.get(name, getattr(NodeParams(), name))
 
     def _spin_batch(self, max_callbacks: int = 500) -> None:
         """Wait up to 20 ms for work, then run what is ready, until nothing is (the recorder sees
