@@ -10,6 +10,7 @@ rover_sim:
     lockstep_startup_timeout_s: 10.0
     lockstep_wait_for: ['wrench']
     lockstep_startup_settle_s: 0.5
+    lockstep_wait_for_clock_readers: 0
     setpoint_rate_hz: 100.0
     duration_s: 0.0
     publish_ground_truth: true

@@ -83,9 +83,14 @@ def test_recording_reads_back_with_counts_and_types(landed):
     # Rates of the topic table over the recorded span of sim time. Publishers keep only
     # their last sample (commands: reliable, depth 1; sensors: best effort), so a Python
     # recorder on a loaded machine may miss some: counts are bounded, not exact.
-    span_s = (stamps["/clock"][1] - stamps["/clock"][0]) * 1e-9
-    # The summary's sim time is the newest /clock (the last step), not the simulator's last event.
-    assert abs(span_s - sim_s) < 0.1, (span_s, sim_s)
+    first_clock_s, last_clock_s = (t * 1e-9 for t in stamps["/clock"])
+    span_s = last_clock_s - first_clock_s
+    # The simulator steps only once the recorder's /clock reader has matched: the bag starts
+    # with the flight (a reader matched late used to miss its first second), ...
+    assert first_clock_s < 0.1, first_clock_s
+    # ... and the summary's sim time is the newest /clock (the last step), not the
+    # simulator's last event.
+    assert abs(last_clock_s - sim_s) < 0.1, (last_clock_s, sim_s)
     # Offered QoS stored, so `ros2 bag play` replays the state topics transient-local.
     import yaml
 

@@ -139,6 +139,9 @@ class LandingRun:
             # Do not step before the planner and the tracker are there too: a vehicle
             # started in the air falls while nobody commands it.
             overrides["lockstep_wait_for"] = ["wrench", "setpoint", "visible"]
+            # ... nor before every /clock reader we start has matched, or the bag misses the
+            # flight's first steps: the three nodes, this script's node and its recorder.
+            overrides["lockstep_wait_for_clock_readers"] = 3 + 1 + int(self.record)
             # Hold the world before the step that reaches start_landing_at_s: the request is
             # answered while every clock stands still, so the landing starts at an exact sim time.
             overrides["lockstep_pause_at_s"] = float(self.scn.start_landing_at_s)

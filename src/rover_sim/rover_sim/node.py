@@ -397,13 +397,18 @@ class RoverSimNode(Node):
         def ready() -> bool:
             if not all(self._barriers[b].present() for b in wanted):
                 return False
+            if self._pub_clock.get_subscription_count() < self.node_params.lockstep_wait_for_clock_readers:
+                return False
             return "wrench" not in wanted or self._pub_odom.get_subscription_count() > 0
 
         while not ready() and time.monotonic() < deadline and not STOP_REQUESTED.is_set():
             executor.spin_once(timeout_sec=0.05)
         if not ready() and not STOP_REQUESTED.is_set():
-            self.get_logger().warning(f"lockstep: starting without publishers for {wanted} "
-                                      f"after {self.node_params.lockstep_startup_timeout_s} s")
+            self.get_logger().warning(
+                f"lockstep: starting without publishers for {wanted} or "
+                f"{self.node_params.lockstep_wait_for_clock_readers} /clock readers "
+                f"({self._pub_clock.get_subscription_count()} matched) "
+                f"after {self.node_params.lockstep_startup_timeout_s} s")
             return False
         # Matching is per endpoint: our writer seeing their reader does not mean their
         # reader has seen our writer yet (a best-effort first odometry would be lost).

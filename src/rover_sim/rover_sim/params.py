@@ -36,6 +36,7 @@ class NodeParams:
     lockstep_startup_timeout_s: float = 10.0
     lockstep_wait_for: tuple[str, ...] = ("wrench",)
     lockstep_startup_settle_s: float = 0.5
+    lockstep_wait_for_clock_readers: int = 0
     setpoint_rate_hz: float = 100.0
     duration_s: float = 0.0
     publish_ground_truth: bool = True
@@ -53,6 +54,7 @@ class NodeParams:
         require_finite("lockstep_pause_at_s", self.lockstep_pause_at_s)
         require_non_negative("lockstep_startup_timeout_s", self.lockstep_startup_timeout_s)
         require_non_negative("lockstep_startup_settle_s", self.lockstep_startup_settle_s)
+        require_non_negative("lockstep_wait_for_clock_readers", self.lockstep_wait_for_clock_readers)
         require_positive("setpoint_rate_hz", self.setpoint_rate_hz)
         require_non_negative("duration_s", self.duration_s)
         require_positive("realtime_max_catchup_steps", self.realtime_max_catchup_steps)
@@ -77,6 +79,9 @@ DOCS = {
     "lockstep_wait_for": "barrier topics that must have a publisher before the first step",
     "lockstep_startup_settle_s": "once they have, wait this much longer (wall clock) so both sides of "
                                  "every connection have matched before the first (best-effort) odometry",
+    "lockstep_wait_for_clock_readers": "matched /clock subscriptions required too before the first step "
+                                       "(the start script counts its nodes and its recorder, so the bag "
+                                       "starts at t = 0); 0: none",
     "setpoint_rate_hz": "rate of the planner's /setpoint/attitude_altitude the 'setpoint' barrier expects",
     "duration_s": "stop after this much simulated time and exit 0 (0 = run until Ctrl-C)",
     "publish_ground_truth": "publish /sim/quad/ground_truth and /sim/rover/ground_truth",
@@ -208,7 +213,7 @@ DOCS = {
 RUNTIME = frozenset({"lockstep_timeout_s", "realtime_max_catchup_steps", "linger_s"})
 UNITS = {"seed": "-", "lockstep_barriers": "-", "lockstep_wait_for": "-", "mode": "-",
          "camera.mount_R_BC": "-", "camera.noise_bank_frames": "-", "camera.distractor_count": "-",
-         "realtime_max_catchup_steps": "-"}
+         "realtime_max_catchup_steps": "-", "lockstep_wait_for_clock_readers": "-"}
 
 
 def parameter_specs() -> list[ParamSpec]:

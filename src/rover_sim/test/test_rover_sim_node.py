@@ -206,6 +206,26 @@ def test_lockstep_publishes_every_topic_in_step_with_the_clock(start_node, rclpy
     assert proc.stop() == 0
 
 
+def test_first_step_waits_for_every_announced_clock_reader(start_node, rclpy_context, executor, spin):
+    # Two /clock readers announced, one there (the Recorder): the simulator must not step, so a
+    # recorder that matches late still gets the flight from t = 0.
+    node = __import__("rclpy").create_node("rover_sim_clock_readers", context=rclpy_context)
+    executor.add_node(node)
+    responder, rec = Responder(node, idle), Recorder(node)
+    proc = start_node("rover_sim", "rover_sim_node", "--ros-args", "-p", "duration_s:=0.2",
+                      "-p", "lockstep_wait_for_clock_readers:=2")
+    # Once the simulator's /clock writer and our odom reader have matched, it would step now...
+    assert spin(executor, lambda: node.count_publishers(itf.CLOCK) > 0 and proc.poll() is None, 20.0)
+    spin(executor, lambda: bool(responder.odom) or proc.poll() is not None, 1.5)
+    assert not responder.odom and not rec.msgs[itf.CLOCK], "stepped with one of two /clock readers"
+    late = []
+    node.create_subscription(Clock, itf.CLOCK, late.append, itf.SENSOR_QOS)
+    assert spin(executor, lambda: rec.finished() or proc.poll() is not None, 30.0) and rec.finished()
+    assert late and min(stamp_to_ns(m.clock) for m in late) < 50_000_000  # the late reader saw the start
+    assert len(responder.odom) == 80 and rec.events[-1]["lockstep_timeouts"] == 0
+    assert proc.stop() == 0
+
+
 def test_missing_commands_are_counted_as_lockstep_timeouts(start_node, rclpy_context, executor, spin):
     _, rec, _ = run_sim(start_node, rclpy_context, executor, spin, idle, (
         "-p", "duration_s:=0.5", "-p", "lockstep_timeout_s:=0.3"), skip_every=50)
