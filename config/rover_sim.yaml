@@ -87,6 +87,16 @@ rover_sim:
     estimate.rate_noise_std_radps: 0.003
     estimate.rate_bias_std_radps: 0.001
     estimate.latency_s: 0.0
+    # --- companion_estimate (/quad/odom_companion; these defaults: the same stream as /quad/odom)
+    companion_estimate.rate_hz: 400.0
+    companion_estimate.latency_s: 0.0
+    companion_estimate.velocity_error_std_mps: 0.0
+    companion_estimate.vertical_velocity_error_std_mps: 0.0
+    companion_estimate.velocity_error_time_constant_s: 2.0
+    companion_estimate.position_correction_time_constant_s: 3.0
+    companion_estimate.vertical_correction_time_constant_s: 1.0
+    companion_estimate.attitude_error_std_deg: 0.0
+    companion_estimate.attitude_error_time_constant_s: 5.0
     # --- lidar
     lidar.rate_hz: 100.0
     lidar.noise_std_m: 0.02
@@ -94,6 +104,10 @@ rover_sim:
     lidar.max_range_m: 40.0
     lidar.latency_s: 0.0
     lidar.field_of_view_rad: 0.008
+    lidar.outlier_probability: 0.0
+    lidar.short_range_m: 1.0
+    lidar.short_range_bias_m: 0.0
+    lidar.short_range_noise_std_m: 0.0
     # --- camera
     camera.rate_hz: 50.0
     camera.width_px: 320

@@ -3,6 +3,7 @@
     ros2 run precland_bringup campaign --json out/campaign.json          # the README table
     ./dev exec python bench/campaign.py --json out/campaign.json         # the same, from this checkout
     ./dev exec python bench/campaign.py --json out/quick.json --quick    # a few minutes
+    ./dev exec python bench/campaign.py --json out/r.json --quick --profile reality
 
 Each landing is the simulator, tracker, planner and DOB controller cores in
 one process (precland_bringup.closed_loop), with the parameters of config/*.yaml,
@@ -20,6 +21,9 @@ where the error comes from.
 
 A landing succeeds when the vehicle touches down on the platform, upright,
 without a crash, and the planner reaches DONE within the time limit.
+
+``--profile`` picks the simulator's sensor profile (precland_bringup.scenario.PROFILES,
+default 'ideal') for every landing of the run; each row names it.
 """
 
 from __future__ import annotations
@@ -36,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from precland_bringup.closed_loop import fly
-from precland_bringup.scenario import LandingScenario
+from precland_bringup.scenario import PROFILES, LandingScenario
 
 # (planner_mode, controller, rover speeds, landings per speed) of the full campaign.
 FULL = (
@@ -52,9 +56,11 @@ QUICK = (
 )
 
 
-def randomized(seed: int, speed_mps: float, planner_mode: str, controller: str) -> LandingScenario:
+def randomized(seed: int, speed_mps: float, planner_mode: str, controller: str,
+               profile: str = "ideal") -> LandingScenario:
     rng = np.random.default_rng([seed, 7])
     return LandingScenario(
+        profile=profile,
         rover_speed_mps=speed_mps,
         wind=True,
         wind_mean_mps=float(rng.uniform(0.0, 4.0)),
@@ -69,9 +75,10 @@ def randomized(seed: int, speed_mps: float, planner_mode: str, controller: str) 
 
 
 def _one(job):
-    key, seed = job
+    """job: (key, seed) or (key, seed, profile)."""
+    key, seed, profile = (*job, "ideal")[:3]
     planner_mode, controller, speed = key
-    scn = randomized(seed, speed, planner_mode, controller)
+    scn = randomized(seed, speed, planner_mode, controller, profile)
     try:
         out = fly(scn).as_dict()
     except Exception as exc:  # a bug must show in the table, not kill the campaign
@@ -130,9 +137,9 @@ def landing_record(key, seed: int, out: dict) -> dict:
     return {"key": list(key), "seed": seed, **{k: v for k, v in out.items() if k != "wall_time_s"}}
 
 
-def run_campaign(plan, workers: int, landings: list | None = None) -> list[dict]:
+def run_campaign(plan, workers: int, landings: list | None = None, profile: str = "ideal") -> list[dict]:
     """One summary row per configuration; each landing's record appended to ``landings`` if given."""
-    jobs = [((mode, ctrl, speed), seed) for mode, ctrl, speeds, n in plan
+    jobs = [((mode, ctrl, speed), seed, profile) for mode, ctrl, speeds, n in plan
             for speed in speeds for seed in range(n)]
     per_key: dict = {}
     t0 = time.monotonic()
@@ -149,7 +156,7 @@ def run_campaign(plan, workers: int, landings: list | None = None) -> list[dict]
     rows = []
     for key, results in sorted(per_key.items(), key=lambda kv: (kv[0][2], kv[0][0], kv[0][1])):
         # Wall time is shared by all configurations: charge each its share of landings.
-        rows.append(summarise(key, results, wall * len(results) / total))
+        rows.append({**summarise(key, results, wall * len(results) / total), "profile": profile})
     return rows
 
 
@@ -174,6 +181,8 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="a few landings per configuration")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--n", type=int, default=None, help="override landings per configuration")
+    parser.add_argument("--profile", choices=PROFILES, default="ideal",
+                        help="the simulator's sensor profile (rover_sim config/profiles/)")
     parser.add_argument("--landings", type=Path, default=None,
                         help="also write every landing's outcome (sorted by configuration and seed): two "
                              "runs of the same code give identical files, so a refactor can be checked")
@@ -182,7 +191,7 @@ def main(argv=None) -> int:
     if args.n is not None:
         plan = tuple((m, c, s, args.n) for m, c, s, _ in plan)
     landings = [] if args.landings is not None else None
-    rows = run_campaign(plan, max(1, args.workers), landings)
+    rows = run_campaign(plan, max(1, args.workers), landings, args.profile)
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(rows, indent=2))
     if landings is not None:
@@ -190,7 +199,7 @@ def main(argv=None) -> int:
         args.landings.parent.mkdir(parents=True, exist_ok=True)
         args.landings.write_text(json.dumps(landings, indent=1))
     print_table(rows)
-    print(f"json: {args.json}")
+    print(f"profile: {args.profile}; json: {args.json}")
     return 0
 
 

@@ -14,6 +14,12 @@ camera frame due at k goes to the tracker (its estimate and visibility to
 the planner), the planner steps on every 100 Hz tick, then the state
 estimate of step k reaches the controller, whose wrench the simulator
 applies for [t_k, t_k + dt).
+
+The controller gets /quad/odom (400 Hz, next to the flight controller's
+estimator); the tracker and the planner get /quad/odom_companion (the same
+estimate as a companion computer receives it: MAVLink rate, latency and EKF
+errors), as the start script remaps their /quad/odom. By default the two are
+the same stream.
 """
 
 from __future__ import annotations
@@ -132,9 +138,11 @@ class InProcessLanding:
             # estimate.latency_s > 0 it is older than t; stamping it t misplaced every image).
             t_est = m.estimate_stamp_ns * 1e-9
             vehicle = VehicleState(t_est, est.p_W_m, est.v_W_mps, est.q_WB_xyzw, est.w_B_radps)
-            self._feed(planner.update_vehicle, vehicle)
-            _, results = self.tracker.add_odom(vehicle)
-            self._to_planner(t, results)
+            for stamp_ns, c in m.companion:  # /quad/odom_companion: the tracker's and planner's
+                companion = VehicleState(stamp_ns * 1e-9, c.p_W_m, c.v_W_mps, c.q_WB_xyzw, c.w_B_radps)
+                self._feed(planner.update_vehicle, companion)
+                _, results = self.tracker.add_odom(companion)
+                self._to_planner(t, results)
             for stamp_ns, rng in m.range_m:
                 ts = stamp_ns * 1e-9
                 if math.isfinite(rng):

@@ -10,6 +10,9 @@ What it does, in order:
    from the installed workspace as `ros2 run` finds them, each with its
    config/<node>.yaml and the scenario's ``-p`` overrides, then
    rover_sim_node in lockstep (it waits for the controller before stepping);
+   the tracker and planner read the companion computer's stream
+   (``-r /quad/odom:=/quad/odom_companion``), the controller /quad/odom;
+   ``--profile`` sets the simulator's sensor profile (its overrides only);
 3. records every topic of the topic table into a rosbag2 MCAP file;
 4. configures and activates the planner through its lifecycle services
    (lifecycle_msgs/srv/ChangeState) and calls /landing_planner/start_landing;
@@ -40,7 +43,7 @@ from precland_common.ros import interfaces as itf
 from precland_common.ros.domains import lease_domain
 from precland_common.ros.processes import NodeProcess
 
-from precland_bringup.scenario import LandingScenario, params_file
+from precland_bringup.scenario import PROFILES, LandingScenario, params_file
 
 EXECUTABLES = {
     "dob_controller": "dob_controller_node",
@@ -48,6 +51,11 @@ EXECUTABLES = {
     "landing_planner": "landing_planner_node",
     "rover_sim": "rover_sim_node",
 }
+# On the companion computer: they get the state estimate as MAVLink delivers it. Remapped whatever
+# the profile (the ideal one makes both streams the same), so the estimators' command lines never
+# depend on the simulator's profile, and the in-process loop (precland_bringup.closed_loop) is
+# wired the same way.
+COMPANION_NODES = ("ir_beacon_tracker", "landing_planner")
 
 
 class Stop(Exception):
@@ -147,6 +155,8 @@ class LandingRun:
             overrides["lockstep_pause_at_s"] = float(self.scn.start_landing_at_s)
         overrides.update(self.extra_overrides.get(node, {}))
         args = ["--ros-args", "--params-file", str(params_file(node))]
+        if node in COMPANION_NODES:
+            args += ["-r", f"{itf.QUAD_ODOM}:={itf.QUAD_ODOM_COMPANION}"]
         for name, value in overrides.items():
             args += ["-p", f"{name}:={ros_arg(value)}"]
         log_path = self.out / "logs" / f"{node}.log"
@@ -240,7 +250,8 @@ class LandingRun:
 
     def _title(self) -> str:
         s = self.scn
-        return f"(rover {s.rover_speed_mps:.1f} m/s, {s.planner_mode}, {s.controller}, seed {s.seed})"
+        return (f"(rover {s.rover_speed_mps:.1f} m/s, {s.planner_mode}, {s.controller}, seed {s.seed}, "
+                f"{s.profile} profile)")
 
     def _on_stop_signal(self, signum, frame):
         raise Stop()
@@ -392,6 +403,8 @@ def parse_args(argv=None):
     p.add_argument("--wind-direction", type=float, default=d.wind_direction_deg, help="deg, ENU")
     p.add_argument("--noise-scale", type=float, default=d.noise_scale, help="x sensor noise")
     p.add_argument("--seed", type=int, default=d.seed)
+    p.add_argument("--profile", choices=PROFILES, default=d.profile,
+                   help="the simulator's sensor profile (rover_sim config/profiles/<profile>.yaml)")
     p.add_argument("--planner-mode", choices=("paper", "improved"), default=d.planner_mode)
     p.add_argument("--controller", choices=("dob", "pid"), default=d.controller)
     p.add_argument("--start", type=float, nargs=3, metavar=("X", "Y", "Z"),
@@ -412,7 +425,7 @@ def scenario_from_args(a) -> LandingScenario:
         wind_direction_deg=a.wind_direction, noise_scale=a.noise_scale, seed=a.seed,
         initial_x_m=a.start[0], initial_y_m=a.start[1], initial_z_m=a.start[2],
         planner_mode=a.planner_mode, controller=a.controller, time_limit_s=a.time_limit,
-        beacon_visible=not a.no_beacon, occlusion_s=tuple(a.occlude or ()))
+        beacon_visible=not a.no_beacon, occlusion_s=tuple(a.occlude or ()), profile=a.profile)
 
 
 def main(argv=None) -> int:
@@ -421,7 +434,7 @@ def main(argv=None) -> int:
     run = LandingRun(scn, args.out, record=not args.no_record, domain_id=args.domain_id)
     wind = f"{scn.wind_mean_mps} m/s" if scn.wind else "off"
     print(f"landing_run: rover {scn.rover_speed_mps} m/s, wind {wind}, planner {scn.planner_mode}, "
-          f"controller {scn.controller}, seed {scn.seed}, ROS domain {run.domain_id}")
+          f"controller {scn.controller}, seed {scn.seed}, {scn.profile} profile, ROS domain {run.domain_id}")
     try:
         run.out.mkdir(parents=True, exist_ok=True)
         probe = run.out / ".landing_run_write_test"

@@ -6,6 +6,11 @@ the same :class:`LandingScenario`: its :meth:`~LandingScenario.overrides` are
 plain ROS parameters (``-p name:=value``) on top of each node's
 config/<node>.yaml, and each package's own builder turns them into its core
 objects, so a campaign measures what `ros2 run` flies.
+
+A scenario's ``profile`` ('ideal' or 'reality') is one of rover_sim's
+config/profiles/<profile>.yaml files (what a user passes as a second
+``--params-file``); its values go under the scenario's rover_sim overrides
+only: the tracker, planner and controller never see them.
 """
 
 from __future__ import annotations
@@ -14,8 +19,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from precland_common.core.params import load_params_file
+from precland_common.core.validation import ParameterError
 
 NODES = ("rover_sim", "ir_beacon_tracker", "landing_planner", "dob_controller")
+PROFILES = ("ideal", "reality")  # rover_sim's config/profiles/<name>.yaml
 # The start request goes out at this sim time: every sensor has reported by then (the rover
 # GPS runs at 5 Hz), and the vehicle hovers where the scenario put it.
 START_LANDING_AT_S = 1.0
@@ -30,14 +37,16 @@ def workspace_config_dir() -> Path | None:
     return None
 
 
-def params_file(node: str) -> Path:
-    """config/<node>.yaml: the checkout's, else the one the node's package installs (share/<node>/config)."""
+def params_file(node: str, profile: str | None = None) -> Path:
+    """config/<node>.yaml (or rover_sim's config/profiles/<profile>.yaml): the checkout's, else the
+    one the node's package installs (share/<node>/config)."""
+    name = f"{node}.yaml" if profile is None else f"profiles/{profile}.yaml"
     base = workspace_config_dir()
     if base is not None:
-        return base / f"{node}.yaml"
+        return base / name
     from ament_index_python.packages import get_package_share_directory
 
-    return Path(get_package_share_directory(node)) / "config" / f"{node}.yaml"
+    return Path(get_package_share_directory(node)) / "config" / name
 
 
 @dataclass(frozen=True)
@@ -60,7 +69,12 @@ class LandingScenario:
     start_landing_at_s: float = START_LANDING_AT_S  # sim time of the start_landing request
     beacon_visible: bool = True  # False: the camera never sees the beacon
     occlusion_s: tuple = ()  # (start, duration): sim time window in which the beacon is hidden
+    profile: str = "ideal"  # the simulator's sensor profile, one of PROFILES
     extra: dict = field(default_factory=dict)  # {node: {param: value}} for anything else
+
+    def __post_init__(self):
+        if self.profile not in PROFILES:
+            raise ParameterError("profile", f"must be one of {list(PROFILES)}, got {self.profile!r}")
 
     def overrides(self) -> dict:
         """Per-node ROS parameter overrides (flat names) this scenario implies."""
@@ -88,6 +102,7 @@ class LandingScenario:
                          "camera.noise_std_dn"):
                 if name in base:
                     sim[name] = float(base[name]) * self.noise_scale
+        sim.update(load_params_file(params_file("rover_sim", self.profile), "rover_sim"))
         out = {
             "rover_sim": sim,
             "ir_beacon_tracker": {},

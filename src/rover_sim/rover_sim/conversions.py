@@ -24,7 +24,13 @@ from std_msgs.msg import String
 from rover_sim.core.camera import CameraParams
 from rover_sim.core.quadrotor import QuadState
 from rover_sim.core.rover import RoverState
-from rover_sim.core.sensors import ImuSample, LidarParams, StateEstimate, StateEstimateParams
+from rover_sim.core.sensors import (
+    CompanionEstimateParams,
+    ImuSample,
+    LidarParams,
+    StateEstimate,
+    StateEstimateParams,
+)
 
 __all__ = ["LIDAR_FRAME", "ROVER_FRAME", "InvalidMessage"]
 UNKNOWN = -1.0  # covariance[0] = -1: not provided (sensor_msgs convention)
@@ -50,18 +56,28 @@ def _diag6(values) -> list[float]:
     return [float(v) for v in np.diag(values).ravel()]
 
 
-def odometry_covariances(params: StateEstimateParams) -> tuple[list[float], list[float]]:
-    """(pose, twist) 6x6 row-major diagonal covariances of the state-estimate error model."""
+def odometry_covariances(params: StateEstimateParams, companion: CompanionEstimateParams | None = None
+                         ) -> tuple[list[float], list[float]]:
+    """(pose, twist) 6x6 row-major diagonal covariances of the state-estimate error model
+    (``companion``: plus what /quad/odom_companion adds; its position error's stationary variance)."""
     h2 = params.horizontal_drift_std_m ** 2 + params.horizontal_noise_std_m ** 2
     v2 = params.vertical_drift_std_m ** 2 + params.vertical_noise_std_m ** 2
     a2 = math.radians(params.attitude_noise_std_deg) ** 2
     r2 = params.rate_noise_std_radps ** 2 + params.rate_bias_std_radps ** 2
-    return _diag6([h2, h2, v2, a2, a2, a2]), _diag6([params.velocity_noise_std_mps ** 2] * 3 + [r2] * 3)
+    pose = np.array([h2, h2, v2, a2, a2, a2])
+    vel2 = np.full(3, params.velocity_noise_std_mps ** 2)
+    if companion is not None:
+        vel_std, _ = companion.axes()
+        pose[:3] += companion.position_error_std_m() ** 2
+        pose[3:] += math.radians(companion.attitude_error_std_deg) ** 2
+        vel2 += vel_std ** 2  # world axes taken as body axes: near level flight
+    return _diag6(pose), _diag6([*vel2, r2, r2, r2])
 
 
 def odometry_msg(t_ns: int, est: StateEstimate, params: StateEstimateParams,
-                 msg: Odometry | None = None) -> Odometry:
-    """/quad/odom: pose in map (ENU), twist in base_link (FLU), with the model's error variances.
+                 msg: Odometry | None = None, companion: CompanionEstimateParams | None = None) -> Odometry:
+    """/quad/odom: pose in map (ENU), twist in base_link (FLU), with the model's error variances
+    (/quad/odom_companion: pass ``companion``, its parameters).
 
     Pass ``msg`` (a message this function filled before) to refill it in place:
     building a fresh Odometry costs more than the whole physics step.
@@ -70,7 +86,7 @@ def odometry_msg(t_ns: int, est: StateEstimate, params: StateEstimateParams,
         msg = Odometry()
         msg.header.frame_id = WORLD_FRAME
         msg.child_frame_id = BODY_FRAME
-        msg.pose.covariance, msg.twist.covariance = odometry_covariances(params)
+        msg.pose.covariance, msg.twist.covariance = odometry_covariances(params, companion)
     msg.header.stamp = stamp_from_ns(t_ns)
     return _pose_twist(msg, est.p_W_m, est.q_WB_xyzw, est.v_B_mps, est.w_B_radps)
 

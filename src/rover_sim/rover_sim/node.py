@@ -10,6 +10,7 @@ import json
 import math
 import sys
 import time
+from collections import deque
 
 import numpy as np
 import rclpy
@@ -25,6 +26,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import CameraInfo, Image, Imu, Range
 from std_msgs.msg import Bool, String
@@ -39,6 +41,17 @@ _NO_EVENTS = PublisherEventCallbacks(use_default_callbacks=False)
 LINGER_GRACE_S = 0.5  # after a /sim/events subscriber matched: time to deliver the outcome
 STOP_POLL_S = 0.1  # a barrier wait looks at STOP_REQUESTED at least this often (wall clock)
 SERVICE_EVERY_STEPS = 100  # lockstep: let the executor run the node's other entities this often
+# An image is answerable once the tracker's odometry reaches its stamp up to this: just under the
+# tracker's default odom_max_extrapolation_s (5 ms), whose float comparison can go either way at
+# exactly 5 ms (a 40 Hz stream against 50 Hz images meets it every 100 ms), and waiting for an
+# answer it cannot give costs the dead-node limit. With the default companion stream (/quad/odom's
+# samples) every image the tracker can answer at once is waited for at once, as before that stream.
+IMAGE_ANSWER_SLACK_NS = 4_000_000
+# The 'visible' barrier counts answers, and a tracker waiting for late odometry answers several
+# images at once: keep every one until taken (COMMAND_QOS's keep-last-1 would drop all but the
+# last). Reliable like the tracker's publisher, so the two match.
+VISIBLE_COUNT_QOS = QoSProfile(history=itf.COMMAND_QOS.history, depth=50,
+                               reliability=itf.COMMAND_QOS.reliability, durability=itf.COMMAND_QOS.durability)
 
 
 class _SubscriptionWaiter:
@@ -144,6 +157,7 @@ class RoverSimNode(Node):
             return self.create_publisher(msg_type, topic, qos, event_callbacks=_NO_EVENTS)
 
         self._pub_odom = pub(Odometry, itf.QUAD_ODOM)
+        self._pub_companion = pub(Odometry, itf.QUAD_ODOM_COMPANION)
         self._pub_imu = pub(Imu, itf.QUAD_IMU)
         self._pub_range = pub(Range, itf.QUAD_RANGE)
         self._pub_image = pub(Image, itf.CAMERA_IMAGE)
@@ -155,8 +169,10 @@ class RoverSimNode(Node):
         self._pub_events = pub(String, SIM_EVENTS, itf.STATE_QOS)
 
         self._u = np.zeros(4)
-        self._odom_msg = self._imu_msg = None
+        self._odom_msg = self._imu_msg = self._companion_msg = None
         self._newest_odom_stamp_ns: int | None = None
+        self._newest_companion_stamp_ns: int | None = None
+        self._unanswered_images: deque[int] = deque()  # stamps of images lockstep has not yet waited for
         self.rejections = RejectionLog(self.get_logger())
         self.lockstep_timeouts: dict[str, int] = {b: 0 for b in ("visible", "setpoint", "wrench")}
         self._barriers = {"visible": _Barrier("visible", True), "setpoint": _Barrier("setpoint", True),
@@ -170,7 +186,7 @@ class RoverSimNode(Node):
             if "visible" in active:
                 self._barriers["visible"].sub = self.create_subscription(
                     Bool, itf.LANDING_TARGET_VISIBLE, guarded(self._on_visible, self.rejections, "visible"),
-                    itf.COMMAND_QOS)
+                    VISIBLE_COUNT_QOS)
             if "setpoint" in active:
                 on_setpoint = guarded(self._on_setpoint, self.rejections, "setpoint")
                 self._barriers["setpoint"].sub = self.create_subscription(
@@ -302,6 +318,12 @@ class RoverSimNode(Node):
         self._pub_odom.publish(self._odom_msg)
         if m.imu is not None:
             self._pub_imu.publish(self._imu_msg)
+        for stamp, est in m.companion:
+            s = self._stamp(stamp)
+            self._newest_companion_stamp_ns = s
+            self._companion_msg = conv.odometry_msg(s, est, p.estimate, self._companion_msg,
+                                                    p.companion_estimate)
+            self._pub_companion.publish(self._companion_msg)
         return m.estimate_stamp_ns
 
     def _publish_slow(self, m) -> None:
@@ -372,6 +394,19 @@ class RoverSimNode(Node):
             self._waiter.wait(executor, min(left, STOP_POLL_S))
             silent = True
 
+    def _wait_for_answerable_images(self, executor) -> None:
+        """The 'visible' barrier of each image the tracker can answer now: one stamped at most
+        IMAGE_ANSWER_SLACK_NS after the newest /quad/odom_companion published (the tracker, which
+        the start script feeds that stream, pairs an image with the odometry at its stamp minus
+        its camera offset and extrapolates the newest sample by a few ms). A slower or later
+        companion stream defers an image until its odometry is out, instead of waiting the
+        dead-node limit for an answer the tracker cannot give yet. A tracker whose offset is
+        well above zero may answer before it is waited for: then the run is not bit-repeatable."""
+        newest = self._newest_companion_stamp_ns
+        while self._unanswered_images and newest is not None \
+                and self._unanswered_images[0] <= newest + IMAGE_ANSWER_SLACK_NS:
+            self._wait(executor, "visible", self._unanswered_images.popleft())
+
     def _hold(self, executor) -> None:
         """lockstep_pause_at_s: serve (services, parameters) until /sim/resume, then go on."""
         self.paused = True
@@ -424,14 +459,18 @@ class RoverSimNode(Node):
             self._pub_clock.publish(conv.clock_msg(self.sim.t_ns))
             self._clock_sent_k = self.sim.k
         m = self.sim.sense()
-        for stamp in self._publish_camera(m.camera):
-            self._wait(executor, "visible", stamp)
+        self._unanswered_images.extend(self._publish_camera(m.camera))
+        self._wait_for_answerable_images(executor)
         # The planner's timer first fires one period after t = 0 (rclpy timers start counting
-        # when created): no setpoint is stamped 0, so step 0 has no setpoint barrier.
-        if self.sim.k % self._every_setpoint == 0 and self.sim.k > 0:
+        # when created): no setpoint is stamped 0, so step 0 has no setpoint barrier. Nor is one
+        # published before the planner has a vehicle state: none before the first
+        # /quad/odom_companion of an earlier step (it arrives late with a latency).
+        if self.sim.k % self._every_setpoint == 0 and self.sim.k > 0 \
+                and self._newest_companion_stamp_ns is not None:
             self._wait(executor, "setpoint", m.stamp_ns)
         odom_stamp = self._publish_state(m)
         self._publish_slow(m)
+        self._wait_for_answerable_images(executor)  # those the companion estimate just published covers
         if odom_stamp is not None:  # the controller answers each odometry with its stamp
             self._wait(executor, "wrench", odom_stamp)
         # /clock t_{k+1} goes out before integrating [t_k, t_{k+1}): nothing of step k+1 is

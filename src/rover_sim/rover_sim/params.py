@@ -165,12 +165,37 @@ DOCS = {
     "estimate.rate_bias_std_radps": "/quad/odom residual body-rate bias std (drawn once)",
     "estimate.latency_s": "delay of /quad/odom (whole steps; stamp = the estimate's time; lockstep "
                           "waits for the wrench stamped with the odometry it published)",
+    "companion_estimate.rate_hz": "/quad/odom_companion rate: /quad/odom's samples as the companion "
+                                  "computer gets them over MAVLink (must divide plant.control_rate_hz)",
+    "companion_estimate.latency_s": "/quad/odom_companion delay on top of estimate.latency_s (whole steps; "
+                                    "stamp = the estimate's time)",
+    "companion_estimate.velocity_error_std_mps":
+        "/quad/odom_companion horizontal velocity error std per axis (Gauss-Markov, on top of /quad/odom's)",
+    "companion_estimate.vertical_velocity_error_std_mps": "/quad/odom_companion vertical velocity error std",
+    "companion_estimate.velocity_error_time_constant_s":
+        "correlation time of the companion velocity error (0 = white)",
+    "companion_estimate.position_correction_time_constant_s":
+        "the companion horizontal position error is the integral of its velocity error, pulled back to "
+        "zero with this time constant (GPS fusion)",
+    "companion_estimate.vertical_correction_time_constant_s":
+        "the same for the companion height error (lidar/baro fusion)",
+    "companion_estimate.attitude_error_std_deg":
+        "/quad/odom_companion attitude error std per axis (Gauss-Markov, on top of /quad/odom's)",
+    "companion_estimate.attitude_error_time_constant_s":
+        "correlation time of the companion attitude error (0 = white)",
     "lidar.rate_hz": "/quad/range rate",
     "lidar.noise_std_m": "range white noise",
     "lidar.min_range_m": "readings below are reported as this value",
     "lidar.max_range_m": "beyond this the reading is +inf (no return)",
     "lidar.latency_s": "measurement to delivery delay (whole steps)",
     "lidar.field_of_view_rad": "beam divergence reported in the Range message",
+    "lidar.outlier_probability": "probability per sample of a spurious near return: uniform between "
+                                 "lidar.min_range_m and the true range",
+    "lidar.short_range_m": "below this range a bias and extra noise grow linearly to "
+                           "lidar.short_range_bias_m / lidar.short_range_noise_std_m at zero range "
+                           "(LidarLite v3: 'nonlinearity present below 1 m')",
+    "lidar.short_range_bias_m": "range bias at zero range (+: reads long), 0 at lidar.short_range_m",
+    "lidar.short_range_noise_std_m": "extra white noise std at zero range, 0 at lidar.short_range_m",
     "camera.rate_hz": "image rate",
     "camera.width_px": "image width",
     "camera.height_px": "image height",
@@ -213,7 +238,8 @@ DOCS = {
 RUNTIME = frozenset({"lockstep_timeout_s", "realtime_max_catchup_steps", "linger_s"})
 UNITS = {"seed": "-", "lockstep_barriers": "-", "lockstep_wait_for": "-", "mode": "-",
          "camera.mount_R_BC": "-", "camera.noise_bank_frames": "-", "camera.distractor_count": "-",
-         "realtime_max_catchup_steps": "-", "lockstep_wait_for_clock_readers": "-"}
+         "realtime_max_catchup_steps": "-", "lockstep_wait_for_clock_readers": "-",
+         "lidar.outlier_probability": "-"}
 
 
 def parameter_specs() -> list[ParamSpec]:

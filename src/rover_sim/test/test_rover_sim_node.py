@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 import yaml
-from geometry_msgs.msg import PointStamped, WrenchStamped
+from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from precland_common.core.rotations import euler_from_quat, quat_from_euler, rotation_from_quat
 from precland_common.core.validation import ParameterError
@@ -19,7 +19,7 @@ from rover_sim.core.sensors import StateEstimate, StateEstimateParams
 from rover_sim.core.sim import SimParams
 from rover_sim.params import DOCS, NodeParams, build, defaults
 from sensor_msgs.msg import CameraInfo, Image, Imu, Range
-from std_msgs.msg import String
+from std_msgs.msg import Bool, String
 
 from rover_sim import conversions as conv
 
@@ -240,6 +240,99 @@ def test_odometry_latency_keeps_the_lockstep_contract(start_node, rclpy_context,
     assert rec.events[-1]["lockstep_timeouts"] == 0
     stamps = [stamp_to_ns(m.header.stamp) for m in responder.odom]
     assert stamps == [k * 2_500_000 for k in range(100 - 4)]  # 10 ms = 4 steps behind the clock
+
+
+class StandInTracker:
+    """Answers each image with one /landing_target/visible once it has odometry on ``topic``
+    stamped at least the image's stamp minus 5 ms, as the tracker pairs images (offset 0), in
+    float seconds as it does."""
+
+    def __init__(self, node, topic):
+        self.pub = node.create_publisher(Bool, itf.LANDING_TARGET_VISIBLE, itf.COMMAND_QOS)
+        self.odom, self.pending, self.answered = [], [], []
+        node.create_subscription(Image, itf.CAMERA_IMAGE, self._on_image, itf.SENSOR_QOS)
+        node.create_subscription(Odometry, topic, self._on_odom, itf.SENSOR_HISTORY_QOS)
+
+    def _on_image(self, msg):
+        self.pending.append(stamp_to_ns(msg.header.stamp))
+        self._answer()
+
+    def _on_odom(self, msg):
+        self.odom.append(msg)
+        self._answer()
+
+    def _answer(self):
+        newest = stamp_to_ns(self.odom[-1].header.stamp) if self.odom else None
+        while self.pending and newest is not None and self.pending[0] * 1e-9 <= newest * 1e-9 + 0.005:
+            self.answered.append(self.pending.pop(0))
+            self.pub.publish(Bool(data=False))
+
+
+class StandInPlanner:
+    """A setpoint stamped t at every 10 ms tick of /clock once it has odometry on ``topic`` (the
+    planner publishes none without a vehicle state)."""
+
+    def __init__(self, node, topic):
+        self.pub = node.create_publisher(PoseStamped, itf.SETPOINT_ATT_ALT, itf.COMMAND_QOS)
+        self.has_odom, self.sent = False, []
+        node.create_subscription(Odometry, topic, self._on_odom, itf.SENSOR_QOS)
+        node.create_subscription(Clock, itf.CLOCK, self._on_clock, itf.SENSOR_QOS)
+
+    def _on_odom(self, _msg):
+        self.has_odom = True
+
+    def _on_clock(self, msg):
+        t = stamp_to_ns(msg.clock)
+        if self.has_odom and t > 0 and t % 10_000_000 == 0 and (not self.sent or t > self.sent[-1]):
+            sp = PoseStamped()
+            sp.header.stamp = msg.clock
+            self.sent.append(t)
+            self.pub.publish(sp)
+
+
+def run_with_tracker(start_node, rclpy_context, executor, spin, args):
+    node = __import__("rclpy").create_node("rover_sim_test_tracker", context=rclpy_context)
+    executor.add_node(node)
+    responder, tracker = Responder(node, idle), StandInTracker(node, itf.QUAD_ODOM_COMPANION)
+    StandInPlanner(node, itf.QUAD_ODOM_COMPANION)
+    rec = Recorder(node)
+    proc = start_node("rover_sim", "rover_sim_node", "--ros-args", "-p", "lockstep_timeout_s:=2.0",
+                      "-p", "lockstep_wait_for:=[wrench, visible, setpoint]", *args)
+    assert spin(executor, lambda: rec.finished() or proc.poll() is not None, 60.0), proc.output()[-2000:]
+    return responder, tracker, rec.events[-1]
+
+
+def test_companion_stream_is_the_odometry_by_default(start_node, rclpy_context, executor, spin):
+    responder, tracker, ev = run_with_tracker(start_node, rclpy_context, executor, spin,
+                                              ("-p", "duration_s:=0.25", "-p", "estimate.latency_s:=0.01"))
+    assert ev["lockstep_timeouts"] == 0
+    odom, companion = responder.odom, tracker.odom
+    assert len(companion) == len(odom) == 96
+    for a, b in zip(odom, companion):
+        assert b.header == a.header and b.child_frame_id == a.child_frame_id
+        assert b.pose == a.pose and b.twist == a.twist  # values and covariances
+    assert len(tracker.answered) == 12  # every image of 0.25 s (20 ms late), each answered
+
+
+def test_a_slow_late_companion_stream_defers_the_image_barrier(start_node, rclpy_context, executor, spin):
+    """40 Hz, 20 ms late, images stamped on arrival: an image's odometry comes after the image. The
+    simulator waits for each answer once the odometry it needs is out, never the dead-node limit
+    (waiting for every image at once, as before the companion stream, timed out here; so did
+    images 5 ms after an odometry stamp from 1.18 s on, before the 4 ms slack)."""
+    responder, tracker, ev = run_with_tracker(start_node, rclpy_context, executor, spin, (
+        "-p", "duration_s:=1.25", "-p", "companion_estimate.rate_hz:=40.0",
+        "-p", "companion_estimate.latency_s:=0.02", "-p", "companion_estimate.velocity_error_std_mps:=0.2",
+        "-p", "camera.stamp_on_arrival:=true", "-p", "camera.latency_s:=0.04"))
+    assert ev["lockstep_timeouts"] == 0, ev
+    assert len(responder.odom) == 500  # /quad/odom: every step, as ever
+    stamps = [stamp_to_ns(m.header.stamp) for m in tracker.odom]
+    assert stamps == [k * 25_000_000 for k in range(len(stamps))] and len(stamps) == 50
+    # images stamped (delivered) 40, 60, ... 1240 ms: all but the last, whose odometry is late
+    assert len(tracker.answered) == 60
+    odom = {stamp_to_ns(m.header.stamp): m for m in responder.odom}
+    v = [(m.twist.twist.linear.x - odom[stamp_to_ns(m.header.stamp)].twist.twist.linear.x)
+         for m in tracker.odom]
+    assert min(abs(x) for x in v) > 0.0  # the companion's own velocity error
 
 
 def land(start_node, rclpy_context, executor, spin):

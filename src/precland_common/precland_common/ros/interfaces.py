@@ -33,6 +33,10 @@ STATE_QOS = QoSProfile(
 
 # Vehicle (simulator or bridge -> everyone), SENSOR_QOS.
 QUAD_ODOM = "/quad/odom"  # nav_msgs/Odometry: pose in map (ENU), twist in base_link (FLU)
+# The same estimate as the companion computer gets it (MAVLink rate, latency, EKF errors); same
+# frames and covariance conventions. The start script remaps the tracker's and planner's
+# /quad/odom to it.
+QUAD_ODOM_COMPANION = "/quad/odom_companion"
 QUAD_IMU = "/quad/imu"  # sensor_msgs/Imu
 QUAD_RANGE = "/quad/range"  # sensor_msgs/Range, downward lidar
 CAMERA_IMAGE = "/camera/image_raw"  # sensor_msgs/Image, mono8

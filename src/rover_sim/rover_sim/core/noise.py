@@ -31,6 +31,37 @@ class GaussMarkov:
         return self.value
 
 
+class PulledIntegral:
+    """A Gauss-Markov rate v and its integral p pulled back to zero: p' = v - p / tau_pull.
+
+    The errors of an aided navigation filter: a coloured velocity error (std,
+    ``time_constant_s``) whose integral is the position error, corrected
+    towards zero by the position aiding (GPS, lidar) with ``pull_time_constant_s``.
+    Exact under a zero-order hold of v over each step: p_{k+1} = a p_k + tau (1 - a) v_k,
+    a = exp(-dt / tau_pull). Starts from the joint stationary distribution
+    (continuous-time moments: var p = std^2 tau_p^2 tau_v / (tau_v + tau_p),
+    cov(p, v) = std^2 tau_p tau_v / (tau_v + tau_p)). ``std`` and
+    ``pull_time_constant_s``: one value, or one per axis.
+    """
+
+    def __init__(self, std, time_constant_s: float, pull_time_constant_s, dt_s: float,
+                 rng: np.random.Generator, dim: int = 1):
+        self.rate = GaussMarkov(std, time_constant_s, dt_s, rng, dim)
+        std = np.broadcast_to(np.asarray(std, dtype=float), (dim,))
+        tau_p = np.broadcast_to(np.asarray(pull_time_constant_s, dtype=float), (dim,))
+        self._a = np.exp(-dt_s / tau_p)
+        self._b = tau_p * (1.0 - self._a)
+        tau_v = max(time_constant_s, 0.0)
+        gain = tau_p * tau_v / (tau_v + tau_p)  # E[p | v] = gain v
+        cond_std = std * np.sqrt(tau_p ** 3 * tau_v) / (tau_v + tau_p)
+        self.value = gain * self.rate.value + cond_std * rng.normal(size=dim)
+
+    def step(self) -> tuple[np.ndarray, np.ndarray]:
+        """(p, v) one step on."""
+        self.value = self._a * self.value + self._b * self.rate.value
+        return self.value, self.rate.step()
+
+
 class DelayLine:
     """Samples taken at stamp t and delivered at t + latency (a sensor's transport delay)."""
 

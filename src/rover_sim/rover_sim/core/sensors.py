@@ -1,4 +1,4 @@
-"""Vehicle sensors: IMU, the flight controller's state estimate, downward lidar, rover GPS.
+"""Vehicle sensors: IMU, the flight controller's state estimate (and the companion's), lidar, rover GPS.
 
 Each model owns the Generator it is given, takes the true state and time as
 arguments and returns a plain sample type; rates and latencies are applied by
@@ -19,10 +19,15 @@ from dataclasses import dataclass
 
 import numpy as np
 from precland_common.core.rotations import quat_from_euler, quat_multiply, rotation_from_quat
-from precland_common.core.validation import require_non_negative, require_positive
+from precland_common.core.validation import (
+    require_finite,
+    require_in_range,
+    require_non_negative,
+    require_positive,
+)
 from precland_common.core.vehicle import GRAVITY_MPS2
 
-from rover_sim.core.noise import GaussMarkov
+from rover_sim.core.noise import GaussMarkov, PulledIntegral
 from rover_sim.core.quadrotor import QuadState
 
 
@@ -140,12 +145,86 @@ class StateEstimateModel:
                                       h[1] + p.horizontal_noise_std_m * noise[1],
                                       v[0] + p.vertical_noise_std_m * noise[2]])
         vel = state.v_W_mps + self._velocity.step()
-        e = self._attitude.step()
-        # Small rotation error applied in the body frame: q_est = q_true * dq.
-        q = quat_multiply(state.q_WB_xyzw, quat_from_euler(e[0], e[1], e[2]))
-        q /= np.linalg.norm(q)
+        q = _with_attitude_error(state.q_WB_xyzw, self._attitude.step())
         rates = state.w_B_radps + self.rate_bias_B_radps + p.rate_noise_std_radps * noise[3:6]
         return StateEstimate(pos, vel, q, rates)
+
+
+def _with_attitude_error(q_WB_xyzw: np.ndarray, e_rad: np.ndarray) -> np.ndarray:
+    """A small rotation error (roll, pitch, yaw) applied in the body frame: q_est = q_true * dq."""
+    q = quat_multiply(q_WB_xyzw, quat_from_euler(e_rad[0], e_rad[1], e_rad[2]))
+    return q / np.linalg.norm(q)
+
+
+# -- the estimate as the companion computer receives it (/quad/odom_companion) --------
+
+
+@dataclass(frozen=True)
+class CompanionEstimateParams:
+    """The flight controller's EKF output as a companion computer gets it over MAVLink.
+
+    Taken from /quad/odom as delivered (its errors and latency included) at
+    ``rate_hz``, delivered ``latency_s`` later with the estimate's own stamp,
+    plus the errors of a GPS-aided EKF's navigation solution: a velocity
+    error correlated over seconds, a position error that is its integral
+    pulled back by the position aiding (horizontal: GPS; vertical: lidar/baro),
+    and an attitude error. The defaults add nothing: /quad/odom_companion is
+    /quad/odom. Values for a real vehicle and their sources:
+    config/profiles/reality.yaml.
+    """
+
+    rate_hz: float = 400.0  # must divide the control rate
+    latency_s: float = 0.0  # on top of estimate.latency_s (whole steps)
+    velocity_error_std_mps: float = 0.0  # horizontal, per axis
+    vertical_velocity_error_std_mps: float = 0.0
+    velocity_error_time_constant_s: float = 2.0  # 0 = white
+    position_correction_time_constant_s: float = 3.0  # horizontal pull to zero (GPS fusion)
+    vertical_correction_time_constant_s: float = 1.0  # vertical pull to zero (lidar/baro fusion)
+    attitude_error_std_deg: float = 0.0  # per axis
+    attitude_error_time_constant_s: float = 5.0  # 0 = white
+
+    def __post_init__(self):
+        _check(self, ("rate_hz", "position_correction_time_constant_s",
+                      "vertical_correction_time_constant_s"),
+               ("latency_s", "velocity_error_std_mps", "vertical_velocity_error_std_mps",
+                "velocity_error_time_constant_s", "attitude_error_std_deg", "attitude_error_time_constant_s"))
+
+    def axes(self) -> tuple[np.ndarray, np.ndarray]:
+        """(velocity error std, position correction time constant) per world axis x, y, z."""
+        h, v = self.velocity_error_std_mps, self.vertical_velocity_error_std_mps
+        h_tau, v_tau = self.position_correction_time_constant_s, self.vertical_correction_time_constant_s
+        return np.array([h, h, v]), np.array([h_tau, h_tau, v_tau])
+
+    def position_error_std_m(self) -> np.ndarray:
+        """Stationary std (x, y, z) of the position error this adds (PulledIntegral's moments)."""
+        std, tau_p = self.axes()
+        tau_v = self.velocity_error_time_constant_s
+        return std * tau_p * np.sqrt(tau_v / (tau_v + tau_p))
+
+
+class CompanionEstimateModel:
+    """/quad/odom samples -> the companion's, one :meth:`sample` per companion period."""
+
+    def __init__(self, params: CompanionEstimateParams, rng: np.random.Generator):
+        self.params = p = params
+        dt_s = 1.0 / p.rate_hz
+        std, tau_p = p.axes()
+        # No process when its std is zero: the defaults hand /quad/odom's sample on unchanged (bit for bit).
+        self._navigation = None if not std.any() else PulledIntegral(
+            std, p.velocity_error_time_constant_s, tau_p, dt_s, rng, 3)
+        self._attitude = None if p.attitude_error_std_deg == 0.0 else GaussMarkov(
+            math.radians(p.attitude_error_std_deg), p.attitude_error_time_constant_s, dt_s, rng, 3)
+
+    def sample(self, est: StateEstimate) -> StateEstimate:
+        if self._navigation is None and self._attitude is None:
+            return est
+        p, v, q = est.p_W_m, est.v_W_mps, est.q_WB_xyzw
+        if self._navigation is not None:
+            e_p, e_v = self._navigation.step()
+            p, v = p + e_p, v + e_v
+        if self._attitude is not None:
+            q = _with_attitude_error(q, self._attitude.step())
+        return StateEstimate(p, v, q, est.w_B_radps)
 
 
 # -- downward lidar ---------------------------------------------------------------------
@@ -153,7 +232,15 @@ class StateEstimateModel:
 
 @dataclass(frozen=True)
 class LidarParams:
-    """LidarLite v3: 0.05-40 m, +-2.5 cm above 1 m, 100 Hz here (it can do 500 Hz)."""
+    """LidarLite v3: 0.05-40 m, +-2.5 cm above 1 m, 100 Hz here (it can do 500 Hz).
+
+    Below ``short_range_m`` the datasheet's accuracy no longer holds ("nonlinearity
+    present below 1 m"): a bias and extra noise growing linearly from 0 there to
+    ``short_range_bias_m`` / ``short_range_noise_std_m`` at zero range. With
+    ``outlier_probability`` a sample is a spurious near return (dust, the landing
+    gear, the platform's edge): uniform between min_range_m and the true range.
+    The defaults add neither.
+    """
 
     rate_hz: float = 100.0
     noise_std_m: float = 0.02
@@ -161,10 +248,16 @@ class LidarParams:
     max_range_m: float = 40.0  # beyond: +inf (REP 117: no return)
     latency_s: float = 0.0
     field_of_view_rad: float = 0.008  # LidarLite v3 beam divergence
+    outlier_probability: float = 0.0  # per sample
+    short_range_m: float = 1.0
+    short_range_bias_m: float = 0.0  # at zero range (+: reads long)
+    short_range_noise_std_m: float = 0.0  # extra white noise at zero range
 
     def __post_init__(self):
         _check(self, ("rate_hz", "max_range_m", "field_of_view_rad"),
-               ("noise_std_m", "min_range_m", "latency_s"))
+               ("noise_std_m", "min_range_m", "latency_s", "short_range_m", "short_range_noise_std_m"))
+        require_in_range("outlier_probability", self.outlier_probability, 0.0, 1.0)
+        require_finite("short_range_bias_m", self.short_range_bias_m)
 
 
 def lidar_true_range_m(p_W_m: np.ndarray, q_WB_xyzw: np.ndarray, surface_height_fn,
@@ -191,16 +284,27 @@ def lidar_true_range_m(p_W_m: np.ndarray, q_WB_xyzw: np.ndarray, surface_height_
 
 
 class LidarModel:
-    def __init__(self, params: LidarParams, rng: np.random.Generator):
+    """``outlier_rng``: the outliers' own draws (default: ``rng``), so turning them on leaves the
+    white noise of every sample unchanged."""
+
+    def __init__(self, params: LidarParams, rng: np.random.Generator,
+                 outlier_rng: np.random.Generator | None = None):
         self.params = params
         self._rng = rng
+        self._outlier_rng = rng if outlier_rng is None else outlier_rng
 
     def sample(self, state: QuadState, surface_height_fn, raised_heights_m: tuple[float, ...] = ()) -> float:
         p = self.params
         r = lidar_true_range_m(state.p_W_m, state.q_WB_xyzw, surface_height_fn, raised_heights_m)
         if not math.isfinite(r) or r > p.max_range_m:
             return math.inf
-        return max(p.min_range_m, r + p.noise_std_m * float(self._rng.normal()))
+        short = max(0.0, 1.0 - r / p.short_range_m) if p.short_range_m > 0.0 else 0.0
+        reading = (r + p.short_range_bias_m * short
+                   + (p.noise_std_m + p.short_range_noise_std_m * short) * float(self._rng.normal()))
+        # Drawn only when enabled: the defaults make the draws they always made.
+        if p.outlier_probability > 0.0 and self._outlier_rng.random() < p.outlier_probability:
+            reading = self._outlier_rng.uniform(p.min_range_m, max(r, p.min_range_m))
+        return max(p.min_range_m, reading)
 
 
 # -- rover GPS -----------------------------------------------------------------------------

@@ -5,10 +5,10 @@ in-process tests drive. Time is an integer step count k (t_k = k dt, kept in
 integer nanoseconds so stamps never drift); per step:
 
 1. :meth:`Simulation.sense` returns the measurements stamped t_k: the state
-   estimate and IMU every step (optionally delayed), lidar / truth / rover GPS / camera at their
-   rates (each rate must divide the control rate: checked at start-up), the
-   delayed ones (camera, GPS, lidar) once their latency has passed, with
-   the stamp of the instant they were taken;
+   estimate and IMU every step (optionally delayed), lidar / truth / rover GPS / camera /
+   the companion's state estimate at their rates (each rate must divide the control
+   rate: checked at start-up), the delayed ones (camera, GPS, lidar, companion
+   estimate) once their latency has passed, with the stamp of the instant they were taken;
 2. :meth:`Simulation.step` applies a wrench for [t_k, t_k + dt): eq. (28)
    and wind, the plant, the rover, and the touchdown/crash bookkeeping.
 
@@ -42,6 +42,8 @@ from rover_sim.core.noise import DelayLine
 from rover_sim.core.quadrotor import ContactEvent, Disturbance, PlantParams, QuadrotorPlant, QuadState
 from rover_sim.core.rover import Rover, RoverParams, RoverState
 from rover_sim.core.sensors import (
+    CompanionEstimateModel,
+    CompanionEstimateParams,
     ImuModel,
     ImuParams,
     ImuSample,
@@ -64,6 +66,7 @@ class SimParams:
         default_factory=lambda: PaperDisturbanceParams(enabled=False))
     imu: ImuParams = field(default_factory=ImuParams)
     estimate: StateEstimateParams = field(default_factory=StateEstimateParams)
+    companion_estimate: CompanionEstimateParams = field(default_factory=CompanionEstimateParams)
     lidar: LidarParams = field(default_factory=LidarParams)
     camera: CameraParams = field(default_factory=CameraParams)
     rover_gps: RoverGpsParams = field(default_factory=RoverGpsParams)
@@ -82,7 +85,8 @@ class SimParams:
         rate = self.plant.control_rate_hz
         rates = (("imu.rate_hz", self.imu.rate_hz), ("lidar.rate_hz", self.lidar.rate_hz),
                  ("camera.rate_hz", self.camera.rate_hz), ("rover_gps.rate_hz", self.rover_gps.rate_hz),
-                 ("truth_rate_hz", self.truth_rate_hz))
+                 ("truth_rate_hz", self.truth_rate_hz),
+                 ("companion_estimate.rate_hz", self.companion_estimate.rate_hz))
         for name, r in rates:
             require_positive(name, r)
             _whole_steps(name, rate / r, f"{r} Hz does not divide the control rate {rate} Hz")
@@ -90,7 +94,8 @@ class SimParams:
             raise ParameterError("imu.rate_hz", f"the IMU runs at the control rate ({rate} Hz)")
         latencies = (("camera.latency_s", self.camera.latency_s), ("lidar.latency_s", self.lidar.latency_s),
                      ("rover_gps.latency_s", self.rover_gps.latency_s), ("imu.latency_s", self.imu.latency_s),
-                     ("estimate.latency_s", self.estimate.latency_s))
+                     ("estimate.latency_s", self.estimate.latency_s),
+                     ("companion_estimate.latency_s", self.companion_estimate.latency_s))
         for name, lat in latencies:
             _whole_steps(name, lat * rate, f"{lat} s is not a whole number of {1.0 / rate} s steps",
                          zero_ok=True)
@@ -140,7 +145,9 @@ class Measurements:
 
     ``estimate`` / ``imu`` are the samples delivered now, taken at
     ``estimate_stamp_ns`` / ``imu_stamp_ns`` (= stamp_ns without latency;
-    None during the first latency after the start).
+    None during the first latency after the start). ``companion``: the
+    companion's estimates delivered now (/quad/odom_companion), each with its
+    estimate's stamp; by default the same (stamp, sample) as ``estimate``.
     """
 
     stamp_ns: int
@@ -152,6 +159,7 @@ class Measurements:
     truth_due: bool
     estimate_stamp_ns: int | None = None
     imu_stamp_ns: int | None = None
+    companion: list[tuple[int, StateEstimate]] = field(default_factory=list)
 
 
 def _latest(delivered: list) -> tuple:
@@ -162,8 +170,9 @@ def _latest(delivered: list) -> tuple:
 class Simulation:
     def __init__(self, params: SimParams):
         self.params = params
-        # spawn(n) children are indexed: the 9th (camera timing, issue 13) leaves the first 8 unchanged.
-        rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(params.seed).spawn(9)]
+        # spawn(n) children are indexed: the 9th-11th (issue 13: camera timing, companion estimate,
+        # lidar outliers) leave the first 8 unchanged.
+        rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(params.seed).spawn(11)]
         self._rng_dist, self._rng_wind = rngs[0], rngs[1]
         self.rover = Rover(params.rover, rngs[2])
         q0 = quat_from_euler(0.0, 0.0, math.radians(params.initial_yaw_deg))
@@ -176,7 +185,8 @@ class Simulation:
         dt_s = params.dt_ns * 1e-9
         self.imu = ImuModel(params.imu, rngs[3])
         self.estimator = StateEstimateModel(params.estimate, dt_s, rngs[4])
-        self.lidar = LidarModel(params.lidar, rngs[5])
+        self.lidar = LidarModel(params.lidar, rngs[5], rngs[10])
+        self.companion = CompanionEstimateModel(params.companion_estimate, rngs[9])
         self.camera = CameraRenderer(params.camera, rngs[6])
         self.rover_gps = RoverGpsModel(params.rover_gps, rngs[7])
         self._camera_delay = CameraTiming(params.camera, params.dt_ns, rngs[8])
@@ -184,6 +194,11 @@ class Simulation:
         self._gps_delay = DelayLine(round(params.rover_gps.latency_s * 1e9))
         self._estimate_delay = DelayLine(round(params.estimate.latency_s * 1e9))
         self._imu_delay = DelayLine(round(params.imu.latency_s * 1e9))
+        # Sampled from /quad/odom as delivered (pushed with the estimate's stamp): its latency, then
+        # the companion's own.
+        companion_latency_s = params.estimate.latency_s + params.companion_estimate.latency_s
+        self._companion_delay = DelayLine(round(companion_latency_s * 1e9))
+        self._every_companion = params.every(params.companion_estimate.rate_hz)
         self._every_camera = params.every(params.camera.rate_hz)
         self._every_lidar = params.every(params.lidar.rate_hz)
         self._every_gps = params.every(params.rover_gps.rate_hz)
@@ -235,6 +250,8 @@ class Simulation:
         if self._imu_delay.latency_ns:
             self._imu_delay.push(t, imu)
             imu_stamp, imu = _latest(self._imu_delay.pop_due(t))
+        if est is not None and (est_stamp // self.params.dt_ns) % self._every_companion == 0:
+            self._companion_delay.push(est_stamp, self.companion.sample(est))
         if k % self._every_lidar == 0:
             self._lidar_delay.push(t, self.lidar.sample(s, self.rover.surface_height_m,
                                                         (self.params.rover.platform_height_m,)))
@@ -244,7 +261,8 @@ class Simulation:
         if k % self._every_gps == 0:
             self._gps_delay.push(t, self.rover_gps.sample(self.rover.platform_center_W_m()))
         return Measurements(t, est, imu, self._lidar_delay.pop_due(t), self._camera_delay.pop_due(t),
-                            self._gps_delay.pop_due(t), k % self._every_truth == 0, est_stamp, imu_stamp)
+                            self._gps_delay.pop_due(t), k % self._every_truth == 0, est_stamp, imu_stamp,
+                            self._companion_delay.pop_due(t))
 
     def disturbance(self) -> Disturbance:
         t = self.t_s

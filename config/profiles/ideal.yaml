@@ -1,0 +1,25 @@
+# The ideal profile of rover_sim: the reality profile's parameters at their defaults (those of
+# config/rover_sim.yaml): the state estimate at 400 Hz without latency for every node, a lidar
+# without outliers or short-range error, images stamped at their exposure.
+#   ros2 run rover_sim rover_sim_node --ros-args --params-file config/rover_sim.yaml \
+#       --params-file config/profiles/ideal.yaml
+# (installed: share/rover_sim/config/profiles/). For rover_sim only: the tracker, planner and
+# controller are never given these values.
+rover_sim:
+  ros__parameters:
+    companion_estimate.rate_hz: 400.0
+    companion_estimate.latency_s: 0.0
+    companion_estimate.velocity_error_std_mps: 0.0
+    companion_estimate.vertical_velocity_error_std_mps: 0.0
+    companion_estimate.velocity_error_time_constant_s: 2.0
+    companion_estimate.position_correction_time_constant_s: 3.0
+    companion_estimate.vertical_correction_time_constant_s: 1.0
+    companion_estimate.attitude_error_std_deg: 0.0
+    companion_estimate.attitude_error_time_constant_s: 5.0
+    lidar.latency_s: 0.0
+    lidar.outlier_probability: 0.0
+    lidar.short_range_m: 1.0
+    lidar.short_range_bias_m: 0.0
+    lidar.short_range_noise_std_m: 0.0
+    camera.stamp_on_arrival: false
+    camera.latency_s: 0.02

@@ -1,0 +1,46 @@
+# The reality profile of rover_sim (issue 13): the sensors as the real parts deliver them. Pass it
+# after the node's own file:
+#   ros2 run rover_sim rover_sim_node --ros-args --params-file config/rover_sim.yaml \
+#       --params-file config/profiles/reality.yaml
+# (installed: share/rover_sim/config/profiles/; the start script and the campaign: --profile).
+# For rover_sim only: the tracker, planner and controller are never given these values.
+# Each value's source; "assumed" where no datasheet or firmware gives a figure.
+rover_sim:
+  ros__parameters:
+    # /quad/odom_companion: the EKF output the tracker and planner get over MAVLink.
+    # PX4's onboard MAVLink mode streams ODOMETRY and LOCAL_POSITION_NED at 30 Hz and
+    # ATTITUDE_QUATERNION at 50 Hz (src/modules/mavlink/mavlink_main.cpp, configure_streams);
+    # 40 Hz is the rate in that range that divides the 400 Hz step.
+    companion_estimate.rate_hz: 40.0
+    # Issue 13: the EKF output reaches the companion 10-30 ms late; the middle.
+    companion_estimate.latency_s: 0.02
+    # Issue 13: 0.1-0.3 m/s; below the GPS velocity noise the EKFs fuse (ArduPilot EKF3
+    # EK3_VELNE_M_NSE 0.3 m/s, AP_NavEKF3.cpp; PX4 EKF2_GPS_V_NOISE 0.5 m/s, ekf2_params.c).
+    companion_estimate.velocity_error_std_mps: 0.2
+    # Assumed: the height is lidar/baro-aided, tighter than GPS's vertical velocity
+    # (EK3_VELD_M_NSE 0.5 m/s).
+    companion_estimate.vertical_velocity_error_std_mps: 0.1
+    # Issue 13: velocity errors correlated over seconds.
+    companion_estimate.velocity_error_time_constant_s: 2.0
+    # Assumed: gives a 0.38 m stationary position error, of the order of the GPS position noise
+    # the EKFs fuse (EK3_POSNE_M_NSE and EKF2_GPS_P_NOISE: 0.5 m).
+    companion_estimate.position_correction_time_constant_s: 3.0
+    # Assumed: the lidar, fused at its rate, pulls the height back faster (0.08 m std).
+    companion_estimate.vertical_correction_time_constant_s: 1.0
+    # Assumed (no published figure): a slowly varying tilt/heading error of half a degree.
+    companion_estimate.attitude_error_std_deg: 0.5
+    companion_estimate.attitude_error_time_constant_s: 5.0
+    # LidarLite v3 (Garmin, "Operation Manual and Technical Specifications"): ~4 ms per acquisition
+    # (270 Hz typical), then the flight controller's MAVLink path to the companion as above.
+    lidar.latency_s: 0.02
+    # Assumed: 1 % spurious near returns (dust, the landing gear, the platform's edge).
+    lidar.outlier_probability: 0.01
+    # The manual: +-2.5 cm typical below 5 m, "nonlinearity present below 1 m" ...
+    lidar.short_range_m: 1.0
+    # ... without a figure. Assumed: up to twice that accuracy at zero range, reading long.
+    lidar.short_range_bias_m: 0.05
+    lidar.short_range_noise_std_m: 0.02
+    # Issue 13: a Pixy sends no exposure time, so the companion stamps frames on arrival, 20-60 ms
+    # after the exposure (the camera timing model: core/camera.py, README "Camera timing").
+    camera.stamp_on_arrival: true
+    camera.latency_s: 0.04
