@@ -29,14 +29,14 @@ ir_beacon_tracker:
     # attitude error of the odometry, each axis [rad]
     attitude_sigma_rad: 0.01
     # per-frame image stamp jitter the offset cannot explain (white); Pixy polled at 50 Hz: 0.006 [s]
-    timestamp_sigma_s: 0.002
+    timestamp_sigma_s: 0.006
     # estimate the camera time offset t_d = image stamp - exposure online (images stamped on arrival);
     # false: t_d = time_offset_initial_s [-]
-    time_offset_estimation: false
-    # prior of the camera time offset t_d (stamped at exposure: 0) [s]
-    time_offset_initial_s: 0.0
+    time_offset_estimation: true
+    # prior of the camera time offset t_d (stamped at exposure: 0; a Pixy stamped on arrival: 0.04) [s]
+    time_offset_initial_s: 0.04
     # prior sigma of t_d; also its largest uncertainty [s]
-    time_offset_sigma_s: 0.03
+    time_offset_sigma_s: 0.02
     # lower bound of t_d (the search grid starts here) [s]
     time_offset_min_s: -0.05
     # upper bound of t_d (max - min <= odom_history_s - 0.1) [s]

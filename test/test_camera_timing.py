@@ -3,10 +3,10 @@
 - The in-process loop hands every core the state estimate with the estimate's own stamp, as the
   node publishes it (it used to stamp a delayed estimate with the current step time).
 - Done-when: a landing with images stamped on arrival, 40 ms after the exposure (a Pixy read by
-  a companion computer), lands with ``time_offset_estimation: true``. Today's tracker (HEAD
-  before issue 13, or this one with the estimation off, the default) pairs each image with the
-  odometry 40 ms too late, gates the beacon out and ends on the ground 17-21 m away after three
-  searches (seed 0).
+  a companion computer), lands with the tracker's defaults. The tracker before issue 13 (or this
+  one with ``time_offset_estimation: false``) pairs each image with the odometry 40 ms too late,
+  gates the beacon out and ends on the ground 17-21 m away after three searches (seed 0).
+- A latency the prior does not expect (60 ms against 40 +- 20 ms) is learnt in flight too.
 """
 
 import dataclasses
@@ -40,15 +40,17 @@ def test_the_cores_get_the_state_estimate_with_its_own_stamp():
     assert all(stamp == pytest.approx(t - 0.02, abs=1e-9) for t, stamp in seen)
 
 
-def test_lands_with_images_stamped_on_arrival_40_ms_after_exposure():
+def _land_stamped_on_arrival(latency_s: float) -> tuple:
     scn = dataclasses.replace(campaign.randomized(0, 2.0, "improved", "dob"), extra={
-        "rover_sim": {"camera.stamp_on_arrival": True, "camera.latency_s": 0.04},
-        # What a user sets for a camera stamped on arrival (not the latency: that is estimated).
-        "ir_beacon_tracker": {"time_offset_estimation": True}})
+        "rover_sim": {"camera.stamp_on_arrival": True, "camera.latency_s": latency_s}})
     landing = InProcessLanding(scn)
-    out = landing.run()
+    return landing.run(), landing.tracker.time_offset
+
+
+@pytest.mark.parametrize("latency_s", [0.04, 0.06])
+def test_lands_with_images_stamped_on_arrival(latency_s):
+    out, (offset_s, sigma_s) = _land_stamped_on_arrival(latency_s)
     assert out.success, out.reason
     assert out.planar_error_m < 0.25
-    offset_s, sigma_s = landing.tracker.time_offset  # from its default prior, 0 +- 30 ms
-    # In the closed loop it ends within ~5 ms (34.7 ms here); its sigma (< 1 ms) is optimistic.
-    assert offset_s == pytest.approx(0.04, abs=0.01) and sigma_s < 0.005
+    # From the default prior 40 +- 20 ms to within a few ms (seed 0: 40.0 and 59.6 ms).
+    assert offset_s == pytest.approx(latency_s, abs=0.005) and sigma_s < 0.005

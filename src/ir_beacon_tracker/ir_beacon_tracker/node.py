@@ -144,6 +144,10 @@ class IrBeaconTrackerNode(Node):
         status = {"t": round(now_ns * 1e-9, 3), "phase": self.tracker.phase.value,
                   "camera_info": self.camera is not None, "frames_out": self.n_frames_out,
                   "rejected": self.log.as_dict(), "frame_notes": self.frame_notes.as_dict()}
+        # The camera time offset t_d (image stamp - exposure) and its sigma: what a user reads
+        # off a flight to calibrate time_offset_initial_s.
+        td_s, td_sigma_s = self.tracker.time_offset
+        status["time_offset_s"], status["time_offset_sigma_s"] = round(td_s, 4), round(td_sigma_s, 4)
         self.pub_status.publish(String(data=json.dumps(status, separators=(",", ":"))))
         self._status_t_ns, self._status_dirty = now_ns, False
 

@@ -73,7 +73,8 @@ DOCS: dict[str, Doc] = {
     "time_offset_estimation": _run("estimate the camera time offset t_d = image stamp - exposure online "
                                    "(images stamped on arrival); false: t_d = time_offset_initial_s",
                                    unit="-"),
-    "time_offset_initial_s": _run("prior of the camera time offset t_d (stamped at exposure: 0)",
+    "time_offset_initial_s": _run("prior of the camera time offset t_d (stamped at exposure: 0; a Pixy "
+                                  "stamped on arrival: 0.04)",
                                   low=-0.5, high=0.9),
     "time_offset_sigma_s": _run("prior sigma of t_d; also its largest uncertainty", low=0.0),
     "time_offset_min_s": _run("lower bound of t_d (the search grid starts here)", low=-0.5, high=0.9),

@@ -216,6 +216,8 @@ def test_status_topic_publishes_the_rejection_counts_by_reason(start_node, harne
     proc = start_node("ir_beacon_tracker", "ir_beacon_tracker_node")
     harness.wait_connected(proc)
     assert spin(harness.executor, lambda: bool(harness.status), 10.0), "no status"
+    # The camera time offset is reported: before any evidence, the prior of config/ir_beacon_tracker.yaml.
+    assert (harness.status[0]["time_offset_s"], harness.status[0]["time_offset_sigma_s"]) == (0.04, 0.02)
     harness.track(proc)  # the node hears us
     harness.send_frames(3, lambda t, rng: _beacon_image(t, rng, "bgr8"))
     harness.send_frames(4, _beacon_image, odom_q=(math.nan, 0.0, 0.0, 1.0))

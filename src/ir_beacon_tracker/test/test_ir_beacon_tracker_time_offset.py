@@ -16,7 +16,7 @@ from ir_beacon_tracker.core.time_offset import Detection, TimeOffsetEstimator, T
 from ir_beacon_tracker.core.tracker import BeaconTracker, CameraFrame, TrackerParams
 from ir_beacon_tracker.testing.synth import Truth, lidar_range, render_beacon, to_mono8
 from precland_common.core.camera import CameraModel, CameraMount
-from precland_common.core.rotations import quat_from_euler
+from precland_common.core.rotations import quat_from_euler, rotation_from_quat
 from precland_common.core.validation import ParameterError
 
 CAM = CameraModel()
@@ -138,10 +138,31 @@ def test_the_offset_survives_a_filter_reset():
     assert hidden[-1].estimate is None  # reset
     before = [r for r, tr in results if tr.t_s < 2.5][-1].time_offset_s
     assert before == pytest.approx(0.04, abs=0.003)
-    assert hidden[-1].time_offset_s == before
+    # The last segment before the beacon vanished is taken once the gap shows; then it stays.
+    settled = [r.time_offset_s for r, tr in results if 2.6 <= tr.t_s < 3.8]
+    assert settled[0] == pytest.approx(before, abs=0.002) and set(settled) == {settled[0]}
     back = [(r, tr) for r, tr in results if tr.t_s >= 3.8]
     assert sum(r.frame_note == "started" for r, _ in back) == 1
     assert all(r.visible for r, _ in back[1:])
+
+
+def test_a_segment_is_taken_when_the_beacon_leaves_the_view():
+    """Ten detections, then frames without one: the segment is completed by the first empty
+    frame more than max_gap_s later, not by a detection that may come seconds later."""
+    tracker = _tracker()
+    history = tracker.odom
+    for k in range(400):
+        history.add(_manoeuvring(k / ODOM_HZ).vehicle_sample())
+    est = TimeOffsetEstimator(TimeOffsetParams())
+    for i in range(10):
+        t = 0.3 + 0.02 * i
+        tr = _manoeuvring(t)
+        p_C = MOUNT.R_BC.T @ (rotation_from_quat(tr.q_WB_xyzw).T @ tr.p_rel_W_m - MOUNT.p_BC_B)
+        n_C = p_C[:2] / p_C[2]
+        est.add(Detection(t, n_C, 3.0, 0.01), history, MOUNT)
+    assert est.segments_used == 0
+    assert not est.add(None, history, MOUNT, 0.3 + 0.18 + 0.05)  # within max_gap_s: still open
+    assert est.add(None, history, MOUNT, 0.3 + 0.18 + 0.11) and est.segments_used == 1
 
 
 def test_without_rotation_a_segment_is_no_evidence():

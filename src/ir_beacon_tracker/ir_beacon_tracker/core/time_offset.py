@@ -14,7 +14,8 @@ because the track is not yet trustworthy when it matters (an EKF with t_d
 in the state, tried first, learnt a wrong offset from its own start-up
 transient). Each detection is back-projected at once for every candidate
 offset, with the odometry at stamp - t_d (vectorised), and the vehicle
-position is added: one world point of the beacon per candidate. Detections
+displacement since the segment's start (the integral of its velocity) is
+added: one world point of the beacon per candidate. Detections
 close in time form segments (at most ``segment_s`` long, no gap over
 ``max_gap_s``); a full segment is fitted per candidate with a quadratic in
 time (a rover is smooth over 0.4 s), and its weighted residual
@@ -63,23 +64,39 @@ def _rotations(q_xyzw: np.ndarray) -> np.ndarray:
         np.stack((2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)), -1)), -2)
 
 
-def _interpolate(odom: OdomHistory, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """Vehicle position (n, 3) and attitude (n, 4) at the times t_s, as OdomHistory.at would
-    (linear / nlerp); None if any time is outside the history."""
-    samples = odom.samples_between(float(t_s.min()), float(t_s.max()))
+def _interpolate(odom: OdomHistory, t_s: np.ndarray, t_ref_s: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """Vehicle displacement (n, 3) from t_ref to each time t_s and attitude (n, 4) there; None if
+    any time (or t_ref) is outside the history.
+
+    The displacement is the integral of the odometry velocity (trapezoid, exact for velocity
+    linear between samples), not a difference of positions: an estimate's position carries
+    sample-to-sample noise (2 cm at 400 Hz here), and candidates 2 ms apart would each pick
+    other samples of it: a jagged cost with false minima. The velocity is smooth, and the
+    constant p(t_ref) is absorbed by each segment's fit."""
+    lo, hi = min(float(t_s.min()), t_ref_s), max(float(t_s.max()), t_ref_s)
+    samples = odom.samples_between(lo, hi)
     if len(samples) < 2:
         return None
     t = np.array([s.t_s for s in samples])
-    if t_s.min() < t[0] or t_s.max() > t[-1]:
+    if lo < t[0] or hi > t[-1]:
         return None
-    p = np.array([s.p_W_m for s in samples])
+    v = np.array([s.v_W_mps for s in samples])
     q = np.array([s.q_WB_xyzw for s in samples])
-    i = np.clip(np.searchsorted(t, t_s), 1, len(t) - 1)
-    f = ((t_s - t[i - 1]) / (t[i] - t[i - 1]))[:, None]
+    cum = np.concatenate((np.zeros((1, 3)), np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t)[:, None], axis=0)))
+
+    def integral(tq: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        i = np.clip(np.searchsorted(t, tq), 1, len(t) - 1)
+        dt = (tq - t[i - 1])[:, None]
+        f = dt / (t[i] - t[i - 1])[:, None]
+        v_t = (1.0 - f) * v[i - 1] + f * v[i]
+        return cum[i - 1] + 0.5 * (v[i - 1] + v_t) * dt, i, f
+
+    d, i, f = integral(t_s)
+    d_ref, _, _ = integral(np.array([t_ref_s]))
     qa, qb = q[i - 1], q[i]
     qb = np.where(np.sum(qa * qb, axis=1, keepdims=True) < 0.0, -qb, qb)
     q_t = (1.0 - f) * qa + f * qb
-    return (1.0 - f) * p[i - 1] + f * p[i], q_t / np.linalg.norm(q_t, axis=1, keepdims=True)
+    return d - d_ref, q_t / np.linalg.norm(q_t, axis=1, keepdims=True)
 
 
 @dataclass(frozen=True)
@@ -91,11 +108,12 @@ class Detection:
 
 
 def world_points(det: Detection, odom: OdomHistory, mount: CameraMount,
-                 offsets_s: np.ndarray) -> np.ndarray | None:
+                 offsets_s: np.ndarray, t_ref_s: float) -> np.ndarray | None:
     """(m, 2) horizontal world position of the beacon seen in det, paired with the odometry at
-    stamp - offset for each candidate offset (NaN where the ray misses the plane); None when
-    the odometry does not cover every candidate instant."""
-    pose = _interpolate(odom, det.t_stamp_s - offsets_s)
+    stamp - offset for each candidate offset (NaN where the ray misses the plane), up to the
+    vehicle position at t_ref (common to a segment); None when the odometry does not cover
+    every candidate instant."""
+    pose = _interpolate(odom, det.t_stamp_s - offsets_s, t_ref_s)
     if pose is None:
         return None
     p_V, q = pose
@@ -142,6 +160,7 @@ class TimeOffsetEstimator:
         self._t_cost_s = -math.inf
         self._waiting: list[Detection] = []  # for the odometry of their latest candidate instant
         self._segment: list[tuple[float, np.ndarray, float]] = []  # (stamp, (m, 2) points, sigma)
+        self._t_ref_s = math.nan  # the segment's reference instant (world_points)
 
     @property
     def sigma_s(self) -> float:
@@ -159,14 +178,31 @@ class TimeOffsetEstimator:
             self.value_s = min(max(self.value_s, params.min_s), params.max_s)
             self.var_s2 = params.sigma_s ** 2 if self.var_s2 <= 0.0 else min(self.var_s2, params.sigma_s ** 2)
 
-    def add(self, det: Detection, odom: OdomHistory, mount: CameraMount) -> bool:
-        """Take one detection; True if the estimate changed (a segment was completed)."""
+    def add(self, det: Detection | None, odom: OdomHistory, mount: CameraMount,
+            t_frame_s: float | None = None) -> bool:
+        """Take one detection, or None for a frame stamped t_frame_s without one; True if the
+        estimate changed (a segment was completed).
+
+        A frame without a detection more than ``max_gap_s`` after the segment's last one
+        completes the segment now: the beacon leaving the view is when the offset matters
+        most (the next detection, which would close it otherwise, may come seconds later)."""
         if not self.enabled:
             return False
-        self._waiting.append(det)
+        if det is not None:
+            self._waiting.append(det)
+        changed = self._take_waiting(odom, mount)
+        if det is None and not self._waiting and self._segment and t_frame_s is not None \
+                and t_frame_s - self._segment[-1][0] > self.params.max_gap_s:
+            changed = self._close_segment() or changed
+        return changed
+
+    def _take_waiting(self, odom: OdomHistory, mount: CameraMount) -> bool:
         changed = False
         while self._waiting:
-            points = world_points(self._waiting[0], odom, mount, self.offsets_s)
+            t_stamp = self._waiting[0].t_stamp_s
+            # The segment's reference instant: the latest candidate instant of its first detection.
+            t_ref = t_stamp - self.params.min_s if self._starts_segment(t_stamp) else self._t_ref_s
+            points = world_points(self._waiting[0], odom, mount, self.offsets_s, t_ref)
             if points is None:
                 if odom.latest_t_s is not None and \
                         self._waiting[0].t_stamp_s - self.params.min_s > odom.latest_t_s:
@@ -174,14 +210,18 @@ class TimeOffsetEstimator:
                 self._waiting.pop(0)  # fell out of the history: dropped
                 continue
             d = self._waiting.pop(0)
-            changed = self._extend(d.t_stamp_s, points, d.sigma_m) or changed
+            changed = self._extend(d.t_stamp_s, points, d.sigma_m, t_ref) or changed
         return changed
 
-    def _extend(self, t_s: float, points: np.ndarray, sigma_m: float) -> bool:
-        p, seg = self.params, self._segment
+    def _starts_segment(self, t_s: float) -> bool:
+        seg, p = self._segment, self.params
+        return not seg or t_s - seg[-1][0] > p.max_gap_s or t_s - seg[0][0] > p.segment_s
+
+    def _extend(self, t_s: float, points: np.ndarray, sigma_m: float, t_ref_s: float) -> bool:
         changed = False
-        if seg and (t_s - seg[-1][0] > p.max_gap_s or t_s - seg[0][0] > p.segment_s):
+        if self._starts_segment(t_s):
             changed = self._close_segment()
+            self._t_ref_s = t_ref_s
         self._segment.append((t_s, points, sigma_m))
         return changed
 

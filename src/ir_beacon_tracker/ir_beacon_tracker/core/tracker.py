@@ -92,7 +92,7 @@ class TrackerParams:
     # Measurement model.
     pixel_sigma_px: float = 0.5
     attitude_sigma_rad: float = 0.01
-    timestamp_sigma_s: float = 0.002  # per-frame stamp jitter the offset cannot explain (white)
+    timestamp_sigma_s: float = 0.006  # stamp jitter the offset cannot explain (Pixy polled at 50 Hz)
     range_sigma_m: float = 0.03
     range_max_age_s: float = 0.05
     altitude_sigma_m: float = 0.5  # fallback without a lidar sample
@@ -121,10 +121,11 @@ class TrackerParams:
     odom_max_extrapolation_s: float = 0.005  # frames newer than the odometry by up to this are processed
     max_pending_frames: int = 3
     # Camera time offset t_d = image stamp - exposure instant (odometry clock), estimated online.
-    # Off by default: on the ideal simulator (stamped at exposure) it still costs accuracy (README).
-    time_offset_estimation: bool = False  # False: t_d stays at time_offset_initial_s
-    time_offset_initial_s: float = 0.0  # prior mean (stamped at exposure: 0; on arrival: the pipeline lag)
-    time_offset_sigma_s: float = 0.03  # prior sigma
+    # The defaults are the paper's camera: a Pixy read by a companion, stamped on arrival 20-60 ms
+    # after the exposure. A camera stamped at exposure learns t_d = 0 from the same prior (README).
+    time_offset_estimation: bool = True  # False: t_d stays at time_offset_initial_s
+    time_offset_initial_s: float = 0.04  # prior mean (stamped at exposure: 0; on arrival: the pipeline lag)
+    time_offset_sigma_s: float = 0.02  # prior sigma
     time_offset_min_s: float = -0.05
     time_offset_max_s: float = 0.15
     time_offset_random_walk_s_per_sqrt_s: float = 0.0005  # how fast the offset may drift
@@ -431,6 +432,8 @@ class BeaconTracker:
             sigma_m = max(math.sqrt(0.5 * float(R_xy[0, 0] + R_xy[1, 1])), 0.01)
             self.offset.add(Detection(t, fused_or_only.n_C, fused_or_only.plane.height_m, sigma_m),
                             self.odom, self.mount)
+        else:
+            self.offset.add(None, self.odom, self.mount, t)
         filter_reset = self._guard_state() or filter_reset
         f = self._f
         estimate = self._estimate(t, t_p, vehicle) if f.phase is Phase.TRACKING else None
