@@ -25,11 +25,14 @@ from precland_common.core.validation import ParameterError
 
 CAM = CameraModel()
 MOUNT = CameraMount()
-PARAMS = TrackerParams()
+# The synthetic frames here are stamped at their exposure: configured as a user of such a camera
+# would (the defaults are for a Pixy stamped on arrival; test_ir_beacon_tracker_time_offset.py).
+EXPOSURE_STAMPED = {"time_offset_estimation": False, "time_offset_initial_s": 0.0, "timestamp_sigma_s": 0.002}
+PARAMS = TrackerParams(**EXPOSURE_STAMPED)
 
 
 def _tracker(**overrides) -> BeaconTracker:
-    return BeaconTracker(TrackerParams(**overrides), DetectorParams(), MOUNT)
+    return BeaconTracker(TrackerParams(**{**EXPOSURE_STAMPED, **overrides}), DetectorParams(), MOUNT)
 
 
 def _lidar(truth):

@@ -19,6 +19,10 @@ CAM = CameraModel()
 P_REL_W = np.array([0.2, -0.15, -2.8])  # beacon relative to the vehicle; the lidar sees the top
 ALTITUDE_M = 3.0
 
+# The harness stamps its frames at their exposure: the tracker configured as for such a camera
+# (its defaults are for a Pixy stamped on arrival, 40 ms later).
+EXPOSURE_STAMPED = ("--ros-args", "-p", "time_offset_estimation:=false", "-p", "time_offset_initial_s:=0.0")
+
 
 def _odom(t_s: float, q=(0.0, 0.0, 0.0, 1.0), v_x_mps: float = 0.0) -> Odometry:
     msg = Odometry()
@@ -120,7 +124,7 @@ def harness(rclpy_context, executor, spin):
 
 
 def test_node_publishes_the_estimate_stamped_with_the_image(start_node, harness, spin):
-    proc = start_node("ir_beacon_tracker", "ir_beacon_tracker_node")
+    proc = start_node("ir_beacon_tracker", "ir_beacon_tracker_node", *EXPOSURE_STAMPED)
     harness.wait_connected(proc)
     stamps = harness.send_frames(40, _beacon_image)
     assert spin(harness.executor, lambda: len(harness.target) >= 20, 5.0), proc.output()
@@ -141,7 +145,7 @@ def test_node_publishes_the_estimate_stamped_with_the_image(start_node, harness,
 
 
 def test_node_rejects_bad_input_with_a_warning_and_no_output(start_node, harness, spin):
-    proc = start_node("ir_beacon_tracker", "ir_beacon_tracker_node")
+    proc = start_node("ir_beacon_tracker", "ir_beacon_tracker_node", *EXPOSURE_STAMPED)
     harness.wait_connected(proc)
     harness.send_frames(10, _beacon_image, info=False)  # no CameraInfo yet
     spin(harness.executor, lambda: False, 0.3)
@@ -181,7 +185,7 @@ def _finite_and_near(msg, max_distance_m=100.0) -> bool:
 def test_images_stamped_in_the_future_are_rejected_and_cannot_blind_the_tracker(start_node, harness, spin):
     """Issue 16: three images stamped in the future filled the pending queue; every later good
     frame was dropped as no_vehicle_state for the rest of the flight."""
-    proc = start_node("ir_beacon_tracker", "ir_beacon_tracker_node")
+    proc = start_node("ir_beacon_tracker", "ir_beacon_tracker_node", *EXPOSURE_STAMPED)
     harness.wait_connected(proc)
     harness.track(proc)
     harness.send_frames(5, lambda t, rng: _beacon_image(t + 3600.0, rng))
@@ -192,7 +196,7 @@ def test_images_stamped_in_the_future_are_rejected_and_cannot_blind_the_tracker(
 
 def test_odometry_stamped_in_the_future_is_rejected_and_cannot_poison_the_history(start_node, harness, spin):
     """One /quad/odom an hour ahead used to push every real sample out of the odometry history."""
-    proc = start_node("ir_beacon_tracker", "ir_beacon_tracker_node")
+    proc = start_node("ir_beacon_tracker", "ir_beacon_tracker_node", *EXPOSURE_STAMPED)
     harness.wait_connected(proc)
     harness.track(proc)
     harness.pub_odom.publish(_odom(time.time() + 3600.0))
@@ -203,7 +207,7 @@ def test_odometry_stamped_in_the_future_is_rejected_and_cannot_poison_the_histor
 
 def test_implausible_odometry_is_rejected_and_the_output_stays_finite_and_near(start_node, harness, spin):
     """One odometry at 1e308 m/s is finite and used to overflow the filter (NaN estimates)."""
-    proc = start_node("ir_beacon_tracker", "ir_beacon_tracker_node")
+    proc = start_node("ir_beacon_tracker", "ir_beacon_tracker_node", *EXPOSURE_STAMPED)
     harness.wait_connected(proc)
     harness.track(proc)
     harness.send_frames(10, _beacon_image, odom_fn=lambda t: _odom(t, v_x_mps=1e308))
@@ -242,7 +246,7 @@ def test_status_topic_publishes_the_rejection_counts_by_reason(start_node, harne
 
 
 def test_envelope_parameters_can_change_at_run_time(start_node, harness, param_client, spin):
-    proc = start_node("ir_beacon_tracker", "ir_beacon_tracker_node")
+    proc = start_node("ir_beacon_tracker", "ir_beacon_tracker_node", *EXPOSURE_STAMPED)
     client = param_client("ir_beacon_tracker")
     assert client.get("envelope.max_target_distance_m").double_value == 100.0
     ok, reason = client.set("envelope.max_target_distance_m", "1.0")  # the beacon is 2.8 m away

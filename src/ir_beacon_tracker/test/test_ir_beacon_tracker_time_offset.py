@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import pytest
+from ir_beacon_tracker.core import tracker as tracker_module
 from ir_beacon_tracker.core.detection import DetectorParams
 from ir_beacon_tracker.core.history import RangeSample
 from ir_beacon_tracker.core.time_offset import Detection, TimeOffsetEstimator, TimeOffsetParams
@@ -36,8 +37,18 @@ def _manoeuvring(t: float) -> Truth:
     return Truth(t, p_V, v_V, quat_from_euler(roll, pitch, 0.2), w, p_T, v_T)
 
 
+def _rocking_hard(t: float) -> Truth:
+    """As _manoeuvring, rocking +-11 deg at ~2 Hz: body rates up to 2.4 rad/s (a vehicle braking
+    into the approach)."""
+    v_T, v_V = np.array([2.0, 0.3, 0.0]), np.array([1.9, 0.35, 0.0])
+    roll, pitch = 0.2 * math.sin(12.0 * t), 0.2 * math.cos(10.0 * t)
+    w = np.array([2.4 * math.cos(12.0 * t), -2.0 * math.sin(10.0 * t), 0.0])
+    return Truth(t, np.array([-0.4, 0.2, 3.2]) + v_V * t, v_V, quat_from_euler(roll, pitch, 0.2), w,
+                 np.array([0.0, 0.0, 0.2]) + v_T * t, v_T)
+
+
 def _fly(tracker: BeaconTracker, offset_s: float, t_end_s: float, jitter_s: float = 0.0, seed: int = 3,
-         hide=lambda t: False):
+         hide=lambda t: False, truth_fn=_manoeuvring):
     """Feed odometry at 400 Hz, lidar at 100 Hz and frames exposed at 50 Hz, each delivered and
     stamped offset (+ uniform jitter, whole odometry steps, in order) after its exposure.
     Returns [(result, truth at the exposure)]."""
@@ -46,7 +57,7 @@ def _fly(tracker: BeaconTracker, offset_s: float, t_end_s: float, jitter_s: floa
     in_flight, out, truths, last_k = [], [], {}, -1
     for k in range(int(round(t_end_s * ODOM_HZ)) + 1):
         t = k * step
-        truth = _manoeuvring(t)
+        truth = truth_fn(t)
         if k % (ODOM_HZ // CAMERA_HZ) == 0 and k > 0:
             lag_s = offset_s + (rng.uniform(-jitter_s, jitter_s) if jitter_s > 0.0 else 0.0)
             k_arrival = max(k + max(0, int(round(lag_s / step))), last_k + 1)
@@ -105,7 +116,7 @@ def test_the_offset_is_what_saves_the_track():
     """The same run with the estimation off (t_d pinned at 0, today's pairing): the beacon is
     gated out and the filter restarts, or the estimate is several times worse."""
     on = _fly(_tracker(), 0.04, 4.0)
-    off = _fly(_tracker(time_offset_estimation=False), 0.04, 4.0)
+    off = _fly(_tracker(time_offset_estimation=False, time_offset_initial_s=0.0), 0.04, 4.0)
 
     def score(results):
         late = [(r, tr) for r, tr in results if tr.t_s > 2.5 and r.estimate is not None]
@@ -144,6 +155,31 @@ def test_the_offset_survives_a_filter_reset():
     back = [(r, tr) for r, tr in results if tr.t_s >= 3.8]
     assert sum(r.frame_note == "started" for r, _ in back) == 1
     assert all(r.visible for r, _ in back[1:])
+
+
+@pytest.mark.parametrize("rebuild", [True, False])
+def test_a_track_built_on_a_wrong_prior_is_rebuilt_once_the_offset_is_known(rebuild, monkeypatch):
+    """Stamped at exposure, the default prior says 40 +- 20 ms, the vehicle rocks at 2 rad/s: the
+    first track's relative velocity is 3 m/s wrong. Once the first segment gives t_d ~ 0 the
+    filter is rebuilt from the recent frames (within 5 cm, 0.2 m/s from t = 0.7 s on); without
+    the rebuild the wrong track is kept until it times out (t = 1.5 s)."""
+    if not rebuild:
+        monkeypatch.setattr(tracker_module, "REPLAY_MIN_SHIFT_S", math.inf)
+    tracker = _tracker(attitude_sigma_rad=0.003)
+    results = _fly(tracker, 0.0, 2.0, truth_fn=_rocking_hard)
+    assert tracker.time_offset[0] == pytest.approx(0.0, abs=0.003)
+
+    def worst(t0, t1):
+        return max(float(np.linalg.norm(r.estimate.v_rel_W_mps - (tr.v_T_W_mps - tr.v_V_W_mps)))
+                   for r, tr in results if r.estimate is not None and t0 <= r.t_s < t1)
+
+    assert worst(0.3, 0.5) > 1.0  # the track built with the prior's offset
+    if rebuild:
+        assert tracker.replays == 1 and worst(0.7, 2.0) < 0.2
+        late = [(r, tr) for r, tr in results if r.estimate is not None and r.t_s >= 0.7]
+        assert max(_carried_error_m(r, tr) for r, tr in late) < 0.05
+    else:
+        assert tracker.replays == 0 and worst(0.7, 1.2) > 1.0
 
 
 def test_a_segment_is_taken_when_the_beacon_leaves_the_view():

@@ -46,7 +46,13 @@ odometry) R grows by sigma_td^2 G G^T, and per-frame jitter
 the frame's instant both move). So an offset not yet known widens the gate
 instead of rejecting the beacon. The estimate belongs to the camera, not to
 a track: it survives filter resets. Every FrameResult reports it
-(``time_offset_s``, ``time_offset_sigma_s``).
+(``time_offset_s``, ``time_offset_sigma_s``). When a completed segment moves
+the estimate away from the value the track was built with (by more than
+REPLAY_MIN_SHIFT_S and twice its new sigma), the filter is rebuilt from the
+detections of the last REPLAY_WINDOW_S, re-paired with the new offset: a
+track started while the vehicle rocked at several rad/s with the prior's
+40 ms where the truth was 0 had a relative velocity 7 m/s wrong and would
+have flown the vehicle away from the beacon.
 
 The tracker guards its own state: a filter state or covariance that is not
 finite (an overflow no plausibility check upstream caught) resets the filter
@@ -57,6 +63,7 @@ frame is processed bit for bit as without them.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import enum
 import math
@@ -74,7 +81,7 @@ from precland_common.core.validation import (
 )
 
 from ir_beacon_tracker.core import kalman
-from ir_beacon_tracker.core.detection import Blob, DetectorParams, detect_blobs
+from ir_beacon_tracker.core.detection import Blob, DetectionResult, DetectorParams, detect_blobs
 from ir_beacon_tracker.core.geometry import (
     PlaneHeight,
     PositionMeasurement,
@@ -85,6 +92,9 @@ from ir_beacon_tracker.core.geometry import (
 )
 from ir_beacon_tracker.core.history import OdomHistory, RangeHistory, RangeSample
 from ir_beacon_tracker.core.time_offset import Detection, TimeOffsetEstimator, TimeOffsetParams
+
+REPLAY_MIN_SHIFT_S = 0.005  # an offset correction below this is not worth rebuilding the track
+REPLAY_WINDOW_S = 0.6  # frames kept for a rebuild (inside the 1 s odometry history)
 
 
 @dataclass(frozen=True)
@@ -248,6 +258,11 @@ class BeaconTracker:
         self._f = _FilterState()
         self._cand: _FilterState | None = None  # track of what the main filter gates out
         self._t_last_frame_s = -math.inf
+        # (frame, its blobs) of the last REPLAY_WINDOW_S, for a rebuild after an offset correction
+        self._recent: collections.deque[tuple[CameraFrame, tuple]] = collections.deque()
+        self._replaying = False
+        self._td_track_s: float | None = None  # the offset the current track was built with
+        self.replays = 0
         self._set(params, detector, mount)
         self.offset = TimeOffsetEstimator(self._offset_params(params), params.time_offset_estimation)
 
@@ -348,12 +363,41 @@ class BeaconTracker:
         """Process one frame now (the odometry must already cover its pairing instant)."""
         try:
             result = self._process(frame)
+            if self._needs_replay():
+                result = dataclasses.replace(self._replay(), key=frame.key)
         except np.linalg.LinAlgError:
             # A singular innovation covariance: only a broken state gets here. Start again.
             self.reset()
             result = FrameResult(frame.t_s, None, key=frame.key, filter_reset="filter_reset_linalg")
         td, sigma = self.time_offset
         return dataclasses.replace(result, time_offset_s=td, time_offset_sigma_s=sigma)
+
+    def _remember(self, frame: CameraFrame, detection: DetectionResult) -> None:
+        self._recent.append((frame, detection.blobs))
+        while self._recent and self._recent[0][0].t_s < frame.t_s - REPLAY_WINDOW_S:
+            self._recent.popleft()
+
+    def _needs_replay(self) -> bool:
+        if self._td_track_s is None or self._f.phase is Phase.EMPTY:
+            return False
+        shift = abs(self.offset.value_s - self._td_track_s)
+        return shift > max(REPLAY_MIN_SHIFT_S, 2.0 * self.offset.sigma_s)
+
+    def _replay(self) -> FrameResult:
+        """Rebuild the filter from the recent frames with the current offset (module docstring);
+        the result of the newest frame, as if it had been processed with that offset."""
+        self.replays += 1
+        frames = list(self._recent)
+        self.reset()
+        self._t_last_frame_s = -math.inf
+        self._replaying = True
+        try:
+            result = None
+            for frame, blobs in frames:
+                result = self._process(frame, blobs)
+        finally:
+            self._replaying = False
+        return result
 
     def _state_is_finite(self, state: _FilterState | None) -> bool:
         return state is None or bool(np.all(np.isfinite(state.x)) and np.all(np.isfinite(state.P)))
@@ -367,7 +411,8 @@ class BeaconTracker:
             return "filter_reset_nonfinite"
         return None
 
-    def _process(self, frame: CameraFrame) -> FrameResult:
+    def _process(self, frame: CameraFrame, blobs: tuple | None = None) -> FrameResult:
+        """One frame through the filter; ``blobs``: its detection already made (a replay)."""
         reason = self._check_frame(frame)
         if reason is not None:
             return FrameResult(frame.t_s, reason, key=frame.key)
@@ -394,7 +439,12 @@ class BeaconTracker:
         filter_reset = self._guard_state()
         f = self._f
 
-        detection = detect_blobs(frame.image, self.detector, self._camera_height_m(t_p))
+        if blobs is None:
+            detection = detect_blobs(frame.image, self.detector, self._camera_height_m(t_p))
+            if not self._replaying:
+                self._remember(frame, detection)
+        else:
+            detection = DetectionResult(blobs, None, len(blobs))
         note = detection.refused
         R_WB = rotation_from_quat(vehicle.q_WB_xyzw)
         measurements = []
@@ -427,7 +477,9 @@ class BeaconTracker:
             fused_or_only = measurements[0]  # gated, maybe by a wrong offset: the search can tell
         else:
             fused_or_only = fused
-        if fused_or_only is not None:
+        if self._replaying:
+            pass  # the offset has seen these detections already
+        elif fused_or_only is not None:
             R_xy = fused_or_only.meas.R_m2[:2, :2]
             sigma_m = max(math.sqrt(0.5 * float(R_xy[0, 0] + R_xy[1, 1])), 0.01)
             self.offset.add(Detection(t, fused_or_only.n_C, fused_or_only.plane.height_m, sigma_m),
@@ -436,6 +488,7 @@ class BeaconTracker:
             self.offset.add(None, self.odom, self.mount, t)
         filter_reset = self._guard_state() or filter_reset
         f = self._f
+        self._td_track_s = td_used if f.phase is not Phase.EMPTY else None
         estimate = self._estimate(t, t_p, vehicle) if f.phase is Phase.TRACKING else None
         if estimate is not None and not _estimate_is_finite(estimate):
             self.reset()
