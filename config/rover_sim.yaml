@@ -118,6 +118,7 @@ rover_sim:
     camera.cy_px: 99.5
     camera.latency_s: 0.02
     camera.stamp_on_arrival: false     # true: stamp = delivery (Pixy via a companion), see README
+    camera.latency_per_landing_spread_s: 0.0  # per landing, uniform +- this (issue 13: 0.02)
     camera.latency_jitter_s: 0.0       # uniform +- this per frame (Pixy polled at 50 Hz: 0.01)
     camera.latency_drift_std_s: 0.0
     camera.latency_drift_time_constant_s: 30.0

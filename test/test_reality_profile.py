@@ -31,6 +31,7 @@ def test_both_profiles_set_the_same_simulator_parameters_ideal_at_the_defaults(r
     real = build(SimParams(), reality)  # valid: rates divide 400 Hz, latencies are whole steps
     assert real.companion_estimate.rate_hz == 40.0 and real.companion_estimate.latency_s == 0.02
     assert real.camera.stamp_on_arrival and real.camera.latency_s == 0.04
+    assert real.camera.latency_per_landing_spread_s == 0.02 and real.camera.latency_jitter_s == 0.01
     assert real.lidar.outlier_probability > 0.0 and real.lidar.short_range_bias_m > 0.0
     assert all(reality[name] != ideal[name] for name in ("companion_estimate.velocity_error_std_mps",
                                                          "companion_estimate.attitude_error_std_deg",

@@ -23,3 +23,7 @@ rover_sim:
     lidar.short_range_noise_std_m: 0.0
     camera.stamp_on_arrival: false
     camera.latency_s: 0.02
+    camera.latency_per_landing_spread_s: 0.0
+    camera.latency_jitter_s: 0.0
+    camera.latency_drift_std_s: 0.0
+    camera.latency_drift_time_constant_s: 30.0

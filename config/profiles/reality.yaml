@@ -44,3 +44,10 @@ rover_sim:
     # after the exposure (the camera timing model: core/camera.py, README "Camera timing").
     camera.stamp_on_arrival: true
     camera.latency_s: 0.04
+    camera.latency_per_landing_spread_s: 0.02
+    # ArduPilot polls the IR-LOCK at 50 Hz (libraries/AP_IRLock/AP_IRLock_I2C.cpp,
+    # register_periodic_callback(20000, ...)): a frame waits 0-20 ms for the next poll.
+    camera.latency_jitter_s: 0.01
+    # Assumed: the companion's load changes slowly.
+    camera.latency_drift_std_s: 0.005
+    camera.latency_drift_time_constant_s: 30.0

@@ -206,6 +206,9 @@ DOCS = {
     "camera.latency_s": "exposure to delivery delay (whole steps; the mean with jitter or drift)",
     "camera.stamp_on_arrival": "header.stamp = delivery instant (a Pixy sends no exposure time, so a "
                                "companion stamps on arrival); false: the exposure instant",
+    "camera.latency_per_landing_spread_s": "the latency moved once per landing by a uniform draw within "
+                                           "+- this (the pipeline's lag the tracker is not told; issue 13: "
+                                           "0.02 around 0.04); 0: no draw",
     "camera.latency_jitter_s": "per-frame latency jitter, uniform within +- this (Pixy polled over I2C "
                                "at 50 Hz: 0.01); delivery rounded to whole steps, in order",
     "camera.latency_drift_std_s": "slowly drifting part of the latency: Gauss-Markov std",

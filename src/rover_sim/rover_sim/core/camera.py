@@ -29,7 +29,9 @@ of +-4 sigma around each blob is touched (added in float, rounded, clipped
 at 255).
 
 Timing (:class:`CameraTiming`). Each frame is delivered ``latency_s`` after
-its exposure, plus optional per-frame jitter (uniform within
+its exposure (moved once per landing by a uniform draw within
++-``latency_per_landing_spread_s``: the pipeline's lag differs between
+companions, drivers and loads, and the tracker is not told), plus optional per-frame jitter (uniform within
 +-``latency_jitter_s``) and a slowly drifting part (first-order Gauss-Markov,
 ``latency_drift_std_s`` over ``latency_drift_time_constant_s``), rounded to
 whole steps and never before the previous frame. ``stamp_on_arrival`` says
@@ -45,6 +47,7 @@ the pipeline to the companion adds 20-60 ms (issue 13).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -76,6 +79,7 @@ class CameraParams:
     # Timing (see the module docstring): stamp = delivery instant instead of exposure, the
     # per-frame jitter (uniform half-width) and the slowly drifting part of the latency.
     stamp_on_arrival: bool = False
+    latency_per_landing_spread_s: float = 0.0  # uniform half-width of the per-landing lag; issue 13: 0.02
     latency_jitter_s: float = 0.0  # Pixy on I2C polled at 50 Hz: 0.01
     latency_drift_std_s: float = 0.0
     latency_drift_time_constant_s: float = 30.0
@@ -102,7 +106,7 @@ class CameraParams:
                      "distractor_flux_dn_at_1m", "latency_drift_time_constant_s"):
             require_positive(name, getattr(self, name))
         for name in ("latency_s", "background_dn", "noise_std_dn", "distractor_count", "latency_jitter_s",
-                     "latency_drift_std_s"):
+                     "latency_drift_std_s", "latency_per_landing_spread_s"):
             require_non_negative(name, getattr(self, name))
         require_in_range("noise_bank_frames", self.noise_bank_frames, 1, 64)
         require_finite("occlusion_start_s", self.occlusion_start_s)
@@ -222,10 +226,16 @@ class CameraTiming(DelayLine):
     A DelayLine whose latency is drawn per frame; ``pop_due`` gives (stamp_ns, frame)."""
 
     def __init__(self, params: CameraParams, step_ns: int, rng: np.random.Generator):
-        super().__init__(round(params.latency_s * 1e9))
-        self.params = params
         self._step_ns = int(step_ns)
         self._rng = rng
+        latency_s = params.latency_s
+        if params.latency_per_landing_spread_s > 0.0:  # no draw otherwise: the random streams stay
+            spread = params.latency_per_landing_spread_s
+            latency_s = max(0.0, latency_s + float(rng.uniform(-spread, spread)))
+            latency_s = round(latency_s * 1e9 / self._step_ns) * self._step_ns * 1e-9
+            params = dataclasses.replace(params, latency_s=latency_s)
+        super().__init__(round(latency_s * 1e9))
+        self.params = params
         self._drift = (GaussMarkov(params.latency_drift_std_s, params.latency_drift_time_constant_s,
                                    1.0 / params.rate_hz, rng) if params.latency_drift_std_s > 0.0 else None)
         self._last_delivery_ns: int | None = None
