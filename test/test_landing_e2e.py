@@ -118,10 +118,10 @@ def test_beacon_occluded_during_descent_climbs_searches_and_lands(tmp_path, ros_
     scn = LandingScenario(rover_speed_mps=2.0, seed=2, occlusion_s=(8.0, 3.0), time_limit_s=60.0)
     run, result = _run(tmp_path, ros_domain_id, scn)
     phases = [p[1] for p in result.phases]
-    assert "DESCEND" in phases and "SEARCH" in phases
-    first_search = phases.index("SEARCH")
-    assert "DESCEND" in phases[:first_search]
-    assert "VISION_APPROACH" in phases[first_search:]  # re-acquired
+    # The occlusion's search comes out of the descent (the approach may have searched before).
+    from_descent = [i for i in range(1, len(phases)) if phases[i] == "SEARCH" and phases[i - 1] == "DESCEND"]
+    assert from_descent, phases
+    assert "VISION_APPROACH" in phases[from_descent[0]:]  # re-acquired
     assert result.outcome == "landed" and phases[-1] == "DONE"
     # Not recorded: the Table-5 row comes from /sim/events (what --no-record prints).
     assert result.row["surface"] == "platform" and result.row["planar_error_m"] < 0.25 and result.success

@@ -226,6 +226,10 @@ class IrBeaconTrackerNode(Node):
                                                   "reset to empty", error=True)
             if result.rejected is not None:
                 self._reject(result.rejected, f"frame at t = {result.t_s:.3f} s")
+                # Still one answer per frame the tracker took (the lockstep simulator waits for
+                # it): e.g. the first frames, whose pairing instant stamp - t_d lies before the
+                # first odometry, would otherwise cost the simulator its dead-node limit.
+                self.pub_visible.publish(Bool(data=False))
                 continue
             if result.frame_note in FRAME_NOTES_COUNTED:
                 self.frame_notes.reject(result.frame_note, f"frame at t = {result.t_s:.3f} s")

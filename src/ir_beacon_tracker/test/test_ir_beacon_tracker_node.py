@@ -155,8 +155,11 @@ def test_node_rejects_bad_input_with_a_warning_and_no_output(start_node, harness
     harness.send_frames(10, _beacon_image, odom_q=(math.nan, 0.0, 0.0, 1.0))  # NaN attitude
     spin(harness.executor, lambda: False, 0.5)
     # The last image without CameraInfo was held and processed when the first CameraInfo came
-    # (a simulator may publish an image before its CameraInfo); nothing else gave output.
-    assert harness.target == [] and [b.data for b in harness.visible] == [True]
+    # (a simulator may publish an image before its CameraInfo); the frames whose odometry was
+    # NaN (not stored) are answered 'not visible' (one answer per frame the tracker takes, for
+    # the lockstep barrier); nothing else gave output.
+    answers = [b.data for b in harness.visible]
+    assert harness.target == [] and answers[0] is True and len(answers) > 1 and not any(answers[1:])
     assert proc.poll() is None
     out = proc.output()
     for reason in ("no_camera_info", "encoding", "image_frame_id", "odom_nonfinite"):
