@@ -495,6 +495,11 @@ def test_final_approach_goes_around_when_the_lidar_crosses_the_platform_edge():
     b.range_override = 0.15
     b.tick()
     assert b.phase is Phase.FINAL_APPROACH
+    b.range_override = 0.0  # one near return (dust, the gear) under the platform reading ...
+    b.tick()
+    b.range_override = 0.15
+    b.tick(4)  # ... is no baseline for a jump: no go-around
+    assert b.phase is Phase.FINAL_APPROACH
     b.range_override = 0.15 + PLATFORM_M  # the beam now hits the ground beside the platform ...
     b.tick(2)
     assert b.phase is Phase.FINAL_APPROACH

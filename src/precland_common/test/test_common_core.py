@@ -264,3 +264,12 @@ def test_load_params_file_flattens_the_node_section(tmp_path):
     path.write_text("/**:\n  ros__parameters:\n    use_sim_time: true\n    rate_hz: 1\n"
                     "node:\n  ros__parameters:\n    rate_hz: 400\n")
     assert load_params_file(path, "node") == {"use_sim_time": True, "rate_hz": 400}
+
+
+def test_a_parameter_error_survives_pickling_with_its_name():
+    """A campaign worker (multiprocessing) raising one: the pool unpickles it, it must not die."""
+    import pickle
+
+    err = pickle.loads(pickle.dumps(ParameterError("camera.latency_s", "must be whole steps")))
+    assert isinstance(err, ParameterError) and err.name == "camera.latency_s"
+    assert str(err) == "parameter 'camera.latency_s': must be whole steps"

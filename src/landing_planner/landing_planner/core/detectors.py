@@ -108,8 +108,14 @@ class PlatformEdge:
         if len(window) <= EDGE_CONFIRM_SAMPLES:
             return False
         before, recent = window[:-EDGE_CONFIRM_SAMPLES], window[-EDGE_CONFIRM_SAMPLES:]
-        # A single lidar outlier (or the vehicle rocking on its gear at touchdown) is not an edge.
-        return min(recent) - min(before) >= p.edge_jump_m
+        # A single lidar outlier (or the vehicle rocking on its gear at touchdown) is not an edge:
+        # not a long one in the recent readings (all must be high), nor a short one (a near
+        # return: dust, the gear) in the baseline, which is the lowest 3-sample median.
+        if len(before) >= 3:
+            baseline = min(sorted(before[i - 1:i + 2])[1] for i in range(1, len(before) - 1))
+        else:
+            baseline = min(before)
+        return min(recent) - baseline >= p.edge_jump_m
 
 
 class TurnHold:

@@ -15,7 +15,11 @@ class ParameterError(ValueError):
 
     def __init__(self, name: str, message: str):
         super().__init__(f"parameter '{name}': {message}")
-        self.name = name
+        self.name, self.message = name, message
+
+    def __reduce__(self):
+        # Picklable with both arguments: a campaign worker raising one must not kill the pool.
+        return (type(self), (self.name, self.message))
 
 
 def require_finite(name: str, value: float) -> None:
