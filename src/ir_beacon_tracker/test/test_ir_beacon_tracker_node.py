@@ -140,7 +140,10 @@ def test_node_publishes_the_estimate_stamped_with_the_image(start_node, harness,
     cov = np.array(last.pose.covariance).reshape(6, 6)
     assert 0.0 < cov[0, 0] < 0.01 and 0.0 < cov[2, 2] < 0.01 and cov[3, 3] > 1e3
     assert last.pose.pose.orientation.w == 1.0
-    assert harness.visible and all(b.data for b in harness.visible)
+    # Every frame is answered; a first frame that came before any odometry (a busy machine) is
+    # refused and answered false, every one after the first fused is visible.
+    answers = [b.data for b in harness.visible]
+    assert True in answers and all(answers[answers.index(True):]), answers
     assert proc.poll() is None
 
 
