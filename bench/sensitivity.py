@@ -166,11 +166,12 @@ def main(argv=None) -> int:
     if unknown:
         parser.error(f"--rows: unknown {unknown}; known: {[r for r, _ in GROUPS]}")
     jobs = [(row, seed, args.speed) for row in rows for seed in range(args.seed0, args.seed0 + args.n)]
+    # The commit the run starts from (a commit made while it runs must not be credited).
+    commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
     t0 = time.monotonic()
     with mp.get_context("fork").Pool(max(1, args.workers)) as pool:
         records = pool.map(one, jobs, chunksize=1)
     summary = [summarise(row, [r for r in records if r["row"] == row]) for row in rows]
-    commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps({"commit": commit, "speed_mps": args.speed,
                                      "seeds": [args.seed0, args.seed0 + args.n - 1],
