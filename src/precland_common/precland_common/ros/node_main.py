@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import signal
+import sys
 import threading
 from collections.abc import Callable
 
@@ -15,20 +16,42 @@ from precland_common.core.validation import ParameterError
 EXIT_BAD_PARAMETERS = 2  # a node that refuses its parameters exits with this code
 
 
+def hush_partial_rclpy_del(previous):
+    """An unraisable hook that drops the AttributeError an rclpy object's ``__del__`` raises when
+    its ``__init__`` never finished (a signal shut the context down mid-construction), and
+    passes everything else to ``previous``."""
+
+    def hook(unraisable) -> None:
+        where = getattr(unraisable.object, "__module__", "") or ""
+        if isinstance(unraisable.exc_value, AttributeError) and where.startswith("rclpy"):
+            return
+        previous(unraisable)
+
+    return hook
+
+
 def spin_until_shutdown(node) -> int:
     """Spin ``node`` until Ctrl-C or an external shutdown, then clean up; returns 0."""
+    previous_hook = None
     try:
-        rclpy.spin(node)
+        if rclpy.ok():
+            rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:
         if rclpy.ok():
             raise
         # A signal shut the context down just before or as spin started (the executor's guard
-        # condition cannot be made on a dead context): that is the way out, not an error.
+        # condition cannot be made on a dead context): that is the way out, not an error. The
+        # half-built executor's __del__ would print two "Exception ignored" tracebacks as it is
+        # collected, at the end of this clause: hushed until then.
+        previous_hook = sys.unraisablehook
+        sys.unraisablehook = hush_partial_rclpy_del(previous_hook)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
+        if previous_hook is not None:
+            sys.unraisablehook = previous_hook
     return 0
 
 
