@@ -20,6 +20,9 @@ disturbed by other load on a shared machine). Figures (JSON keys):
                             all four nodes, no recording): the simulator's own figure at its last
                             report; median of --loop-repeats landings
   recorded_realtime_factor  (c) (b) with the rosbag2 recorder in the start script's process
+  recorded_kept_fraction    (c) messages in the bag / messages the simulator published over the
+                            recorded span of sim time, per 400 Hz and 50 Hz stream (best effort:
+                            a starved recorder loses samples); medians over the same runs
   *_cpu_s_per_sim_s         where the time goes: CPU seconds (user + system) of each process per
                             simulated second, medians over the same runs
 Goals (issue 3): physics >= 40 000 steps/s, lockstep >= 2 x real time; (issue 12): (b) >= 3,
@@ -151,6 +154,7 @@ def bench_full_loop(record: bool, time_limit_s: float) -> dict:
                          log=lambda *a, **k: None)
         run.hooks.append(sample_cpu)
         result = run.run()
+        kept = _kept_fraction(result) if record else {}
     own = os.times()
     final = run.events[-1] if run.events else {}
     sim_s = float(final.get("t_s") or 0.0)
@@ -159,8 +163,28 @@ def bench_full_loop(record: bool, time_limit_s: float) -> dict:
     script = "landing_run" + (" + recorder" if record else "")
     cpu[script] = (own.user - own0.user) + (own.system - own0.system)
     return {"realtime_factor": sim_s / final["wall_time_s"], "sim_s": sim_s, "outcome": result.outcome,
-            "lockstep_timeouts": final.get("lockstep_timeouts"),
+            "lockstep_timeouts": final.get("lockstep_timeouts"), "kept_fraction": kept,
             "cpu_s_per_sim_s": {k: v / sim_s for k, v in cpu.items()}}
+
+
+KEPT_TOPICS = {"/quad/odom": 400.0, "/quad/wrench_cmd": 400.0, "/camera/image_raw": 50.0}
+
+
+def _kept_fraction(result) -> dict:
+    """Per topic of KEPT_TOPICS: bag count / (rate x the bag's /clock span of sim time)."""
+    from collections import Counter
+
+    from precland_bringup.recorder import read_bag
+
+    if not result.bag or result.bag_error:
+        return {}
+    counts, clock = Counter(), []
+    for topic, _type, t_ns, _msg in read_bag(result.bag, topics=[*KEPT_TOPICS, "/clock"]):
+        counts[topic] += 1
+        if topic == "/clock":
+            clock.append(t_ns)
+    span_s = (max(clock) - min(clock)) * 1e-9 if len(clock) > 1 else 0.0
+    return {t: counts[t] / (rate * span_s) for t, rate in KEPT_TOPICS.items()} if span_s > 0 else {}
 
 
 def _median_runs(runs: list[dict], prefix: str) -> dict:
@@ -173,6 +197,10 @@ def _median_runs(runs: list[dict], prefix: str) -> dict:
     names = sorted({n for r in ok for n in r["cpu_s_per_sim_s"]})
     out[f"{prefix}_cpu_s_per_sim_s"] = {
         n: round(statistics.median(r["cpu_s_per_sim_s"].get(n, 0.0) for r in ok), 3) for n in names}
+    kept = [r["kept_fraction"] for r in ok if r.get("kept_fraction")]
+    if kept:
+        out[f"{prefix}_kept_fraction"] = {
+            t: round(statistics.median(k[t] for k in kept), 3) for t in kept[0]}
     return out
 
 
@@ -224,6 +252,8 @@ def main(argv=None) -> int:
     for prefix in ("all_nodes", "recorded"):
         for name, v in res.get(f"{prefix}_cpu_s_per_sim_s", {}).items():
             print(f"  {prefix} CPU s per sim s  {name:24s} {v:.3f}")
+    for topic, v in res.get("recorded_kept_fraction", {}).items():
+        print(f"  recorder kept            {topic:24s} {v:.3f}")
     if res.get("lockstep_error"):
         print(res["lockstep_error"], file=sys.stderr)
     print(f"json: {args.json}")
