@@ -43,7 +43,7 @@ from precland_common.ros import interfaces as itf
 from precland_common.ros.domains import lease_domain
 from precland_common.ros.processes import NodeProcess
 
-from precland_bringup.scenario import PROFILES, LandingScenario, params_file
+from precland_bringup.scenario import NODES, PROFILES, LandingScenario, params_file
 
 EXECUTABLES = {
     "dob_controller": "dob_controller_node",
@@ -148,8 +148,9 @@ class LandingRun:
             # started in the air falls while nobody commands it.
             overrides["lockstep_wait_for"] = ["wrench", "setpoint", "visible"]
             # ... nor before every /clock reader we start has matched, or the bag misses the
-            # flight's first steps: the three nodes, this script's node and its recorder.
-            overrides["lockstep_wait_for_clock_readers"] = 3 + 1 + int(self.record)
+            # flight's first steps: every node on sim time, this script's node and its recorder.
+            on_sim_time = [n for n in NODES if n != "rover_sim"]
+            overrides["lockstep_wait_for_clock_readers"] = len(on_sim_time) + 1 + int(self.record)
             # Hold the world before the step that reaches start_landing_at_s: the request is
             # answered while every clock stands still, so the landing starts at an exact sim time.
             overrides["lockstep_pause_at_s"] = float(self.scn.start_landing_at_s)
@@ -191,7 +192,7 @@ class LandingRun:
         node = recorder = None
         result = RunResult("interrupted", False)
         try:
-            for name in ("dob_controller", "ir_beacon_tracker", "landing_planner"):
+            for name in ("dob_controller", "ir_beacon_tracker", "landing_planner"):  # NODES but the simulator
                 self._start(name)
             node = self._make_node(context)
             if self.record:
