@@ -321,6 +321,11 @@ class RoverSimNode(Node):
         for stamp, est in m.companion:
             s = self._stamp(stamp)
             self._newest_companion_stamp_ns = s
+            if est is m.estimate and s == t and self.sim.companion.passes_through:
+                # The default: this step's /quad/odom itself (same values and covariances), not
+                # a second 400 Hz message filled field by field.
+                self._pub_companion.publish(self._odom_msg)
+                continue
             self._companion_msg = conv.odometry_msg(s, est, p.estimate, self._companion_msg,
                                                     p.companion_estimate)
             self._pub_companion.publish(self._companion_msg)

@@ -215,8 +215,13 @@ class CompanionEstimateModel:
         self._attitude = None if p.attitude_error_std_deg == 0.0 else GaussMarkov(
             math.radians(p.attitude_error_std_deg), p.attitude_error_time_constant_s, dt_s, rng, 3)
 
+    @property
+    def passes_through(self) -> bool:
+        """No error of its own: each sample is /quad/odom's (the default, ideal profile)."""
+        return self._navigation is None and self._attitude is None
+
     def sample(self, est: StateEstimate) -> StateEstimate:
-        if self._navigation is None and self._attitude is None:
+        if self.passes_through:
             return est
         p, v, q = est.p_W_m, est.v_W_mps, est.q_WB_xyzw
         if self._navigation is not None:
