@@ -37,6 +37,12 @@ mavros_bridge:
     stream_rate_position_hz: 50.0
     stream_rate_imu_hz: 100.0
     stream_rate_range_hz: 20.0
+    # Each stream is requested (SET_MESSAGE_INTERVAL) until the FCU acknowledges it, again after a
+    # back-off when refused or unanswered, and again when it falls silent (FCU reboot, lost request).
+    stream_retry_initial_s: 1.0
+    stream_retry_max_s: 10.0
+    stream_silence_periods: 5.0  # periods without a message = silent
+    stream_silence_min_s: 1.0
     # SET_ATTITUDE_TARGET stream.
     setpoint_rate_hz: 50.0
     setpoint_timeout_s: 0.2
@@ -47,11 +53,16 @@ mavros_bridge:
     max_climb_rate_mps: 2.5      # = ArduCopter WPNAV_SPEED_UP / 100
     max_descent_rate_mps: 1.5    # = ArduCopter WPNAV_SPEED_DN / 100
     max_thrust_n: 56.0           # /quad/wrench_cmd u1 beyond this (4 x 14 N motors) is rejected
+    # Stale input while the FCU flies our setpoints: level attitude + zero climb for up to
+    # failsafe_level_s, and the mode of failsafe_action (hold: BRAKE / AUTO.LOITER; land; level; none).
+    failsafe_action: "hold"
+    failsafe_level_s: 1.0
     # LANDING_TARGET.
     landing_target_frame: "auto" # auto: local_ned on PX4, body_frd on ArduPilot
     landing_target_max_age_s: 0.5
     # Arm / mode services.
     command_ack_timeout_s: 2.0
+    command_reason_wait_s: 0.5   # a refused arm/mode waits this long for the FCU's STATUSTEXT reason
     offboard_mode: ""            # "" = OFFBOARD (PX4) / GUIDED_NOGPS (ArduCopter)
     land_mode: ""                # "" = PRECLAND (PX4) / LAND (ArduCopter)
     hold_mode: ""                # "" = LOITER (PX4) / BRAKE (ArduCopter)

@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from precland_common.core.envelope import Envelope
@@ -23,9 +24,12 @@ from precland_common.core.rotations import unit_quaternion
 from precland_common.core.stamps import FUTURE_TOLERANCE_S, age_violation
 from precland_common.ros.conversions import stamp_to_s
 from precland_common.ros.interfaces import BODY_FRAME, LIDAR_FRAME, TARGET_RELATIVE_FRAME, WORLD_FRAME
+from rcl_interfaces.msg import Log
 from sensor_msgs.msg import Imu, Range
 
 from mavros_bridge.core.fcu import FcuState
+from mavros_bridge.core.health import HealthItem
+from mavros_bridge.core.statustext import FcuText
 from mavros_bridge.core.telemetry import ImuSample, OdomSample, RangeSample
 
 RANGE_FRAME = LIDAR_FRAME
@@ -176,3 +180,33 @@ def _json_default(value):
     if isinstance(value, float) and not math.isfinite(value):
         return None
     raise TypeError(type(value).__name__)
+
+
+def log_msg(text: FcuText, stamp: Time, name: str) -> Log:
+    """An FCU STATUSTEXT as rcl_interfaces/Log (level from its MAV_SEVERITY, ``name`` says whose)."""
+    msg = Log()
+    msg.stamp = stamp
+    msg.level = text.log_level
+    msg.name = name
+    msg.msg = text.text
+    msg.file, msg.function, msg.line = f"MAV_SEVERITY_{text.severity_name}", "STATUSTEXT", 0
+    return msg
+
+
+def _value_text(value) -> str:
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    return "" if value is None else str(value)
+
+
+def diagnostic_array(items: list[HealthItem], stamp: Time, node_name: str,
+                     hardware_id: str) -> DiagnosticArray:
+    """diagnostic_msgs/DiagnosticArray, one status per item, named '<node>: <item>'."""
+    msg = DiagnosticArray()
+    msg.header.stamp = stamp
+    for item in items:
+        status = DiagnosticStatus(level=bytes([item.level]), name=f"{node_name}: {item.name}",
+                                  message=item.message, hardware_id=hardware_id)
+        status.values = [KeyValue(key=str(k), value=_value_text(v)) for k, v in item.values.items()]
+        msg.status.append(status)
+    return msg

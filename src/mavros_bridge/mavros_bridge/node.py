@@ -20,6 +20,7 @@ import threading
 import time
 from collections import Counter
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from precland_common.core.validation import ParameterError
@@ -27,6 +28,8 @@ from precland_common.ros.conversions import stamp_from_s
 from precland_common.ros.guard import RejectionLog, guarded, guarded_async_service
 from precland_common.ros.interfaces import (
     COMMAND_QOS,
+    DIAGNOSTICS,
+    DIAGNOSTICS_QOS,
     LANDING_TARGET_ODOM,
     QUAD_IMU,
     QUAD_ODOM,
@@ -39,6 +42,7 @@ from precland_common.ros.interfaces import (
 from precland_common.ros.node_main import run_node
 from precland_common.ros.params import NodeParameters
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from rcl_interfaces.msg import Log
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -50,9 +54,20 @@ from std_srvs.srv import SetBool, Trigger
 
 from mavros_bridge import conversions as conv
 from mavros_bridge.core import commands
-from mavros_bridge.core.fcu import CommandTracker, FcuMonitor, mode_command, resolve_mode, result_name
+from mavros_bridge.core.fcu import (
+    SETPOINT_MODES,
+    CommandTracker,
+    FcuMonitor,
+    mode_command,
+    resolve_mode,
+    result_name,
+)
+from mavros_bridge.core.health import bridge_health
 from mavros_bridge.core.link import MavlinkLink, load_signing_key
 from mavros_bridge.core.params import BridgeParams, build, parameter_specs
+from mavros_bridge.core.statustext import FcuText, StatusTextAssembler
+from mavros_bridge.core.streams import OK as STREAM_OK
+from mavros_bridge.core.streams import StreamManager
 from mavros_bridge.core.telemetry import (
     ImuSample,
     OdomSample,
@@ -62,12 +77,16 @@ from mavros_bridge.core.telemetry import (
 )
 from mavros_bridge.core.timesync import FcuClock
 
-STREAM_MESSAGES = {  # parameter -> MAVLink message id
-    "stream_rate_attitude_hz": mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
-    "stream_rate_position_hz": mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
-    "stream_rate_imu_hz": mavlink.MAVLINK_MSG_ID_HIGHRES_IMU,
-    "stream_rate_range_hz": mavlink.MAVLINK_MSG_ID_DISTANCE_SENSOR,
+STREAM_MESSAGES = {  # MAVLink message -> (id, parameter of its requested rate)
+    "ATTITUDE_QUATERNION": (mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, "stream_rate_attitude_hz"),
+    "LOCAL_POSITION_NED": (mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, "stream_rate_position_hz"),
+    "HIGHRES_IMU": (mavlink.MAVLINK_MSG_ID_HIGHRES_IMU, "stream_rate_imu_hz"),
+    "DISTANCE_SENSOR": (mavlink.MAVLINK_MSG_ID_DISTANCE_SENSOR, "stream_rate_range_hz"),
 }
+REBOOT_OFFSET_JUMP_S = 1.0  # the FCU-to-ROS offset rising this much at once: its boot time restarted
+# FCU texts are events: reliable, a burst at boot must not be cut to the last one.
+STATUSTEXT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                            reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 # Requests wait in the service's queue while the executor is busy: rclpy's default depth of 10
 # lost 39 of 60 concurrent calls (never answered). A request beyond what the FCU can take is
 # answered "busy" (one outstanding COMMAND_LONG per command).
@@ -99,7 +118,19 @@ class MavrosBridge(Node):
         p = self.p
         self._fcu = FcuMonitor(p.link_timeout_s, p.target_system_id, p.target_component_id)
         self._heartbeats_ignored_seen = 0
-        self._tracker = CommandTracker()
+        self._tracker = CommandTracker(p.system_id, p.component_id)
+        self._streams = StreamManager({name: (msg_id, getattr(p, rate)) for name, (msg_id, rate)
+                                       in STREAM_MESSAGES.items()},
+                                      p.stream_retry_initial_s, p.stream_retry_max_s,
+                                      p.stream_silence_periods, p.stream_silence_min_s)
+        self._fcu_reboots = 0
+        self._offset_seen_s: float | None = None
+        self._statustext = StatusTextAssembler()
+        self._reason_waiters: list[tuple[float, Future]] = []  # (deadline, resolved on STATUSTEXT)
+        self._failsafe = commands.Failsafe(p.failsafe_action, p.failsafe_level_s)
+        self._failsafe_mode_due: str | None = None  # mode role to ask for once the command is free
+        self._stream_reason = "no_setpoint"
+        self._health_levels: dict[str, int] = {}
         self._telemetry = TelemetryAssembler(p.telemetry_timeout_s, p.range_field_of_view_rad, p.envelope,
                                              p.telemetry_max_accel_mps2, p.telemetry_max_range_m)
         self._clock_sync = FcuClock(outlier_s=p.time_outlier_s, confirm_s=p.time_step_confirm_s)
@@ -114,6 +145,8 @@ class MavrosBridge(Node):
         self._pub_range = self.create_publisher(Range, QUAD_RANGE, SENSOR_QOS)
         self._pub_connected = self.create_publisher(Bool, "~/connected", STATE_QOS)
         self._pub_status = self.create_publisher(String, "~/status", STATE_QOS)
+        self._pub_statustext = self.create_publisher(Log, "~/statustext", STATUSTEXT_QOS)
+        self._pub_diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
         log = self.rejections
         self.create_subscription(PoseStamped, SETPOINT_ATT_ALT, guarded(self._on_setpoint, log, "setpoint"),
                                  COMMAND_QOS)
@@ -147,6 +180,7 @@ class MavrosBridge(Node):
                           guarded(self._link.send_heartbeat, log, "heartbeat"), clock=clk)
         self.create_timer(1.0 / self.p.setpoint_rate_hz, guarded(self._stream_tick, log, "stream"), clock=clk)
         self.create_timer(1.0, guarded(self._publish_status, log, "status"), clock=clk)
+        self.create_timer(1.0, guarded(self._publish_diagnostics, log, "diagnostics"), clock=clk)
         self._link.send_heartbeat()
         self._publish_status()
         signing = "on" if self.p.signing_key_file else "off"
@@ -159,6 +193,7 @@ class MavrosBridge(Node):
         self._stream.configure(p.setpoint_timeout_s, p.hover_thrust_n, p.hover_throttle,
                                p.climb_rate_gain_per_s, p.max_climb_rate_mps, p.max_descent_rate_mps)
         self._telemetry.configure(p.envelope, p.telemetry_max_accel_mps2, p.telemetry_max_range_m)
+        self._failsafe.configure(p.failsafe_action, p.failsafe_level_s)
 
     # --- helpers
     def _now(self) -> float:
@@ -213,6 +248,11 @@ class MavrosBridge(Node):
             self.get_logger().error(f"FCU link lost: no heartbeat for {self.p.link_timeout_s} s")
             self._publish_status()
         self._tracker.expire(now)
+        for text in self._statustext.expire(now):
+            self._on_fcu_text(text, ros_now)
+        self._expire_reason_waiters(now)
+        if self._fcu.state.connected:
+            self._manage_streams(now)
         self._warn_link_errors()
 
     def _warn_link_errors(self) -> None:
@@ -244,11 +284,17 @@ class MavrosBridge(Node):
             self.counters["telemetry.not_from_fcu"] += 1
             return
         if mtype == "COMMAND_ACK":
-            self._tracker.on_ack(msg)
+            if not self._tracker.on_ack(msg):
+                self.counters["commands.ack_not_ours"] += 1
             return
         if mtype == "TIMESYNC":
             self._answer_timesync(msg, ros_now)
             return
+        if mtype == "STATUSTEXT":
+            for text in self._statustext.feed(msg, now):
+                self._on_fcu_text(text, ros_now)
+            return
+        self._streams.on_message(msg.get_msgId(), now)
         t_fcu = message_time_s(msg)
         if t_fcu is not None and not self._clock_sync.observe(t_fcu, ros_now):
             if not self._clock_sync.confirmed(t_fcu):
@@ -295,11 +341,97 @@ class MavrosBridge(Node):
         s = self._fcu.state
         self.get_logger().info(f"FCU connected: system {s.system_id}, autopilot {s.autopilot}, "
                                f"mode {s.mode}, {'armed' if s.armed else 'disarmed'}")
-        for name, msg_id in STREAM_MESSAGES.items():
-            rate_hz = getattr(self.p, name)
-            if rate_hz > 0.0:
-                self._link.send_command_long(s.system_id, self.p.target_component_id,
-                                             mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1e6 / rate_hz)
+        self._streams.request_all(self._now())
+
+    # --- streams: requested one at a time (COMMAND_ACK names only the command), retried
+    def _manage_streams(self, now: float) -> None:
+        offset = self._clock_sync.boot_offset_s
+        if offset is not None and self._offset_seen_s is not None and \
+                offset - self._offset_seen_s > REBOOT_OFFSET_JUMP_S:
+            self._fcu_reboots += 1
+            jump_s = offset - self._offset_seen_s
+            self.get_logger().warning(f"FCU rebooted (its boot time restarted {jump_s:.1f} s back): "
+                                      "requesting every stream again")
+            self._streams.request_all(now)
+        if offset is not None:
+            self._offset_seen_s = offset
+        for stream in self._streams.check(now):
+            self.counters[f"streams.silent.{stream.name}"] += 1
+            silence_s = self._streams.silence_s(stream)
+            self.get_logger().warning(f"{stream.name} stopped arriving for {silence_s:g} s "
+                                      "(FCU reboot, lost request?): requesting it again")
+        if self._tracker.busy(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL):
+            return
+        stream = self._streams.next_request(now)
+        if stream is None:
+            return
+
+        def done(result: int, name=stream.name) -> None:
+            accepted = result == mavlink.MAV_RESULT_ACCEPTED
+            self._streams.on_result(name, accepted, result_name(result), self._now())
+            if not accepted:
+                rate_hz = self._streams.streams[name].rate_hz
+                self.get_logger().warning(f"FCU did not grant {name} at {rate_hz:g} Hz: "
+                                          f"{result_name(result)}; retrying", throttle_duration_sec=10.0)
+        self._send_command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, done, float(stream.msg_id),
+                           stream.interval_us)
+
+    # --- the FCU's words
+    def _on_fcu_text(self, text: FcuText, ros_now: float) -> None:
+        self.counters[f"statustext.{text.severity_name.lower()}"] += 1
+        name = f"fcu.{self._fcu.state.autopilot}"
+        self._pub_statustext.publish(conv.log_msg(text, stamp_from_s(ros_now), name))
+        line = f"FCU {text.severity_name}: {text.text}"
+        log = self.get_logger()
+        (log.error if text.log_level >= 40 else log.warning if text.log_level >= 30
+         else log.info if text.log_level >= 20 else log.debug)(line)
+        for _, waiter in self._reason_waiters:
+            if not waiter.done():
+                waiter.set_result(True)
+        self._reason_waiters = []
+
+    def _expire_reason_waiters(self, now: float) -> None:
+        keep = []
+        for deadline, waiter in self._reason_waiters:
+            if now >= deadline:
+                if not waiter.done():
+                    waiter.set_result(False)
+            else:
+                keep.append((deadline, waiter))
+        self._reason_waiters = keep
+
+    async def _fcu_reason(self, since_s: float) -> str:
+        """The FCU's STATUSTEXT since a refused command was sent, waiting briefly for one."""
+        texts = self._statustext.since(since_s)
+        if not texts and self.p.command_reason_wait_s > 0.0:
+            waiter = Future()
+            self._reason_waiters.append((self._now() + self.p.command_reason_wait_s, waiter))
+            await waiter
+            texts = self._statustext.since(since_s)
+        return "; ".join(t.text for t in texts[-3:])
+
+    def _health(self):
+        s = self._fcu.state
+        streams = self._streams.streams
+        att, pos = streams.get("ATTITUDE_QUATERNION"), streams.get("LOCAL_POSITION_NED")
+        attitude_ok = att.state == STREAM_OK if att else self._telemetry.q_WB_xyzw is not None
+        position_ok = pos.state == STREAM_OK if pos else self._telemetry.latest_position is not None
+        return bridge_health(s, dict(self._link.stats), self.p.link_timeout_s,
+                             self._streams.report(self._now()), self._fcu_reboots, attitude_ok,
+                             position_ok, self._clock_sync.boot_offset_s,
+                             self._clock_sync.stats, self._streaming, self._stream_reason,
+                             self._failsafe.engaged_s is not None, self._failsafe.engagements)
+
+    def _publish_diagnostics(self) -> None:
+        items = self._health()
+        for item in items:
+            if self._health_levels.get(item.name, 0) != item.level:
+                self._health_levels[item.name] = item.level
+                if item.level > 0:
+                    self.get_logger().warning(f"{item.name}: {item.message}")
+        s = self._fcu.state
+        self._pub_diagnostics.publish(conv.diagnostic_array(
+            items, stamp_from_s(self._ros_now()), self.get_name(), f"fcu system {s.system_id}"))
 
     def _publish_status(self) -> None:
         s = self._fcu.state
@@ -312,6 +444,12 @@ class MavrosBridge(Node):
             "telemetry_rejected": {k: int(v) for k, v in sorted(self._telemetry.rejected.items())},
             "fcu_time_offset_s": self._clock_sync.boot_offset_s,
             "time_sync": self._clock_sync.stats,
+            "streams": self._streams.report(self._now()),
+            "streams_unavailable": self._streams.unavailable(),
+            "fcu_reboots": self._fcu_reboots,
+            "health": {item.name: {"level": item.level, "message": item.message} for item in self._health()},
+            "failsafe": {"action": self.p.failsafe_action, "engaged": self._failsafe.engaged_s is not None,
+                         "engagements": self._failsafe.engagements},
         }
         # 'counters': events and rejections in one flat dict (as before); 'rejected': only the latter.
         counters = self.counters + self.rejections.counts
@@ -334,13 +472,34 @@ class MavrosBridge(Node):
             return self._reject("wrench", exc)
         self._stream.set_thrust(u1, self._now())
 
+    def _flying_our_setpoints(self) -> bool:
+        """The FCU is armed in a mode that flies SET_ATTITUDE_TARGET."""
+        s = self._fcu.state
+        modes = SETPOINT_MODES.get(s.autopilot, set()) | {resolve_mode("offboard", self.p.offboard_mode,
+                                                                        s.autopilot)}
+        return s.connected and s.armed and s.mode in modes
+
     def _stream_tick(self) -> None:
         s = self._fcu.state
+        now = self._now()
         if not s.connected:
             decision = commands.StreamDecision(None, "link_down")
         else:
             mode = commands.resolve_thrust_mode(self.p.thrust_mode, s.autopilot)
-            decision = self._stream.decide(mode, self._now())
+            decision = self._stream.decide(mode, now)
+            level_thrust = 0.5 if mode == "climb_rate" else self.p.hover_throttle
+            was_engaged = self._failsafe.engaged_s is not None
+            flying = self._flying_our_setpoints() and (self._streaming or was_engaged)
+            last_q = self._stream.setpoint.value[0] if self._stream.setpoint is not None else None
+            decision, mode_role = self._failsafe.step(decision, flying, last_q, level_thrust, now)
+            if mode_role is not None:
+                self._failsafe_mode_due = mode_role
+            if self._failsafe.engaged_s is not None and not was_engaged:
+                self.get_logger().error(f"setpoint input stale ({decision.reason}) while the FCU flies "
+                                        f"our setpoints: failsafe '{self.p.failsafe_action}' (level "
+                                        f"attitude, zero climb for up to {self.p.failsafe_level_s:g} s)")
+            self._request_failsafe_mode()
+        self._stream_reason = decision.reason
         if decision.target is None:
             self.counters[f"stream.stopped.{decision.reason}"] += 1
             if self._streaming:
@@ -380,19 +539,50 @@ class MavrosBridge(Node):
         else:
             self.counters["landing_target.not_sent"] += 1
 
-    # --- services
-    async def _command(self, command: int, *params: float) -> tuple[bool, str]:
+    def _request_failsafe_mode(self) -> None:
+        """Ask the FCU for the failsafe's mode (hold / land) as soon as DO_SET_MODE is free."""
+        role = self._failsafe_mode_due
         s = self._fcu.state
-        if not s.connected:
+        if role is None or self._tracker.busy(mavlink.MAV_CMD_DO_SET_MODE):
+            return
+        self._failsafe_mode_due = None
+        name = resolve_mode(role, getattr(self.p, f"{role}_mode"), s.autopilot)
+        try:
+            params = mode_command(s.autopilot, s.mav_type, name)
+        except KeyError:
+            self.get_logger().error(f"failsafe: mode '{name}' unknown for autopilot '{s.autopilot}'")
+            return
+
+        def done(result: int) -> None:
+            self.counters[f"failsafe.mode.{result_name(result)}"] += 1
+            log = self.get_logger().info if result == mavlink.MAV_RESULT_ACCEPTED else self.get_logger().error
+            log(f"failsafe: mode {name} -> {result_name(result)}")
+        self._send_command(mavlink.MAV_CMD_DO_SET_MODE, done, *params)
+
+    # --- commands and services
+    def _send_command(self, command: int, on_done, *params: float) -> float:
+        """COMMAND_LONG to the FCU, ``on_done(MAV_RESULT or ACK_TIMEOUT)`` later; returns the
+        steady time it was sent (the caller checked the link and that the command is free)."""
+        s = self._fcu.state
+        now = self._now()
+        self._tracker.start(command, now, self.p.command_ack_timeout_s, on_done)
+        self._link.send_command_long(s.system_id, self.p.target_component_id, command, *params)
+        return now
+
+    async def _command(self, command: int, *params: float) -> tuple[bool, str]:
+        """Send and await the COMMAND_ACK; a refusal carries the FCU's STATUSTEXT reason, if any."""
+        if not self._fcu.state.connected:
             return False, "FCU not connected"
         if self._tracker.busy(command):
             self.counters["commands.busy"] += 1
             return False, "busy: the same command is still waiting for the FCU's COMMAND_ACK; try again"
         future = Future()
-        self._tracker.start(command, self._now(), self.p.command_ack_timeout_s, future.set_result)
-        self._link.send_command_long(s.system_id, self.p.target_component_id, command, *params)
+        sent_s = self._send_command(command, future.set_result, *params)
         result = await future
-        return result == mavlink.MAV_RESULT_ACCEPTED, result_name(result)
+        if result == mavlink.MAV_RESULT_ACCEPTED:
+            return True, result_name(result)
+        reason = await self._fcu_reason(sent_s)
+        return False, f"{result_name(result)}: {reason}" if reason else result_name(result)
 
     async def _on_arm(self, request, response):
         ok, text = await self._command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if request.data else 0.0)

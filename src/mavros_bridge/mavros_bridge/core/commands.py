@@ -35,7 +35,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from precland_common.core.rotations import rotation_from_quat
+from precland_common.core.rotations import euler_from_quat, quat_from_euler, rotation_from_quat
 
 from mavros_bridge.core import frames
 
@@ -163,6 +163,63 @@ class SetpointStream:
             return StreamDecision(attitude_target(q_WB, thrust), "ok")
         except NotEncodable:
             return StreamDecision(None, "not_encodable")
+
+
+FAILSAFE_ACTIONS = ("hold", "land", "level", "none")
+# The mode role (fcu.DEFAULT_MODES) each failsafe action asks the FCU for.
+FAILSAFE_MODE_ROLE = {"hold": "hold", "land": "land", "level": None, "none": None}
+
+
+def level_attitude(q_WB_xyzw) -> np.ndarray:
+    """The attitude with the same yaw and zero roll and pitch (ENU/FLU, [x, y, z, w])."""
+    return quat_from_euler(0.0, 0.0, float(euler_from_quat(np.asarray(q_WB_xyzw, dtype=float))[2]))
+
+
+class Failsafe:
+    """What the stream does when its inputs go stale while the FCU is flying them.
+
+    Stopping the stream is not safe by itself: ArduCopter holds the last attitude and climb
+    rate for ``GUID_TIMEOUT`` (3 s by default: at 5 deg of roll ~4 m of travel), PX4 flies the
+    last setpoint until ``COM_OF_LOSS_T``. So when an input the stream needs goes stale while
+    the FCU is armed in a setpoint mode (OFFBOARD, GUIDED, GUIDED_NOGPS) and we were streaming,
+    the stream first sends a level attitude (the last setpoint's yaw) with a zero climb rate
+    (``climb_rate``: 0.5) or the hover throttle (``normalized``) for up to ``level_s``, and
+    the node asks for the ``action``'s mode at once (``hold``: BRAKE / AUTO.LOITER, ``land``:
+    LAND / the land role's mode). The stream stops when the FCU has left the setpoint mode or
+    ``level_s`` has passed. ``level``: the level setpoint only, then stop (the FCU's own
+    failsafe follows); ``none``: stop at once (the behaviour before). Fresh inputs end it
+    (streaming resumes; a mode the FCU switched to stays until the user engages offboard again).
+    """
+
+    def __init__(self, action: str, level_s: float):
+        self.configure(action, level_s)
+        self.engaged_s: float | None = None
+        self.engagements = 0
+
+    def configure(self, action: str, level_s: float) -> None:
+        if action not in FAILSAFE_ACTIONS:
+            raise ValueError(f"failsafe action must be one of {FAILSAFE_ACTIONS}, got {action!r}")
+        self.action, self._level_s = action, level_s
+
+    def step(self, decision: StreamDecision, flying_our_setpoints: bool, last_setpoint_q_WB,
+             level_thrust: float, now_s: float) -> tuple[StreamDecision, str | None]:
+        """This period's stream decision and the mode role to ask for now (None: none).
+
+        ``flying_our_setpoints``: the FCU is armed in a setpoint mode and the previous period
+        sent a setpoint (at engagement), or is still in that mode (while engaged)."""
+        if decision.target is not None:
+            self.engaged_s = None
+            return decision, None
+        mode_role = None
+        if self.engaged_s is None:
+            if self.action == "none" or not flying_our_setpoints or last_setpoint_q_WB is None:
+                return decision, None
+            self.engaged_s, self.engagements = now_s, self.engagements + 1
+            mode_role = FAILSAFE_MODE_ROLE[self.action]
+        if not flying_our_setpoints or now_s - self.engaged_s > self._level_s:
+            return StreamDecision(None, f"failsafe_done.{decision.reason}"), mode_role
+        target = attitude_target(level_attitude(last_setpoint_q_WB), level_thrust)
+        return StreamDecision(target, f"failsafe_level.{decision.reason}"), mode_role
 
 
 @dataclass(frozen=True)

@@ -39,6 +39,8 @@ DEFAULT_MODES = {  # role -> {autopilot: mode name}
     "land": {"px4": "PRECLAND", "ardupilot": "LAND"},
     "hold": {"px4": "LOITER", "ardupilot": "BRAKE"},
 }
+# Modes in which the FCU flies SET_ATTITUDE_TARGET (elsewhere it ignores them).
+SETPOINT_MODES = {"px4": {"OFFBOARD"}, "ardupilot": {"GUIDED", "GUIDED_NOGPS"}}
 
 
 @dataclass(frozen=True)
@@ -154,10 +156,17 @@ def result_name(result: int) -> str:
 class CommandTracker:
     """One outstanding COMMAND_LONG per command id: the FCU's COMMAND_ACK names only the command,
     so a second request of the same command before the first is acknowledged is refused
-    (:meth:`busy`), not sent: each caller gets the FCU's answer to its own request."""
+    (:meth:`busy`), not sent: each caller gets the FCU's answer to its own request.
 
-    def __init__(self):
+    An ACK counts only if it is addressed to us: MAVLink 2 ``target_system`` /
+    ``target_component`` equal to ours, or 0 (a MAVLink 1 ACK has neither field, and some
+    firmware leaves them 0). An ACK to a ground station's command of the same id is not ours
+    (``foreign_acks``)."""
+
+    def __init__(self, own_system_id: int = 0, own_component_id: int = 0):
         self._pending: dict[int, PendingCommand] = {}
+        self._own = (own_system_id, own_component_id)
+        self.foreign_acks = 0
 
     def busy(self, command: int) -> bool:
         return command in self._pending
@@ -173,6 +182,10 @@ class CommandTracker:
         """Match a COMMAND_ACK; IN_PROGRESS acks keep waiting. Returns True if it matched."""
         pending = self._pending.get(msg.command)
         if pending is None:
+            return False
+        target = (int(getattr(msg, "target_system", 0) or 0), int(getattr(msg, "target_component", 0) or 0))
+        if any(t not in (0, own) for t, own in zip(target, self._own) if own):
+            self.foreign_acks += 1
             return False
         if msg.result == mavlink.MAV_RESULT_IN_PROGRESS:
             return True

@@ -21,6 +21,8 @@ from precland_common.core.validation import (
 )
 from precland_common.core.vehicle import VehicleParams
 
+from mavros_bridge.core.commands import FAILSAFE_ACTIONS
+
 THRUST_MODES = ("auto", "normalized", "climb_rate")
 LANDING_TARGET_FRAMES = ("auto", "body_frd", "local_ned")
 CONNECTION_PREFIXES = ("udpin:", "udpout:", "udp:", "tcp:", "tcpin:", "serial:", "/dev/")
@@ -60,6 +62,13 @@ class BridgeParams:
     stream_rate_position_hz: float = 50.0  # LOCAL_POSITION_NED
     stream_rate_imu_hz: float = 100.0  # HIGHRES_IMU
     stream_rate_range_hz: float = 20.0  # DISTANCE_SENSOR
+    # Stream management: a refused or unanswered request is repeated after a back-off doubling
+    # from stream_retry_initial_s to stream_retry_max_s; a stream silent for
+    # stream_silence_periods periods (at least stream_silence_min_s) is requested again.
+    stream_retry_initial_s: float = 1.0
+    stream_retry_max_s: float = 10.0
+    stream_silence_periods: float = 5.0
+    stream_silence_min_s: float = 1.0
     # Setpoints.
     setpoint_rate_hz: float = 50.0
     setpoint_timeout_s: float = 0.2  # input older than this stops the stream
@@ -70,11 +79,16 @@ class BridgeParams:
     max_climb_rate_mps: float = 2.5  # = ArduCopter WPNAV_SPEED_UP (cm/s) / 100
     max_descent_rate_mps: float = 1.5  # = ArduCopter WPNAV_SPEED_DN (cm/s) / 100
     max_thrust_n: float = 4.0 * VehicleParams().motor_force_max_n  # u1 beyond the motors: rejected
+    # Stale input while the FCU flies our setpoints: level + zero climb for failsafe_level_s and
+    # the failsafe_action's mode (hold: BRAKE / AUTO.LOITER, land, level: no mode, none: just stop).
+    failsafe_action: str = "hold"
+    failsafe_level_s: float = 1.0
     # Landing target.
     landing_target_frame: str = "auto"
     landing_target_max_age_s: float = 0.5  # older /landing_target/odom (header stamp) is dropped
     # Commands.
     command_ack_timeout_s: float = 2.0
+    command_reason_wait_s: float = 0.5  # after a refusal, wait this long for the FCU's STATUSTEXT
     offboard_mode: str = ""  # empty: OFFBOARD (PX4) / GUIDED_NOGPS (ArduCopter)
     land_mode: str = ""  # empty: PRECLAND (PX4) / LAND (ArduCopter)
     hold_mode: str = ""  # empty: LOITER (PX4) / BRAKE (ArduCopter)
@@ -99,7 +113,8 @@ class BridgeParams:
                      "hover_thrust_n", "climb_rate_gain_per_s", "max_climb_rate_mps",
                      "max_descent_rate_mps", "command_ack_timeout_s", "landing_target_max_age_s",
                      "telemetry_max_accel_mps2", "telemetry_max_range_m", "time_outlier_s",
-                     "time_step_confirm_s"):
+                     "time_step_confirm_s", "stream_retry_initial_s", "stream_retry_max_s",
+                     "stream_silence_periods", "stream_silence_min_s"):
             require_positive(name, getattr(self, name))
         if not self.max_thrust_n > self.hover_thrust_n:  # also refuses NaN
             raise ParameterError("max_thrust_n", f"must be above hover_thrust_n ({self.hover_thrust_n:g} N), "
@@ -108,6 +123,14 @@ class BridgeParams:
                      "stream_rate_range_hz"):
             require_non_negative(name, getattr(self, name))
         require_in_range("hover_throttle", self.hover_throttle, 0.05, 0.95)
+        if not self.stream_retry_max_s >= self.stream_retry_initial_s:
+            raise ParameterError("stream_retry_max_s", f"must be >= stream_retry_initial_s "
+                                 f"({self.stream_retry_initial_s:g} s), got {self.stream_retry_max_s!r}")
+        require_non_negative("failsafe_level_s", self.failsafe_level_s)
+        require_non_negative("command_reason_wait_s", self.command_reason_wait_s)
+        if self.failsafe_action not in FAILSAFE_ACTIONS:
+            raise ParameterError("failsafe_action",
+                                 f"must be one of {FAILSAFE_ACTIONS}, got {self.failsafe_action!r}")
         if self.thrust_mode not in THRUST_MODES:
             raise ParameterError("thrust_mode", f"must be one of {THRUST_MODES}, got {self.thrust_mode!r}")
         if self.landing_target_frame not in LANDING_TARGET_FRAMES:
@@ -151,6 +174,12 @@ DOCS = {
     "stream_rate_position_hz": Doc("LOCAL_POSITION_NED rate requested from the FCU, 0 = leave", low=0.0),
     "stream_rate_imu_hz": Doc("HIGHRES_IMU rate requested from the FCU, 0 = leave", low=0.0),
     "stream_rate_range_hz": Doc("DISTANCE_SENSOR rate requested from the FCU, 0 = leave", low=0.0),
+    "stream_retry_initial_s": Doc("first back-off before a refused or unanswered stream request is "
+                                  "repeated (doubles each time)", low=0.0),
+    "stream_retry_max_s": Doc("longest back-off between stream requests", low=0.0),
+    "stream_silence_periods": Doc("a stream silent for this many periods is requested again", low=0.0,
+                                  unit="-"),
+    "stream_silence_min_s": Doc("a stream is never called silent sooner than this", low=0.0),
     "setpoint_rate_hz": Doc("SET_ATTITUDE_TARGET stream rate", low=0.0),
     "setpoint_timeout_s": Doc("an input older than this stops the setpoint stream", low=0.0, runtime=True),
     "thrust_mode": Doc("auto | normalized | climb_rate: meaning of SET_ATTITUDE_TARGET.thrust",
@@ -164,10 +193,17 @@ DOCS = {
     "max_descent_rate_mps": Doc("climb_rate mode: ArduCopter WPNAV_SPEED_DN / 100", low=0.0, runtime=True),
     "max_thrust_n": Doc("/quad/wrench_cmd force.z beyond this (the motors' maximum) is rejected",
                         low=0.0, runtime=True),
+    "failsafe_action": Doc("stale input while the FCU flies our setpoints: hold (BRAKE / AUTO.LOITER), "
+                           "land (land_mode), level (level setpoint only) or none (stop the stream)",
+                           choices=FAILSAFE_ACTIONS, runtime=True),
+    "failsafe_level_s": Doc("stream a level attitude with zero climb for up to this long on stale input "
+                            "(ends early when the FCU leaves the setpoint mode)", low=0.0, runtime=True),
     "landing_target_frame": Doc("auto | body_frd (ArduPilot) | local_ned (PX4) for LANDING_TARGET",
                                 choices=LANDING_TARGET_FRAMES, runtime=True),
     "landing_target_max_age_s": Doc("/landing_target/odom older than this is dropped", low=0.0, runtime=True),
     "command_ack_timeout_s": Doc("wait this long for COMMAND_ACK", low=0.0, runtime=True),
+    "command_reason_wait_s": Doc("after a refused command, wait up to this long for the FCU's STATUSTEXT "
+                                 "giving the reason", low=0.0, runtime=True),
     "offboard_mode": Doc("mode of ~/set_mode/offboard; empty = OFFBOARD (PX4) / GUIDED_NOGPS (ArduCopter)",
                          runtime=True),
     "land_mode": Doc("mode of ~/set_mode/land; empty = PRECLAND (PX4) / LAND (ArduCopter)", runtime=True),

@@ -12,7 +12,8 @@ local position and turns each incoming message into at most one sample:
   in FLU: +9.81 m/s^2 on z at rest, like the simulator's IMU).
 * DISTANCE_SENSOR facing down (orientation 25) -> :class:`RangeSample` (m);
   below the minimum -> the minimum, beyond the maximum -> +inf, like the
-  simulator's lidar.
+  simulator's lidar. A reading the sensor marks invalid (``signal_quality``
+  1, "invalid signal" in the MAVLink definition) is dropped.
 
 Malformed values (NaN, a zero quaternion, an unknown distance) and
 implausible ones are rejected and counted in ``rejected`` by reason; they never
@@ -44,6 +45,7 @@ from mavros_bridge.core import frames
 
 MAV_SENSOR_ROTATION_PITCH_270 = 25  # facing down
 UINT16_MAX = 65535
+SIGNAL_QUALITY_INVALID = 1  # DISTANCE_SENSOR.signal_quality: 0 unknown, 1 invalid, 100 perfect
 MAX_EULER_ANGLE_RAD = 2.0 * math.pi  # MAVLink ATTITUDE is in [-pi, pi]; beyond 2 pi is garbage
 TIME_BOOT_MS_TYPES = ("ATTITUDE_QUATERNION", "ATTITUDE", "LOCAL_POSITION_NED", "SCALED_IMU",
                       "DISTANCE_SENSOR")
@@ -218,6 +220,8 @@ class TelemetryAssembler:
             return None  # another rangefinder (obstacle sensing): not ours
         if m.current_distance == UINT16_MAX or m.min_distance >= m.max_distance:
             return self._reject("range_invalid")  # "unknown" reading, or nonsense limits
+        if int(getattr(m, "signal_quality", 0) or 0) == SIGNAL_QUALITY_INVALID:
+            return self._reject("range_invalid_signal", "DISTANCE_SENSOR signal_quality 1 (invalid)")
         # As the simulator's lidar: a reading below the minimum saturates at the
         # minimum (touchdown), one beyond the maximum is +inf (REP 117: no return).
         if m.current_distance > m.max_distance:

@@ -59,6 +59,14 @@ CONTROLLER_STATUS = "/dob_controller/status"
 TRACKER_STATUS = "/ir_beacon_tracker/status"  # rejection counts by reason, filter phase
 SIM_EVENTS = "/sim/events"  # the simulator's touchdowns, crash, lockstep timeouts, rejected inputs
 
+# diagnostic_msgs/DiagnosticArray, 1 Hz per node (the ROS diagnostics convention: rqt_robot_monitor,
+# Foxglove, diagnostic_aggregator read it). Reliable, keep last 10, volatile: what diagnostic_updater
+# publishes with, so any of those subscribers matches.
+DIAGNOSTICS = "/diagnostics"
+DIAGNOSTICS_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+
 # Services (std_srvs/Trigger) and the planner's lifecycle (lifecycle_msgs).
 START_LANDING_SRV = "/landing_planner/start_landing"
 ABORT_SRV = "/landing_planner/abort"
