@@ -167,7 +167,7 @@ def test_odometry_needs_recent_position_and_valid_attitude():
     assert tel.handle(enc.attitude_quaternion_encode(1600, float("nan"), 0, 0, 0, 0, 0, 0)) is None
     assert tel.handle(enc.attitude_quaternion_encode(1600, 0.5, 0, 0, 0, 0, 0, 0)) is None
     assert tel.rejected["attitude_not_finite"] == 1 and tel.rejected["attitude_not_unit"] == 1
-    assert tel.handle(enc.local_position_ned_encode(1600, float("inf"), 0, 0, 0, 0, 0)) is None
+    assert tel.handle(enc.local_position_ned_encode(1700, float("inf"), 0, 0, 0, 0, 0)) is None
     assert tel.rejected["position_not_finite"] == 1
 
 
@@ -186,18 +186,18 @@ def test_imu_at_rest_reads_plus_g_in_flu():
 
 def test_distance_sensor_down_only_cm_to_m():
     enc, tel = fcu_encoder(), make_assembler()
-    s = tel.handle(enc.distance_sensor_encode(500, 10, 1200, 153, 0, 0, 25, 0))
+    s = tel.handle(enc.distance_sensor_encode(501, 10, 1200, 153, 0, 0, 25, 0))
     assert isinstance(s, RangeSample)
     limits = (s.range_m, s.min_range_m, s.max_range_m, s.field_of_view_rad)
     assert limits == pytest.approx((1.53, 0.1, 12.0, 0.05))
-    assert tel.handle(enc.distance_sensor_encode(500, 10, 1200, 153, 0, 0, 0, 0)) is None  # forward
+    assert tel.handle(enc.distance_sensor_encode(502, 10, 1200, 153, 0, 0, 0, 0)) is None  # forward
     # Like the simulator's lidar: saturates at the minimum, +inf beyond the maximum (REP 117).
-    assert tel.handle(enc.distance_sensor_encode(500, 10, 1200, 5, 0, 0, 25, 0)).range_m == pytest.approx(0.1)
-    assert tel.handle(enc.distance_sensor_encode(500, 10, 1200, 1300, 0, 0, 25, 0)).range_m == math.inf
-    assert tel.handle(enc.distance_sensor_encode(500, 10, 1200, 65535, 0, 0, 25, 0)) is None  # unknown
-    assert tel.handle(enc.distance_sensor_encode(500, 10, 10, 10, 0, 0, 25, 0)) is None  # bad limits
+    assert tel.handle(enc.distance_sensor_encode(503, 10, 1200, 5, 0, 0, 25, 0)).range_m == pytest.approx(0.1)
+    assert tel.handle(enc.distance_sensor_encode(504, 10, 1200, 1300, 0, 0, 25, 0)).range_m == math.inf
+    assert tel.handle(enc.distance_sensor_encode(505, 10, 1200, 65535, 0, 0, 25, 0)) is None  # unknown
+    assert tel.handle(enc.distance_sensor_encode(506, 10, 10, 10, 0, 0, 25, 0)) is None  # bad limits
     assert tel.rejected["range_invalid"] == 2
-    s = tel.handle(enc.distance_sensor_encode(500, 10, 1200, 153, 0, 0, 25, 0, horizontal_fov=0.04))
+    s = tel.handle(enc.distance_sensor_encode(507, 10, 1200, 153, 0, 0, 25, 0, horizontal_fov=0.04))
     assert s.field_of_view_rad == pytest.approx(0.04)
 
 
@@ -416,9 +416,22 @@ def test_signing_accept_unsigned_still_refuses_wrong_signatures():
         link.enable_signing(KEY, link_id=1, accept_unsigned=True, now_unix_s=NOW_UNIX_S)
         assert len(link.feed(telemetry_bytes(fcu_encoder(None), 2))) == 2
         assert link.feed(telemetry_bytes(fcu_encoder(hashlib.sha256(b"other").digest()), 2)) == []
-        # pymavlink records a stream's timestamp before checking the signature, so
-        # genuine frames must be newer than the forged ones to pass.
-        assert len(link.feed(telemetry_bytes(fcu_encoder(KEY, ts_offset=100), 2))) == 2
+        assert len(link.feed(telemetry_bytes(fcu_encoder(KEY), 2))) == 2
+    finally:
+        link.close()
+
+
+def test_a_forged_frame_far_ahead_in_time_cannot_blind_the_signed_link():
+    """pymavlink records a stream's timestamp before checking the signature: one forged frame on
+    the FCU's link id, 1e4 s ahead, made every genuine frame after it a refused replay."""
+    link = link_pair_free()
+    try:
+        link.enable_signing(KEY, link_id=1, accept_unsigned=False, now_unix_s=NOW_UNIX_S)
+        assert len(link.feed(telemetry_bytes(fcu_encoder(KEY), 2))) == 2
+        forged = fcu_encoder(hashlib.sha256(b"other").digest(), ts_offset=10**9)
+        assert link.feed(telemetry_bytes(forged, 1)) == []
+        assert len(link.feed(telemetry_bytes(fcu_encoder(KEY, ts_offset=10), 3))) == 3
+        assert link.stats["bad_signature"] == 1
     finally:
         link.close()
 

@@ -185,7 +185,7 @@ def test_command_ack_without_target_fields_is_accepted():
 def test_distance_sensor_marked_invalid_is_dropped_and_counted():
     tel = TelemetryAssembler(0.5, 0.05)
     good = from_fcu(MAV.distance_sensor_encode(1000, 10, 1200, 150, 0, 0, 25, 0, signal_quality=0))
-    bad = from_fcu(MAV.distance_sensor_encode(1000, 10, 1200, 150, 0, 0, 25, 0, signal_quality=1))
+    bad = from_fcu(MAV.distance_sensor_encode(1010, 10, 1200, 150, 0, 0, 25, 0, signal_quality=1))
     assert tel.handle(good).range_m == pytest.approx(1.5)
     assert tel.handle(bad) is None and tel.rejected["range_invalid_signal"] == 1
 
@@ -212,3 +212,18 @@ def test_health_names_the_missing_local_position_and_the_silent_streams():
     assert down["time_sync"].level == health.WARN
     assert all(math.isfinite(float(v)) for v in items["streams"].values.values()
                if isinstance(v, (int, float)))
+
+
+def test_duplicated_and_reordered_telemetry_is_dropped_but_a_reboot_is_taken():
+    tel = TelemetryAssembler(0.5, 0.05)
+
+    def rng(t_ms, cm=150, orientation=25):
+        return from_fcu(MAV.distance_sensor_encode(t_ms, 10, 1200, cm, 0, 0, orientation, 0))
+
+    assert tel.handle(rng(2000)) is not None
+    assert tel.handle(rng(2000)) is None and tel.rejected["duplicate"] == 1  # the same frame twice
+    assert tel.handle(rng(2100)) is not None
+    assert tel.handle(rng(2050)) is None and tel.rejected["out_of_order"] == 1  # held back on the link
+    assert tel.handle(rng(2100, orientation=0)) is None  # another (forward) sensor: not ours, not "late"
+    assert tel.rejected["duplicate"] == 1
+    assert tel.handle(rng(40)) is not None  # 2 s back: the FCU rebooted

@@ -17,7 +17,6 @@ Rounds: ``PRECLAND_FUZZ_ROUNDS`` (``rounds_from_env``) or the defaults below (ab
 """
 
 import math
-import socket
 import time
 
 import numpy as np
@@ -26,6 +25,7 @@ import rclpy
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from mavros_bridge.core import frames
 from mavros_bridge.fcu_peer import FcuPeer
+from mavros_bridge.testing import free_udp_port, start_bridge
 from nav_msgs.msg import Odometry
 from precland_common.core.envelope import Envelope
 from precland_common.core.rotations import quat_from_euler
@@ -53,20 +53,6 @@ FLOAT32_MAX = 3.4028234663852886e38
 HOVER_N = 2.68 * 9.81
 SETPOINT_Q = quat_from_euler(0.1, -0.05, 0.3)
 TARGET_R = (0.5, 1.0, -2.0)
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def start_bridge(start_node, port):
-    from ament_index_python.packages import get_package_share_directory
-
-    params_file = f"{get_package_share_directory('mavros_bridge')}/config/mavros_bridge.yaml"
-    return start_node("mavros_bridge", "mavros_bridge_node", "--ros-args", "--params-file", params_file,
-                      "-p", f"connection_url:=udpin:127.0.0.1:{port}")
 
 
 @pytest.fixture

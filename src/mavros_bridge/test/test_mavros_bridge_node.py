@@ -1,136 +1,21 @@
 """The installed node against a pymavlink flight-controller peer on loopback UDP."""
 
 import hashlib
-import json
 import math
-import socket
 import time
 
 import numpy as np
 import pytest
-import rclpy
-from geometry_msgs.msg import PoseStamped, WrenchStamped
 from mavros_bridge.core import frames
-from mavros_bridge.fcu_peer import FcuPeer
+from mavros_bridge.testing import Harness, free_udp_port, start_bridge
 from nav_msgs.msg import Odometry
 from precland_common.core.rotations import euler_from_quat, quat_from_euler, rotation_from_quat
-from precland_common.ros.interfaces import (
-    COMMAND_QOS,
-    LANDING_TARGET_ODOM,
-    QUAD_IMU,
-    QUAD_ODOM,
-    QUAD_RANGE,
-    SENSOR_QOS,
-    SETPOINT_ATT_ALT,
-    STATE_QOS,
-    WRENCH_CMD,
-)
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from rclpy.duration import Duration
-from sensor_msgs.msg import Imu, Range
-from std_msgs.msg import Bool, String
+from sensor_msgs.msg import Range
 from std_srvs.srv import SetBool, Trigger
 
-HOVER_N = 2.68 * 9.81
 KEY = hashlib.sha256(b"test key").digest()
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-class Harness:
-    """In-test ROS side: subscribers to the bridge's outputs, publishers of its inputs."""
-
-    def __init__(self, context, executor):
-        self.node = rclpy.create_node("bridge_test", context=context)
-        executor.add_node(self.node)
-        self.got = {"odom": [], "imu": [], "range": [], "connected": [], "status": []}
-        n = self.node
-        n.create_subscription(Odometry, QUAD_ODOM, lambda m: self.got["odom"].append(m), SENSOR_QOS)
-        n.create_subscription(Imu, QUAD_IMU, lambda m: self.got["imu"].append(m), SENSOR_QOS)
-        n.create_subscription(Range, QUAD_RANGE, lambda m: self.got["range"].append(m), SENSOR_QOS)
-        n.create_subscription(Bool, "/mavros_bridge/connected",
-                              lambda m: self.got["connected"].append(m.data), STATE_QOS)
-        n.create_subscription(String, "/mavros_bridge/status",
-                              lambda m: self.got["status"].append(json.loads(m.data)), STATE_QOS)
-        self.pub_sp = n.create_publisher(PoseStamped, SETPOINT_ATT_ALT, COMMAND_QOS)
-        self.pub_wrench = n.create_publisher(WrenchStamped, WRENCH_CMD, COMMAND_QOS)
-        self.pub_target = n.create_publisher(Odometry, LANDING_TARGET_ODOM, COMMAND_QOS)
-        self.setpoint_q = quat_from_euler(0.17, 0.0, 0.0)
-        self.altitude_sp = 2.0
-        self.sending = False
-        self.stamp_offset_s = 0.0  # added to the stamps of setpoint and wrench
-        self.target_r = None
-        n.create_timer(0.02, self._publish)
-
-    def _publish(self):
-        now = self.node.get_clock().now().to_msg()
-        if self.sending:
-            stamp = (self.node.get_clock().now() + Duration(seconds=self.stamp_offset_s)).to_msg()
-            sp = PoseStamped()
-            sp.header.stamp, sp.header.frame_id = stamp, "map"
-            sp.pose.position.z = self.altitude_sp
-            q = sp.pose.orientation
-            q.x, q.y, q.z, q.w = (float(c) for c in self.setpoint_q)
-            self.pub_sp.publish(sp)
-            w = WrenchStamped()
-            w.header.stamp, w.header.frame_id = stamp, "base_link"
-            w.wrench.force.z = HOVER_N
-            self.pub_wrench.publish(w)
-        if self.target_r is not None:
-            t = Odometry()
-            t.header.stamp, t.header.frame_id, t.child_frame_id = now, "quad_enu", "landing_target"
-            p = t.pose.pose.position
-            p.x, p.y, p.z = self.target_r
-            self.pub_target.publish(t)
-
-    def last_status(self):
-        return self.got["status"][-1] if self.got["status"] else {}
-
-    def call(self, executor, spin, srv_type, name, request, timeout_s=5.0):
-        client = self.node.create_client(srv_type, name)
-        assert spin(executor, client.service_is_ready, 10.0), f"service {name} not available"
-        future = client.call_async(request)
-        assert spin(executor, future.done, timeout_s)
-        return future.result()
-
-
-def start_bridge(start_node, port, *params):
-    """The node as a user runs it: installed params file, then test overrides."""
-    from ament_index_python.packages import get_package_share_directory
-
-    params_file = f"{get_package_share_directory('mavros_bridge')}/config/mavros_bridge.yaml"
-    args = ["--ros-args", "--params-file", params_file, "-p", f"connection_url:=udpin:127.0.0.1:{port}"]
-    for p in params:
-        args += ["-p", p]
-    return start_node("mavros_bridge", "mavros_bridge_node", *args)
-
-
-def set_peer_pose(peer):
-    s = peer.state
-    s.q_NF_wxyz = frames.quat_wxyz_from_xyzw(quat_from_euler(0.1, -0.2, 0.3))
-    s.rates_frd_radps = [0.1, 0.2, 0.3]
-    s.p_ned_m, s.v_ned_mps = [3.0, 1.0, -2.0], [1.0, 0.5, -0.2]
-    s.accel_frd_mps2, s.gyro_frd_radps = [0.1, 0.2, -9.81], [0.01, 0.02, 0.03]
-    s.distance_cm = 153
-
-
-@pytest.fixture
-def peer_factory():
-    peers = []
-
-    def make(port, **kwargs):
-        peer = FcuPeer(f"udpout:127.0.0.1:{port}", **kwargs)
-        set_peer_pose(peer)
-        peers.append(peer)
-        return peer.start()
-
-    yield make
-    for p in peers:
-        p.stop()
 
 
 def test_px4_end_to_end(start_node, rclpy_context, executor, spin, peer_factory):

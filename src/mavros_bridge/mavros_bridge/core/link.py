@@ -51,6 +51,29 @@ def load_signing_key(path: str | Path) -> bytes:
     return hashlib.sha256(text).digest()
 
 
+def _timestamp_only_if_signed(check_signature, mav):
+    """pymavlink's check_signature with the replay timestamp kept only for a frame that passes.
+
+    pymavlink (2.4.50) records a stream's timestamp before it verifies the signature, so one
+    forged frame with the FCU's link id and a timestamp far ahead would make every genuine
+    frame after it "old" and blind the bridge until the FCU's clock caught up. Here a refused
+    frame leaves the stream's timestamp as it was."""
+
+    def checked(msgbuf, src_system: int, src_component: int) -> bool:
+        stamps = mav.signing.stream_timestamps
+        key = (msgbuf[-13], src_system, src_component)  # (link id, system, component)
+        before = stamps.get(key)
+        if check_signature(msgbuf, src_system, src_component):
+            return True
+        if before is None:
+            stamps.pop(key, None)
+        else:
+            stamps[key] = before
+        return False
+
+    return checked
+
+
 def device_and_baud(connection_url: str, default_baud: int) -> tuple[str, int]:
     """'serial:/dev/ttyACM0:921600' -> ('/dev/ttyACM0', 921600); others pass through."""
     if connection_url.startswith("serial:"):
@@ -82,6 +105,7 @@ class MavlinkLink:
     def _new_protocol(self, signing=None, seq: int = 0):
         mav = mavlink.MAVLink(self._conn, srcSystem=self._src[0], srcComponent=self._src[1])
         mav.robust_parsing = True
+        mav.check_signature = _timestamp_only_if_signed(mav.check_signature, mav)
         if signing is not None:
             mav.signing = signing
         mav.seq = seq

@@ -25,6 +25,10 @@ rates within the envelope's body rate, downward ranges within ``max_range_m``
 (``*_implausible``). A rejected LOCAL_POSITION_NED is never stored, so the
 last good one ages out (``position_stale``).
 
+A message no newer than the last of its type (``duplicate``, ``out_of_order``: a radio link
+that repeats or reorders frames) is dropped; one more than ``CLOCK_STEP_S`` older is an FCU
+reboot and taken.
+
 The FCU time of a message (:func:`message_time_s`) is checked by the node's
 clock sync before the message gets here: one with an outlier time is dropped
 without touching the assembler's state.
@@ -45,6 +49,7 @@ from mavros_bridge.core import frames
 
 MAV_SENSOR_ROTATION_PITCH_270 = 25  # facing down
 UINT16_MAX = 65535
+CLOCK_STEP_S = 1.0  # a message this much older than the last of its type: the FCU clock restarted
 SIGNAL_QUALITY_INVALID = 1  # DISTANCE_SENSOR.signal_quality: 0 unknown, 1 invalid, 100 perfect
 MAX_EULER_ANGLE_RAD = 2.0 * math.pi  # MAVLink ATTITUDE is in [-pi, pi]; beyond 2 pi is garbage
 TIME_BOOT_MS_TYPES = ("ATTITUDE_QUATERNION", "ATTITUDE", "LOCAL_POSITION_NED", "SCALED_IMU",
@@ -59,6 +64,14 @@ def message_time_s(msg) -> float | None:
     if mtype == "HIGHRES_IMU":
         return msg.time_usec * 1e-6
     return None
+
+
+def _order_key(msg) -> tuple:
+    """Messages whose times must increase: one type, and for DISTANCE_SENSOR one sensor (a forward
+    and a downward rangefinder may report at the same time_boot_ms)."""
+    if msg.get_type() == "DISTANCE_SENSOR":
+        return msg.get_type(), msg.id, msg.orientation
+    return (msg.get_type(),)
 
 
 @dataclass(frozen=True)
@@ -109,6 +122,7 @@ class TelemetryAssembler:
         self._t_att_quat_s: float | None = None
         self._t_highres_s: float | None = None
         self._position: tuple[float, np.ndarray, np.ndarray] | None = None  # t, p_W, v_W
+        self._last_time_s: dict[tuple, float] = {}  # FCU time of the latest used message, by _order_key
 
     def configure(self, envelope: Envelope, max_accel_mps2: float, max_range_m: float) -> None:
         """(Re)set the plausibility bounds (a run-time parameter change); the state is kept."""
@@ -132,7 +146,28 @@ class TelemetryAssembler:
     def handle(self, msg) -> OdomSample | ImuSample | RangeSample | None:
         """Process one pymavlink message; returns the sample it completes, if any."""
         handler = getattr(self, "_on_" + msg.get_type().lower(), None)
-        return None if handler is None else handler(msg)
+        if handler is None or not self._in_order(msg):
+            return None
+        rejected = sum(self.rejected.values())
+        sample = handler(msg)
+        t = message_time_s(msg)
+        if t is not None and sum(self.rejected.values()) == rejected:
+            self._last_time_s[_order_key(msg)] = t  # only a message that was used sets the order
+        return sample
+
+    def _in_order(self, msg) -> bool:
+        """False (counted) for a repeated or late copy of a message of its type: a duplicated or
+        reordered frame on a radio link would otherwise go out again, or with an older stamp after
+        a newer one. A time more than ``CLOCK_STEP_S`` back is an FCU reboot: taken (the clock sync
+        has already vetted it)."""
+        mtype = msg.get_type()
+        t = message_time_s(msg)
+        last = self._last_time_s.get(_order_key(msg))
+        if t is not None and last is not None and last - CLOCK_STEP_S < t <= last:
+            self._reject("duplicate" if t == last else "out_of_order", f"{mtype} at FCU time {t:.3f} s, "
+                         f"last {last:.3f} s")
+            return False
+        return True
 
     # --- attitude and position -> odometry
     def _on_attitude_quaternion(self, m):
