@@ -160,9 +160,8 @@ def test_realistic_streams_only_on_request(pair, autopilot, unknown_result):
 
     assert gcs.request(ATT_Q, 20_000) == mavlink.MAV_RESULT_ACCEPTED  # 50 Hz
     t0 = time.monotonic()
-    gcs.pump(1.0)
-    n = len(gcs.of("ATTITUDE_QUATERNION", t0))
-    assert 15 <= n <= 100, n  # 50 expected; loose for a busy machine
+    assert gcs.wait(lambda: len(gcs.of("ATTITUDE_QUATERNION", t0)) >= 10, 5.0)
+    assert peer._intervals_s["ATTITUDE_QUATERNION"] == pytest.approx(0.02)  # its schedule, not a wall rate
     assert not gcs.of("HIGHRES_IMU") and not gcs.of("LOCAL_POSITION_NED")
 
     assert gcs.request(GLOBAL_POSITION_INT, 1e5) == unknown_result

@@ -127,7 +127,8 @@ def test_odometry_starts_when_the_ekf_origin_arrives(start_node, rclpy_context, 
     port = free_udp_port()
     proc = start_bridge(start_node, port)
     h = Harness(rclpy_context, executor)
-    realistic_peer(peer_factory, port, autopilot, ekf_origin_delay_s=8.0)  # > discovery under load
+    assert spin(executor, lambda: h.got["status"], 15.0), proc.output()  # discovered: WARN will be seen
+    realistic_peer(peer_factory, port, autopilot, ekf_origin_delay_s=3.0)
     ekf = lambda: h.diagnostic("ekf_origin")  # noqa: E731
     assert spin(executor, lambda: ekf() is not None and ekf().level == b"\x01", 15.0), proc.output()
     assert more_odom(h, spin, executor)

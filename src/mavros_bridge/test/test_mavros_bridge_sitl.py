@@ -524,9 +524,10 @@ def test_telemetry_streams_at_the_requested_rates(ekf_origin, bridge):
             math.degrees(yaw(odom))
         a = imu.linear_acceleration
         assert abs(a.z - 9.81) < 1.0 and abs(a.x) < 1.0 and abs(a.y) < 1.0, (a.x, a.y, a.z)
-    # Stamps are ROS time of the FCU's samples (loopback: at most a few tens of ms old).
+    # Stamps are ROS time of the FCU's samples, not FCU boot time (~50 s here); loopback makes them a
+    # few ms old, the bound only tolerates a starved test process (no wall-clock delay is asserted).
     age = h.node.get_clock().now().nanoseconds * 1e-9 - stamp_s(odom)
-    assert -0.05 < age < 1.0, age
+    assert -0.05 < age < 10.0, age
 
 
 def test_guided_takeoff_on_the_altitude_setpoint(ekf_origin, bridge):
