@@ -28,7 +28,7 @@
   <exec_depend>python3-pymavlink</exec_depend>
   <exec_depend>python3-serial</exec_depend>
 
-  <test_depend>ament_index_python</test_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>
