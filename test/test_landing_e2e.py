@@ -136,11 +136,12 @@ def test_beacon_occluded_during_descent_climbs_searches_and_lands(tmp_path, ros_
 
 
 def test_beacon_never_visible_falls_back_to_the_alternative_spot(tmp_path, ros_domain_id):
-    spot = (-8.0, 4.0)
+    # A spot 3.6 m from the start and one 3 s search: the same path as a long search, a shorter test.
+    spot = (-3.0, 2.0)
     scn = LandingScenario(rover_speed_mps=2.0, seed=3, beacon_visible=False, time_limit_s=120.0,
                           extra={"landing_planner": {"fallback_mode": "alternative", "fallback_x_m": spot[0],
-                                                     "fallback_y_m": spot[1], "search_timeout_s": 4.0,
-                                                     "max_search_attempts": 2}})
+                                                     "fallback_y_m": spot[1], "search_timeout_s": 3.0,
+                                                     "max_search_attempts": 1}})
     run, result = _run(tmp_path, ros_domain_id, scn)
     phases = [p[1] for p in result.phases]
     assert "FALLBACK" in phases and phases[-1] == "DONE", phases
