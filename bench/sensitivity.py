@@ -79,14 +79,25 @@ def one(job) -> dict:
         out = landing.run()
     except Exception as exc:  # a bug must show in the table, not kill the run
         return {"row": row, "seed": seed, "success": False, "reason": f"exception: {exc!r}"}
-    t0 = scn.start_landing_at_s
+    t0, t1 = landing_window(landing, out)
+    return {"row": row, "seed": seed, "success": out.success, "reason": out.reason,
+            "planar_error_m": out.planar_error_m, "time_to_land_s": out.time_to_land_s,
+            **command_quality(u1, sp, t0, t1)}
+
+
+def landing_window(landing: InProcessLanding, out) -> tuple[float, float]:
+    """(t0, t1) of the command-quality window: start_landing to touchdown (or the run's end)."""
     t1 = landing.sim.landing.t_s if landing.sim.landing is not None else out.t_end_s
+    return landing.scn.start_landing_at_s, t1
+
+
+def command_quality(u1, sp, t0: float, t1: float) -> dict:
+    """The command-quality columns over [t0, t1] from (t, u1) at the control rate and
+    (t, roll_sp, pitch_sp) per control step."""
     u = np.array([v for t, v in u1 if t0 <= t <= t1])
     # The setpoint is held between the planner's steps: sample it at its own rate.
     s = np.array([(r, p) for t, r, p in sp if t0 <= t <= t1][::int(CONTROL_HZ / SETPOINT_HZ)])
-    return {"row": row, "seed": seed, "success": out.success, "reason": out.reason,
-            "planar_error_m": out.planar_error_m, "time_to_land_s": out.time_to_land_s,
-            "u1_rms_above_5hz_n": rms_above_hz(u, CONTROL_HZ),
+    return {"u1_rms_above_5hz_n": rms_above_hz(u, CONTROL_HZ),
             "u1_total_variation_n_per_s": total_variation_per_s(u, CONTROL_HZ),
             "attitude_sp_rms_above_5hz_deg": (math.degrees(math.hypot(rms_above_hz(s[:, 0], SETPOINT_HZ),
                                                                       rms_above_hz(s[:, 1], SETPOINT_HZ)))
@@ -110,7 +121,8 @@ def bootstrap_mean(x: np.ndarray, n_boot: int = 2000) -> tuple[float, float]:
     return tuple(float(v) for v in np.percentile(means, [2.5, 97.5]))
 
 
-def summarise(row: str, records: list[dict]) -> dict:
+def summarise(row: str, records: list[dict], extra_means: tuple = ()) -> dict:
+    """One row of the table; ``extra_means``: more per-landing keys averaged the same way."""
     ok = [r for r in records if r["success"]]
     err = np.array([r["planar_error_m"] for r in ok], dtype=float)
     failures: dict[str, int] = {}
@@ -131,16 +143,22 @@ def summarise(row: str, records: list[dict]) -> dict:
             "p95_error_m": float(np.percentile(err, 95)) if len(err) else None,
             "u1_rms_above_5hz_n": mean_of("u1_rms_above_5hz_n"),
             "attitude_sp_rms_above_5hz_deg": mean_of("attitude_sp_rms_above_5hz_deg"),
-            "u1_total_variation_n_per_s": mean_of("u1_total_variation_n_per_s")}
+            "u1_total_variation_n_per_s": mean_of("u1_total_variation_n_per_s"),
+            **{key: mean_of(key) for key in extra_means}}
 
 
-def print_table(rows: list[dict]) -> None:
+def print_table(rows: list[dict], extra: tuple = ()) -> None:
+    """The markdown table; ``extra``: more columns as (header, key, format)."""
     print("| row | success | 95 % CI | failures | mean error (cm) [95 % CI] | p95 (cm) "
-          "| u1 RMS > 5 Hz (N) | att. sp RMS > 5 Hz (deg) | u1 TV (N/s) |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "| u1 RMS > 5 Hz (N) | att. sp RMS > 5 Hz (deg) | u1 TV (N/s) |"
+          + "".join(f" {header} |" for header, _, _ in extra))
+    print("|---|---|---|---|---|---|---|---|---|" + "---|" * len(extra))
 
     def cm(v):
         return "-" if v is None or not math.isfinite(v) else f"{100 * v:.1f}"
+
+    def num(v, fmt):
+        return "-" if v is None or not math.isfinite(v) else format(v, fmt)
 
     for r in rows:
         lo, hi = r["success_ci95"]
@@ -149,16 +167,22 @@ def print_table(rows: list[dict]) -> None:
         print(f"| {r['row']} | {r['successes']}/{r['n']} | {100 * lo:.0f}-{100 * hi:.0f} % | {fails} "
               f"| {cm(r['mean_error_m'])} [{cm(elo)}, {cm(ehi)}] | {cm(r['p95_error_m'])} "
               f"| {r['u1_rms_above_5hz_n']:.2f} | {r['attitude_sp_rms_above_5hz_deg']:.2f} "
-              f"| {r['u1_total_variation_n_per_s']:.0f} |")
+              f"| {r['u1_total_variation_n_per_s']:.0f} |"
+              + "".join(f" {num(r[key], fmt)} |" for _, key, fmt in extra))
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def add_run_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options every in-process table over the evaluation seeds takes."""
     parser.add_argument("--json", type=Path, required=True)
     parser.add_argument("--seed0", type=int, default=5000)
     parser.add_argument("--n", type=int, default=48)
     parser.add_argument("--speed", type=float, default=2.0)
     parser.add_argument("--workers", type=int, default=2)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_run_arguments(parser)
     parser.add_argument("--rows", default=",".join(r for r, _ in GROUPS))
     args = parser.parse_args(argv)
     rows = args.rows.split(",")

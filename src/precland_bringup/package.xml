@@ -17,6 +17,7 @@
   <exec_depend>ir_beacon_tracker</exec_depend>
   <exec_depend>landing_planner</exec_depend>
   <exec_depend>rover_sim</exec_depend>
+  <exec_depend>mavros_bridge</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>std_msgs</exec_depend>

@@ -20,6 +20,11 @@ estimator); the tracker and the planner get /quad/odom_companion (the same
 estimate as a companion computer receives it: MAVLink rate, latency and EKF
 errors), as the start script remaps their /quad/odom. By default the two are
 the same stream.
+
+``LandingScenario.vehicle_path`` other than 'dob' puts a stock flight controller between the
+controller and the motors (precland_bringup.fcu_attitude): it gets the planner's setpoint and
+the controller's wrench as the bridge would send them, and the estimate and IMU of step k, and
+its wrench is applied instead.
 """
 
 from __future__ import annotations
@@ -44,6 +49,7 @@ from precland_common.core.state import VehicleState
 from rover_sim.core.sim import SimParams, Simulation
 from rover_sim.params import build as build_sim
 
+from precland_bringup.fcu_attitude import FcuPathParams, FcuVehiclePath, vertical_accel_W
 from precland_bringup.scenario import LandingScenario
 
 END_PHASES = (Phase.DONE, Phase.ABORTED)
@@ -97,6 +103,10 @@ class InProcessLanding:
         self._lidar = (sp.lidar.min_range_m, sp.lidar.max_range_m)
         self.rejected: dict[str, int] = {}
         self._turning_at_touchdown: bool | None = None
+        self.vehicle_path = None  # 'dob': the controller's wrench goes to the motors
+        if scn.vehicle_path != "dob":
+            self.vehicle_path = FcuVehiclePath(FcuPathParams(mode=scn.vehicle_path), sp.plant.vehicle,
+                                               self.supervisor.controller.vehicle.hover_thrust_n)
 
     def _count(self, reason: str) -> None:
         self.rejected[reason] = self.rejected.get(reason, 0) + 1
@@ -171,6 +181,10 @@ class InProcessLanding:
             state = state_from_vehicle(vehicle)
             sp_xi, sp_t = self._setpoint if self._setpoint is not None else (None, None)
             u = self.supervisor.step(state, t_est, sp_xi, sp_t).u  # the node: the odometry's stamp
+            if self.vehicle_path is not None:  # the bridge and a stock FCU's own loops fly it
+                accel_z = 0.0 if m.imu is None else vertical_accel_W(m.imu.q_WB_xyzw, m.imu.accel_B_mps2)
+                u = self.vehicle_path.step(u, sp_xi, est.q_WB_xyzw, est.w_B_radps, est.p_W_m, est.v_W_mps,
+                                           accel_z)
             if sim.step(u) and self._turning_at_touchdown is None:  # first contact: was the rover turning?
                 self._turning_at_touchdown = abs(sim.rover_state.yaw_rate_radps) > TURNING_RADPS
             if sim.crash is not None or done_t is not None:

@@ -21,6 +21,7 @@ from pathlib import Path
 from precland_common.core.params import load_params_file
 from precland_common.core.validation import ParameterError
 
+VEHICLE_PATHS = ("dob", "fcu_normalized", "fcu_climb_rate")  # LandingScenario.vehicle_path
 NODES = ("rover_sim", "ir_beacon_tracker", "landing_planner", "dob_controller")
 PROFILES = ("ideal", "reality")  # rover_sim's config/profiles/<name>.yaml
 # The start request goes out at this sim time: every sensor has reported by then (the rover
@@ -70,11 +71,18 @@ class LandingScenario:
     beacon_visible: bool = True  # False: the camera never sees the beacon
     occlusion_s: tuple = ()  # (start, duration): sim time window in which the beacon is hidden
     profile: str = "ideal"  # the simulator's sensor profile, one of PROFILES
+    # Who makes the torques (issue 15): 'dob' (the DOB controller's u1..u4, the paper's vehicle),
+    # 'fcu_normalized' / 'fcu_climb_rate' (a stock FCU's attitude loop on the bridge's setpoints;
+    # precland_bringup.fcu_attitude). In-process loop only: the start script flies 'dob'.
+    vehicle_path: str = "dob"
     extra: dict = field(default_factory=dict)  # {node: {param: value}} for anything else
 
     def __post_init__(self):
         if self.profile not in PROFILES:
             raise ParameterError("profile", f"must be one of {list(PROFILES)}, got {self.profile!r}")
+        if self.vehicle_path not in VEHICLE_PATHS:
+            raise ParameterError("vehicle_path",
+                                 f"must be one of {list(VEHICLE_PATHS)}, got {self.vehicle_path!r}")
 
     def overrides(self) -> dict:
         """Per-node ROS parameter overrides (flat names) this scenario implies."""
