@@ -45,6 +45,8 @@ GROUPS = (  # (row, key prefixes of reality.yaml); None: the whole profile
     ("camera timing", ("camera.",)),
     ("state estimate", ("companion_estimate.",)),
     ("lidar", ("lidar.",)),
+    ("calibration", ("calibration.",)),
+    ("model mismatch", ("mismatch.", "plant.")),
     ("reality", None),
 )
 CONTROL_HZ, SETPOINT_HZ = 400.0, 100.0

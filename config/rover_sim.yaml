@@ -33,6 +33,10 @@ rover_sim:
     plant.tip_over_tilt_deg: 35.0
     plant.crash_slip_speed_mps: 2.5
     plant.side_impact_depth_m: 0.03
+    # The rotors as they are (1, 0, 0: exactly the commanded force; the reality profile draws them).
+    plant.thrust_gain: 1.0
+    plant.thrust_expo: 0.0
+    plant.battery_sag_per_min: 0.0
     # --- rover
     rover.wheelbase_m: 0.25
     rover.speed_mps: 2.0
@@ -144,6 +148,15 @@ rover_sim:
     rover_gps.vertical_noise_std_m: 0.5
     rover_gps.latency_s: 0.2
     # --- node / scenario
+    # Drawn once per landing and never told to the tracker or controller (0: none; reality profile).
+    calibration.mount_spread_deg: 0.0
+    calibration.focal_spread_frac: 0.0
+    calibration.principal_point_spread_px: 0.0
+    mismatch.mass_spread_frac: 0.0
+    mismatch.inertia_spread_frac: 0.0
+    mismatch.motor_time_constant_spread_frac: 0.0
+    mismatch.thrust_gain_spread_frac: 0.0
+    mismatch.thrust_expo_spread: 0.0
     truth_rate_hz: 100.0
     seed: 1
     initial_x_m: -6.0

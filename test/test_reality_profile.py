@@ -139,3 +139,33 @@ def test_the_in_process_loop_hands_the_companion_estimate_to_the_tracker_and_pla
                    for (_, s), (_, est) in zip(calls, delivered))
     # the controller: /quad/odom, every 400 Hz step, stamped with its step
     assert controller == pytest.approx([k * 0.0025 for k in range(200)], abs=1e-12)
+
+
+NOMINAL = SimParams()
+V = NOMINAL.plant.vehicle
+
+
+@pytest.mark.parametrize("sign", [+1.0, -1.0])
+def test_lands_with_the_airframe_and_camera_off_by_the_profiles_spread(sign):
+    """Issue 13 item 3: the controller keeps its own vehicle parameters and the tracker its camera
+    (CameraInfo and mount nominal) while the simulator flies the airframe at the corners of the
+    reality profile's spread (mass 10 %, inertia 20 %, rotor lag 30 %, thrust curve, battery) and
+    renders with a camera drawn within its calibration spread."""
+    reality = profile("reality")
+    k = sign
+    airframe = {"plant.vehicle.mass_kg": V.mass_kg * (1 + 0.1 * k),
+                "plant.vehicle.inertia_x_kgm2": V.inertia_x_kgm2 * (1 + 0.2 * k),
+                "plant.vehicle.inertia_y_kgm2": V.inertia_y_kgm2 * (1 - 0.2 * k),
+                "plant.vehicle.inertia_z_kgm2": V.inertia_z_kgm2 * (1 + 0.2 * k),
+                "plant.motor_time_constant_s": NOMINAL.plant.motor_time_constant_s * (1 + 0.3 * k),
+                "plant.thrust_gain": 1 - 0.05 * k, "plant.thrust_expo": 0.15 * k,
+                "plant.battery_sag_per_min": reality["plant.battery_sag_per_min"]}
+    calibration = {name: reality[name] for name in reality if name.startswith("calibration.")}
+    scn = LandingScenario(rover_speed_mps=2.0, seed=41 if sign > 0 else 42,
+                          extra={"rover_sim": {**airframe, **calibration}})
+    landing = InProcessLanding(scn)
+    assert landing.tracker_camera == NOMINAL.camera.pinhole()  # CameraInfo: the calibrated camera
+    assert landing.sim.camera.params.fx_px != NOMINAL.camera.fx_px  # the true one renders
+    assert landing.supervisor.controller.vehicle.mass_kg == V.mass_kg  # the controller's own mass
+    out = landing.run()
+    assert out.success and out.planar_error_m < 0.10, out

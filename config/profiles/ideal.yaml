@@ -27,3 +27,13 @@ rover_sim:
     camera.latency_jitter_s: 0.0
     camera.latency_drift_std_s: 0.0
     camera.latency_drift_time_constant_s: 30.0
+    # Calibration error and model mismatch: none (the estimators are told the truth).
+    calibration.mount_spread_deg: 0.0
+    calibration.focal_spread_frac: 0.0
+    calibration.principal_point_spread_px: 0.0
+    mismatch.mass_spread_frac: 0.0
+    mismatch.inertia_spread_frac: 0.0
+    mismatch.motor_time_constant_spread_frac: 0.0
+    mismatch.thrust_gain_spread_frac: 0.0
+    mismatch.thrust_expo_spread: 0.0
+    plant.battery_sag_per_min: 0.0

@@ -51,3 +51,24 @@ rover_sim:
     # Assumed: the companion's load changes slowly.
     camera.latency_drift_std_s: 0.005
     camera.latency_drift_time_constant_s: 30.0
+    # Calibration error, drawn per landing; the tracker keeps the nominal camera (issue 13 item 3).
+    # Assumed: a hand-measured bracket is good to about a degree (issue 13: 1.5 deg cost +3.7 cm).
+    calibration.mount_spread_deg: 1.0
+    # Issue 13: 2 % focal length.
+    calibration.focal_spread_frac: 0.02
+    # Assumed: a Pixy is used with the principal point at the image centre; a lens seated a few
+    # hundredths of a millimetre off centre moves it by a few pixels.
+    calibration.principal_point_spread_px: 5.0
+    # Model mismatch, drawn per landing; the controller keeps its own vehicle parameters.
+    # Issue 13: mass +-10 %, inertia +-20 %, motor time constant +-30 %.
+    mismatch.mass_spread_frac: 0.1
+    mismatch.inertia_spread_frac: 0.2
+    mismatch.motor_time_constant_spread_frac: 0.3
+    # Assumed: propeller and ESC variation of the static thrust at full command.
+    mismatch.thrust_gain_spread_frac: 0.05
+    # Assumed: ArduCopter linearises thrust with MOT_THST_EXPO 0.65 by default while fitted values
+    # of real propulsion sets range roughly 0.5-0.8: a +-0.15 error of the linearisation.
+    mismatch.thrust_expo_spread: 0.15
+    # Assumed: a 4S LiPo sags ~0.1 V per cell over a few minutes of hover; thrust at a fixed
+    # command goes with voltage squared: ~2 % per minute.
+    plant.battery_sag_per_min: 0.02

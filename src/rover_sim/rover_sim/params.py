@@ -112,6 +112,23 @@ DOCS = {
     "plant.tip_over_tilt_deg": "touchdown tilt above which the vehicle tips over (crash)",
     "plant.crash_slip_speed_mps": "touchdown horizontal speed relative to the surface that tips it over",
     "plant.side_impact_depth_m": "below a raised surface's top by more than this at contact = hit its side",
+    "plant.thrust_gain": "delivered rotor force per commanded force at full command (1: exact; the "
+                         "controller is not told)",
+    "plant.thrust_expo": "thrust-curve curvature: delivered = F_max ((1 - e) c + e c^2), c = command / F_max "
+                         "(0: linear)",
+    "plant.battery_sag_per_min": "fraction of rotor force lost per minute of flight at a fixed command",
+    "calibration.mount_spread_deg": "per landing, the true camera mount is rotated by a uniform draw within "
+                                    "+- this about each camera axis; the tracker keeps the nominal mount",
+    "calibration.focal_spread_frac": "per landing, fx and fy each scaled by 1 + a uniform draw within +- "
+                                     "this; CameraInfo keeps the nominal ones",
+    "calibration.principal_point_spread_px": "per landing, cx and cy each shifted by a uniform draw within "
+                                             "+- this; CameraInfo keeps the nominal ones",
+    "mismatch.mass_spread_frac": "per landing, the true mass is the nominal times 1 + a uniform draw "
+                                 "within +- this; the controller keeps its own mass",
+    "mismatch.inertia_spread_frac": "per landing, each principal inertia scaled likewise",
+    "mismatch.motor_time_constant_spread_frac": "per landing, the rotor lag scaled likewise",
+    "mismatch.thrust_gain_spread_frac": "per landing, plant.thrust_gain scaled likewise",
+    "mismatch.thrust_expo_spread": "per landing, plant.thrust_expo moved by a uniform draw within +- this",
     # rover
     "rover.wheelbase_m": "L_r of eq. (5) (Table 4)",
     "rover.speed_mps": "mean rover speed (paper: close to 2 m/s)",

@@ -62,6 +62,13 @@ class PlantParams:
     tip_over_tilt_deg: float = 35.0
     crash_slip_speed_mps: float = 2.5  # horizontal speed relative to the surface at touchdown
     side_impact_depth_m: float = 0.03  # below a raised surface's top by more than this = hit its side
+    # The rotors as they are, not as the controller models them (issue 13; 1, 0, 0 = exactly the
+    # commanded force): delivered = thrust_gain (1 - battery_sag_per_min t / 60 s) F_max g(F_cmd / F_max),
+    # g(c) = (1 - thrust_expo) c + thrust_expo c^2 (thrust ~ rotor speed squared through an ESC that is
+    # not linear in speed; ArduCopter's MOT_THST_EXPO linearises this with a model of its own).
+    thrust_gain: float = 1.0
+    thrust_expo: float = 0.0
+    battery_sag_per_min: float = 0.0  # fractional thrust lost per minute at a fixed command
 
     def __post_init__(self):
         for name in ("motor_time_constant_s", "physics_rate_hz", "control_rate_hz",
@@ -69,6 +76,12 @@ class PlantParams:
                      "side_impact_depth_m"):
             require_positive(name, getattr(self, name))
         require_non_negative("linear_drag_per_s", self.linear_drag_per_s)
+        require_positive("thrust_gain", self.thrust_gain)
+        if not -0.5 <= self.thrust_expo <= 0.5:
+            raise ParameterError("thrust_expo", f"must be within [-0.5, 0.5], got {self.thrust_expo!r}")
+        if not 0.0 <= self.battery_sag_per_min <= 0.5:
+            raise ParameterError("battery_sag_per_min",
+                                 f"must be within [0, 0.5], got {self.battery_sag_per_min!r}")
         ratio = self.physics_rate_hz / self.control_rate_hz
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
             raise ParameterError(
@@ -192,6 +205,8 @@ class QuadrotorPlant:
         self._decay_full = math.exp(-self.dt_s / tau)
         self._last_u: tuple | None = None
         self._last_cmd: tuple = (0.0, 0.0, 0.0, 0.0)
+        rotors = (params.thrust_gain, params.thrust_expo, params.battery_sag_per_min)
+        self._exact_rotors = rotors == (1.0, 0.0, 0.0)  # the default: commanded force, bit-identical
         self._x: list[float] = [0.0] * 13
         self._f: list[float] = [0.0] * 4
         self._state_cache: QuadState | None = None
@@ -313,6 +328,19 @@ class QuadrotorPlant:
         self._last_u, self._last_cmd = u, forces
         return forces
 
+    def delivered_forces(self, force_cmd: tuple, t_s: float) -> tuple:
+        """The rotor forces the motors settle at for commanded forces (the thrust curve and the
+        battery, PlantParams), within [0, F_max]."""
+        p = self.params
+        f_max = self._f_hi
+        scale = p.thrust_gain * max(0.0, 1.0 - p.battery_sag_per_min * t_s / 60.0) * f_max
+        e = p.thrust_expo
+        out = []
+        for f in force_cmd:
+            c = min(1.0, max(0.0, f / f_max))
+            out.append(min(f_max, scale * ((1.0 - e) * c + e * c * c)))
+        return tuple(out)
+
     def step(self, u: np.ndarray, dist: Disturbance | None = None) -> QuadState:
         """Advance one control period with wrench u = [u1 N, u2, u3, u4 N m] held."""
         u = tuple(float(c) for c in u)
@@ -320,6 +348,8 @@ class QuadrotorPlant:
             raise ValueError(f"wrench u must be 4 finite numbers, got {u}")
         dist = dist or _NO_DISTURBANCE
         force_cmd = self._motor_commands(u)
+        if not self._exact_rotors:
+            force_cmd = self.delivered_forces(force_cmd, self.t_s)
         if self.crash is not None:
             self.t_s += self.dt_s * self.substeps
             self.last_accel_W_mps2 = np.zeros(3)

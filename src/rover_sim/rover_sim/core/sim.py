@@ -38,6 +38,7 @@ from rover_sim.core.disturbances import (
     WindParams,
     paper_disturbance,
 )
+from rover_sim.core.mismatch import CalibrationErrorParams, ModelMismatchParams, true_camera, true_plant
 from rover_sim.core.noise import DelayLine
 from rover_sim.core.quadrotor import ContactEvent, Disturbance, PlantParams, QuadrotorPlant, QuadState
 from rover_sim.core.rover import Rover, RoverParams, RoverState
@@ -70,6 +71,9 @@ class SimParams:
     lidar: LidarParams = field(default_factory=LidarParams)
     camera: CameraParams = field(default_factory=CameraParams)
     rover_gps: RoverGpsParams = field(default_factory=RoverGpsParams)
+    # Drawn once per landing, never told to the tracker or the controller (core/mismatch.py).
+    calibration: CalibrationErrorParams = field(default_factory=CalibrationErrorParams)
+    mismatch: ModelMismatchParams = field(default_factory=ModelMismatchParams)
     truth_rate_hz: float = 100.0
     seed: int = 1
     initial_x_m: float = -6.0  # vehicle start, world ENU
@@ -170,9 +174,9 @@ def _latest(delivered: list) -> tuple:
 class Simulation:
     def __init__(self, params: SimParams):
         self.params = params
-        # spawn(n) children are indexed: the 9th-11th (issue 13: camera timing, companion estimate,
-        # lidar outliers) leave the first 8 unchanged.
-        rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(params.seed).spawn(11)]
+        # spawn(n) children are indexed: the 9th-13th (issue 13: camera timing, companion estimate,
+        # lidar outliers, calibration error, model mismatch) leave the first 8 unchanged.
+        rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(params.seed).spawn(13)]
         self._rng_dist, self._rng_wind = rngs[0], rngs[1]
         self.rover = Rover(params.rover, rngs[2])
         q0 = quat_from_euler(0.0, 0.0, math.radians(params.initial_yaw_deg))
@@ -180,14 +184,18 @@ class Simulation:
                           q_WB_xyzw=q0)
         if params.initial_z_m <= 0.0:
             start.p_W_m[2] = self.rover.surface_height_m(start.p_W_m)
-        self.plant = QuadrotorPlant(params.plant, start, self.rover.surface, 0.0)
+        # The airframe and camera as they are (the nominal ones unless a spread is set); params keeps
+        # the nominal ones, which CameraInfo carries.
+        self.true_plant_params = true_plant(params.plant, params.mismatch, rngs[12])
+        self.true_camera_params = true_camera(params.camera, params.calibration, rngs[11])
+        self.plant = QuadrotorPlant(self.true_plant_params, start, self.rover.surface, 0.0)
         self.wind = WindModel(params.wind, self._rng_wind)
         dt_s = params.dt_ns * 1e-9
         self.imu = ImuModel(params.imu, rngs[3])
         self.estimator = StateEstimateModel(params.estimate, dt_s, rngs[4])
         self.lidar = LidarModel(params.lidar, rngs[5], rngs[10])
         self.companion = CompanionEstimateModel(params.companion_estimate, rngs[9])
-        self.camera = CameraRenderer(params.camera, rngs[6])
+        self.camera = CameraRenderer(self.true_camera_params, rngs[6])
         self.rover_gps = RoverGpsModel(params.rover_gps, rngs[7])
         self._camera_delay = CameraTiming(params.camera, params.dt_ns, rngs[8])
         self._lidar_delay = DelayLine(round(params.lidar.latency_s * 1e9))
