@@ -392,6 +392,11 @@ class FcuPeer:
         return now_s - self._t0 >= self.ekf_origin_delay_s
 
     # --- records
+    def stream_interval_s(self, mtype: str) -> float | None:
+        """The interval the peer schedules ``mtype`` at (realistic profile: as requested), or None."""
+        with self.lock:
+            return self._intervals_s.get(mtype)
+
     def messages(self, mtype: str) -> list:
         with self.lock:
             return list(self.received[mtype])

@@ -305,9 +305,9 @@ class MavrosBridge(Node):
             self.rejections.reject("telemetry.time_outlier", f"{mtype} at FCU time {t_fcu:.3f} s does not "
                                    f"match the offset {self._clock_sync.boot_offset_s}")
             return
-        before = sum(self._telemetry.rejected.values())
+        before = self._telemetry.rejections
         sample = self._telemetry.handle(msg)
-        if sum(self._telemetry.rejected.values()) != before:
+        if self._telemetry.rejections != before:
             reason, detail = self._telemetry.last_rejection
             self.rejections.reject(f"telemetry.{reason}", f"{mtype}: {detail}")
         if sample is None:

@@ -101,7 +101,9 @@ def unusable_reason(binary: Path | None, env: Mapping[str, str] | None = None,
     """Why this binary cannot be run (for a skip message), or None if it can."""
     if binary is None:
         return (f"{ENV_BINARY} not set: path of an ArduCopter SITL binary (arducopter; its defaults "
-                f"file {DEFAULTS_NAME} beside it or ${ENV_DEFAULTS})")
+                f"file {DEFAULTS_NAME} beside it or ${ENV_DEFAULTS}); ./dev test sets it to "
+                "../shared/tools/ardupilot-sitl/arducopter when that exists; to build one see the "
+                "mavros_bridge README, 'ArduCopter SITL'")
     if not binary.is_file() or not os.access(binary, os.X_OK):
         return f"{ENV_BINARY}={binary}: not an executable file"
     defaults = defaults_for(binary, env, bases)

@@ -114,12 +114,14 @@ class Harness:
         return future.result()
 
 
-def start_bridge(start_node, port, *params):
-    """The node as a user runs it: installed params file, then test overrides."""
+def start_bridge(start_node, link, *params):
+    """The node as a user runs it: installed params file, then test overrides. ``link``: a loopback
+    UDP port to listen on, or a whole connection URL."""
     from ament_index_python.packages import get_package_share_directory
 
     params_file = f"{get_package_share_directory('mavros_bridge')}/config/mavros_bridge.yaml"
-    args = ["--ros-args", "--params-file", params_file, "-p", f"connection_url:=udpin:127.0.0.1:{port}"]
+    url = link if isinstance(link, str) else f"udpin:127.0.0.1:{link}"
+    args = ["--ros-args", "--params-file", params_file, "-p", f"connection_url:={url}"]
     for p in params:
         args += ["-p", p]
     return start_node("mavros_bridge", "mavros_bridge_node", *args)

@@ -34,7 +34,9 @@ def test_only_streams_with_a_rate_are_managed_and_requested_one_at_a_time():
     first = m.next_request(0.0)
     second = m.next_request(0.0)
     assert {first.name, second.name} == set(m.streams) and m.next_request(0.0) is None
-    assert first.interval_us == pytest.approx(1e6 / first.rate_hz)
+    # SET_MESSAGE_INTERVAL's param2 from the configured rates (a unit conversion, not a timing)
+    assert {first.name: first.interval_us, second.name: second.interval_us} == {
+        "ATTITUDE_QUATERNION": 10_000.0, "LOCAL_POSITION_NED": 20_000.0}
 
 
 def test_refused_request_is_retried_with_doubling_back_off_up_to_the_maximum():

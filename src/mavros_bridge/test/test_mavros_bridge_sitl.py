@@ -139,6 +139,8 @@ from sensor_msgs.msg import Imu, Range
 from std_msgs.msg import Bool, String
 from std_srvs.srv import SetBool, Trigger
 
+from mavros_bridge import testing
+
 REPO_ROOT = Path(__file__).resolve().parents[3]
 BINARY = binary_from_env(bases=[REPO_ROOT])
 SKIP_REASON = unusable_reason(BINARY, bases=[REPO_ROOT])
@@ -398,16 +400,10 @@ def rate_hz(msgs) -> float:
 
 
 def start_bridge(start_node, vehicle, *params: str):
-    """The node as a user runs it: the installed params file, the SITL link, test overrides."""
-    from ament_index_python.packages import get_package_share_directory
-
-    params_file = f"{get_package_share_directory('mavros_bridge')}/config/mavros_bridge.yaml"
-    args = ["--ros-args", "--params-file", params_file, "-p", f"connection_url:={vehicle.sitl.link_url}",
-            # A generous input timeout: a stalled test process must not trip the bridge's failsafe.
-            "-p", "setpoint_timeout_s:=1.0", "-p", "offboard_mode:=GUIDED"]
-    for p in params:
-        args += ["-p", p]
-    return start_node("mavros_bridge", "mavros_bridge_node", *args)
+    """The node as a user runs it on the SITL link; a generous input timeout, so that a stalled test
+    process cannot trip the bridge's failsafe."""
+    return testing.start_bridge(start_node, vehicle.sitl.link_url, "setpoint_timeout_s:=1.0",
+                                "offboard_mode:=GUIDED", *params)
 
 
 @pytest.fixture
@@ -478,8 +474,9 @@ def test_arm_refused_before_the_ekf_origin_with_the_fcus_reason(vehicle, bridge)
     """(c) /mavros_bridge/arm answers success false with the FCU's STATUSTEXT; the text is on the topic."""
     h = bridge
     if vehicle.ekf_origin:
-        pytest.skip("the EKF origin is already there (this test needs the module's first ~40 s: "
-                    "run the module in file order)")
+        pytest.skip("this SITL already has its EKF origin (an earlier test of the module needed it), and "
+                    "a refusal before the origin is only seen on a fresh SITL: the test runs when the "
+                    "module runs in file order, as ./dev test does, or when it is run alone (-k arm_refused)")
     # The FCU up and streaming (at its first heartbeat, ~1 s, a refusal came with no text at all).
     assert h.until(lambda: len(h.imu) > 10, 15.0), f"no /quad/imu: {h.status}"
     res = h.call(SetBool, "/mavros_bridge/arm", SetBool.Request(data=True))

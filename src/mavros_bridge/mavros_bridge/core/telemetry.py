@@ -117,6 +117,7 @@ class TelemetryAssembler:
         self._fov_rad = range_field_of_view_rad
         self.configure(envelope or Envelope(), max_accel_mps2, max_range_m)
         self.rejected: Counter[str] = Counter()
+        self.rejections = 0  # sum of rejected (read per message: a Counter sum would be work per message)
         self.last_rejection: tuple[str, str] | None = None  # (reason, detail) of the latest
         self._q_WB: np.ndarray | None = None
         self._t_att_quat_s: float | None = None
@@ -141,6 +142,7 @@ class TelemetryAssembler:
 
     def _reject(self, reason: str, detail: str = "") -> None:
         self.rejected[reason] += 1
+        self.rejections += 1
         self.last_rejection = (reason, detail)
 
     def handle(self, msg) -> OdomSample | ImuSample | RangeSample | None:
@@ -148,10 +150,10 @@ class TelemetryAssembler:
         handler = getattr(self, "_on_" + msg.get_type().lower(), None)
         if handler is None or not self._in_order(msg):
             return None
-        rejected = sum(self.rejected.values())
+        rejected = self.rejections
         sample = handler(msg)
         t = message_time_s(msg)
-        if t is not None and sum(self.rejected.values()) == rejected:
+        if t is not None and self.rejections == rejected:
             self._last_time_s[_order_key(msg)] = t  # only a message that was used sets the order
         return sample
 
