@@ -143,15 +143,19 @@ def setpoint_violation(msg: PoseStamped, envelope: Envelope, tilt_max_deg: float
 
 
 def state_json(phase: Phase | None, attempt: int, reason: str, t_s: float, mode: str | None,
-               lifecycle: str = "active", error: str = "", rejected: dict | None = None) -> str:
+               lifecycle: str = "active", error: str = "", rejected: dict | None = None,
+               reacquired: int = 0) -> str:
     """/landing_planner/state payload: one compact JSON object.
 
     ``phase`` is None while unconfigured (no planner): "phase" is then "UNCONFIGURED" and
     "error" holds why the last configure failed, if it did. ``rejected``: the node's
     rejection counts by reason (inputs, refused calls, guarded faults), when given.
+    "attempt" counts the searches since the target was last found, "reacquired" the finds
+    that reset that count in this landing.
     """
     out = {"phase": phase.value if phase is not None else "UNCONFIGURED", "attempt": attempt,
-           "reason": reason, "t": round(t_s, 3), "mode": mode, "lifecycle": lifecycle}
+           "reacquired": int(reacquired), "reason": reason, "t": round(t_s, 3), "mode": mode,
+           "lifecycle": lifecycle}
     if error:
         out["error"] = error
     if rejected is not None:

@@ -345,7 +345,7 @@ class LandingPlannerNode(LifecycleNode):
                                    error, rejected)
         else:
             data = conv.state_json(pl.phase, pl.attempt, pl.reason, self._now_s(), self.params.schedule_mode,
-                                   self._lifecycle, rejected=rejected)
+                                   self._lifecycle, rejected=rejected, reacquired=pl.reacquired)
         self._state_pub.publish(String(data=data))
         self._state_t_ns, self._state_dirty = self.get_clock().now().nanoseconds, False
 

@@ -99,8 +99,8 @@ def test_setpoint_message():
 
 def test_state_json():
     data = json.loads(conv.state_json(Phase.DESCEND, 2, "horizontally close", 12.3456, "improved"))
-    assert data == {"phase": "DESCEND", "attempt": 2, "reason": "horizontally close", "t": 12.346,
-                    "mode": "improved", "lifecycle": "active"}
+    assert data == {"phase": "DESCEND", "attempt": 2, "reacquired": 0, "reason": "horizontally close",
+                    "t": 12.346, "mode": "improved", "lifecycle": "active"}
     data = json.loads(conv.state_json(None, 0, "configure failed: x", 1.0, None, "unconfigured",
                                       "configure failed: x"))
     assert data["phase"] == "UNCONFIGURED" and data["error"] == "configure failed: x" and data["mode"] is None

@@ -171,7 +171,8 @@ def test_lifecycle_and_mission_through_the_real_services(start_node, peer):
     assert reply.success, reply.message
     peer.wait_phase("SEARCH")
     assert peer.states[-1]["attempt"] == 1 and "search attempt 1" in peer.states[-1]["reason"]
-    assert set(peer.states[-1]) == {"phase", "attempt", "reason", "t", "mode", "lifecycle", "rejected"}
+    assert set(peer.states[-1]) == {"phase", "attempt", "reacquired", "reason", "t", "mode",
+                                      "lifecycle", "rejected"}
     assert peer.wait_setpoints(5)[-1].pose.position.z == pytest.approx(4.0)
     assert not peer.trigger(peer.start).success  # already landing
 

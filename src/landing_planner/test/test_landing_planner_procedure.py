@@ -121,14 +121,41 @@ def test_fallback_to_alternative_spot_descends_only_there():
     assert b.z_sp == pytest.approx(2.2 - 0.5, abs=0.011)
 
 
-def test_found_late_during_search():
-    b = Bench(search_timeout_s=10.0).start()
+@pytest.mark.parametrize(("max_reacquisitions", "attempt_after"), [(10, 0), (0, 1)])
+def test_found_late_during_search(max_reacquisitions, attempt_after):
+    """A find restarts the search count (max_reacquisitions 0: it does not, PX4's count)."""
+    b = Bench(search_timeout_s=10.0, max_reacquisitions=max_reacquisitions).start()
     b.run_for(3.0)
-    assert b.phase is Phase.SEARCH
+    assert (b.phase, b.planner.attempt) == (Phase.SEARCH, 1)
     b.rel = [0.5, 0.0, -2.0]
     b.tick()
-    assert (b.phase, b.planner.attempt) == (Phase.VISION_APPROACH, 1)
+    assert (b.phase, b.planner.attempt) == (Phase.VISION_APPROACH, attempt_after)
+    assert b.planner.reacquired == (1 if max_reacquisitions else 0)
     assert "found during search" in b.last.reason
+
+
+def test_a_target_lost_and_found_again_and_again_ends_in_the_fallback():
+    """Each loss searches, each search finds it: the resets are bounded by max_reacquisitions."""
+    b = Bench(schedule_mode="improved", target_lost_timeout_s=0.5, max_search_attempts=2,
+              max_reacquisitions=3, search_timeout_s=100.0)
+    b.rel = [2.0, 0.0, -2.0]
+    b.start().tick()
+    searches = 0
+    for _ in range(10):  # lose it, let the loss time out, find it again
+        assert b.phase is Phase.VISION_APPROACH
+        b.rel = None
+        for _ in range(int(round(2.0 / DT))):
+            if b.tick().phase is not Phase.VISION_APPROACH:
+                break
+        if b.phase is Phase.FALLBACK:
+            break
+        assert b.phase is Phase.SEARCH
+        searches += 1
+        b.rel = [2.0, 0.0, -2.0]
+        b.tick()
+    # Three finds reset the count (attempt 1 each time), the next two used attempts 1 and 2.
+    assert (searches, b.planner.reacquired, b.planner.attempt) == (5, 3, 2)
+    assert "2 search attempts used" in b.last.reason
 
 
 def test_gps_approach_then_vision():
@@ -281,7 +308,7 @@ def test_lost_in_search_and_fallback_keeps_phase(phase_after):
 
 
 def test_attempts_exhausted_in_descent_falls_back():
-    b = descend_bench(max_search_attempts=1, search_timeout_s=1.0)
+    b = descend_bench(max_search_attempts=1, max_reacquisitions=0, search_timeout_s=1.0)
     b.rel = None
     b.until(Phase.SEARCH, 2.0)
     b.rel = [0.1, 0.0, -2.0]

@@ -1,7 +1,7 @@
 """Table tests of the pure transition function (Section III-B, Fig. 5)."""
 
 import pytest
-from landing_planner.core.phases import FLYING_PHASES, Conditions, Phase, transition
+from landing_planner.core.phases import FLYING_PHASES, Conditions, Phase, SearchBudget, transition
 
 P = Phase
 MAX = 3
@@ -76,6 +76,27 @@ def test_abort_wins_in_every_flying_phase(phase):
                             landed=True, search_timed_out=True, gps_fresh=True, abort_requested=True)
     tr = transition(phase, 1, everything, MAX)
     assert tr.phase is Phase.ABORTED and tr.attempt == 1 and tr.reason == "abort requested"
+
+
+@pytest.mark.parametrize(("phase", "cond"), [(P.SEARCH, dict(target_visible=True)),
+                                              (P.FALLBACK, dict(target_visible=True))])
+def test_a_find_resets_the_search_count_while_resets_are_left(phase, cond):
+    budget = SearchBudget(max_attempts=3, max_reacquisitions=2)
+    tr = transition(phase, 3, Conditions(**cond), budget, reacquired=1)
+    assert (tr.phase, tr.attempt, tr.reacquired) == (P.VISION_APPROACH, 0, 2)
+    assert "find 2 of 2: search count reset" in tr.reason
+    spent = transition(phase, 3, Conditions(**cond), budget, reacquired=2)
+    assert (spent.phase, spent.attempt, spent.reacquired) == (P.VISION_APPROACH, 3, 2)
+
+
+def test_only_a_find_resets_the_count_and_a_start_clears_both():
+    budget = SearchBudget(max_attempts=3, max_reacquisitions=5)
+    seen_in_gps = transition(P.GPS_APPROACH, 1, Conditions(gps_fresh=True, target_visible=True), budget, 2)
+    assert (seen_in_gps.attempt, seen_in_gps.reacquired) == (1, 2)  # not a search's find
+    lost = transition(P.VISION_APPROACH, 1, Conditions(target_lost=True), budget, 2)
+    assert (lost.phase, lost.attempt, lost.reacquired) == (P.SEARCH, 2, 2)
+    start = transition(P.ABORTED, 2, Conditions(start_requested=True), budget, 4)
+    assert (start.phase, start.attempt, start.reacquired) == (P.START, 0, 0)
 
 
 def test_zero_attempts_goes_straight_to_fallback():

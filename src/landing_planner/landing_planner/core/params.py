@@ -59,7 +59,8 @@ class PlannerParams:
     gps_arrival_radius_m: float = 3.0  # GPS approach: this close to the GPS position ...
     gps_arrival_timeout_s: float = 5.0  # ... this long without seeing the target -> search
     takeoff_height_m: float = 1.5  # START from below this height: climb vertically first
-    max_search_attempts: int = 3
+    max_search_attempts: int = 3  # searches in a row that find nothing
+    max_reacquisitions: int = 10  # finds that reset that count, per landing (0 = PX4's count)
     fallback_mode: str = "current_position"
     fallback_x_m: float = 0.0
     fallback_y_m: float = 0.0
@@ -118,10 +119,11 @@ class PlannerParams:
                 raise ParameterError(f.name, f"must be true or false, got {value!r}")
             elif f.type == "str" and not isinstance(value, str):
                 raise ParameterError(f.name, f"must be a string, got {value!r}")
-        if isinstance(self.max_search_attempts, bool) or not isinstance(self.max_search_attempts, int):
-            raise ParameterError("max_search_attempts",
-                                 f"must be an integer, got {self.max_search_attempts!r}")
-        require_in_range("max_search_attempts", self.max_search_attempts, 0, 100)
+        for name in ("max_search_attempts", "max_reacquisitions"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ParameterError(name, f"must be an integer, got {value!r}")
+            require_in_range(name, value, 0, 100)
         self._check_choices()
         for name in ("rate_hz", "odom_timeout_s", "range_timeout_s", "gps_timeout_s", "target_stale_s",
                      "target_lost_timeout_s", "range_max_m", "horizontal_close_radius_m",
@@ -259,8 +261,11 @@ DOCS = {
     "gps_arrival_timeout_s": Doc("... this long without seeing the target: search", low=0.0, runtime=True),
     "takeoff_height_m": Doc("START below this height above the surface: climb vertically first",
                             low=0.0, runtime=True),
-    "max_search_attempts": Doc("searches before the fallback landing (0 = fallback at once)",
-                               low=0, high=100, unit="-", runtime=True),
+    "max_search_attempts": Doc("searches in a row that find nothing before the fallback landing "
+                               "(0 = fallback at once)", low=0, high=100, unit="-", runtime=True),
+    "max_reacquisitions": Doc("times per landing a search that finds the target resets the search count "
+                              "(0 = never: every search counts, as PX4's PLD_MAX_SRCH)",
+                              low=0, high=100, unit="-", runtime=True),
     "fallback_mode": Doc("fallback spot: 'current_position' or 'alternative' (fallback_x_m, fallback_y_m)",
                          choices=FALLBACK_MODES, runtime=True),
     "fallback_x_m": Doc("alternative landing spot, map x", runtime=True),

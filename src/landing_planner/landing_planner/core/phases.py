@@ -17,10 +17,21 @@ plus IDLE (before a start request) and ABORTED (abort at any time: climb to
 the search altitude and hold). :func:`transition` sees only the evaluated
 conditions (booleans the planner computed from its inputs, with the
 hysteresis and timeouts already applied), so it is a pure table.
+
+Counting searches (where we depart from PX4's ``PLD_MAX_SRCH``, which counts
+every loss): ``attempt`` counts the searches since the target was last found,
+so ``max_search_attempts`` bounds the searches in a row that find nothing.
+Under the reality profile every search of 60 tuning landings found the target,
+half of them within 0.2 s (the vision approach tilts the camera off the beacon;
+the search levels it), yet three quick re-finds used up the attempts and the
+fallback landed beside the rover. A find resets the count at most
+``max_reacquisitions`` times per landing; after that the count goes on as PX4's
+(0 = PX4's count throughout), so a landing that keeps losing the target ends.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 from dataclasses import dataclass
 
@@ -71,6 +82,37 @@ class Transition:
     attempt: int
     reason: str
     changed: bool  # True also for a re-entry (a new search attempt): timers restart
+    reacquired: int = 0  # finds that reset the attempt count in this landing
+
+
+@dataclass(frozen=True)
+class SearchBudget:
+    """The counters' limits (PlannerParams.max_search_attempts, .max_reacquisitions)."""
+
+    max_attempts: int
+    max_reacquisitions: int = 0
+
+
+def transition(phase: Phase, attempt: int, c: Conditions, budget: SearchBudget | int,
+               reacquired: int = 0) -> Transition:
+    """One step of the procedure.
+
+    ``attempt`` counts the searches since the target was last found (module docstring),
+    ``reacquired`` the finds that reset it; ``budget`` their limits (an int: max_attempts, and
+    no resets, PX4's count).
+    """
+    if isinstance(budget, int):
+        budget = SearchBudget(budget)
+    tr = _table(phase, attempt, c, budget.max_attempts)
+    if tr.changed and tr.phase is Phase.START:
+        return dataclasses.replace(tr, reacquired=0)
+    found = tr.changed and tr.phase is Phase.VISION_APPROACH and phase in (Phase.SEARCH, Phase.FALLBACK)
+    if found and reacquired < budget.max_reacquisitions:
+        n = reacquired + 1
+        return dataclasses.replace(tr, attempt=0, reacquired=n,
+                                   reason=f"{tr.reason} (find {n} of {budget.max_reacquisitions}: "
+                                          "search count reset)")
+    return dataclasses.replace(tr, reacquired=reacquired)
 
 
 def _stay(phase: Phase, attempt: int) -> Transition:
@@ -88,8 +130,8 @@ def _search_or_fallback(attempt: int, max_attempts: int, why: str) -> Transition
     return _go(Phase.FALLBACK, attempt, f"{why}: {max_attempts} search attempts used, fallback landing")
 
 
-def transition(phase: Phase, attempt: int, c: Conditions, max_attempts: int) -> Transition:
-    """One step of the procedure. ``attempt`` counts the searches started in this landing."""
+def _table(phase: Phase, attempt: int, c: Conditions, max_attempts: int) -> Transition:
+    """The procedure's table, attempt counting as PX4's (transition() adds the resets)."""
     if c.abort_requested and phase in FLYING_PHASES:
         return _go(Phase.ABORTED, attempt, "abort requested")
     if phase in STARTABLE_PHASES:

@@ -43,6 +43,7 @@ from landing_planner.core.phases import (
     STARTABLE_PHASES,
     Conditions,
     Phase,
+    SearchBudget,
     Transition,
     transition,
 )
@@ -104,6 +105,7 @@ class LandingPlanner:
         """Back to IDLE, forgetting the mission (inputs are kept)."""
         self.phase = Phase.IDLE
         self.attempt = 0
+        self.reacquired = 0  # finds that reset the search count (phases.transition)
         self.reason = "idle"
         self._mission = MissionState()
         self._detectors = Detectors(self.params)
@@ -149,8 +151,7 @@ class LandingPlanner:
         vehicle = self.inputs.fresh_vehicle(t_s)
         if vehicle is None:
             return False, "refused: no fresh odometry on /quad/odom"
-        self._enter(transition(self.phase, self.attempt, conditions, self.params.max_search_attempts),
-                    t_s, vehicle)
+        self._enter(self._transition(conditions), t_s, vehicle)
         return True, message
 
     # ------------------------------------------------------------------- step
@@ -169,7 +170,7 @@ class LandingPlanner:
                 if rel is not None else math.inf)
         obs = Observation(t_s, vehicle, visible, rel, v_rel, miss, height, inputs.fresh_range_m(t_s))
 
-        tr = transition(self.phase, self.attempt, self._conditions(obs), p.max_search_attempts)
+        tr = self._transition(self._conditions(obs))
         if tr.changed:
             self._enter(tr, t_s, vehicle)
         setpoint = BEHAVIOURS[self.phase].setpoint(obs, self._mission, self._detectors, inputs, p)
@@ -237,9 +238,14 @@ class LandingPlanner:
             gps_arrived_blind=gps_arrived,
         )
 
+    def _transition(self, conditions: Conditions) -> Transition:
+        budget = SearchBudget(self.params.max_search_attempts, self.params.max_reacquisitions)
+        return transition(self.phase, self.attempt, conditions, budget, self.reacquired)
+
     def _enter(self, tr: Transition, t_s: float, vehicle: VehicleState) -> None:
         """Apply a transition: the new phase's entry action (per-phase state that starts now)."""
         previous = self.phase
         self.phase, self.attempt, self.reason = tr.phase, tr.attempt, tr.reason
+        self.reacquired = tr.reacquired
         self._mission.phase_t_s = t_s
         BEHAVIOURS[tr.phase].enter(previous, vehicle, self._mission, self._detectors, self.params)
