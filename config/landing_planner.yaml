@@ -65,7 +65,7 @@ landing_planner:
     landed_vz_max_mps: 0.2  # landed: |vertical speed| at most this (m/s)
     landed_hold_s: 0.5  # landed: all landed conditions held this long (s)
     landed_push_down_m: 1.0  # after touchdown the altitude setpoint is this far below the touchdown z (m)
-    ground_contact_range_m: 0.0  # final approach: at this lidar range or less (on the gear) level attitude, no horizontal loop; 0 = off (m)
+    ground_contact_range_m: 0.1  # final approach: at this lidar range or less (on the gear) level attitude, no horizontal loop; 0 = off (m)
     done_delay_s: 1.0  # time from LANDED to DONE (s)
     # Plausibility envelope (precland_common.core.envelope, the same bounds in every node); run-time.
     envelope.max_abs_position_m: 10000.0  # inputs with |x|, |y| or |z| beyond this are rejected (a broken estimate) (m)

@@ -105,7 +105,7 @@ class PlannerParams:
     landed_vz_max_mps: float = 0.2
     landed_hold_s: float = 0.5
     landed_push_down_m: float = 1.0
-    ground_contact_range_m: float = 0.0
+    ground_contact_range_m: float = 0.1  # the simulator's lidar reads ~0 on the gear (README)
     done_delay_s: float = 1.0
 
     def __post_init__(self):
