@@ -9,6 +9,7 @@ file of their own: pytest-xdist runs each file on one worker).
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import re
 from collections import Counter
@@ -26,7 +27,7 @@ def landed(tmp_path_factory, e2e):
     run to run (5.8, 11.9, 11.0 and, on a clean clone with the suite on two workers, 33.7 cm: the
     multi-process loop is not yet repeatable under the reality profile, issue 12), so this test
     asks for the landing (on the platform, upright) and leaves precision to bench/sensitivity.py
-    and the campaign (README: 197/200 landed, mean 7.5 cm, p95 24 cm on the evaluation seeds).
+    and the campaign (README: 199/200 landed, mean 7.5 cm, p95 24 cm on the evaluation seeds).
     """
     from precland_common.ros.domains import lease_domain
 
@@ -123,3 +124,52 @@ def test_the_camera_offset_measured_from_the_recording_is_the_simulators(landed,
     # Within 3 sigma of its own uncertainty plus the drift the landing-mean cannot hold (5 ms).
     assert abs(m["time_offset_s"] - truth_s) < 3 * m["time_offset_sigma_s"] + 0.005, (m, truth_s)
     assert m["prior_s"] == [0.05, 0.05] and len(m["trace"]) >= 5  # one line per segment
+
+
+def test_the_in_process_loop_hands_its_cores_the_stamps_the_nodes_received(landed):
+    """Issue 13: under the reality profile's latencies (companion odometry 40 Hz, 20 ms late; lidar
+    20 ms late; images stamped on arrival 20-60 ms after the exposure, with jitter) every input
+    stamp the recording holds is one that the in-process loop (closed_loop, the campaign's) hands
+    the same core for the same landing. Compared over the first second, before the start request,
+    while both loops hover the same way; a misstamped input (closed_loop once stamped a late
+    estimate with the step's time) shifts a whole stream off the recorded stamps."""
+    from collections import defaultdict
+
+    from precland_bringup.closed_loop import InProcessLanding
+
+    run, result = landed
+    window_ns = 1_000_000_000
+    values = run.scn.node_values("rover_sim")
+    assert values["companion_estimate.latency_s"] > 0 and values["lidar.latency_s"] > 0
+    assert values["camera.stamp_on_arrival"] and values["camera.latency_s"] > 0
+    landing = InProcessLanding(dataclasses.replace(run.scn, time_limit_s=2.0))  # later deliveries too
+    handed = defaultdict(set)
+
+    def tap(core, method: str, topic: str, stamp_ns):
+        inner = getattr(core, method)
+
+        def wrapped(*args):
+            handed[topic].add(stamp_ns(*args))
+            return inner(*args)
+
+        setattr(core, method, wrapped)
+
+    def ns(t_s: float) -> int:
+        return int(round(t_s * 1e9))
+
+    tap(landing.supervisor, "step", "/quad/odom", lambda state, t_s, *_: ns(t_s))
+    tap(landing.tracker, "add_odom", "/quad/odom_companion", lambda s: ns(s.t_s))
+    tap(landing.planner, "update_range", "/quad/range", lambda s: ns(s.t_s))
+    tap(landing.planner, "update_gps", "/rover/gps", lambda fix: ns(fix.t_s))
+    tap(landing.tracker, "submit_frame", "/camera/image_raw", lambda frame: frame.key)
+    landing.run()
+    recorded = defaultdict(set)
+    for topic, _, _, msg in read_bag(result.bag):
+        if topic in handed:
+            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            if stamp < window_ns:
+                recorded[topic].add(stamp)
+    for topic in handed:
+        # The recorder may miss best-effort samples on a loaded machine: what it kept must match.
+        assert recorded[topic], topic
+        assert recorded[topic] <= handed[topic], (topic, sorted(recorded[topic] - handed[topic])[:5])
