@@ -32,7 +32,9 @@ def landed(tmp_path_factory, e2e):
     from precland_common.ros.domains import lease_domain
 
     tmp = tmp_path_factory.mktemp("landing")
-    scn = LandingScenario(time_limit_s=60.0)  # the defaults are the main job's scenario
+    # The main job's scenario, its 90 s limit too: this landing searched and descended again on a
+    # clean clone and was 0.1 s into its final approach at 60 s, the limit this test had.
+    scn = LandingScenario()
     with lease_domain() as lease:
         return e2e.fly(tmp, lease.domain_id, scn, record=True)
 
