@@ -373,37 +373,45 @@ def test_bad_wrench_is_rejected_counted_and_survived(start_node, rclpy_context, 
     assert ev["finished"] and proc.stop() == 0
 
 
-def test_one_future_stamped_wrench_neither_blocks_later_commands_nor_fakes_the_barrier(
+def test_future_stamped_wrenches_neither_block_later_commands_nor_fake_the_barrier(
         start_node, rclpy_context, executor, spin):
     """Issue 16: one wrench stamped +3600 s made every later command 'stale' and satisfied every
-    later lockstep wait, so the vehicle flew uncommanded."""
+    later lockstep wait, so the vehicle flew uncommanded. Each future copy is rejected and
+    counted, and every later command is still taken."""
     sent = []
 
     def hover_with_one_future_stamp(msg):
         sent.append(msg)
         return [VEH.mass_kg * GRAVITY_MPS2, 0.0, 0.0, 0.0]
 
-    class FutureOnce(Responder):
+    future_sent = []
+
+    class FutureCopies(Responder):
         def _on_odom(self, msg):
             super()._on_odom(msg)
-            if len(self.odom) == 40:  # once, at t = 0.1 s: the same command, stamped an hour ahead
+            # At t = 0.1, 0.2, ... 0.5 s: the same command, stamped an hour ahead. Several, 0.1 s
+            # apart: each follows the real answer on one keep-last-1 topic, and on a busy machine
+            # the next answer can overwrite a copy before the simulator takes it.
+            if len(self.odom) in (40, 80, 120, 160, 200):
                 future = conv_wrench(msg.header.stamp, [VEH.mass_kg * GRAVITY_MPS2, 0, 0, 0])
                 future.header.stamp.sec += 3600
                 self.pub.publish(future)
+                future_sent.append(len(self.odom))
 
     node = __import__("rclpy").create_node("rover_sim_test_peer", context=rclpy_context)
     executor.add_node(node)
-    FutureOnce(node, hover_with_one_future_stamp)
+    FutureCopies(node, hover_with_one_future_stamp)
     rec = Recorder(node)
     proc = start_node("rover_sim", "rover_sim_node", "--ros-args", "-p", "duration_s:=1.0",
                       "-p", "initial_z_m:=2.0", "-p", "lockstep_timeout_s:=2.0")
     assert spin(executor, lambda: rec.finished() or proc.poll() is not None, 60.0), proc.output()[-2000:]
     ev = rec.events[-1]
-    assert ev["rejected_inputs"].get("wrench_future") == 1
+    assert len(future_sent) == 5
+    assert 1 <= ev["rejected_inputs"].get("wrench_future", 0) <= len(future_sent), ev["rejected_inputs"]
     assert "wrench_stale" not in ev["rejected_inputs"]  # later commands were taken
-    # The future copy follows the real answer on one keep-last-1 topic: on a busy machine it can
-    # overwrite it before the simulator takes it, and that one step then waits out the limit.
-    assert ev["lockstep_timeouts"] <= 1
+    # A copy can also overwrite the real answer before the simulator takes it: that step then
+    # waits out the limit.
+    assert ev["lockstep_timeouts"] <= len(future_sent)
     assert ev["crash"] is None and ev["touchdown"] is None  # hovered
     assert proc.stop() == 0
 
