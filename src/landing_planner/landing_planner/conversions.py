@@ -154,7 +154,7 @@ def state_json(phase: Phase | None, attempt: int, reason: str, t_s: float, mode:
     that reset that count in this landing.
     """
     out = {"phase": phase.value if phase is not None else "UNCONFIGURED", "attempt": attempt,
-           "reacquired": int(reacquired), "reason": reason, "t": round(t_s, 3), "mode": mode,
+           "reacquired": reacquired, "reason": reason, "t": round(t_s, 3), "mode": mode,
            "lifecycle": lifecycle}
     if error:
         out["error"] = error

@@ -2,7 +2,7 @@
 
 import numpy as np
 from landing_planner.core.params import PlannerParams
-from landing_planner.core.phases import Conditions, Phase, transition
+from landing_planner.core.phases import Conditions, Phase, SearchBudget, transition
 from landing_planner.core.planner import LandingPlanner
 from landing_planner.core.types import GpsFix, RangeSample, VehicleState
 from precland_common.core.rotations import quat_from_euler
@@ -31,16 +31,17 @@ class Bench:
 
 
 def test_start_below_takeoff_height_climbs_before_approaching():
-    stay = transition(Phase.START, 0, Conditions(below_takeoff_height=True, gps_fresh=True), 3)
+    stay = transition(Phase.START, 0, Conditions(below_takeoff_height=True, gps_fresh=True), SearchBudget(3))
     assert stay.phase is Phase.START and not stay.changed
-    go = transition(Phase.START, 0, Conditions(gps_fresh=True), 3)
+    go = transition(Phase.START, 0, Conditions(gps_fresh=True), SearchBudget(3))
     assert go.phase is Phase.GPS_APPROACH
 
 
 def test_gps_position_reached_without_target_searches_then_falls_back():
-    tr = transition(Phase.GPS_APPROACH, 0, Conditions(gps_fresh=True, gps_arrived_blind=True), 3)
+    arrived_blind = Conditions(gps_fresh=True, gps_arrived_blind=True)
+    tr = transition(Phase.GPS_APPROACH, 0, arrived_blind, SearchBudget(3))
     assert tr.phase is Phase.SEARCH and tr.attempt == 1
-    tr = transition(Phase.GPS_APPROACH, 3, Conditions(gps_fresh=True, gps_arrived_blind=True), 3)
+    tr = transition(Phase.GPS_APPROACH, 3, arrived_blind, SearchBudget(3))
     assert tr.phase is Phase.FALLBACK
 
 

@@ -4,7 +4,7 @@ import pytest
 from landing_planner.core.phases import FLYING_PHASES, Conditions, Phase, SearchBudget, transition
 
 P = Phase
-MAX = 3
+MAX = SearchBudget(max_attempts=3)  # no resets: PX4's count, the table below
 
 # (phase, attempt, conditions, expected phase, expected attempt, words in the reason)
 TABLE = [
@@ -100,7 +100,7 @@ def test_only_a_find_resets_the_count_and_a_start_clears_both():
 
 
 def test_zero_attempts_goes_straight_to_fallback():
-    tr = transition(Phase.VISION_APPROACH, 0, Conditions(target_lost=True), 0)
+    tr = transition(Phase.VISION_APPROACH, 0, Conditions(target_lost=True), SearchBudget(max_attempts=0))
     assert tr.phase is Phase.FALLBACK
 
 

@@ -380,7 +380,7 @@ def test_future_stamped_wrenches_neither_block_later_commands_nor_fake_the_barri
     counted, and every later command is still taken."""
     sent = []
 
-    def hover_with_one_future_stamp(msg):
+    def hover(msg):
         sent.append(msg)
         return [VEH.mass_kg * GRAVITY_MPS2, 0.0, 0.0, 0.0]
 
@@ -400,7 +400,7 @@ def test_future_stamped_wrenches_neither_block_later_commands_nor_fake_the_barri
 
     node = __import__("rclpy").create_node("rover_sim_test_peer", context=rclpy_context)
     executor.add_node(node)
-    FutureCopies(node, hover_with_one_future_stamp)
+    FutureCopies(node, hover)
     rec = Recorder(node)
     proc = start_node("rover_sim", "rover_sim_node", "--ros-args", "-p", "duration_s:=1.0",
                       "-p", "initial_z_m:=2.0", "-p", "lockstep_timeout_s:=2.0")

@@ -93,16 +93,13 @@ class SearchBudget:
     max_reacquisitions: int = 0
 
 
-def transition(phase: Phase, attempt: int, c: Conditions, budget: SearchBudget | int,
+def transition(phase: Phase, attempt: int, c: Conditions, budget: SearchBudget,
                reacquired: int = 0) -> Transition:
     """One step of the procedure.
 
     ``attempt`` counts the searches since the target was last found (module docstring),
-    ``reacquired`` the finds that reset it; ``budget`` their limits (an int: max_attempts, and
-    no resets, PX4's count).
+    ``reacquired`` the finds that reset it; ``budget`` their limits.
     """
-    if isinstance(budget, int):
-        budget = SearchBudget(budget)
     tr = _table(phase, attempt, c, budget.max_attempts)
     if tr.changed and tr.phase is Phase.START:
         return dataclasses.replace(tr, reacquired=0)
