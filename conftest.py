@@ -119,10 +119,10 @@ class ParamClient:
         self.get_client = self.node.create_client(GetParameters, f"/{node_name}/get_parameters")
 
     def call(self, client, request):
-        assert self.spin(self.executor, client.service_is_ready, 30.0), f"{client.srv_name} not available"
-        future = client.call_async(request)
-        assert self.spin(self.executor, future.done, 30.0), f"no answer from {client.srv_name}"
-        return future.result()
+        # Parameter gets and sets may be sent twice: resent when DDS loses an answer.
+        from precland_common.ros.services import call_service
+
+        return call_service(client, request, lambda done, t_s: self.spin(self.executor, done, t_s))
 
     def set(self, name: str, value: str):
         """``ros2 param set NODE name value``: (successful, reason)."""

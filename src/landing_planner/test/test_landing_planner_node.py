@@ -13,6 +13,7 @@ from nav_msgs.msg import Odometry
 from precland_common.core.rotations import euler_from_quat
 from precland_common.ros import interfaces as itf
 from precland_common.ros.conversions import stamp_to_ns
+from precland_common.ros.services import call_service
 from sensor_msgs.msg import Range
 from std_msgs.msg import Bool, String
 from std_srvs.srv import Trigger
@@ -46,11 +47,12 @@ class Peer:
         self.target_nan = False
         self.vehicle_timer = None
 
-    def call(self, client, request):
-        assert self.spin(self.executor, client.service_is_ready, TIMEOUT_S), f"{client.srv_name} not ready"
-        future = client.call_async(request)
-        assert self.spin(self.executor, future.done, TIMEOUT_S), f"{client.srv_name} did not answer"
-        return future.result()
+    def call(self, client, request, idempotent: bool = False):
+        """One request (a state change must not be sent twice); an idempotent one is resent when
+        DDS loses its answer."""
+        return call_service(client, request, lambda done, t_s: self.spin(self.executor, done, t_s),
+                            ready_timeout_s=TIMEOUT_S, answer_timeout_s=5.0 if idempotent else TIMEOUT_S,
+                            attempts=6 if idempotent else 1)
 
     def transition(self, transition_id):
         request = ChangeState.Request()
@@ -58,7 +60,7 @@ class Peer:
         return self.call(self.change, request).success
 
     def state_id(self):
-        return self.call(self.get, GetState.Request()).current_state.id
+        return self.call(self.get, GetState.Request(), idempotent=True).current_state.id
 
     def trigger(self, client):
         return self.call(client, Trigger.Request())

@@ -107,11 +107,12 @@ class Harness:
         return None
 
     def call(self, executor, spin, srv_type, name, request, timeout_s=5.0):
+        """One request (mode and arming requests are not sent twice)."""
+        from precland_common.ros.services import call_service
+
         client = self.node.create_client(srv_type, name)
-        assert spin(executor, client.service_is_ready, 10.0), f"service {name} not available"
-        future = client.call_async(request)
-        assert spin(executor, future.done, timeout_s)
-        return future.result()
+        return call_service(client, request, lambda done, t_s: spin(executor, done, t_s),
+                            ready_timeout_s=10.0, answer_timeout_s=timeout_s, attempts=1)
 
 
 def start_bridge(start_node, link, *params):

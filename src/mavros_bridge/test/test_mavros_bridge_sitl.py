@@ -131,6 +131,7 @@ from precland_common.ros.interfaces import (
     STATE_QOS,
     WRENCH_CMD,
 )
+from precland_common.ros.services import call_service
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from rcl_interfaces.msg import Log
@@ -354,11 +355,8 @@ class Harness:
     def call(self, srv_type, name: str, request, timeout_s: float = 15.0):
         if name not in self._clients:
             self._clients[name] = self.node.create_client(srv_type, name)
-        client = self._clients[name]
-        assert self.until(client.service_is_ready, 15.0), f"service {name} not available"
-        future = client.call_async(request)
-        assert self.until(future.done, timeout_s), f"no answer from {name}"
-        return future.result()
+        return call_service(self._clients[name], request, self.until, ready_timeout_s=15.0,
+                            answer_timeout_s=timeout_s, attempts=1)  # commands to the FCU: sent once
 
     def texts_matching(self, pattern) -> list[Log]:
         return [m for m in self.texts if re.search(pattern, m.msg)]

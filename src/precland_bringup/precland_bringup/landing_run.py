@@ -42,6 +42,7 @@ from pathlib import Path
 from precland_common.ros import interfaces as itf
 from precland_common.ros.domains import lease_domain
 from precland_common.ros.processes import NodeProcess
+from precland_common.ros.services import call_service
 
 from precland_bringup.scenario import NODES, PROFILES, LandingScenario, params_file
 
@@ -297,25 +298,28 @@ class LandingRun:
                 return bool(predicate())
         return bool(predicate())
 
-    def _call(self, client, request, timeout_s: float = 10.0):
-        if not self._spin_until(client.service_is_ready, timeout_s):
-            raise RuntimeError(f"service {client.srv_name} not available after {timeout_s} s")
-        future = client.call_async(request)
-        self._spin_until(future.done, timeout_s)
-        if not future.done():
-            raise RuntimeError(f"no answer from {client.srv_name}")
-        return future.result()
+    def _call(self, client, request, took_effect=None, timeout_s: float = 30.0):
+        """The reply, or None when the reply was lost but ``took_effect()`` (see
+        precland_common.ros.services: DDS can lose an answer; a request is resent only when its
+        effect is not there)."""
+        return call_service(client, request, self._spin_until, ready_timeout_s=timeout_s,
+                            took_effect=took_effect)
 
     def _activate_planner(self, node) -> None:
-        from lifecycle_msgs.msg import Transition
-        from lifecycle_msgs.srv import ChangeState
+        from lifecycle_msgs.msg import State, Transition
+        from lifecycle_msgs.srv import ChangeState, GetState
 
-        client = node.create_client(ChangeState, itf.PLANNER_CHANGE_STATE_SRV)
-        for transition, label in ((Transition.TRANSITION_CONFIGURE, "configure"),
-                                  (Transition.TRANSITION_ACTIVATE, "activate")):
-            reply = self._call(client, ChangeState.Request(transition=Transition(id=transition)),
-                               timeout_s=30.0)
-            if not reply.success:
+        change = node.create_client(ChangeState, itf.PLANNER_CHANGE_STATE_SRV)
+        get = node.create_client(GetState, itf.PLANNER_GET_STATE_SRV)
+        for transition, goal, label in (
+                (Transition.TRANSITION_CONFIGURE, State.PRIMARY_STATE_INACTIVE, "configure"),
+                (Transition.TRANSITION_ACTIVATE, State.PRIMARY_STATE_ACTIVE, "activate")):
+            def reached(goal=goal):
+                return self._call(get, GetState.Request()).current_state.id == goal
+
+            reply = self._call(change, ChangeState.Request(transition=Transition(id=transition)),
+                               took_effect=reached)
+            if reply is not None and not reply.success:
                 raise RuntimeError(f"landing_planner refused to {label}: "
                                    f"see {self.procs['landing_planner'].log_path}")
             self.log(f"landing_run: landing_planner {label}d")
@@ -353,12 +357,17 @@ class LandingRun:
                 return RunResult("node_died", False, died=dead)
             if not started and self.events and self.events[-1].get("paused"):
                 # The world stands at start_landing_at_s: start, then let it go on.
-                reply = self._call(start, Trigger.Request())
-                if not reply.success:
+                # A started planner publishes its state at once; a resumed world's clock moves on.
+                paused_at_s = self._sim_t_s
+                reply = self._call(start, Trigger.Request(), took_effect=self._planner_started)
+                if reply is not None and not reply.success:
                     raise RuntimeError(f"start_landing refused: {reply.message}")
                 started = True
-                self.log(f"landing_run: start_landing at t = {self._sim_t_s:.4f} s: {reply.message}")
-                if not self._call(resume, Trigger.Request()).success:
+                self.log(f"landing_run: start_landing at t = {self._sim_t_s:.4f} s: "
+                         f"{reply.message if reply is not None else '(answer lost; the planner started)'}")
+                reply = self._call(resume, Trigger.Request(),
+                                   took_effect=lambda t_s=paused_at_s: self._sim_t_s > t_s)
+                if reply is not None and not reply.success:
                     raise RuntimeError(f"{itf.SIM_RESUME_SRV} refused: the simulator was not paused")
             final = self.events[-1] if self.events else {}
             if final.get("crash"):
@@ -373,6 +382,9 @@ class LandingRun:
             if time.monotonic() > deadline:
                 self.log(f"landing_run: wall-clock guard {self.wall_limit_s:.0f} s reached", file=sys.stderr)
                 return RunResult("time_limit", False)
+
+    def _planner_started(self) -> bool:
+        return bool(self.states) and self.states[-1]["phase"] != "IDLE"
 
     def _sim_param(self, name: str):
         """A simulator node parameter as this run sets it (its default where the run does not)."""
