@@ -88,3 +88,45 @@ def test_landing_run_stops_every_node_on_sigint_with_sigint_ignored_at_start(tmp
     for log in (out / "logs").glob("*.log"):
         assert "Traceback" not in log.read_text(errors="replace"), (log.name, log.read_text()[-2000:])
     assert (out / "result.json").exists()
+
+
+# A node whose constructor is hit by a signal: it has a subscription, a service and a timer (the
+# entities the EventsExecutor registers C++ callbacks on as the node is added to it).
+_SIGNAL_WHILE_BUILDING = """
+import os, signal, sys
+import rclpy
+from builtin_interfaces.msg import Time
+from precland_common.ros.node_main import run_node
+from std_srvs.srv import Trigger
+
+def make_node():
+    rclpy.get_default_context().on_shutdown(lambda: print("context shut down", flush=True))
+    node = rclpy.create_node("signalled_while_building")
+    destroy = node.destroy_node
+    node.destroy_node = lambda: (print("node destroyed", flush=True), destroy())[1]
+    node.create_subscription(Time, "t", lambda m: None, 10)
+    node.create_service(Trigger, "s", lambda req, res: res)
+    node.create_timer(0.01, lambda: None)
+    os.kill(os.getpid(), signal.SIG{name})
+    return node
+
+code = run_node(make_node, "signalled_while_building", sys.argv)
+print("returned", code, "context ok:", rclpy.ok(), flush=True)
+sys.exit(code)
+"""
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_while_the_node_is_built_stops_it_in_order(ros_env, sig):
+    """The signal only asks to stop: the node is added to its executor and taken off it again on
+    a live context, then the context goes (rclpy's own handlers shut the context down under a
+    half-registered EventsExecutor, which then aborted: exit -6)."""
+    script = _SIGNAL_WHILE_BUILDING.replace("{name}", sig.name[3:])
+    done = subprocess.run([sys.executable, "-c", script], env=ros_env, capture_output=True, text=True,
+                          timeout=60, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    out = done.stdout + done.stderr
+    assert done.returncode == 0, out[-3000:]
+    assert "returned 0 context ok: False" in done.stdout, out[-3000:]
+    order = [line for line in done.stdout.splitlines() if line in ("node destroyed", "context shut down")]
+    assert order == ["node destroyed", "context shut down"], out[-3000:]
+    assert "Traceback" not in out and "callbacks remaining" not in out, out[-3000:]

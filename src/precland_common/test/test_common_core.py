@@ -284,27 +284,3 @@ def test_a_parameter_error_survives_pickling_with_its_name():
     err = pickle.loads(pickle.dumps(ParameterError("camera.latency_s", "must be whole steps")))
     assert isinstance(err, ParameterError) and err.name == "camera.latency_s"
     assert str(err) == "parameter 'camera.latency_s': must be whole steps"
-
-
-def test_the_shutdown_hook_hushes_only_a_half_built_rclpy_object():
-    """A signal during the executor's construction: its __del__'s AttributeError is dropped;
-    any other unraisable exception still reaches the previous hook."""
-    import types
-
-    from precland_common.ros.node_main import hush_partial_rclpy_del
-
-    seen = []
-    hook = hush_partial_rclpy_del(seen.append)
-
-    def rclpy_del():
-        pass
-
-    rclpy_del.__module__ = "rclpy.executors"
-    hook(types.SimpleNamespace(exc_value=AttributeError("_sigint_gc"), object=rclpy_del))
-    assert seen == []
-    ours = test_the_shutdown_hook_hushes_only_a_half_built_rclpy_object
-    other = types.SimpleNamespace(exc_value=AttributeError("x"), object=ours)
-    hook(other)
-    rclpy_value = types.SimpleNamespace(exc_value=ValueError("y"), object=rclpy_del)
-    hook(rclpy_value)
-    assert seen == [other, rclpy_value]

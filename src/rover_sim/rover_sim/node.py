@@ -518,7 +518,7 @@ class RoverSimNode(Node):
 
 
 def main(args=None) -> int:
-    return run_node(RoverSimNode, "rover_sim", args, spin=_run, own_signals=True)
+    return run_node(RoverSimNode, "rover_sim", args, spin=_run)
 
 
 def _run(node: RoverSimNode) -> int:

@@ -16,20 +16,6 @@ from precland_common.core.validation import ParameterError
 EXIT_BAD_PARAMETERS = 2  # a node that refuses its parameters exits with this code
 
 
-def hush_partial_rclpy_del(previous):
-    """An unraisable hook that drops the AttributeError an rclpy object's ``__del__`` raises when
-    its ``__init__`` never finished (a signal shut the context down mid-construction), and
-    passes everything else to ``previous``."""
-
-    def hook(unraisable) -> None:
-        where = getattr(unraisable.object, "__module__", "") or ""
-        if isinstance(unraisable.exc_value, AttributeError) and where.startswith("rclpy"):
-            return
-        previous(unraisable)
-
-    return hook
-
-
 EXECUTOR_ENV = "PRECLAND_EXECUTOR"  # 'events' (default) or 'single': rclpy's SingleThreadedExecutor
 
 
@@ -62,35 +48,27 @@ def make_executor(context=None, node=None):
 
 
 def spin_until_shutdown(node) -> int:
-    """Spin ``node`` until Ctrl-C or an external shutdown, then clean up; returns 0."""
-    previous_hook = None
-    executor = None
+    """Spin ``node`` until SIGINT/SIGTERM (:data:`STOP_REQUESTED`), then tear down; returns 0.
+
+    The order matters: the executor lets go of the node's entities while the context is alive,
+    then the node goes, then the context. rclpy's own signal handlers shut the context down from
+    their thread at any moment, also while the EventsExecutor is registering its C++ callbacks
+    on the entities (add_node); its shutdown then failed part-way and its destructor aborted the
+    process ("Destroying callback manager with callbacks remaining", exit -6, seen in CI).
+    """
+    executor = make_executor(node=node)
     try:
-        if rclpy.ok():
-            executor = make_executor(node=node)
-            executor.add_node(node)
-            # A bounded wait: the EventsExecutor's spin_once() without a timeout (rclpy.spin's
-            # call) never returns and burns a core when the node has a timer (rclpy 7.1.6).
-            while executor.context.ok():
-                executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
+        executor.add_node(node)
+        # A bounded wait: the EventsExecutor's spin_once() without a timeout (rclpy.spin's
+        # call) never returns and burns a core when the node has a timer (rclpy 7.1.6).
+        while executor.context.ok() and not STOP_REQUESTED.is_set():
+            executor.spin_once(timeout_sec=0.1)
+    except ExternalShutdownException:  # another owner of the context shut it down
         pass
-    except Exception:
-        if rclpy.ok():
-            raise
-        # A signal shut the context down just before or as spin started (the executor's guard
-        # condition cannot be made on a dead context): that is the way out, not an error. The
-        # half-built executor's __del__ would print two "Exception ignored" tracebacks as it is
-        # collected, at the end of this clause: hushed until then.
-        previous_hook = sys.unraisablehook
-        sys.unraisablehook = hush_partial_rclpy_del(previous_hook)
     finally:
-        if executor is not None:  # detach first: the EventsExecutor holds C++ callbacks on the entities
-            executor.shutdown()
+        executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
-        if previous_hook is not None:
-            sys.unraisablehook = previous_hook
     return 0
 
 
@@ -132,7 +110,7 @@ def params_file_problems(argv: list[str], node_name: str) -> list[str]:
     return problems
 
 
-STOP_REQUESTED = threading.Event()  # set by SIGINT/SIGTERM when a node handles its own signals
+STOP_REQUESTED = threading.Event()  # set by SIGINT/SIGTERM; each node's loop looks at it
 
 
 def _request_stop(signum, frame) -> None:
@@ -141,7 +119,7 @@ def _request_stop(signum, frame) -> None:
 
 def run_node(make_node: Callable, name: str, args=None,
              spin: Callable[[object], int] = spin_until_shutdown,
-             startup_errors: dict | None = None, own_signals: bool = False) -> int:
+             startup_errors: dict | None = None) -> int:
     """``rclpy.init``, build the node, ``spin(node)``; a refused start-up is logged and exits non-zero.
 
     A ParameterError (it names the parameter) or a parameter file that is missing, malformed
@@ -149,39 +127,29 @@ def run_node(make_node: Callable, name: str, args=None,
     maps further exception types to (exit code, message prefix), e.g. a MAVLink link that
     cannot be opened.
 
-    Signals: by default rclpy's handlers shut the context down on SIGINT/SIGTERM (also when
-    the process was started with SIGINT ignored) and ``rclpy.spin`` returns. A node with its
-    own loop (``own_signals=True``, the lockstep simulator) would then publish on a dead
-    context mid-step; it gets Python handlers instead that set :data:`STOP_REQUESTED`, which
-    its loop checks between steps, and shuts the context down itself after its last publish.
+    Signals: SIGINT and SIGTERM only set :data:`STOP_REQUESTED` (the handlers are installed even
+    when the process inherited SIGINT ignored, as one started with ``&`` from a script does);
+    ``spin`` looks at it between callbacks (or, the lockstep simulator, between steps) and shuts
+    the context down itself after its last publish. rclpy's handlers would shut the context
+    down under a running loop: a publish on a dead context raises, a half-registered executor
+    aborts. A signal while the node is being built stops it as soon as it spins.
     """
-    import sys
 
     problems = params_file_problems(list(sys.argv if args is None else args), name)
     if problems:
         for problem in problems:
             print(f"[FATAL] [{name}]: refusing to start: {problem}", file=sys.stderr, flush=True)
         return EXIT_BAD_PARAMETERS
-    if own_signals:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-        for sig in (signal.SIGINT, signal.SIGTERM):  # installed even if inherited as ignored
-            signal.signal(sig, _request_stop)
-    else:
-        rclpy.init(args=args)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, _request_stop)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     refusals = {ParameterError: (EXIT_BAD_PARAMETERS, "refusing to start")}
     refusals.update(startup_errors or {})
     try:
         node = make_node()
-    except KeyboardInterrupt:  # Ctrl-C while starting up
-        rclpy.try_shutdown()
-        return 0
     except tuple(refusals) as exc:
         code, prefix = next(v for t, v in refusals.items() if isinstance(exc, t))
         rclpy.logging.get_logger(name).fatal(f"{prefix}: {exc}")
         rclpy.try_shutdown()
         return code
-    except Exception:
-        if rclpy.ok():
-            raise
-        return 0  # a signal shut the context down while the node was being built: a clean stop
     return spin(node)
