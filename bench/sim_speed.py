@@ -46,6 +46,7 @@ from pathlib import Path
 
 import numpy as np
 from precland_common.core.vehicle import GRAVITY_MPS2
+from precland_common.ros import interfaces as itf
 from precland_common.ros.domains import lease_domain
 from rover_sim.core.camera import CameraParams, CameraRenderer
 from rover_sim.core.quadrotor import PlantParams, QuadrotorPlant, QuadState
@@ -179,7 +180,7 @@ def bench_full_loop(record: bool, time_limit_s: float) -> dict:
             "cpu_s_per_sim_s": {k: (c1[k] - c0[k]) / sim_s for k in c1 if k in c0}}
 
 
-KEPT_TOPICS = {"/quad/odom": 400.0, "/quad/wrench_cmd": 400.0, "/camera/image_raw": 50.0}
+KEPT_TOPICS = {itf.QUAD_ODOM: 400.0, itf.WRENCH_CMD: 400.0, itf.CAMERA_IMAGE: 50.0}
 
 
 def _kept_fraction(result) -> dict:
@@ -191,9 +192,9 @@ def _kept_fraction(result) -> dict:
     if not result.bag or result.bag_error:
         return {}
     counts, clock = Counter(), []
-    for topic, _type, t_ns, _msg in read_bag(result.bag, topics=[*KEPT_TOPICS, "/clock"]):
+    for topic, _type, t_ns, _msg in read_bag(result.bag, topics=[*KEPT_TOPICS, itf.CLOCK]):
         counts[topic] += 1
-        if topic == "/clock":
+        if topic == itf.CLOCK:
             clock.append(t_ns)
     span_s = (max(clock) - min(clock)) * 1e-9 if len(clock) > 1 else 0.0
     return {t: counts[t] / (rate * span_s) for t, rate in KEPT_TOPICS.items()} if span_s > 0 else {}

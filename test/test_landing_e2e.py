@@ -17,6 +17,7 @@ from collections import Counter
 import pytest
 from precland_bringup.recorder import read_bag
 from precland_bringup.scenario import LandingScenario
+from precland_common.ros import interfaces as itf
 
 
 @pytest.fixture(scope="module")
@@ -59,19 +60,19 @@ def test_recording_reads_back_with_counts_and_types(landed):
     for topic, ros_type, t_ns, msg in read_bag(result.bag):
         types[topic] = ros_type
         counts[topic] += 1
-        if topic == "/quad/odom":
+        if topic == itf.QUAD_ODOM:
             odom_stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
         first, last = stamps.get(topic, (t_ns, t_ns))
         stamps[topic] = (min(first, t_ns), max(last, t_ns))
     sim_s = result.sim_time_s
-    assert types["/quad/odom"] == "nav_msgs/msg/Odometry"
-    assert types["/camera/image_raw"] == "sensor_msgs/msg/Image"
-    assert types["/quad/wrench_cmd"] == "geometry_msgs/msg/WrenchStamped"
-    assert types["/landing_planner/state"] == "std_msgs/msg/String"
+    assert types[itf.QUAD_ODOM] == "nav_msgs/msg/Odometry"
+    assert types[itf.CAMERA_IMAGE] == "sensor_msgs/msg/Image"
+    assert types[itf.WRENCH_CMD] == "geometry_msgs/msg/WrenchStamped"
+    assert types[itf.PLANNER_STATE] == "std_msgs/msg/String"
     # Rates of the topic table over the recorded span of sim time. Publishers keep only
     # their last sample (commands: reliable, depth 1; sensors: best effort), so a Python
     # recorder on a loaded machine may miss some: counts are bounded, not exact.
-    first_clock_s, last_clock_s = (t * 1e-9 for t in stamps["/clock"])
+    first_clock_s, last_clock_s = (t * 1e-9 for t in stamps[itf.CLOCK])
     # The simulator steps only once the recorder's /clock reader has matched: the bag starts
     # with the flight (a reader matched late used to miss its first second), ...
     assert first_clock_s < 0.1, first_clock_s
@@ -86,8 +87,8 @@ def test_recording_reads_back_with_counts_and_types(landed):
            for t in meta["topics_with_message_count"]}
     assert qos["/landing_planner/state"][0]["durability"] == "transient_local"
     assert qos["/quad/odom"][0]["reliability"] == "best_effort"
-    rates = (("/quad/odom", 400), ("/quad/wrench_cmd", 400), ("/setpoint/attitude_altitude", 100),
-             ("/camera/image_raw", 50), ("/landing_target/visible", 50), ("/quad/range", 100))
+    rates = ((itf.QUAD_ODOM, 400), (itf.WRENCH_CMD, 400), (itf.SETPOINT_ATT_ALT, 100),
+             (itf.CAMERA_IMAGE, 50), (itf.LANDING_TARGET_VISIBLE, 50), (itf.QUAD_RANGE, 100))
     for topic, rate_hz in rates:
         # At most what the simulator published over the topic's own span of sim time (the
         # recorder can miss the first or last /clock samples, best effort, while it still has the
@@ -121,7 +122,7 @@ def test_the_camera_offset_measured_from_the_recording_is_the_simulators(landed,
     import json
 
     m = json.loads(out.read_text())
-    assert m["odom_topic"] == "/quad/odom_companion"  # the tracker's own input under reality
+    assert m["odom_topic"] == itf.QUAD_ODOM_COMPANION  # the tracker's own input under reality
     assert code == 0 and m["settled"], m
     # Within 3 sigma of its own uncertainty plus the drift the landing-mean cannot hold (5 ms).
     assert abs(m["time_offset_s"] - truth_s) < 3 * m["time_offset_sigma_s"] + 0.005, (m, truth_s)
@@ -159,11 +160,11 @@ def test_the_in_process_loop_hands_its_cores_the_stamps_the_nodes_received(lande
     def ns(t_s: float) -> int:
         return int(round(t_s * 1e9))
 
-    tap(landing.supervisor, "step", "/quad/odom", lambda state, t_s, *_: ns(t_s))
-    tap(landing.tracker, "add_odom", "/quad/odom_companion", lambda s: ns(s.t_s))
-    tap(landing.planner, "update_range", "/quad/range", lambda s: ns(s.t_s))
-    tap(landing.planner, "update_gps", "/rover/gps", lambda fix: ns(fix.t_s))
-    tap(landing.tracker, "submit_frame", "/camera/image_raw", lambda frame: frame.key)
+    tap(landing.supervisor, "step", itf.QUAD_ODOM, lambda state, t_s, *_: ns(t_s))
+    tap(landing.tracker, "add_odom", itf.QUAD_ODOM_COMPANION, lambda s: ns(s.t_s))
+    tap(landing.planner, "update_range", itf.QUAD_RANGE, lambda s: ns(s.t_s))
+    tap(landing.planner, "update_gps", itf.ROVER_GPS, lambda fix: ns(fix.t_s))
+    tap(landing.tracker, "submit_frame", itf.CAMERA_IMAGE, lambda frame: frame.key)
     landing.run()
     recorded = defaultdict(set)
     for topic, _, _, msg in read_bag(result.bag):

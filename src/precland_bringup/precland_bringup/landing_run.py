@@ -95,6 +95,17 @@ class RunResult:
 OUTPUTS = ("bag", "report", "logs", "scenario.json", "result.json")
 
 
+def validate_namespace(namespace: str) -> str:
+    """'/uav1' from '/uav1', 'uav1' or '/uav1/'; a name ROS would refuse is refused here, by name."""
+    import re
+
+    ns = "/" + namespace.strip("/")
+    if ns != "/" and not re.fullmatch(r"(/[A-Za-z_][A-Za-z0-9_]*)+", ns):
+        raise ValueError(f"--namespace {namespace!r}: each part must start with a letter or '_' and "
+                         "hold only letters, digits and '_' (ROS 2 name rules)")
+    return ns
+
+
 def prepare_output(out: Path, log=print) -> None:
     """Make ``out`` ready for a run: the previous run's bag, report and logs are replaced.
 
@@ -115,8 +126,10 @@ class LandingRun:
     """One landing. ``run()`` blocks; tests may reach ``procs`` (e.g. to kill a node)."""
 
     def __init__(self, scn: LandingScenario, out: Path, record: bool = True, domain_id: int | None = None,
-                 wall_limit_s: float | None = None, log=print, extra_overrides: dict | None = None):
+                 wall_limit_s: float | None = None, log=print, extra_overrides: dict | None = None,
+                 namespace: str = "/"):
         self.scn = scn
+        self.namespace = validate_namespace(namespace)
         self.out = Path(out)
         self.record = record
         # A leased id: no other landing_run, test or benchmark on this machine holds it.
@@ -156,7 +169,7 @@ class LandingRun:
             # answered while every clock stands still, so the landing starts at an exact sim time.
             overrides["lockstep_pause_at_s"] = float(self.scn.start_landing_at_s)
         overrides.update(self.extra_overrides.get(node, {}))
-        args = ["--ros-args", "--params-file", str(params_file(node))]
+        args = ["--ros-args", "--params-file", str(params_file(node)), *self._namespace_args()]
         if node in COMPANION_NODES:
             args += ["-r", f"{itf.QUAD_ODOM}:={itf.QUAD_ODOM_COMPANION}"]
         for name, value in overrides.items():
@@ -166,6 +179,13 @@ class LandingRun:
         fds = self._lease.fds if self._lease is not None else ()
         self.procs[node] = NodeProcess(node, EXECUTABLES[node], args, env=self._env(), pass_fds=fds,
                                        log_path=log_path, name=node)
+
+    def _namespace_args(self) -> list[str]:
+        """Every node of this vehicle in its namespace; its world's /clock with it (one simulator,
+        one clock: two vehicles in one domain each fly in their own lockstep world)."""
+        if self.namespace == "/":
+            return []
+        return ["-r", f"__ns:={self.namespace}", "-r", f"{itf.CLOCK}:={itf.CLOCK_IN_NAMESPACE}"]
 
     def stop_all(self) -> dict:
         codes = {}
@@ -277,7 +297,7 @@ class LandingRun:
                     callback(msg)
                 return super().create_subscription(msg_type, topic, counted, qos_profile, **kwargs)
 
-        node = CountingNode("landing_run", context=context,
+        node = CountingNode("landing_run", context=context, cli_args=["--ros-args", *self._namespace_args()],
                             parameter_overrides=[Parameter("use_sim_time", value=True)])
         self._node = node
         self._executor = make_executor(context=context)
@@ -453,6 +473,9 @@ def parse_args(argv=None):
     p.add_argument("--out", type=Path, default=Path("out/landing"), help="folder for bag, logs, report")
     p.add_argument("--no-record", action="store_true", help="no bag and no report")
     p.add_argument("--domain-id", type=int, default=None)
+    p.add_argument("--namespace", default="/",
+                   help="put every node, topic and service of this vehicle under it (e.g. /uav1); "
+                        "its /clock becomes <namespace>/clock, so two runs can share --domain-id")
     return p.parse_args(argv)
 
 
@@ -468,7 +491,12 @@ def scenario_from_args(a) -> LandingScenario:
 def main(argv=None) -> int:
     args = parse_args(argv)
     scn = scenario_from_args(args)
-    run = LandingRun(scn, args.out, record=not args.no_record, domain_id=args.domain_id)
+    try:
+        namespace = validate_namespace(args.namespace)
+    except ValueError as exc:
+        print(f"landing_run: {exc}", file=sys.stderr)
+        return 2
+    run = LandingRun(scn, args.out, record=not args.no_record, domain_id=args.domain_id, namespace=namespace)
     wind = f"{scn.wind_mean_mps} m/s" if scn.wind else "off"
     print(f"landing_run: rover {scn.rover_speed_mps} m/s, wind {wind}, planner {scn.planner_mode}, "
           f"controller {scn.controller}, seed {scn.seed}, {scn.profile} profile, ROS domain {run.domain_id}")

@@ -18,6 +18,8 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
+NAMESPACE_KEY = "precland.namespace"  # the bag's custom_data entry: the recording node's namespace
+
 # Every topic of the README's topic table, plus the status topics.
 # (topic, ROS type name, QoS the publisher offers).
 RECORDED_TOPICS = (
@@ -42,6 +44,7 @@ RECORDED_TOPICS = (
     (itf.CONTROLLER_STATUS, "std_msgs/msg/String", itf.STATE_QOS),
     (itf.TRACKER_STATUS, "std_msgs/msg/String", itf.STATE_QOS),
     (itf.SIM_EVENTS, "std_msgs/msg/String", itf.STATE_QOS),
+    (itf.DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", itf.DIAGNOSTICS_QOS),
 )
 
 
@@ -89,15 +92,24 @@ class BagRecorder:
         self.error: str | None = None  # the first write error (a full disk): recording stopped there
         self.counts: dict[str, int] = {}
         self._subs = []
+        # The bag holds fully qualified names (/uav1/quad/odom for a node in /uav1, as `ros2 bag
+        # record` writes them) and the namespace they were recorded in: read_bag gives them back
+        # in the interface's own relative form.
+        self._writer.set_custom_data(NAMESPACE_KEY, node.get_namespace())
         for topic, ros_type, offered in topics:
-            conn = self._writer.add_connection(topic, ros_type, typestore=self._typestore,
-                                               offered_qos_profiles=[_bag_qos(offered)])
+            conns = []
+            sub = node.create_subscription(_python_type(ros_type), topic, self._callback(topic, conns),
+                                           _reader_qos(offered), raw=True)
+            conns.append(self._writer.add_connection(sub.topic_name, ros_type, typestore=self._typestore,
+                                                     offered_qos_profiles=[_bag_qos(offered)]))
             self.counts[topic] = 0
-            self._subs.append(node.create_subscription(
-                _python_type(ros_type), topic, self._callback(topic, conn), _reader_qos(offered), raw=True))
+            self._subs.append(sub)
 
-    def _callback(self, topic, conn):
+    def _callback(self, topic, conns):
         def write(raw: bytes) -> None:
+            if not conns:  # a message before its connection exists (the same call made both)
+                return
+            conn = conns[0]
             with self._lock:
                 if self._closed or self.error is not None:
                     return
@@ -128,12 +140,28 @@ class BagRecorder:
             self.error = (self.error + "; " if self.error else "") + f"closing the bag failed: {exc}"
 
 
+def bag_namespace(path: Path) -> str:
+    """The namespace a bag of ours was recorded in (metadata.yaml custom_data; '/' for others)."""
+    import yaml
+
+    with open(Path(path) / "metadata.yaml") as f:
+        info = yaml.safe_load(f)["rosbag2_bagfile_information"]
+    return (info.get("custom_data") or {}).get(NAMESPACE_KEY, "/")
+
+
 def read_bag(path: Path, topics=None):
-    """Yield (topic, ros_type, t_ns, message) from a bag, decoded with the Jazzy type store."""
+    """Yield (topic, ros_type, t_ns, message) from a bag, decoded with the Jazzy type store.
+
+    ``topic`` (and the ``topics`` filter) in the interface's own form (precland_common's
+    interfaces: "quad/odom", "/clock"), whatever namespace the bag was recorded in; a bag
+    without our namespace note (another recorder's) is read as recorded in the root namespace.
+    """
     from rosbags.rosbag2 import Reader
 
     typestore = get_typestore(Stores.ROS2_JAZZY)
+    namespace = bag_namespace(path)
     with Reader(Path(path)) as reader:
-        conns = [c for c in reader.connections if topics is None or c.topic in topics]
+        names = {c.id: itf.relative_to(c.topic, namespace) for c in reader.connections}
+        conns = [c for c in reader.connections if topics is None or names[c.id] in topics]
         for conn, t_ns, raw in reader.messages(connections=conns):
-            yield conn.topic, conn.msgtype, t_ns, typestore.deserialize_cdr(raw, conn.msgtype)
+            yield names[conn.id], conn.msgtype, t_ns, typestore.deserialize_cdr(raw, conn.msgtype)

@@ -14,6 +14,33 @@ can never disagree on a name or on QoS compatibility:
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+# Names are relative, so a node started with ``-r __ns:=/uav1`` moves its whole interface under
+# /uav1 (/uav1/quad/odom, /uav1/landing_planner/state), as every ROS driver allows; a node in the
+# root namespace sees /quad/odom. Absolute only where the ROS convention is one name per domain:
+# /diagnostics (the status names carry the node's namespace), /tf and /tf_static (the frame names
+# carry the vehicle's frame_prefix) and /clock; each simulated world has its own clock, so the
+# start script remaps a namespaced vehicle's /clock to <namespace>/clock (CLOCK_IN_NAMESPACE).
+
+
+def resolve(name: str, namespace: str = "/") -> str:
+    """The fully qualified name of ``name`` for a node in ``namespace`` (what `ros2 topic list`
+    shows): resolve("quad/odom", "/uav1") == "/uav1/quad/odom"; absolute names stay as they are."""
+    if name.startswith("/"):
+        return name
+    namespace = "/" + namespace.strip("/")
+    return f"{namespace.rstrip('/')}/{name}"
+
+
+def relative_to(topic: str, namespace: str = "/") -> str:
+    """The inverse of :func:`resolve` for a topic of this interface: "/uav1/quad/odom" -> "quad/odom"
+    in /uav1; a global name (/clock, /diagnostics) or one outside the namespace is returned as is."""
+    prefix = "/" + namespace.strip("/")
+    prefix = prefix.rstrip("/") + "/"
+    if topic in GLOBAL_NAMES or not topic.startswith(prefix):
+        return topic
+    name = topic[len(prefix):]
+    return CLOCK if name == CLOCK_IN_NAMESPACE else name  # the world's clock, remapped
+
 SENSOR_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=5,
     reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
@@ -32,47 +59,51 @@ STATE_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 # Vehicle (simulator or bridge -> everyone), SENSOR_QOS.
-QUAD_ODOM = "/quad/odom"  # nav_msgs/Odometry: pose in map (ENU), twist in base_link (FLU)
+QUAD_ODOM = "quad/odom"  # nav_msgs/Odometry: pose in map (ENU), twist in base_link (FLU)
 # The same estimate as the companion computer gets it (MAVLink rate, latency, EKF errors); same
 # frames and covariance conventions. The start script remaps the tracker's and planner's
 # /quad/odom to it.
-QUAD_ODOM_COMPANION = "/quad/odom_companion"
-QUAD_IMU = "/quad/imu"  # sensor_msgs/Imu
-QUAD_RANGE = "/quad/range"  # sensor_msgs/Range, downward lidar
-CAMERA_IMAGE = "/camera/image_raw"  # sensor_msgs/Image, mono8
-CAMERA_INFO = "/camera/camera_info"  # sensor_msgs/CameraInfo
-ROVER_GPS = "/rover/gps"  # geometry_msgs/PointStamped, coarse landing-area position (map)
-SIM_QUAD_TRUTH = "/sim/quad/ground_truth"  # nav_msgs/Odometry, evaluation only
-SIM_ROVER_TRUTH = "/sim/rover/ground_truth"  # nav_msgs/Odometry, evaluation only
+QUAD_ODOM_COMPANION = "quad/odom_companion"
+QUAD_IMU = "quad/imu"  # sensor_msgs/Imu
+QUAD_RANGE = "quad/range"  # sensor_msgs/Range, downward lidar
+CAMERA_IMAGE = "camera/image_raw"  # sensor_msgs/Image, mono8
+CAMERA_INFO = "camera/camera_info"  # sensor_msgs/CameraInfo
+ROVER_GPS = "rover/gps"  # geometry_msgs/PointStamped, coarse landing-area position (map)
+SIM_QUAD_TRUTH = "sim/quad/ground_truth"  # nav_msgs/Odometry, evaluation only
+SIM_ROVER_TRUTH = "sim/rover/ground_truth"  # nav_msgs/Odometry, evaluation only
 CLOCK = "/clock"  # rosgraph_msgs/Clock (lockstep)
+CLOCK_IN_NAMESPACE = "clock"  # where a namespaced world's /clock is remapped to (-r /clock:=clock)
 
 # Computed by our nodes, COMMAND_QOS.
-LANDING_TARGET_ODOM = "/landing_target/odom"  # nav_msgs/Odometry, target relative to vehicle
-LANDING_TARGET_VISIBLE = "/landing_target/visible"  # std_msgs/Bool
-SETPOINT_ATT_ALT = "/setpoint/attitude_altitude"  # geometry_msgs/PoseStamped: z + orientation
-WRENCH_CMD = "/quad/wrench_cmd"  # geometry_msgs/WrenchStamped: force.z = u1, torque = u2..u4
-DISTURBANCE_ESTIMATE = "/dob/disturbance_estimate"  # geometry_msgs/AccelStamped
+LANDING_TARGET_ODOM = "landing_target/odom"  # nav_msgs/Odometry, target relative to vehicle
+LANDING_TARGET_VISIBLE = "landing_target/visible"  # std_msgs/Bool
+SETPOINT_ATT_ALT = "setpoint/attitude_altitude"  # geometry_msgs/PoseStamped: z + orientation
+WRENCH_CMD = "quad/wrench_cmd"  # geometry_msgs/WrenchStamped: force.z = u1, torque = u2..u4
+DISTURBANCE_ESTIMATE = "dob/disturbance_estimate"  # geometry_msgs/AccelStamped
 
 # STATE_QOS: std_msgs/String, JSON.
-PLANNER_STATE = "/landing_planner/state"
-CONTROLLER_STATUS = "/dob_controller/status"
-TRACKER_STATUS = "/ir_beacon_tracker/status"  # rejection counts by reason, filter phase
-SIM_EVENTS = "/sim/events"  # the simulator's touchdowns, crash, lockstep timeouts, rejected inputs
+PLANNER_STATE = "landing_planner/state"
+CONTROLLER_STATUS = "dob_controller/status"
+TRACKER_STATUS = "ir_beacon_tracker/status"  # rejection counts by reason, filter phase
+SIM_EVENTS = "sim/events"  # the simulator's touchdowns, crash, lockstep timeouts, rejected inputs
 
 # diagnostic_msgs/DiagnosticArray, 1 Hz per node (the ROS diagnostics convention: rqt_robot_monitor,
 # Foxglove, diagnostic_aggregator read it). Reliable, keep last 10, volatile: what diagnostic_updater
 # publishes with, so any of those subscribers matches.
 DIAGNOSTICS = "/diagnostics"
+TF = "/tf"  # tf2_msgs/TFMessage where tf2_msgs is importable (precland_common.ros.frames)
+TF_STATIC = "/tf_static"
+GLOBAL_NAMES = frozenset({CLOCK, DIAGNOSTICS, TF, TF_STATIC, "/rosout", "/parameter_events"})
 DIAGNOSTICS_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=10,
     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 # Services (std_srvs/Trigger) and the planner's lifecycle (lifecycle_msgs).
-START_LANDING_SRV = "/landing_planner/start_landing"
-ABORT_SRV = "/landing_planner/abort"
-PLANNER_CHANGE_STATE_SRV = "/landing_planner/change_state"
-PLANNER_GET_STATE_SRV = "/landing_planner/get_state"
-SIM_RESUME_SRV = "/sim/resume"  # std_srvs/Trigger: the lockstep simulator goes on after lockstep_pause_at_s
+START_LANDING_SRV = "landing_planner/start_landing"
+ABORT_SRV = "landing_planner/abort"
+PLANNER_CHANGE_STATE_SRV = "landing_planner/change_state"
+PLANNER_GET_STATE_SRV = "landing_planner/get_state"
+SIM_RESUME_SRV = "sim/resume"  # std_srvs/Trigger: the lockstep simulator goes on after lockstep_pause_at_s
 
 WORLD_FRAME = "map"
 BODY_FRAME = "base_link"
