@@ -67,6 +67,27 @@ def rotation_from_quat(q_xyzw: np.ndarray) -> np.ndarray:
     ])
 
 
+def quat_from_rotation(R: np.ndarray) -> np.ndarray:
+    """Unit quaternion [x, y, z, w] (w >= 0) of a rotation matrix; the inverse of
+    :func:`rotation_from_quat`. Shepperd's method: from the largest of the four squares, so no
+    division by a small number whatever the rotation."""
+    R = np.asarray(R, dtype=float)
+    t = float(np.trace(R))
+    squares = [1.0 + t, 1.0 + 2 * R[0, 0] - t, 1.0 + 2 * R[1, 1] - t, 1.0 + 2 * R[2, 2] - t]
+    k = int(np.argmax(squares))
+    s = 2.0 * math.sqrt(squares[k])  # 4 |q_k|
+    if k == 0:
+        q = [R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1], 0.25 * s * s]
+    elif k == 1:
+        q = [0.25 * s * s, R[0, 1] + R[1, 0], R[0, 2] + R[2, 0], R[2, 1] - R[1, 2]]
+    elif k == 2:
+        q = [R[0, 1] + R[1, 0], 0.25 * s * s, R[1, 2] + R[2, 1], R[0, 2] - R[2, 0]]
+    else:
+        q = [R[0, 2] + R[2, 0], R[1, 2] + R[2, 1], 0.25 * s * s, R[1, 0] - R[0, 1]]
+    q = np.array(q) / s
+    return -q if q[3] < 0 else q
+
+
 def rotation_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
     """R_WB = Rz(yaw) Ry(pitch) Rx(roll)."""
     return rotation_from_quat(quat_from_euler(roll_rad, pitch_rad, yaw_rad))

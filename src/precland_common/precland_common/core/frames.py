@@ -1,0 +1,58 @@
+"""Frame names of one vehicle, with its ``frame_prefix`` (ROS-free).
+
+Two vehicles in one ROS domain publish into one /tf tree, so every frame of a vehicle carries
+its prefix ("uav1/base_link", "uav1/camera_optical"), as robot_state_publisher's frame_prefix
+does. The world frame ``map`` is not prefixed: it is the one frame all vehicles share (each
+simulated world has its origin at the same place, and a real deployment puts both vehicles'
+EKF origins in one map). An empty prefix gives today's names.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+from precland_common.core.validation import ParameterError
+
+WORLD = "map"
+BODY = "base_link"
+CAMERA_OPTICAL = "camera_optical"
+LIDAR = "lidar_link"  # x along the downward beam (REP 117: a Range measures along x)
+TARGET_RELATIVE = "quad_enu"  # origin at the vehicle, axes of map (ENU): /landing_target/odom's frame
+TARGET = "landing_target"
+# The rover's platform centre from the simulator's ground truth (x along its heading, z up): a
+# name that says it is truth, never an estimate a vehicle could have.
+ROVER_TRUTH = "rover_truth"
+
+_PREFIX = re.compile(r"([A-Za-z_][A-Za-z0-9_]*/)*")
+
+
+def normalized_prefix(prefix: str, name: str = "frame_prefix") -> str:
+    """'uav1/' from 'uav1' or 'uav1/'; '' stays ''. ParameterError naming ``name`` otherwise."""
+    p = prefix.strip()
+    if p and not p.endswith("/"):
+        p += "/"
+    if p.startswith("/") or not _PREFIX.fullmatch(p):
+        raise ParameterError(name, f"must be empty or like 'uav1/' (letters, digits, '_', parts ending "
+                                   f"in '/', no leading '/'), got {prefix!r}")
+    return p
+
+
+@dataclass(frozen=True)
+class FrameNames:
+    """The frame ids a vehicle's messages and transforms use (``FrameNames()``: no prefix)."""
+
+    prefix: str = ""
+    world: str = WORLD
+    body: str = BODY
+    camera_optical: str = CAMERA_OPTICAL
+    lidar: str = LIDAR
+    target_relative: str = TARGET_RELATIVE
+    target: str = TARGET
+    rover_truth: str = ROVER_TRUTH
+
+    @classmethod
+    def from_parameter(cls, prefix: str, name: str = "frame_prefix") -> FrameNames:
+        p = normalized_prefix(prefix, name)
+        return cls(prefix=p, body=p + BODY, camera_optical=p + CAMERA_OPTICAL, lidar=p + LIDAR,
+                   target_relative=p + TARGET_RELATIVE, target=p + TARGET, rover_truth=p + ROVER_TRUTH)
