@@ -36,7 +36,7 @@ THIRD_PARTY_KEYS = {
 }
 ROS_PYTHON_PACKAGES = {
     "rclpy", "rcl_interfaces", "builtin_interfaces", "std_msgs", "geometry_msgs", "nav_msgs", "sensor_msgs",
-    "std_srvs", "lifecycle_msgs", "rosgraph_msgs", "diagnostic_msgs", "ament_index_python",
+    "std_srvs", "lifecycle_msgs", "rosgraph_msgs", "diagnostic_msgs", "tf2_msgs", "ament_index_python",
 }
 ROS_MODULES = ROS_PYTHON_PACKAGES | {f"{COMMON}.ros"}
 KNOWN_KEYS = set(THIRD_PARTY_KEYS.values()) | ROS_PYTHON_PACKAGES | set(PACKAGES)

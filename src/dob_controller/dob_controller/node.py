@@ -33,8 +33,10 @@ import sys
 
 from geometry_msgs.msg import AccelStamped, PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
+from precland_common.core.health import CountDelta, RateMeter
 from precland_common.core.stamps import age_violation
 from precland_common.ros import interfaces
+from precland_common.ros.diagnostics import Diagnostics
 from precland_common.ros.guard import RejectionLog, guarded
 from precland_common.ros.node_main import run_node
 from precland_common.ros.params import NodeParameters
@@ -43,6 +45,7 @@ from rclpy.time import Time
 from std_msgs.msg import String
 
 from dob_controller import conversions
+from dob_controller.core.health import controller_health
 from dob_controller.core.supervisor import HOLD, IDLE, TRACK
 from dob_controller.settings import (
     ControllerSettings,
@@ -76,19 +79,23 @@ class DobControllerNode(Node):
         # Setpoint first: when a setpoint and a state are both waiting, rclpy's executor takes
         # them in creation order, so the state is answered with the newest setpoint (in lockstep
         # the planner's setpoint for t_k is always published before the state of t_k).
-        self.create_subscription(PoseStamped, interfaces.SETPOINT_ATT_ALT, on_setpoint,
-                                 interfaces.COMMAND_QOS)
-        self.create_subscription(Odometry, interfaces.QUAD_ODOM, on_state, interfaces.SENSOR_QOS)
-        # Watchdog and status on the node's clock: sim time when use_sim_time (1 Hz of sim time
-        # in a bag), the system clock on a vehicle.
+        sub_sp = self.create_subscription(PoseStamped, interfaces.SETPOINT_ATT_ALT, on_setpoint,
+                                          interfaces.COMMAND_QOS)
+        sub_state = self.create_subscription(Odometry, interfaces.QUAD_ODOM, on_state, interfaces.SENSOR_QOS)
+        self._rate_state, self._rate_setpoint = RateMeter(sub_state.topic_name), RateMeter(sub_sp.topic_name)
+        self._rejected_delta = CountDelta()
+        # Watchdog, status and diagnostics on the node's clock: sim time when use_sim_time (1 Hz
+        # of sim time in a bag), the system clock on a vehicle.
         self.create_timer(0.05, self._watchdog)
         self.create_timer(1.0, self._publish_status)  # and on every change
+        Diagnostics(self).every_second(self._health, self.rejections)
 
         self._setpoint = None  # (xi_sp, stamp Time)
         self._last_step_stamp = None
         self._last_state_time = None
         self._state_stale = False
         self._mode = IDLE
+        self._setpoint_age_s = float("inf")
         top = self.settings.top
         self.get_logger().info(
             f"{top.controller} controller at {top.rate_hz:.0f} Hz, state timeout {top.state_timeout_s} s, "
@@ -110,6 +117,7 @@ class DobControllerNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_setpoint(self, msg: PoseStamped) -> None:
+        self._rate_setpoint.tick(self._now_s())
         try:
             xi_sp = conversions.setpoint_from_pose(msg, self._max_tilt_rad, self.settings.envelope)
         except conversions.InvalidMessage as exc:
@@ -124,13 +132,15 @@ class DobControllerNode(Node):
         self._setpoint = (xi_sp, stamp)
 
     def _on_state(self, msg: Odometry) -> None:
+        now_s = self._now_s()
+        self._rate_state.tick(now_s)
         stamp = Time.from_msg(msg.header.stamp)
         try:
             state = conversions.state_from_odometry(msg, self.settings.envelope)
         except conversions.InvalidMessage as exc:
             self._reject("rejected_state", exc.reason, str(exc))
             return
-        t_s, now_s = stamp.nanoseconds * 1e-9, self._now_s()
+        t_s = stamp.nanoseconds * 1e-9
         age = age_violation(t_s, now_s, self.settings.top.state_timeout_s)
         if age == "stale":
             self._reject("stale_state", "state_stale", f"state is {now_s - t_s:.3f} s old")
@@ -159,6 +169,7 @@ class DobControllerNode(Node):
         sp_xi, sp_t = (None, None) if self._setpoint is None else (
             self._setpoint[0], self._setpoint[1].nanoseconds * 1e-9)
         step = self.supervisor.step(state, stamp.nanoseconds * 1e-9, sp_xi, sp_t)
+        self._setpoint_age_s = step.setpoint_age_s
         if step.reset:
             self.counts["nonfinite_resets"] += 1
             self.rejections.reject("internal_nonfinite", "a non-finite command or disturbance estimate: "
@@ -200,6 +211,15 @@ class DobControllerNode(Node):
             self.get_logger().error(
                 f"no valid state for {silent_s:.2f} s: stopped commanding until it returns")
             self._publish_status()
+
+    def _health(self):
+        top, now_s = self.settings.top, self._now_s()
+        rejected = self.rejections.as_dict()
+        return controller_health(self._mode, self._last_state_time is not None, self._state_stale,
+                                 self._setpoint_age_s, top.rate_hz, top.state_timeout_s,
+                                 top.setpoint_timeout_s, dict(self.counts), self._rate_state.read(now_s),
+                                 self._rate_setpoint.read(now_s), rejected,
+                                 self._rejected_delta.update(rejected))
 
     def _publish_status(self) -> None:
         status = dict(self.counts, mode=self._mode, state_stale=self._state_stale,

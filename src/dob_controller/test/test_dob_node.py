@@ -13,6 +13,7 @@ from precland_common.core.rotations import quat_from_euler
 from precland_common.core.vehicle import GRAVITY_MPS2, VehicleParams
 from precland_common.ros import interfaces
 from precland_common.ros.conversions import stamp_to_ns
+from precland_common.ros.diagnostics import status_level, status_values, subscribe
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
@@ -80,6 +81,8 @@ class Harness:
                                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.node.create_subscription(String, interfaces.CONTROLLER_STATUS,
                                       lambda m: self.status.append(json.loads(m.data)), deep_state)
+        self.diagnostics = []
+        subscribe(self.node, self.diagnostics)
 
     def _on_wrench(self, msg):
         key = stamp_to_ns(msg.header.stamp)
@@ -136,6 +139,15 @@ class Harness:
             self.stream(10, setpoint=setpoint)
         return sent
 
+    def diagnostic(self, item, predicate, timeout_s=5.0):
+        """Spin until a /diagnostics status 'dob_controller: <item>' (1 Hz) matches; returns it."""
+        def match():
+            return next((s for a in reversed(self.diagnostics) for s in a.status
+                         if s.name == f"dob_controller: {item}" and predicate(s)), None)
+        ok = self.spin(self.executor, lambda: match() is not None, timeout_s)
+        assert ok, f"no matching {item}: {[s for a in self.diagnostics[-2:] for s in a.status]}"
+        return match()
+
     def last_status(self, predicate, timeout_s=5.0):
         """Spin until a status (published on change and at 1 Hz) matches; returns it."""
         def match():
@@ -189,6 +201,15 @@ def test_idle_until_setpoint_then_bounded_wrench_one_per_state(harness):
         assert np.all(np.abs(w[1:]) < 0.5)
     status = harness.last_status(lambda s: s["steps"] > 100)
     assert status["mode"] == "track" and status["controller"] == "dob"
+    # /diagnostics at 1 Hz on the node clock: the watchdog said so while the states came (no rate
+    # is asserted here: the states are paced by the wall clock).
+    watchdog = harness.diagnostic("watchdog", lambda s: status_level(s) == 0)
+    assert watchdog.message == "commanding: tracking the setpoints"
+    assert status_values(watchdog)["mode"] == "track"
+    inputs = harness.diagnostic("inputs", lambda s: int(status_values(s)["odom.count"]) > 200)
+    assert status_values(inputs)["odom.topic"].endswith(interfaces.QUAD_ODOM)  # resolved: in the root
+    assert status_values(inputs)["odom.expected_hz"] == "400"
+    harness.diagnostic("rejections", lambda s: True)
 
 
 def test_nan_and_wrong_frame_states_are_rejected_and_counted(harness):
@@ -223,6 +244,8 @@ def test_stops_commanding_when_state_goes_stale(strict_harness):
     n_before = len(harness.wrenches)
     harness.last_status(lambda s: s["state_stale"], timeout_s=5.0)
     assert len(harness.wrenches) == n_before  # nothing published without state
+    stale = harness.diagnostic("watchdog", lambda s: status_level(s) == 2)
+    assert stale.message.startswith("no valid state for more than 0.1 s: stopped commanding")
     n_status = len(harness.status)
     stamps = harness.stream(20, setpoint={"z": 2.0})
     harness.spin(harness.executor, lambda: any(not s["state_stale"] for s in harness.status[n_status:]), 5.0)

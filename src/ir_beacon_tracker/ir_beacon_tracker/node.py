@@ -19,9 +19,11 @@ import math
 import sys
 
 from nav_msgs.msg import Odometry
+from precland_common.core.health import CountDelta, RateMeter
 from precland_common.core.stamps import age_violation
 from precland_common.ros import interfaces as itf
 from precland_common.ros.conversions import stamp_from_ns, stamp_to_ns
+from precland_common.ros.diagnostics import Diagnostics
 from precland_common.ros.guard import RejectionLog, guarded
 from precland_common.ros.node_main import run_node
 from precland_common.ros.params import NodeParameters
@@ -38,6 +40,7 @@ from ir_beacon_tracker.conversions import (
     target_odom_msg,
     vehicle_state_from_odometry,
 )
+from ir_beacon_tracker.core.health import tracker_health
 from ir_beacon_tracker.core.tracker import BeaconTracker, CameraFrame, FrameResult
 from ir_beacon_tracker.parameters import build, parameter_specs
 
@@ -68,6 +71,9 @@ class IrBeaconTrackerNode(Node):
         self._status_dirty = True
         self._status_t_ns: int | None = None
         self._phase = self.tracker.phase
+        self._visible = False  # the last answer on /landing_target/visible
+        self._rates: dict[str, RateMeter] = {}  # input rates on the node clock, for /diagnostics
+        self._rejected_delta = CountDelta()
 
         self.pub_odom = self.create_publisher(Odometry, itf.LANDING_TARGET_ODOM, itf.COMMAND_QOS)
         self.pub_visible = self.create_publisher(Bool, itf.LANDING_TARGET_VISIBLE, itf.COMMAND_QOS)
@@ -80,8 +86,11 @@ class IrBeaconTrackerNode(Node):
                 (Range, itf.QUAD_RANGE, self._on_range, "range", itf.SENSOR_HISTORY_QOS),
                 (CameraInfo, itf.CAMERA_INFO, self._on_camera_info, "camera_info", itf.SENSOR_QOS),
                 (Image, itf.CAMERA_IMAGE, self._on_image, "image", itf.SENSOR_QOS)):
-            self.create_subscription(msg_type, topic, guarded(callback, self.log, name), qos)
+            counted = guarded(self._counted(name, callback), self.log, name)
+            sub = self.create_subscription(msg_type, topic, counted, qos)
+            self._rates[name] = RateMeter(sub.topic_name)
         self.create_timer(STATUS_MIN_INTERVAL_S, guarded(self._on_status_timer, self.log, "status"))
+        Diagnostics(self).every_second(self._health, self.log)
         self.get_logger().info(
             f"tracking the IR beacon on {itf.CAMERA_IMAGE}; publishing {itf.LANDING_TARGET_ODOM}, "
             f"{itf.LANDING_TARGET_VISIBLE} and {STATUS_TOPIC}")
@@ -126,6 +135,21 @@ class IrBeaconTrackerNode(Node):
         return f"stamped {t_s - self._now_ns() * 1e-9:.3f} s ahead of the node clock"
 
     # --- status -------------------------------------------------------------------------------
+    def _counted(self, name: str, callback):
+        """``callback`` after counting its message on the node clock (the rate in /diagnostics)."""
+        def counted(msg) -> None:
+            self._rates[name].tick(self._now_ns() * 1e-9)
+            callback(msg)
+        return counted
+
+    def _health(self):
+        now_s, rejected = self._now_ns() * 1e-9, self.log.as_dict()
+        td_s, td_sigma_s = self.tracker.time_offset
+        rates = {name: meter.read(now_s) for name, meter in self._rates.items()}
+        return tracker_health(self.tracker.phase, self.camera is not None, self._visible, self.n_frames_out,
+                              td_s, td_sigma_s, self.frame_notes.as_dict(), rates, self.tracker.params,
+                              rejected, self._rejected_delta.update(rejected))
+
     def _status_changed(self) -> None:
         self._status_dirty = True
         now_ns = self._now_ns()
@@ -230,6 +254,7 @@ class IrBeaconTrackerNode(Node):
                 # it): e.g. the first frames, whose pairing instant stamp - t_d lies before the
                 # first odometry, would otherwise cost the simulator its dead-node limit.
                 self.pub_visible.publish(Bool(data=False))
+                self._visible = False
                 continue
             if result.frame_note in FRAME_NOTES_COUNTED:
                 self.frame_notes.reject(result.frame_note, f"frame at t = {result.t_s:.3f} s")
@@ -243,6 +268,7 @@ class IrBeaconTrackerNode(Node):
                     self.tracker.reset()
                     visible, estimate = False, None
             self.pub_visible.publish(Bool(data=visible))
+            self._visible = visible
             if estimate is not None:
                 self.pub_odom.publish(target_odom_msg(estimate, stamp_from_ns(result.key)))
                 self.n_frames_out += 1

@@ -11,6 +11,7 @@ from nav_msgs.msg import Odometry
 from precland_common.core.camera import CameraModel, CameraMount
 from precland_common.ros import interfaces as itf
 from precland_common.ros.conversions import camera_info_from_model, image_from_array, stamp_from_s
+from precland_common.ros.diagnostics import find_status, status_level, status_values, subscribe
 from sensor_msgs.msg import CameraInfo, Image, Range
 from std_msgs.msg import Bool, String
 
@@ -60,6 +61,8 @@ class Harness:
         n.create_subscription(Bool, itf.LANDING_TARGET_VISIBLE, self.visible.append, itf.COMMAND_QOS)
         n.create_subscription(String, STATUS_TOPIC, lambda m: self.status.append(json.loads(m.data)),
                               itf.STATE_QOS)
+        self.diagnostics = []
+        subscribe(n, self.diagnostics)
 
     def wait_connected(self, node_proc, timeout_s=20.0):
         pubs = (self.pub_info, self.pub_image, self.pub_odom, self.pub_range)
@@ -250,6 +253,18 @@ def test_status_topic_publishes_the_rejection_counts_by_reason(start_node, harne
     assert spin(harness.executor, lambda: bool(late) and late[-1]["rejected"].get("encoding", 0) >= 3, 10.0)
     for reason in ("encoding", "odom_nonfinite", "range_invalid"):
         assert f"rejected ({reason})" in proc.output()  # first occurrence logged at once
+    # The same counts on /diagnostics (1 Hz on the node clock), beside the filter and the inputs.
+    def diagnostic(item):
+        return find_status(harness.diagnostics, f"ir_beacon_tracker: {item}")
+
+    assert spin(harness.executor, lambda: diagnostic("rejections") is not None
+                and int(status_values(diagnostic("rejections")).get("encoding", 0)) >= 3, 10.0)
+    filter_values = status_values(diagnostic("filter"))
+    assert filter_values["phase"] in ("empty", "initialising", "tracking")
+    assert "time_offset_s" in filter_values and status_level(diagnostic("filter")) == 0  # CameraInfo came
+    inputs = status_values(diagnostic("inputs"))
+    assert int(inputs["image.count"]) > 0 and inputs["image.topic"].endswith(itf.CAMERA_IMAGE)
+    assert inputs["image.min_hz"] == "20" and inputs["odom.min_hz"] == "10"  # from the filter's parameters
     assert proc.poll() is None
 
 

@@ -38,9 +38,11 @@ import rclpy
 from geometry_msgs.msg import PointStamped, PoseStamped
 from nav_msgs.msg import Odometry
 from precland_common.core.envelope import ENVELOPE_DOCS, Envelope
+from precland_common.core.health import CountDelta
 from precland_common.core.params import Doc, ParamSpec, build_dataclass, specs
 from precland_common.core.validation import ParameterError
 from precland_common.ros import interfaces as itf
+from precland_common.ros.diagnostics import Diagnostics
 from precland_common.ros.guard import RejectionLog, guarded, guarded_service
 from precland_common.ros.node_main import run_node, spin_until_shutdown
 from precland_common.ros.params import NodeParameters
@@ -51,6 +53,7 @@ from std_msgs.msg import Bool, String
 from std_srvs.srv import Trigger
 
 from landing_planner import conversions as conv
+from landing_planner.core.health import planner_health
 from landing_planner.core.params import PlannerParams, make_params, parameter_specs
 from landing_planner.core.planner import LandingPlanner
 from landing_planner.core.types import InputRejected
@@ -98,7 +101,10 @@ class LandingPlannerNode(LifecycleNode):
         self._lifecycle = "unconfigured"
         self._configure_error = ""
         self._subs = []
-        self._timers = []
+        self._topics: dict[str, str] = {}  # input name -> resolved topic, while configured
+        # Not "_timers": that is rclpy Node's own list of the node's timers (the executor's view);
+        # replacing it in on_configure dropped the state and diagnostics timers from the executor.
+        self._active_timers = []  # the step and state timers, running while active
         self._setpoint_pub = None
         # A plain publisher (not a lifecycle one): the state, and why configure failed, must be
         # visible while unconfigured too.
@@ -113,6 +119,10 @@ class LandingPlannerNode(LifecycleNode):
         self._lifecycle_change_state = change_state.callback
         change_state.callback = guarded_service(self._on_change_state, self.log, "change_state")
         self.create_timer(STATE_MIN_INTERVAL_S, guarded(self._on_state_timer, self.log, "state_timer"))
+        # In every lifecycle state (a plain timer, not gated by activate): why it is not working
+        # is what diagnostics are for.
+        self._rejected_delta = CountDelta()
+        Diagnostics(self).every_second(self._health, self.log)
         if self.parameters.startup_error is not None:  # say it now, not only at the first configure
             self.get_logger().error(f"{self._startup_error_text()}")
         # After an accepted change the last configure's error is out of date: the state shows
@@ -166,14 +176,15 @@ class LandingPlannerNode(LifecycleNode):
             return TransitionCallbackReturn.FAILURE
         self._configure_error = ""
         self.planner = LandingPlanner(self.params)
-        self._subs = [
-            self.create_subscription(msg_type, topic, guarded(callback, self.log, name), qos)
-            for msg_type, topic, callback, name, qos in (
+        for msg_type, topic, callback, name, qos in (
                 (Odometry, itf.QUAD_ODOM, self._on_odom, "odom", itf.SENSOR_QOS),
                 (Range, itf.QUAD_RANGE, self._on_range, "range", itf.SENSOR_QOS),
                 (PointStamped, itf.ROVER_GPS, self._on_gps, "gps", itf.SENSOR_QOS),
                 (Odometry, itf.LANDING_TARGET_ODOM, self._on_target, "target", itf.COMMAND_QOS),
-                (Bool, itf.LANDING_TARGET_VISIBLE, self._on_visible, "visible", itf.COMMAND_QOS))]
+                (Bool, itf.LANDING_TARGET_VISIBLE, self._on_visible, "visible", itf.COMMAND_QOS)):
+            sub = self.create_subscription(msg_type, topic, guarded(callback, self.log, name), qos)
+            self._subs.append(sub)
+            self._topics[name] = sub.topic_name
         self._setpoint_pub = self.create_lifecycle_publisher(PoseStamped, itf.SETPOINT_ATT_ALT,
                                                              itf.COMMAND_QOS)
         # Wall clock: a timer at rate_hz. Sim time: a timer 10x faster that steps on the first
@@ -184,7 +195,7 @@ class LandingPlannerNode(LifecycleNode):
         self._dt_ns = round(1e9 * self.params.dt_s)
         self._last_tick = None
         period_s = self.params.dt_s / 10.0 if self._sim_time else self.params.dt_s
-        self._timers = [
+        self._active_timers = [
             self.create_timer(period_s, guarded(self._on_timer, self.log, "step"), autostart=False),
             self.create_timer(1.0, guarded(self._publish_state, self.log, "state"), autostart=False)]
         self._lifecycle = "inactive"
@@ -196,13 +207,13 @@ class LandingPlannerNode(LifecycleNode):
         result = super().on_activate(state)
         self._active = True
         self._lifecycle = "active"
-        for timer in self._timers:
+        for timer in self._active_timers:
             timer.reset()
         self._publish_state()
         return result
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        for timer in self._timers:
+        for timer in self._active_timers:
             timer.cancel()
         self.planner.reset()
         self.planner.reason = "deactivated"
@@ -222,13 +233,13 @@ class LandingPlannerNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def _release(self) -> None:
-        for timer in self._timers:
+        for timer in self._active_timers:
             self.destroy_timer(timer)
         for sub in self._subs:
             self.destroy_subscription(sub)
         if self._setpoint_pub is not None:
             self.destroy_lifecycle_publisher(self._setpoint_pub)
-        self._timers, self._subs, self._setpoint_pub = [], [], None
+        self._active_timers, self._subs, self._setpoint_pub, self._topics = [], [], None, {}
         self.planner = None
         self._lifecycle = "unconfigured"
 
@@ -335,6 +346,20 @@ class LandingPlannerNode(LifecycleNode):
     def _on_state_timer(self) -> None:
         if self._state_dirty:
             self._publish_state()
+
+    def _health(self):
+        pl, rejected = self.planner, self.log.as_dict()
+        recent = self._rejected_delta.update(rejected)
+        if pl is None:
+            error = self._configure_error or self._startup_error_text()
+            return planner_health(self._lifecycle, error, None, 0, "", None, self._now_s(), {}, {}, {},
+                                  self._service_change_state.service_name, rejected, recent)
+        p = pl.params
+        limits = {"odom": p.odom_timeout_s, "range": p.range_timeout_s, "gps": p.gps_timeout_s,
+                  "target": p.target_stale_s}
+        return planner_health(self._lifecycle, "", pl.phase, pl.attempt, pl.reason, p.rate_hz, self._now_s(),
+                              pl.inputs.newest_stamps(), limits, self._topics,
+                              self._service_change_state.service_name, rejected, recent)
 
     def _publish_state(self) -> None:
         pl = self.planner

@@ -13,6 +13,7 @@ from nav_msgs.msg import Odometry
 from precland_common.core.rotations import euler_from_quat
 from precland_common.ros import interfaces as itf
 from precland_common.ros.conversions import stamp_to_ns
+from precland_common.ros.diagnostics import find_status, status_level, status_values, subscribe
 from precland_common.ros.services import call_service
 from sensor_msgs.msg import Range
 from std_msgs.msg import Bool, String
@@ -42,6 +43,8 @@ class Peer:
         n.create_subscription(PoseStamped, itf.SETPOINT_ATT_ALT, self.setpoints.append, itf.COMMAND_QOS)
         n.create_subscription(String, itf.PLANNER_STATE, lambda m: self.states.append(json.loads(m.data)),
                               itf.STATE_QOS)
+        self.diagnostics = []
+        subscribe(n, self.diagnostics)
         self.z_m = 2.0
         self.target = None  # (rel xyz, stamp age s) or None
         self.target_nan = False
@@ -127,6 +130,16 @@ class Peer:
         ok = self.spin(self.executor, reached, TIMEOUT_S)
         assert ok, f"no {phase}; states: {self.states[-5:]}"
 
+    def diagnostic(self, item, predicate):
+        """Spin until the newest /diagnostics status 'landing_planner: <item>' (1 Hz) matches it."""
+        def match():
+            status = find_status(self.diagnostics, f"landing_planner: {item}")
+            return status if status is not None and predicate(status) else None
+
+        assert self.spin(self.executor, lambda: match() is not None, TIMEOUT_S), \
+            find_status(self.diagnostics, f"landing_planner: {item}")
+        return match()
+
     def spin_for(self, seconds):
         deadline = time.monotonic() + seconds
         self.spin(self.executor, lambda: time.monotonic() > deadline, seconds + 1.0)
@@ -144,6 +157,10 @@ def test_lifecycle_and_mission_through_the_real_services(start_node, peer):
     assert peer.state_id() == State.PRIMARY_STATE_UNCONFIGURED
     refused = peer.trigger(peer.start)
     assert not refused.success and "unconfigured" in refused.message and "activate" in refused.message
+    # /diagnostics in every lifecycle state: unconfigured says what to do.
+    lifecycle = peer.diagnostic("lifecycle", lambda s: True)
+    assert status_level(lifecycle) == 1 and lifecycle.message.startswith("unconfigured: no setpoints")
+    assert lifecycle.message.endswith(f"{itf.PLANNER_CHANGE_STATE_SRV})")
 
     assert peer.transition(Transition.TRANSITION_CONFIGURE)
     assert peer.state_id() == State.PRIMARY_STATE_INACTIVE
@@ -177,6 +194,12 @@ def test_lifecycle_and_mission_through_the_real_services(start_node, peer):
                                       "lifecycle", "rejected"}
     assert peer.wait_setpoints(5)[-1].pose.position.z == pytest.approx(4.0)
     assert not peer.trigger(peer.start).success  # already landing
+    mission = peer.diagnostic("mission", lambda s: status_values(s)["phase"] == "SEARCH")
+    assert status_level(mission) == 0
+    assert mission.message == f"SEARCH (attempt 1): {peer.states[-1]['reason']}"
+    assert status_level(find_status(peer.diagnostics, "landing_planner: lifecycle")) == 0
+    assert set(status_values(find_status(peer.diagnostics, "landing_planner: inputs"))) >= {
+        "odom.age_s", "range.age_s", "gps.age_s", "target.age_s"}
 
     reply = peer.trigger(peer.abort)
     assert reply.success
@@ -317,6 +340,18 @@ def test_sim_time_drives_the_timer_and_the_stamps(start_node, peer):
     assert all(5.0 < t < sim["t_ns"] * 1e-9 + 1e-9 for t in stamps)
     assert all(b > a for a, b in zip(stamps, stamps[1:]))
     assert batch[-1].pose.position.z == pytest.approx(1.5)
+    # /diagnostics at 1 Hz of sim time, stamped with it: two within a few simulated seconds (the
+    # clock runs 5x faster from here on; each odometry is at most 50 ms old, under odom_timeout_s).
+    n_before = len(peer.diagnostics)
+    for _ in range(60):
+        sim["t_ns"] += 40_000_000
+        tick()
+        peer.spin_for(0.01)
+    assert peer.spin(peer.executor, lambda: len(peer.diagnostics) >= n_before + 2, TIMEOUT_S)
+    diag_s = [stamp_to_ns(a.header.stamp) * 1e-9 for a in peer.diagnostics]
+    assert all(5.0 <= t <= sim["t_ns"] * 1e-9 for t in diag_s) and diag_s == sorted(diag_s)
+    inputs = [s for a in peer.diagnostics for s in a.status if s.name == "landing_planner: inputs"]
+    assert any(status_level(s) == 1 and "no fresh range" in s.message for s in inputs)  # no lidar here
 
 
 def _tilt_deg(sp) -> float:

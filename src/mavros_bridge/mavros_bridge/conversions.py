@@ -16,7 +16,6 @@ import math
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from precland_common.core.envelope import Envelope
@@ -28,7 +27,6 @@ from rcl_interfaces.msg import Log
 from sensor_msgs.msg import Imu, Range
 
 from mavros_bridge.core.fcu import FcuState
-from mavros_bridge.core.health import HealthItem
 from mavros_bridge.core.statustext import FcuText
 from mavros_bridge.core.telemetry import ImuSample, OdomSample, RangeSample
 
@@ -192,21 +190,3 @@ def log_msg(text: FcuText, stamp: Time, name: str) -> Log:
     msg.file, msg.function, msg.line = f"MAV_SEVERITY_{text.severity_name}", "STATUSTEXT", 0
     return msg
 
-
-def _value_text(value) -> str:
-    if isinstance(value, float):
-        return f"{value:.6g}"
-    return "" if value is None else str(value)
-
-
-def diagnostic_array(items: list[HealthItem], stamp: Time, node_name: str,
-                     hardware_id: str) -> DiagnosticArray:
-    """diagnostic_msgs/DiagnosticArray, one status per item, named '<node>: <item>'."""
-    msg = DiagnosticArray()
-    msg.header.stamp = stamp
-    for item in items:
-        status = DiagnosticStatus(level=bytes([item.level]), name=f"{node_name}: {item.name}",
-                                  message=item.message, hardware_id=hardware_id)
-        status.values = [KeyValue(key=str(k), value=_value_text(v)) for k, v in item.values.items()]
-        msg.status.append(status)
-    return msg

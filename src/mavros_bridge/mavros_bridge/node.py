@@ -20,16 +20,14 @@ import threading
 import time
 from collections import Counter
 
-from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from precland_common.core.validation import ParameterError
 from precland_common.ros.conversions import stamp_from_s
+from precland_common.ros.diagnostics import Diagnostics
 from precland_common.ros.guard import RejectionLog, guarded, guarded_async_service, log_at
 from precland_common.ros.interfaces import (
     COMMAND_QOS,
-    DIAGNOSTICS,
-    DIAGNOSTICS_QOS,
     LANDING_TARGET_ODOM,
     QUAD_IMU,
     QUAD_ODOM,
@@ -130,7 +128,6 @@ class MavrosBridge(Node):
         self._failsafe = commands.Failsafe(p.failsafe_action, p.failsafe_level_s)
         self._failsafe_mode_due: str | None = None  # mode role to ask for once the command is free
         self._stream_reason = "no_setpoint"
-        self._health_levels: dict[str, int] = {}
         self._telemetry = TelemetryAssembler(p.telemetry_timeout_s, p.range_field_of_view_rad, p.envelope,
                                              p.telemetry_max_accel_mps2, p.telemetry_max_range_m)
         self._clock_sync = FcuClock(outlier_s=p.time_outlier_s, confirm_s=p.time_step_confirm_s)
@@ -146,7 +143,7 @@ class MavrosBridge(Node):
         self._pub_connected = self.create_publisher(Bool, "~/connected", STATE_QOS)
         self._pub_status = self.create_publisher(String, "~/status", STATE_QOS)
         self._pub_statustext = self.create_publisher(Log, "~/statustext", STATUSTEXT_QOS)
-        self._pub_diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
+        self._diagnostics = Diagnostics(self, lambda: f"fcu system {self._fcu.state.system_id}")
         log = self.rejections
         self.create_subscription(PoseStamped, SETPOINT_ATT_ALT, guarded(self._on_setpoint, log, "setpoint"),
                                  COMMAND_QOS)
@@ -180,7 +177,7 @@ class MavrosBridge(Node):
                           guarded(self._link.send_heartbeat, log, "heartbeat"), clock=clk)
         self.create_timer(1.0 / self.p.setpoint_rate_hz, guarded(self._stream_tick, log, "stream"), clock=clk)
         self.create_timer(1.0, guarded(self._publish_status, log, "status"), clock=clk)
-        self.create_timer(1.0, guarded(self._publish_diagnostics, log, "diagnostics"), clock=clk)
+        self._diagnostics.every_second(self._health, log, clock=clk)
         self._link.send_heartbeat()
         self._publish_status()
         signing = "on" if self.p.signing_key_file else "off"
@@ -419,17 +416,6 @@ class MavrosBridge(Node):
                              position_ok, self._clock_sync.boot_offset_s,
                              self._clock_sync.stats, self._streaming, self._stream_reason,
                              self._failsafe.engaged_s is not None, self._failsafe.engagements)
-
-    def _publish_diagnostics(self) -> None:
-        items = self._health()
-        for item in items:
-            if self._health_levels.get(item.name, 0) != item.level:
-                self._health_levels[item.name] = item.level
-                if item.level > 0:
-                    self.get_logger().warning(f"{item.name}: {item.message}")
-        s = self._fcu.state
-        self._pub_diagnostics.publish(conv.diagnostic_array(
-            items, stamp_from_s(self._ros_now()), self.get_name(), f"fcu system {s.system_id}"))
 
     def _publish_status(self) -> None:
         s = self._fcu.state

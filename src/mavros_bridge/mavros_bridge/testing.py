@@ -14,6 +14,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from precland_common.core.rotations import quat_from_euler
+from precland_common.ros.diagnostics import find_status
 from precland_common.ros.interfaces import (
     COMMAND_QOS,
     DIAGNOSTICS,
@@ -100,11 +101,7 @@ class Harness:
 
     def diagnostic(self, item: str):
         """The latest /diagnostics status 'mavros_bridge: <item>' (None before one)."""
-        for array in reversed(self.got["diagnostics"]):
-            for status in array.status:
-                if status.name == f"mavros_bridge: {item}":
-                    return status
-        return None
+        return find_status(self.got["diagnostics"], f"mavros_bridge: {item}")
 
     def call(self, executor, spin, srv_type, name, request, timeout_s=5.0):
         """One request (mode and arming requests are not sent twice)."""

@@ -16,9 +16,11 @@ import numpy as np
 import rclpy
 from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
-from precland_common.core.stamps import FUTURE_TOLERANCE_S
+from precland_common.core.health import CountDelta, RateMeter
+from precland_common.core.stamps import FUTURE_TOLERANCE_S, NS_PER_S
 from precland_common.ros import interfaces as itf
 from precland_common.ros.conversions import stamp_from_ns, stamp_to_ns
+from precland_common.ros.diagnostics import Diagnostics
 from precland_common.ros.guard import RejectionLog, guarded, guarded_service, log_at
 from precland_common.ros.node_main import STOP_REQUESTED, run_node
 from precland_common.ros.params import NodeParameters
@@ -33,6 +35,7 @@ from std_msgs.msg import Bool, String
 from std_srvs.srv import Trigger
 
 from rover_sim import conversions as conv
+from rover_sim.core.health import BarrierState, sim_health
 from rover_sim.core.sim import SimParams, Simulation
 from rover_sim.params import NodeParams, build_all, parameter_specs
 
@@ -192,6 +195,12 @@ class RoverSimNode(Node):
                 self._barriers["setpoint"].sub = self.create_subscription(
                     PoseStamped, itf.SETPOINT_ATT_ALT, on_setpoint, itf.COMMAND_QOS)
         self._waiter = _SubscriptionWaiter(self, [b.sub for b in self._barriers.values()])
+        # /diagnostics on sim time, from the main loop (no timer: lockstep spins no executor for
+        # it): once per simulated second, on pause and at the end.
+        self._diagnostics = Diagnostics(self)
+        self._diagnostics_s = 0  # the last whole simulated second published
+        self._wrench_rate = RateMeter(self._barriers["wrench"].sub.topic_name)  # sim time
+        self._rejected_delta, self._timeouts_delta = CountDelta(), CountDelta()
         self._info = conv.camera_info_msg(0, self.sim_params.camera)
         self._stamp_offset_ns = 0 if self._lockstep else self.get_clock().now().nanoseconds
         self._events_dirty = True
@@ -200,8 +209,8 @@ class RoverSimNode(Node):
         self._wall_start: float | None = None
         self._clock_sent_k = -1
         self.paused, self._resumed = False, False
-        self.create_service(Trigger, itf.SIM_RESUME_SRV,
-                            guarded_service(self._on_resume, self.rejections, "resume"))
+        self._resume_srv = self.create_service(Trigger, itf.SIM_RESUME_SRV,
+                                               guarded_service(self._on_resume, self.rejections, "resume"))
         self._publish_events()
         if not self._lockstep:
             self._wall0 = self._wall_start = time.monotonic()
@@ -221,6 +230,7 @@ class RoverSimNode(Node):
         self._events_dirty = True
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
+        self._wrench_rate.tick(self.sim.t_s)
         try:
             u = conv.wrench_from_msg(msg, self.sim_params.plant.vehicle)
         except conv.InvalidMessage as exc:
@@ -287,6 +297,18 @@ class RoverSimNode(Node):
             self._pub_events.publish(conv.events_msg(self._summary()))
             self._events_dirty = False
             self._last_events_wall = now
+
+    def _publish_diagnostics(self) -> None:
+        sim, p = self.sim, self.node_params
+        barriers = [BarrierState(b.name, b.name in p.lockstep_barriers, b.present(), b.stalled_at is not None,
+                                 self.lockstep_timeouts[b.name]) for b in self._barriers.values()]
+        rejected = self.rejections.as_dict()
+        items = sim_health(self._lockstep, sim.t_s, self.sim_params.plant.control_rate_hz, self.paused,
+                           self.finished, self._resume_srv.service_name, barriers,
+                           self._timeouts_delta.update(self.lockstep_timeouts), p.lockstep_timeout_s,
+                           self._wrench_rate.read(sim.t_s), sim.landing, len(sim.touchdowns), sim.crash,
+                           rejected, self._rejected_delta.update(rejected))
+        self._diagnostics.publish(items, stamp_from_ns(self._stamp(sim.t_ns)))
 
     def _publish_camera(self, frames) -> list[int]:
         stamps = []
@@ -356,6 +378,10 @@ class RoverSimNode(Node):
         d = self.node_params.duration_s
         if d > 0.0 and self.sim.t_s >= d - 1e-9:
             self.finished = True
+        if self.finished or self.sim.t_ns // NS_PER_S > self._diagnostics_s:
+            self._diagnostics_s = self.sim.t_ns // NS_PER_S
+            self._publish_diagnostics()
+        if self.finished:
             self._publish_events()
 
     # -- lockstep -------------------------------------------------------------------------
@@ -414,6 +440,7 @@ class RoverSimNode(Node):
     def _hold(self, executor) -> None:
         """lockstep_pause_at_s: serve (services, parameters) until /sim/resume, then go on."""
         self.paused = True
+        self._publish_diagnostics()
         self._publish_events()
         self.get_logger().info(f"lockstep: paused at t = {self.sim.t_s:.4f} s until {itf.SIM_RESUME_SRV}")
         while not self._resumed and rclpy.ok() and not STOP_REQUESTED.is_set():

@@ -13,6 +13,7 @@ from precland_common.core.validation import ParameterError
 from precland_common.core.vehicle import GRAVITY_MPS2, VehicleParams
 from precland_common.ros import interfaces as itf
 from precland_common.ros.conversions import stamp_to_ns
+from precland_common.ros.diagnostics import find_status, status_level, status_values, subscribe
 from rosgraph_msgs.msg import Clock
 from rover_sim.core.camera import CameraParams
 from rover_sim.core.sensors import StateEstimate, StateEstimateParams
@@ -155,9 +156,19 @@ class Recorder:
         self.events = []
         node.create_subscription(String, itf.SIM_EVENTS, lambda m: self.events.append(json.loads(m.data)),
                                  itf.STATE_QOS)
+        self.diagnostics = []
+        subscribe(node, self.diagnostics)
 
     def finished(self):
         return bool(self.events) and self.events[-1]["finished"]
+
+    def final_diagnostic(self, executor, spin, item):
+        """The status 'rover_sim: <item>' of the last /diagnostics, published at the end of the run."""
+        def final():
+            status = find_status(self.diagnostics, "rover_sim: simulation")
+            return status is not None and status_values(status)["finished"] == "True"
+        assert spin(executor, final, 10.0), [s.message for a in self.diagnostics for s in a.status]
+        return find_status(self.diagnostics, f"rover_sim: {item}")
 
 
 def run_sim(start_node, rclpy_context, executor, spin, law, args=(), skip_every=0, record=False,
@@ -203,6 +214,17 @@ def test_lockstep_publishes_every_topic_in_step_with_the_clock(start_node, rclpy
     rover = rec.msgs[itf.SIM_ROVER_TRUTH]
     speed = [m.twist.twist.linear.x for m in rover]
     assert 1.7 < np.mean(speed) < 2.3
+    # /diagnostics on sim time, from the lockstep loop: at t = 1 s, the end. The command rate is
+    # counted on sim time: one wrench per step, 400 per simulated second, however fast the run.
+    run = rec.final_diagnostic(executor, spin, "simulation")
+    assert run.message == "finished at t = 1.000 s (duration_s)" and status_level(run) == 0
+    assert stamp_to_ns(rec.diagnostics[-1].header.stamp) == 1_000_000_000
+    inputs = rec.final_diagnostic(executor, spin, "inputs")
+    assert status_level(inputs) == 0 and status_values(inputs)["wrench.rate_hz"] == "400"
+    lockstep = rec.final_diagnostic(executor, spin, "lockstep")
+    assert status_level(lockstep) == 0 and lockstep.message.startswith("waiting for wrench; 0 timeouts")
+    assert {s.name for s in rec.diagnostics[-1].status} == {
+        f"rover_sim: {n}" for n in ("simulation", "lockstep", "inputs", "rejections", "touchdown")}
     assert proc.stop() == 0
 
 
@@ -370,6 +392,9 @@ def test_bad_wrench_is_rejected_counted_and_survived(start_node, rclpy_context, 
     ev = rec.events[-1]
     assert ev["rejected_inputs"]["wrench_nonfinite"] == 5  # t = 0, 0.1, 0.2, 0.3, 0.4 s
     assert ev["lockstep_timeouts"] == 5  # a rejected command does not satisfy the barrier
+    rejected = rec.final_diagnostic(executor, spin, "rejections")
+    assert status_level(rejected) == 1 and "wrench_nonfinite 5" in rejected.message
+    assert status_values(rejected) == {"wrench_nonfinite": "5"}
     assert ev["finished"] and proc.stop() == 0
 
 
@@ -524,3 +549,8 @@ def test_silent_planner_and_skipped_frame_stall_barriers_once(start_node, rclpy_
         "-p", "lockstep_wait_for:=['wrench', 'setpoint', 'visible']"))
     by = rec.events[-1]["lockstep_timeouts_by_barrier"]
     assert by == {"setpoint": 1, "visible": 1, "wrench": 0}
+    # The silent planner is still declared dead at the end; the tracker published again.
+    lockstep = rec.final_diagnostic(executor, spin, "lockstep")
+    assert status_level(lockstep) == 1 and lockstep.message.startswith(
+        "setpoint: landing_planner declared dead (1 timeouts), not waited for until it publishes again")
+    assert status_values(lockstep)["visible.stalled"] == "False"

@@ -201,6 +201,14 @@ class PlannerInputs:
         """Stamp of the newest odometry (None before the first)."""
         return self._odom[-1].t_s if self._odom else None
 
+    def newest_stamps(self) -> dict[str, float | None]:
+        """Stamp of the newest accepted odometry, range, GPS fix and target estimate (None: none yet),
+        keyed as :meth:`check_age` is."""
+        newest = {"odom": self._odom, "range": self.ranges, "gps": self._gps}
+        out = {kind: items[-1].t_s if items else None for kind, items in newest.items()}
+        out["target"] = self.target.t_s if self.target is not None else None
+        return out
+
     def fresh_vehicle(self, t_s: float) -> VehicleState | None:
         """The last odometry, or None if it is more than odom_timeout_s old at ``t_s``."""
         if not self._odom or t_s - self._odom[-1].t_s > self.params.odom_timeout_s:

@@ -2,29 +2,22 @@
 
 :func:`bridge_health` turns the bridge's state into :class:`HealthItem` s, one
 per concern, each with a level (OK / WARN / ERROR, the diagnostic_msgs
-levels), a sentence saying what is wrong and what to do, and key values. The
-node publishes them as ``diagnostic_msgs/DiagnosticArray`` on
-``/diagnostics`` (rqt_robot_monitor, Foxglove) and logs a change of level.
-ROS-free: everything is an argument.
+levels), a sentence saying what is wrong and what to do, and key values (the
+levels and :class:`HealthItem` are every node's: precland_common.core.health).
+The node publishes them as ``diagnostic_msgs/DiagnosticArray`` on
+``/diagnostics`` (rqt_robot_monitor, Foxglove; precland_common.ros.diagnostics)
+and logs a change of level. ROS-free: everything is an argument.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from precland_common.core.health import ERROR, OK, WARN, HealthItem
 
-OK, WARN, ERROR = 0, 1, 2  # diagnostic_msgs/DiagnosticStatus levels
+__all__ = ["ERROR", "OK", "WARN", "HealthItem", "bridge_health"]
 
 NO_ORIGIN_TEXT = ("no LOCAL_POSITION_NED although attitude streams: the FCU's EKF has no origin yet "
                   "(ArduPilot: a GPS fix or SET_GPS_GLOBAL_ORIGIN, ~40 s after start in SITL; PX4: no "
                   "local position estimate); /quad/odom stays silent until it has one")
-
-
-@dataclass(frozen=True)
-class HealthItem:
-    name: str
-    level: int
-    message: str
-    values: dict = field(default_factory=dict)
 
 
 def _link(fcu, link_stats: dict, link_timeout_s: float) -> HealthItem:
