@@ -109,3 +109,5 @@ ir_beacon_tracker:
     envelope.max_altitude_m: 500.0
     # target estimates farther than this are rejected [m]
     envelope.max_target_distance_m: 100.0
+    # prefix of this vehicle's frame ids ('uav1/': uav1/camera_optical, uav1/base_link; map is shared); the images' frame_id must carry it [-]
+    frame_prefix: ""

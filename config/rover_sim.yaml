@@ -16,6 +16,7 @@ rover_sim:
     publish_ground_truth: true
     realtime_max_catchup_steps: 40
     linger_s: 10.0
+    frame_prefix: ""
     # --- plant
     plant.vehicle.mass_kg: 2.68
     plant.vehicle.inertia_x_kgm2: 0.0175

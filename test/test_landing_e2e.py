@@ -176,3 +176,35 @@ def test_the_in_process_loop_hands_its_cores_the_stamps_the_nodes_received(lande
         # The recorder may miss best-effort samples on a loaded machine: what it kept must match.
         assert recorded[topic], topic
         assert recorded[topic] <= handed[topic], (topic, sorted(recorded[topic] - handed[topic])[:5])
+
+
+# Frame ids that name no place: the disturbance estimate's channels (dob_controller README).
+NOT_TF_FRAMES = {"dob_channels"}
+
+
+def test_the_recording_holds_tf_for_every_frame_and_diagnostics_of_every_node(landed):
+    """The main job's bag: /tf and /tf_static connect every frame id any recorded message uses to
+    map, and /diagnostics holds the statuses of every node of the run."""
+    _, result = landed
+    used, edges, statuses = set(), {}, set()
+    for topic, _, _, msg in read_bag(result.bag):
+        if topic in (itf.TF, itf.TF_STATIC):
+            for t in msg.transforms:
+                edges[t.child_frame_id] = t.header.frame_id
+        elif topic == itf.DIAGNOSTICS:
+            statuses.update(s.name.split(":")[0] for s in msg.status)
+        elif hasattr(msg, "header"):
+            used.add(msg.header.frame_id)
+            if getattr(msg, "child_frame_id", ""):
+                used.add(msg.child_frame_id)
+    used -= NOT_TF_FRAMES | {""}
+
+    def reaches_map(frame, hops=0):
+        if frame == itf.WORLD_FRAME:
+            return True
+        return frame in edges and hops < 10 and reaches_map(edges[frame], hops + 1)
+
+    assert {"map", "base_link", "camera_optical", "lidar_link", "quad_enu", "landing_target",
+            "rover_truth"} <= used, used
+    assert all(reaches_map(f) for f in used), (sorted(f for f in used if not reaches_map(f)), edges)
+    assert statuses >= {"dob_controller", "ir_beacon_tracker", "landing_planner", "rover_sim"}, statuses

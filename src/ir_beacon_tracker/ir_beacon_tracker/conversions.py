@@ -17,13 +17,14 @@ from builtin_interfaces.msg import Time
 from nav_msgs.msg import Odometry
 from precland_common.core.camera import CameraModel
 from precland_common.core.envelope import Envelope
+from precland_common.core.frames import PLAIN, FrameNames
 from precland_common.ros.conversions import (
     InvalidMessage,
     camera_model_from_info,
     stamp_to_s,
     vehicle_state_from_odometry,
 )
-from precland_common.ros.interfaces import TARGET_FRAME, TARGET_RELATIVE_FRAME, UNKNOWN_VARIANCE
+from precland_common.ros.interfaces import UNKNOWN_VARIANCE
 from sensor_msgs.msg import Image, Range
 
 from ir_beacon_tracker.core.history import RangeSample
@@ -95,12 +96,13 @@ def _cov6(block3: np.ndarray) -> list[float]:
     return [float(v) for v in cov.ravel()]
 
 
-def target_odom_msg(estimate: TargetEstimate, stamp: Time) -> Odometry:
-    """/landing_target/odom: target relative to the vehicle in vehicle-centred ENU axes."""
+def target_odom_msg(estimate: TargetEstimate, stamp: Time, frames: FrameNames = PLAIN) -> Odometry:
+    """/landing_target/odom: target relative to the vehicle in vehicle-centred ENU axes
+    (frames ``<prefix>quad_enu`` -> ``<prefix>landing_target``)."""
     msg = Odometry()
     msg.header.stamp = stamp
-    msg.header.frame_id = TARGET_RELATIVE_FRAME
-    msg.child_frame_id = TARGET_FRAME
+    msg.header.frame_id = frames.target_relative
+    msg.child_frame_id = frames.target
     pos = msg.pose.pose.position
     pos.x, pos.y, pos.z = (float(v) for v in estimate.p_rel_W_m)
     msg.pose.pose.orientation.w = 1.0

@@ -19,6 +19,7 @@ import math
 import sys
 
 from nav_msgs.msg import Odometry
+from precland_common.core.frames import FrameNames
 from precland_common.core.health import CountDelta, RateMeter
 from precland_common.core.stamps import age_violation
 from precland_common.ros import interfaces as itf
@@ -27,6 +28,7 @@ from precland_common.ros.diagnostics import Diagnostics
 from precland_common.ros.guard import RejectionLog, guarded
 from precland_common.ros.node_main import run_node
 from precland_common.ros.params import NodeParameters
+from precland_common.ros.tf import TfBroadcaster, mount_transforms, odometry_transforms
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image, Range
 from std_msgs.msg import Bool, String
@@ -62,6 +64,7 @@ class IrBeaconTrackerNode(Node):
         self.parameters = NodeParameters(self, parameter_specs(), build, apply=self._apply)
         detector, mount, tracker_params, self.node_params = self.parameters.objects
         self.tracker = BeaconTracker(tracker_params, detector, mount)
+        self.frames = FrameNames.from_parameter(self.node_params.frame_prefix)
         self.camera = None
         self.log = RejectionLog(self.get_logger())
         # Frames processed but refused by the detector as a whole: not input errors, counted apart.
@@ -89,6 +92,9 @@ class IrBeaconTrackerNode(Node):
             counted = guarded(self._counted(name, callback), self.log, name)
             sub = self.create_subscription(msg_type, topic, counted, qos)
             self._rates[name] = RateMeter(sub.topic_name)
+        # The camera and lidar mounts on /tf_static, from the parameters this node computes with.
+        self._tf = TfBroadcaster(self)
+        self._tf.send_static(mount_transforms(self.get_clock().now().to_msg(), self.frames, mount))
         self.create_timer(STATUS_MIN_INTERVAL_S, guarded(self._on_status_timer, self.log, "status"))
         Diagnostics(self).every_second(self._health, self.log)
         self.get_logger().info(
@@ -100,6 +106,8 @@ class IrBeaconTrackerNode(Node):
         """A run-time change: the next frame uses it; the filter state is kept."""
         detector, mount, tracker_params, self.node_params = objects
         self.tracker.reconfigure(tracker_params, detector, mount)
+        if any(name.startswith("camera_mount.") for name in changed):  # a recalibrated mount
+            self._tf.send_static(mount_transforms(self.get_clock().now().to_msg(), self.frames, mount))
 
     # --- rejection bookkeeping ----------------------------------------------------------------
     def _reject(self, reason: str, detail: str = "", error: bool = False) -> None:
@@ -192,9 +200,9 @@ class IrBeaconTrackerNode(Node):
                 self._reject("no_camera_info", f"no valid {itf.CAMERA_INFO} received yet")
             self._held_image = msg
             return
-        if msg.header.frame_id != itf.CAMERA_OPTICAL_FRAME:
+        if msg.header.frame_id != self.frames.camera_optical:
             self._reject("image_frame_id",
-                         f"expected '{itf.CAMERA_OPTICAL_FRAME}', got '{msg.header.frame_id[:40]}'")
+                         f"expected '{self.frames.camera_optical}', got '{msg.header.frame_id[:40]}'")
             return
         if msg.header.stamp.nanosec >= 1_000_000_000:
             self._reject("bad_stamp", f"nanosec {msg.header.stamp.nanosec} >= 1e9")
@@ -217,7 +225,8 @@ class IrBeaconTrackerNode(Node):
 
     def _on_odom(self, msg: Odometry) -> None:
         envelope = self.node_params.envelope
-        sample = self._convert(lambda m: vehicle_state_from_odometry(m, envelope), msg)
+        world, body = self.frames.world, self.frames.body
+        sample = self._convert(lambda m: vehicle_state_from_odometry(m, envelope, world, body), msg)
         if sample is None:
             return
         if self._age_violation(sample.t_s) == "future":
@@ -270,7 +279,9 @@ class IrBeaconTrackerNode(Node):
             self.pub_visible.publish(Bool(data=visible))
             self._visible = visible
             if estimate is not None:
-                self.pub_odom.publish(target_odom_msg(estimate, stamp_from_ns(result.key)))
+                target = target_odom_msg(estimate, stamp_from_ns(result.key), self.frames)
+                self.pub_odom.publish(target)
+                self._tf.send(odometry_transforms(target))  # quad_enu -> landing_target
                 self.n_frames_out += 1
 
 

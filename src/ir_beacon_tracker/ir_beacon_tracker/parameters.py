@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 from precland_common.core.camera import CameraMount
 from precland_common.core.envelope import ENVELOPE_DOCS, Envelope
+from precland_common.core.frames import normalized_prefix
 from precland_common.core.params import Doc, ParamSpec, build_dataclass, specs
 from precland_common.core.validation import require_non_negative
 
@@ -30,9 +31,11 @@ class NodeParams:
     # Plausibility of /quad/odom and of the published estimate (the node's, not the core's: the
     # in-process campaign runs the core on the simulator's own values).
     envelope: Envelope = field(default_factory=Envelope)
+    frame_prefix: str = ""  # this vehicle's frame ids: '<prefix>camera_optical', ... (core.frames)
 
     def __post_init__(self):
         require_non_negative("max_image_age_s", self.max_image_age_s)
+        normalized_prefix(self.frame_prefix)  # ParameterError naming frame_prefix
 
 
 GROUPS: tuple[tuple[str, type], ...] = (
@@ -121,6 +124,8 @@ DOCS: dict[str, Doc] = {
     "max_image_age_s": _run("image older than this (node clock, honours use_sim_time) is stale; 0 disables",
                             low=0.0),
     **{f"envelope.{name}": doc for name, doc in ENVELOPE_DOCS.items()},
+    "frame_prefix": Doc("prefix of this vehicle's frame ids ('uav1/': uav1/camera_optical, uav1/base_link; "
+                        "map is shared); the images' frame_id must carry it", unit="-", read_only=True),
 }
 
 

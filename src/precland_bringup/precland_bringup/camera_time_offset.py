@@ -31,6 +31,7 @@ from pathlib import Path
 from ir_beacon_tracker.conversions import camera_from_info, image_to_array, range_sample_from_msg
 from ir_beacon_tracker.core.tracker import BeaconTracker, CameraFrame
 from ir_beacon_tracker.parameters import build, parameter_defaults
+from precland_common.core.frames import FrameNames, prefix_for_namespace
 from precland_common.core.params import load_params_file
 from precland_common.ros import interfaces as itf
 from precland_common.ros.conversions import (
@@ -40,7 +41,7 @@ from precland_common.ros.conversions import (
     vehicle_state_from_odometry,
 )
 
-from precland_bringup.recorder import read_bag
+from precland_bringup.recorder import bag_namespace, read_bag
 from precland_bringup.scenario import params_file
 
 NODE = "ir_beacon_tracker"
@@ -104,11 +105,13 @@ def measure(bag: Path, values: dict, odom_topic: str) -> Measurement:
     out = Measurement(odom_topic, *tracker.time_offset, prior, 0, 0)
     camera, last = None, tracker.time_offset
     topics = {odom_topic, itf.QUAD_RANGE, itf.CAMERA_INFO, itf.CAMERA_IMAGE}
+    frames = FrameNames.from_parameter(prefix_for_namespace(bag_namespace(bag)))  # as landing_run set it
     # Messages in the order the recorder received them: as the node would have seen them.
     for topic, _, _, msg in read_bag(bag, topics=topics):
         try:
             if topic == odom_topic:
-                tracker.add_odom(vehicle_state_from_odometry(msg, node_params.envelope))
+                tracker.add_odom(vehicle_state_from_odometry(msg, node_params.envelope, frames.world,
+                                                             frames.body))
             elif topic == itf.QUAD_RANGE:
                 sample, low, high = range_sample_from_msg(msg)
                 if math.isfinite(sample.range_m) and not tracker.add_range(sample, low, high):

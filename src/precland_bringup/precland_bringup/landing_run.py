@@ -39,6 +39,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from precland_common.core.frames import prefix_for_namespace
 from precland_common.ros import interfaces as itf
 from precland_common.ros.domains import lease_domain
 from precland_common.ros.processes import NodeProcess
@@ -155,6 +156,8 @@ class LandingRun:
     def _start(self, node: str) -> None:
         overrides = dict(self.scn.overrides()[node])
         overrides["use_sim_time"] = node != "rover_sim"
+        if self.namespace != "/":  # one /tf for every vehicle of the domain: frames carry the vehicle
+            overrides["frame_prefix"] = prefix_for_namespace(self.namespace)
         if node == "rover_sim":
             overrides["mode"] = "lockstep"
             overrides["duration_s"] = float(self.scn.time_limit_s)

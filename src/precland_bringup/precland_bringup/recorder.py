@@ -13,6 +13,7 @@ import threading
 from pathlib import Path
 
 from precland_common.ros import interfaces as itf
+from precland_common.ros.tf import TF_QOS, TF_STATIC_QOS
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import StoragePlugin, Writer
@@ -45,6 +46,9 @@ RECORDED_TOPICS = (
     (itf.TRACKER_STATUS, "std_msgs/msg/String", itf.STATE_QOS),
     (itf.SIM_EVENTS, "std_msgs/msg/String", itf.STATE_QOS),
     (itf.DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", itf.DIAGNOSTICS_QOS),
+    # Recorded where tf2_msgs is importable (a ROS 2 install; here the vendored build).
+    (itf.TF, "tf2_msgs/msg/TFMessage", TF_QOS),
+    (itf.TF_STATIC, "tf2_msgs/msg/TFMessage", TF_STATIC_QOS),
 )
 
 
@@ -97,8 +101,13 @@ class BagRecorder:
         # in the interface's own relative form.
         self._writer.set_custom_data(NAMESPACE_KEY, node.get_namespace())
         for topic, ros_type, offered in topics:
+            try:
+                msg_type = _python_type(ros_type)
+            except ImportError:
+                node.get_logger().warning(f"not recording {topic}: {ros_type} is not importable here")
+                continue
             conns = []
-            sub = node.create_subscription(_python_type(ros_type), topic, self._callback(topic, conns),
+            sub = node.create_subscription(msg_type, topic, self._callback(topic, conns),
                                            _reader_qos(offered), raw=True)
             conns.append(self._writer.add_connection(sub.topic_name, ros_type, typestore=self._typestore,
                                                      offered_qos_profiles=[_bag_qos(offered)]))

@@ -8,6 +8,7 @@ import math
 import numpy as np
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from nav_msgs.msg import Odometry
+from precland_common.core.frames import PLAIN, FrameNames
 from precland_common.core.rotations import quat_from_euler, rotation_from_quat
 from precland_common.core.vehicle import VehicleParams
 from precland_common.ros.conversions import (
@@ -16,7 +17,7 @@ from precland_common.ros.conversions import (
     image_from_array,
     stamp_from_ns,
 )
-from precland_common.ros.interfaces import BODY_FRAME, LIDAR_FRAME, ROVER_FRAME, WORLD_FRAME
+from precland_common.ros.interfaces import LIDAR_FRAME, ROVER_TRUTH_FRAME, WORLD_FRAME
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, Imu, Range
 from std_msgs.msg import String
@@ -32,7 +33,7 @@ from rover_sim.core.sensors import (
     StateEstimateParams,
 )
 
-__all__ = ["LIDAR_FRAME", "ROVER_FRAME", "InvalidMessage"]
+__all__ = ["LIDAR_FRAME", "ROVER_TRUTH_FRAME", "InvalidMessage"]
 UNKNOWN = -1.0  # covariance[0] = -1: not provided (sensor_msgs convention)
 
 
@@ -75,7 +76,8 @@ def odometry_covariances(params: StateEstimateParams, companion: CompanionEstima
 
 
 def odometry_msg(t_ns: int, est: StateEstimate, params: StateEstimateParams,
-                 msg: Odometry | None = None, companion: CompanionEstimateParams | None = None) -> Odometry:
+                 msg: Odometry | None = None, companion: CompanionEstimateParams | None = None,
+                 frames: FrameNames = PLAIN) -> Odometry:
     """/quad/odom: pose in map (ENU), twist in base_link (FLU), with the model's error variances
     (/quad/odom_companion: pass ``companion``, its parameters).
 
@@ -84,30 +86,30 @@ def odometry_msg(t_ns: int, est: StateEstimate, params: StateEstimateParams,
     """
     if msg is None:
         msg = Odometry()
-        msg.header.frame_id = WORLD_FRAME
-        msg.child_frame_id = BODY_FRAME
+        msg.header.frame_id = frames.world
+        msg.child_frame_id = frames.body
         msg.pose.covariance, msg.twist.covariance = odometry_covariances(params, companion)
     msg.header.stamp = stamp_from_ns(t_ns)
     return _pose_twist(msg, est.p_W_m, est.q_WB_xyzw, est.v_B_mps, est.w_B_radps)
 
 
-def truth_odometry_msg(t_ns: int, s: QuadState) -> Odometry:
+def truth_odometry_msg(t_ns: int, s: QuadState, frames: FrameNames = PLAIN) -> Odometry:
     """/sim/quad/ground_truth: same conventions as /quad/odom, no errors."""
     msg = Odometry()
     msg.header.stamp = stamp_from_ns(t_ns)
-    msg.header.frame_id = WORLD_FRAME
-    msg.child_frame_id = BODY_FRAME
+    msg.header.frame_id = frames.world
+    msg.child_frame_id = frames.body
     v_B = rotation_from_quat(s.q_WB_xyzw).T @ s.v_W_mps
     return _pose_twist(msg, s.p_W_m, s.q_WB_xyzw, v_B, s.w_B_radps)
 
 
-def rover_truth_msg(t_ns: int, r: RoverState, platform: PlatformPose) -> Odometry:
+def rover_truth_msg(t_ns: int, r: RoverState, platform: PlatformPose, frames: FrameNames = PLAIN) -> Odometry:
     """/sim/rover/ground_truth: the platform top's centre (beacon) in map, oriented as the top
     (heading, and its roll and pitch when it moves); twist in the rover's heading frame."""
     msg = Odometry()
     msg.header.stamp = stamp_from_ns(t_ns)
-    msg.header.frame_id = WORLD_FRAME
-    msg.child_frame_id = ROVER_FRAME
+    msg.header.frame_id = frames.world
+    msg.child_frame_id = frames.rover_truth
     c = platform.center_W_m
     q = quat_from_euler(platform.roll_rad, platform.pitch_rad, r.heading_rad)
     # The platform centre moves at v forward plus yaw_rate x offset (sideways in the rover frame),
@@ -123,11 +125,11 @@ def _diag3(std: float) -> list[float]:
 
 
 def imu_msg(t_ns: int, imu: ImuSample, est_params: StateEstimateParams, accel_std: float,
-            gyro_std: float, msg: Imu | None = None) -> Imu:
+            gyro_std: float, msg: Imu | None = None, frames: FrameNames = PLAIN) -> Imu:
     """/quad/imu (body FLU); ``msg`` to refill a message in place, as for :func:`odometry_msg`."""
     if msg is None:
         msg = Imu()
-        msg.header.frame_id = BODY_FRAME
+        msg.header.frame_id = frames.body
         msg.orientation_covariance = _diag3(math.radians(est_params.attitude_noise_std_deg))
         msg.angular_velocity_covariance = _diag3(gyro_std)
         msg.linear_acceleration_covariance = _diag3(accel_std)
@@ -141,25 +143,26 @@ def imu_msg(t_ns: int, imu: ImuSample, est_params: StateEstimateParams, accel_st
     return msg
 
 
-def range_msg(t_ns: int, range_m: float, params: LidarParams) -> Range:
+def range_msg(t_ns: int, range_m: float, params: LidarParams, frames: FrameNames = PLAIN) -> Range:
     msg = Range()
     msg.header.stamp = stamp_from_ns(t_ns)
-    msg.header.frame_id = LIDAR_FRAME
+    msg.header.frame_id = frames.lidar
     msg.radiation_type = Range.INFRARED
     msg.field_of_view = float(params.field_of_view_rad)
     msg.min_range = float(params.min_range_m)
     msg.max_range = float(params.max_range_m)
     msg.range = float(range_m)
+    msg.variance = float(params.noise_std_m) ** 2  # the model's white noise (outliers aside)
     return msg
 
 
-def image_msg(t_ns: int, image: np.ndarray) -> Image:
-    return image_from_array(image, stamp_from_ns(t_ns))
+def image_msg(t_ns: int, image: np.ndarray, frames: FrameNames = PLAIN) -> Image:
+    return image_from_array(image, stamp_from_ns(t_ns), frames.camera_optical)
 
 
-def camera_info_msg(t_ns: int, p: CameraParams) -> CameraInfo:
+def camera_info_msg(t_ns: int, p: CameraParams, frames: FrameNames = PLAIN) -> CameraInfo:
     """The shared pinhole model of the camera parameters, as the tracker will read it."""
-    return camera_info_from_model(p.pinhole(), stamp_from_ns(t_ns))
+    return camera_info_from_model(p.pinhole(), stamp_from_ns(t_ns), frames.camera_optical)
 
 
 def point_msg(t_ns: int, p_W_m: np.ndarray) -> PointStamped:
@@ -170,14 +173,16 @@ def point_msg(t_ns: int, p_W_m: np.ndarray) -> PointStamped:
     return msg
 
 
-def wrench_from_msg(msg: WrenchStamped, vehicle: VehicleParams | None = None) -> np.ndarray:
+def wrench_from_msg(msg: WrenchStamped, vehicle: VehicleParams | None = None,
+                    frames: FrameNames = PLAIN) -> np.ndarray:
     """u = [u1 N, u2, u3, u4 N m] of /quad/wrench_cmd; raises InvalidMessage on a bad one.
 
     Reasons: wrench_frame, wrench_nonfinite, wrench_force_xy, wrench_implausible (beyond twice
     what ``vehicle``'s motors can make: a broken controller, not a command to fly).
     """
-    if msg.header.frame_id not in (BODY_FRAME, ""):
-        raise InvalidMessage("wrench_frame", f"wrench frame_id '{msg.header.frame_id}' is not '{BODY_FRAME}'")
+    if msg.header.frame_id not in (frames.body, ""):
+        raise InvalidMessage("wrench_frame",
+                             f"wrench frame_id '{msg.header.frame_id}' is not '{frames.body}'")
     w = msg.wrench
     u = np.array([w.force.z, w.torque.x, w.torque.y, w.torque.z], dtype=float)
     if not np.all(np.isfinite(u)) or not all(math.isfinite(c) for c in (w.force.x, w.force.y)):

@@ -16,6 +16,7 @@ import numpy as np
 import rclpy
 from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
+from precland_common.core.frames import FrameNames
 from precland_common.core.health import CountDelta, RateMeter
 from precland_common.core.stamps import FUTURE_TOLERANCE_S, NS_PER_S
 from precland_common.ros import interfaces as itf
@@ -24,6 +25,7 @@ from precland_common.ros.diagnostics import Diagnostics
 from precland_common.ros.guard import RejectionLog, guarded, guarded_service, log_at
 from precland_common.ros.node_main import STOP_REQUESTED, run_node
 from precland_common.ros.params import NodeParameters
+from precland_common.ros.tf import TfBroadcaster, odometry_transforms
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -148,6 +150,7 @@ class RoverSimNode(Node):
         self.sim_params: SimParams
         self.node_params, self.sim_params = self.parameters.objects
         self.sim = Simulation(self.sim_params)
+        self.frames = FrameNames.from_parameter(self.node_params.frame_prefix)
         self._dt_ns = self.sim_params.dt_ns
         self._lockstep = self.node_params.mode == "lockstep"
         self._every_setpoint = max(1, round(self.sim_params.plant.control_rate_hz
@@ -170,6 +173,7 @@ class RoverSimNode(Node):
         self._pub_rover = pub(Odometry, itf.SIM_ROVER_TRUTH)
         self._pub_clock = pub(ClockMsg, itf.CLOCK) if self._lockstep else None
         self._pub_events = pub(String, SIM_EVENTS, itf.STATE_QOS)
+        self._tf = TfBroadcaster(self)
 
         self._u = np.zeros(4)
         self._odom_msg = self._imu_msg = self._companion_msg = None
@@ -201,7 +205,7 @@ class RoverSimNode(Node):
         self._diagnostics_s = 0  # the last whole simulated second published
         self._wrench_rate = RateMeter(self._barriers["wrench"].sub.topic_name)  # sim time
         self._rejected_delta, self._timeouts_delta = CountDelta(), CountDelta()
-        self._info = conv.camera_info_msg(0, self.sim_params.camera)
+        self._info = conv.camera_info_msg(0, self.sim_params.camera, self.frames)
         self._stamp_offset_ns = 0 if self._lockstep else self.get_clock().now().nanoseconds
         self._events_dirty = True
         self._last_events_wall = -math.inf
@@ -232,7 +236,7 @@ class RoverSimNode(Node):
     def _on_wrench(self, msg: WrenchStamped) -> None:
         self._wrench_rate.tick(self.sim.t_s)
         try:
-            u = conv.wrench_from_msg(msg, self.sim_params.plant.vehicle)
+            u = conv.wrench_from_msg(msg, self.sim_params.plant.vehicle, self.frames)
         except conv.InvalidMessage as exc:
             self._reject(exc.reason, str(exc))
             return
@@ -317,7 +321,7 @@ class RoverSimNode(Node):
             # CameraInfo first: a tracker needs the intrinsics to use the image.
             self._info.header.stamp = stamp_from_ns(s)
             self._pub_info.publish(self._info)
-            self._pub_image.publish(conv.image_msg(s, frame.image))
+            self._pub_image.publish(conv.image_msg(s, frame.image, self.frames))
             stamps.append(s)
         return stamps
 
@@ -329,14 +333,14 @@ class RoverSimNode(Node):
         if m.imu is not None:
             self._imu_msg = conv.imu_msg(self._stamp(m.imu_stamp_ns), m.imu, p.estimate,
                                          p.imu.accel_noise_std_mps2, p.imu.gyro_noise_std_radps,
-                                         self._imu_msg)
+                                         self._imu_msg, self.frames)
         if m.estimate is None:
             if m.imu is not None:
                 self._pub_imu.publish(self._imu_msg)
             return None
         t = self._stamp(m.estimate_stamp_ns)
         self._newest_odom_stamp_ns = t
-        self._odom_msg = conv.odometry_msg(t, m.estimate, p.estimate, self._odom_msg)
+        self._odom_msg = conv.odometry_msg(t, m.estimate, p.estimate, self._odom_msg, frames=self.frames)
         self._pub_odom.publish(self._odom_msg)
         if m.imu is not None:
             self._pub_imu.publish(self._imu_msg)
@@ -349,21 +353,29 @@ class RoverSimNode(Node):
                 self._pub_companion.publish(self._odom_msg)
                 continue
             self._companion_msg = conv.odometry_msg(s, est, p.estimate, self._companion_msg,
-                                                    p.companion_estimate)
+                                                    p.companion_estimate, self.frames)
             self._pub_companion.publish(self._companion_msg)
         return m.estimate_stamp_ns
 
     def _publish_slow(self, m) -> None:
         p = self.sim_params
         for stamp, r in m.range_m:
-            self._pub_range.publish(conv.range_msg(self._stamp(stamp), r, p.lidar))
+            self._pub_range.publish(conv.range_msg(self._stamp(stamp), r, p.lidar, self.frames))
         for stamp, g in m.rover_gps:
             self._pub_gps.publish(conv.point_msg(self._stamp(stamp), g))
-        if m.truth_due and self.node_params.publish_ground_truth:
-            t = self._stamp(m.stamp_ns)
-            self._pub_truth.publish(conv.truth_odometry_msg(t, self.sim.truth))
-            self._pub_rover.publish(conv.rover_truth_msg(t, self.sim.rover_state,
-                                                         self.sim.rover.platform_pose()))
+        if not m.truth_due:
+            return
+        t = self._stamp(m.stamp_ns)
+        # /tf at the ground-truth rate: the vehicle where its /quad/odom says (the state this
+        # node provides, as an EKF's publisher would), the rover's platform where it truly is.
+        transforms = ([] if self._odom_msg is None
+                      else odometry_transforms(self._odom_msg, self.frames.target_relative))
+        if self.node_params.publish_ground_truth:
+            rover = conv.rover_truth_msg(t, self.sim.rover_state, self.sim.rover.platform_pose(), self.frames)
+            self._pub_truth.publish(conv.truth_odometry_msg(t, self.sim.truth, self.frames))
+            self._pub_rover.publish(rover)
+            transforms += odometry_transforms(rover)
+        self._tf.send(transforms)
 
     def _advance(self) -> None:
         was_crashed = self.sim.crash is not None

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from precland_common.core.frames import normalized_prefix
 from precland_common.core.params import Doc, ParamSpec, build, flatten, specs
 from precland_common.core.validation import (
     ParameterError,
@@ -42,6 +43,7 @@ class NodeParams:
     publish_ground_truth: bool = True
     realtime_max_catchup_steps: int = 40
     linger_s: float = 10.0
+    frame_prefix: str = ""
 
     def __post_init__(self):
         if self.mode not in ("lockstep", "realtime"):
@@ -59,6 +61,7 @@ class NodeParams:
         require_non_negative("duration_s", self.duration_s)
         require_positive("realtime_max_catchup_steps", self.realtime_max_catchup_steps)
         require_non_negative("linger_s", self.linger_s)
+        normalized_prefix(self.frame_prefix)  # ParameterError naming frame_prefix
 
 
 DOCS = {
@@ -88,6 +91,9 @@ DOCS = {
     "realtime_max_catchup_steps": "realtime mode: most steps one timer tick runs to catch up the wall clock",
     "linger_s": "after duration_s, keep serving until a /sim/events subscriber has been matched for "
                 "0.5 s (it then has the transient-local outcome), at most this long; then exit 0",
+    "frame_prefix": "prefix of this vehicle's frame ids ('uav1/': uav1/base_link, uav1/camera_optical, "
+                    "uav1/rover_truth; map is shared); /tf map -> <prefix>base_link (the /quad/odom "
+                    "estimate) and map -> <prefix>rover_truth (ground truth) at the ground-truth rate",
     # scenario
     "seed": "seed of every random draw (sensor noise, rover path, wind, eq. (28) noise)",
     "initial_x_m": "vehicle start position, map x (east)",
@@ -297,7 +303,7 @@ UNITS = {"seed": "-", "lockstep_barriers": "-", "lockstep_wait_for": "-", "mode"
          "camera.distortion": "-", "camera.pixy_threshold_dn": "DN", "camera.glint_platform_fraction": "-",
          "calibration.distortion_k1_spread": "-",
          "realtime_max_catchup_steps": "-", "lockstep_wait_for_clock_readers": "-",
-         "lidar.outlier_probability": "-", "plant.ground_effect": "-"}
+         "lidar.outlier_probability": "-", "plant.ground_effect": "-", "frame_prefix": "-"}
 
 
 def parameter_specs() -> list[ParamSpec]:

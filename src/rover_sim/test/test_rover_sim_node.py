@@ -105,8 +105,8 @@ def test_building_parameters_names_the_dotted_parameter():
 class Responder:
     """Stand-in controller: one wrench per /quad/odom, stamped with that odom's stamp."""
 
-    def __init__(self, node, law, skip_every=0):
-        self.node, self.law, self.skip_every = node, law, skip_every
+    def __init__(self, node, law, skip_every=0, frame_id="base_link"):
+        self.node, self.law, self.skip_every, self.frame_id = node, law, skip_every, frame_id
         self.pub = node.create_publisher(WrenchStamped, itf.WRENCH_CMD, itf.COMMAND_QOS)
         self.odom = []
         node.create_subscription(Odometry, itf.QUAD_ODOM, self._on_odom, itf.SENSOR_QOS)
@@ -115,14 +115,14 @@ class Responder:
         self.odom.append(msg)
         if self.skip_every and len(self.odom) % self.skip_every == 0:
             return
-        w = conv_wrench(msg.header.stamp, self.law(msg))
+        w = conv_wrench(msg.header.stamp, self.law(msg), self.frame_id)
         self.pub.publish(w)
 
 
-def conv_wrench(stamp, u):
+def conv_wrench(stamp, u, frame_id="base_link"):
     w = WrenchStamped()
     w.header.stamp = stamp
-    w.header.frame_id = "base_link"
+    w.header.frame_id = frame_id
     w.wrench.force.z, w.wrench.torque.x, w.wrench.torque.y, w.wrench.torque.z = (float(c) for c in u)
     return w
 
@@ -554,3 +554,59 @@ def test_silent_planner_and_skipped_frame_stall_barriers_once(start_node, rclpy_
     assert status_level(lockstep) == 1 and lockstep.message.startswith(
         "setpoint: landing_planner declared dead (1 timeouts), not waited for until it publishes again")
     assert status_values(lockstep)["visible.stalled"] == "False"
+
+
+def test_frame_prefix_names_every_frame_and_tf_places_the_vehicle_and_the_rover(start_node, rclpy_context,
+                                                                                executor, spin):
+    """frame_prefix 'uav1': every vehicle frame id carries it (map does not); /tf holds
+    map -> uav1/base_link where /quad/odom says (and uav1/quad_enu, the target estimate's frame:
+    there, unrotated) and map -> uav1/rover_truth, at the truth rate."""
+    from precland_common.ros.tf import TF_QOS
+    from tf2_msgs.msg import TFMessage
+
+    node = __import__("rclpy").create_node("rover_sim_test_peer", context=rclpy_context)
+    executor.add_node(node)
+    responder = Responder(node, idle, frame_id="uav1/base_link")
+    rec = Recorder(node)
+    tf = []
+    node.create_subscription(TFMessage, itf.TF, tf.append, TF_QOS)
+    proc = start_node("rover_sim", "rover_sim_node", "--ros-args", "-p", "duration_s:=0.5", "-p", "seed:=3",
+                      "-p", "frame_prefix:=uav1")
+    assert spin(executor, lambda: rec.finished() or proc.poll() is not None, 30.0), proc.output()[-3000:]
+    ev = rec.events[-1]
+    assert ev["lockstep_timeouts"] == 0 and ev["rejected_inputs"] == {}, ev  # its wrenches were taken
+    odom = responder.odom[0]
+    assert (odom.header.frame_id, odom.child_frame_id) == ("map", "uav1/base_link")
+    assert rec.msgs[itf.QUAD_IMU][0].header.frame_id == "uav1/base_link"
+    assert rec.msgs[itf.QUAD_RANGE][0].header.frame_id == "uav1/lidar_link"
+    assert rec.msgs[itf.QUAD_RANGE][0].variance == pytest.approx(SimParams().lidar.noise_std_m ** 2)
+    assert {m.header.frame_id for m in rec.msgs[itf.CAMERA_IMAGE] + rec.msgs[itf.CAMERA_INFO]} == {
+        "uav1/camera_optical"}
+    assert rec.msgs[itf.SIM_QUAD_TRUTH][0].child_frame_id == "uav1/base_link"
+    assert rec.msgs[itf.SIM_ROVER_TRUTH][0].child_frame_id == "uav1/rover_truth"
+    assert spin(executor, lambda: len(tf) >= 40, 10.0), len(tf)  # 100 Hz over 0.5 s of sim time
+    pairs = {(t.header.frame_id, t.child_frame_id) for m in tf for t in m.transforms}
+    assert pairs == {("map", "uav1/base_link"), ("map", "uav1/quad_enu"), ("map", "uav1/rover_truth")}
+    # The vehicle's transform is the /quad/odom pose of the same stamp.
+    odom_by_stamp = {stamp_to_ns(m.header.stamp): m.pose.pose for m in responder.odom}
+    body = [t for m in tf for t in m.transforms if t.child_frame_id == "uav1/base_link"]
+    for t in body:
+        pose = odom_by_stamp[stamp_to_ns(t.header.stamp)]
+        assert (t.transform.translation.x, t.transform.translation.z, t.transform.rotation.w) == (
+            pose.position.x, pose.position.z, pose.orientation.w)
+    rover = [t for m in tf for t in m.transforms if t.child_frame_id == "uav1/rover_truth"]
+    truth = {stamp_to_ns(m.header.stamp): m.pose.pose.position.x for m in rec.msgs[itf.SIM_ROVER_TRUTH]}
+    assert all(t.transform.translation.x == truth[stamp_to_ns(t.header.stamp)] for t in rover
+               if stamp_to_ns(t.header.stamp) in truth) and rover
+
+
+def test_a_wrench_in_another_vehicles_frame_is_refused():
+    from precland_common.core.frames import FrameNames
+
+    frames = FrameNames.from_parameter("uav1/")
+    assert conv.wrench_from_msg(conv_wrench(conv.stamp_from_ns(0), [20.0, 0, 0, 0], "uav1/base_link"),
+                                frames=frames)[0] == 20.0
+    for wrong in ("base_link", "uav2/base_link"):
+        with pytest.raises(conv.InvalidMessage) as err:
+            conv.wrench_from_msg(conv_wrench(conv.stamp_from_ns(0), [20.0, 0, 0, 0], wrong), frames=frames)
+        assert err.value.reason == "wrench_frame"

@@ -9,6 +9,7 @@ EKF origins in one map). An empty prefix gives today's names.
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 
@@ -23,6 +24,21 @@ TARGET = "landing_target"
 # The rover's platform centre from the simulator's ground truth (x along its heading, z up): a
 # name that says it is truth, never an estimate a vehicle could have.
 ROVER_TRUTH = "rover_truth"
+# The DOB controller's channels [z, roll, pitch, yaw]: /dob/disturbance_estimate's frame_id. Not a
+# tf frame (its angular part is per attitude channel, not a body vector): a label for the fields.
+DOB_CHANNELS = "dob_channels"
+
+# lidar_link in base_link: at the body origin, x (the beam, REP 117) along body -z. What every
+# estimator here assumes of the downward rangefinder (none has a lidar mount parameter).
+LIDAR_P_B_M = (0.0, 0.0, 0.0)
+LIDAR_Q_BL_XYZW = (0.0, math.sqrt(0.5), 0.0, math.sqrt(0.5))  # +90 deg about body y: x_L = -z_B
+
+
+def prefix_for_namespace(namespace: str) -> str:
+    """The frame_prefix a vehicle in ``namespace`` gets from the start script: '/uav1' -> 'uav1/'."""
+    ns = namespace.strip("/")
+    return f"{ns}/" if ns else ""
+
 
 _PREFIX = re.compile(r"([A-Za-z_][A-Za-z0-9_]*/)*")
 
@@ -50,9 +66,14 @@ class FrameNames:
     target_relative: str = TARGET_RELATIVE
     target: str = TARGET
     rover_truth: str = ROVER_TRUTH
+    dob_channels: str = DOB_CHANNELS
 
     @classmethod
     def from_parameter(cls, prefix: str, name: str = "frame_prefix") -> FrameNames:
         p = normalized_prefix(prefix, name)
         return cls(prefix=p, body=p + BODY, camera_optical=p + CAMERA_OPTICAL, lidar=p + LIDAR,
-                   target_relative=p + TARGET_RELATIVE, target=p + TARGET, rover_truth=p + ROVER_TRUTH)
+                   target_relative=p + TARGET_RELATIVE, target=p + TARGET, rover_truth=p + ROVER_TRUTH,
+                   dob_channels=p + DOB_CHANNELS)
+
+
+PLAIN = FrameNames()  # no prefix: a default argument for conversions

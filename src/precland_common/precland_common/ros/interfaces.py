@@ -14,6 +14,8 @@ can never disagree on a name or on QoS compatibility:
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from precland_common.core import frames
+
 # Names are relative, so a node started with ``-r __ns:=/uav1`` moves its whole interface under
 # /uav1 (/uav1/quad/odom, /uav1/landing_planner/state), as every ROS driver allows; a node in the
 # root namespace sees /quad/odom. Absolute only where the ROS convention is one name per domain:
@@ -105,11 +107,13 @@ PLANNER_CHANGE_STATE_SRV = "landing_planner/change_state"
 PLANNER_GET_STATE_SRV = "landing_planner/get_state"
 SIM_RESUME_SRV = "sim/resume"  # std_srvs/Trigger: the lockstep simulator goes on after lockstep_pause_at_s
 
-WORLD_FRAME = "map"
-BODY_FRAME = "base_link"
-CAMERA_OPTICAL_FRAME = "camera_optical"
-LIDAR_FRAME = "lidar_link"  # x along the downward beam (REP 117: Range measures along x)
-ROVER_FRAME = "rover"  # platform centre, x forward along the rover's heading, z up (ground truth)
+# Frame ids without a frame_prefix (precland_common.core.frames: a node with frame_prefix
+# 'uav1/' uses FrameNames, e.g. 'uav1/base_link'; map is never prefixed).
+WORLD_FRAME = frames.WORLD
+BODY_FRAME = frames.BODY
+CAMERA_OPTICAL_FRAME = frames.CAMERA_OPTICAL
+LIDAR_FRAME = frames.LIDAR  # x along the downward beam (REP 117: Range measures along x)
+ROVER_TRUTH_FRAME = frames.ROVER_TRUTH  # platform centre, x along the rover's heading, z up (truth)
 # /landing_target/odom: header.frame_id = TARGET_RELATIVE_FRAME, a frame whose
 # origin is the vehicle and whose axes are those of map (ENU); pose.position
 # is p_target - p_vehicle, twist.linear is v_target - v_vehicle (both ENU
@@ -117,6 +121,6 @@ ROVER_FRAME = "rover"  # platform centre, x forward along the rover's heading, z
 # at which the target's own velocity turns (a rover's yaw rate in a turn, rad/s)
 # when covariance[35] is below UNKNOWN_VARIANCE; orientation and the other
 # angular rates carry UNKNOWN_VARIANCE (not estimated).
-TARGET_RELATIVE_FRAME = "quad_enu"
-TARGET_FRAME = "landing_target"
+TARGET_RELATIVE_FRAME = frames.TARGET_RELATIVE
+TARGET_FRAME = frames.TARGET
 UNKNOWN_VARIANCE = 1.0e6

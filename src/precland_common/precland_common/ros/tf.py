@@ -13,8 +13,12 @@ import numpy as np
 from geometry_msgs.msg import TransformStamped
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from precland_common.core.camera import CameraMount
+from precland_common.core.frames import LIDAR_P_B_M, LIDAR_Q_BL_XYZW, FrameNames
+from precland_common.core.rotations import quat_from_rotation
 from precland_common.ros import interfaces as itf
 
+IDENTITY_Q = (0.0, 0.0, 0.0, 1.0)
 TF_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 TF_STATIC_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -41,6 +45,27 @@ def transform_msg(stamp, parent: str, child: str, p_m, q_xyzw) -> TransformStamp
     r = t.transform.rotation
     r.x, r.y, r.z, r.w = (float(v) for v in q)
     return t
+
+
+def odometry_transforms(msg, target_relative_frame: str | None = None) -> list[TransformStamped]:
+    """/tf of an odometry message's pose: header.frame_id -> child_frame_id (map -> base_link),
+    and, given its name, the vehicle-centred ENU frame the target estimate is in (map ->
+    quad_enu: the vehicle's position, no rotation)."""
+    p, q = msg.pose.pose.position, msg.pose.pose.orientation
+    xyz, stamp, parent = (p.x, p.y, p.z), msg.header.stamp, msg.header.frame_id
+    out = [transform_msg(stamp, parent, msg.child_frame_id, xyz, (q.x, q.y, q.z, q.w))]
+    if target_relative_frame is not None:
+        out.append(transform_msg(stamp, parent, target_relative_frame, xyz, IDENTITY_Q))
+    return out
+
+
+def mount_transforms(stamp, frames: FrameNames, mount: CameraMount) -> list[TransformStamped]:
+    """The static sensor mounts: base_link -> camera_optical from the tracker's camera_mount
+    parameters (the very values it computes with: one source of truth), base_link -> lidar_link
+    from the convention the estimators assume (precland_common.core.frames)."""
+    camera_q = quat_from_rotation(mount.R_BC)
+    return [transform_msg(stamp, frames.body, frames.camera_optical, mount.p_BC_B_m, camera_q),
+            transform_msg(stamp, frames.body, frames.lidar, LIDAR_P_B_M, LIDAR_Q_BL_XYZW)]
 
 
 class TfBroadcaster:
