@@ -8,6 +8,8 @@ dob_controller:
     state_timeout_s: 0.1       # no valid /quad/odom for this long: stop commanding
     setpoint_timeout_s: 0.5    # no setpoint for this long: hold level attitude + last altitude
     setpoint_max_tilt_deg: 45.0
+    frame_prefix: ""           # this vehicle's frame ids: 'uav1/' -> uav1/base_link, uav1/dob_channels (map is shared); read-only
+    frame_prefix: ""           # this vehicle's frame ids: 'uav1/' -> uav1/base_link, uav1/dob_channels (map is shared); read-only
     vehicle:                   # Table 2 of the paper + motor limits
       mass_kg: 2.68
       inertia_x_kgm2: 0.0175

@@ -75,3 +75,5 @@ landing_planner:
     envelope.max_altitude_m: 500.0  # altitude setpoints above this are never published (m)
     envelope.max_target_distance_m: 100.0  # target estimates farther than this are rejected (m)
     autostart: false  # configure and activate at start-up (exit 1 if configure fails)
+    frame_prefix: ""  # this vehicle's frame ids: 'uav1/' -> uav1/base_link, uav1/quad_enu (map is shared); read-only, a bad one stops the node
+    frame_prefix: ""  # this vehicle's frame ids: 'uav1/' -> uav1/base_link, uav1/quad_enu (map is shared); read-only, a bad one stops the node

@@ -20,6 +20,14 @@ mavros_bridge:
     # Telemetry.
     telemetry_timeout_s: 0.5
     range_field_of_view_rad: 0.05
+    range_noise_std_m: 0.02      # the rangefinder's 1-sigma noise: /quad/range variance = its square (0 = unknown)
+    # This vehicle's frame ids: 'uav1/' -> /quad/odom and /tf map -> uav1/base_link, /quad/range in
+    # uav1/lidar_link, inputs expected in uav1/base_link, uav1/quad_enu (map is shared). Read-only.
+    frame_prefix: ""
+    range_noise_std_m: 0.02      # the rangefinder's 1-sigma noise: /quad/range variance = its square (0 = unknown)
+    # This vehicle's frame ids: 'uav1/' -> /quad/odom and /tf map -> uav1/base_link, /quad/range in
+    # uav1/lidar_link, inputs expected in uav1/base_link, uav1/quad_enu (map is shared). Read-only.
+    frame_prefix: ""
     # Plausibility: telemetry and inputs beyond these are rejected and counted (not flight limits).
     envelope:
       max_abs_position_m: 10000.0  # |x|, |y|, |z| of positions (FCU local frame, map)

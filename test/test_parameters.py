@@ -48,7 +48,7 @@ def test_dob_controller(start_node, param_client):
                     ("state_timeout_s", "abc", "Wrong parameter type")],
            accepted=[("dob.k_per_s", "[10, 25, 25, 20]", [10.0, 25.0, 25.0, 20.0]),
                      ("setpoint_timeout_s", "1", 1.0)],
-           read_only=["vehicle.mass_kg", "rate_hz", "dob.normalisation"])
+           read_only=["vehicle.mass_kg", "rate_hz", "dob.normalisation", "frame_prefix"])
     assert proc.poll() is None
 
 
@@ -102,7 +102,8 @@ def test_mavros_bridge(start_node, param_client):
                     ("landing_target_frame", "ecef", "must be one of"),
                     ("max_climb_rate_mps", "fast", "Wrong parameter type")],
            accepted=[("max_climb_rate_mps", "3", 3.0), ("hover_throttle", "0.45", 0.45)],
-           read_only=["setpoint_rate_hz", "connection_url", "thrust_mode", "system_id"])
+           read_only=["setpoint_rate_hz", "connection_url", "thrust_mode", "system_id", "frame_prefix",
+                      "range_noise_std_m"])
     ok, reason = client.set("setpoint_rate_hz", "-50.0")  # the issue's example
     assert not ok and "read-only" in reason
     assert proc.poll() is None
@@ -118,7 +119,7 @@ def test_landing_planner_configured_and_unconfigured(start_node, param_client):
                     ("schedule_mode", "fast", "must be one of"),
                     ("horizontal_close_exit_radius_m", "0.1", "horizontal_close_exit_radius_m")],
            accepted=[("rate_hz", "50", 50.0), ("position_gain_per_s", "3", 3.0)],
-           read_only=[])
+           read_only=["frame_prefix"])
     ok, reason = client.set("schedule_mode", "paper")
     assert ok, reason
     _lifecycle(client, "configure")
@@ -160,16 +161,20 @@ def test_landing_planner_configure_failure_is_reported_with_its_reason(start_nod
 
 
 def test_landing_planner_autostart_is_read_only_and_a_bad_value_stops_the_node(start_node, param_client):
+    """The same for frame_prefix (issue 18): read once at start-up, never fixable by configure."""
     import time
 
     proc = start_node("landing_planner", "landing_planner_node")
-    ok, reason = param_client("landing_planner").set("autostart", "true")
-    assert not ok and "read-only" in reason
-    bad = start_node("landing_planner", "landing_planner_node", "--ros-args", "-p", "autostart:=1")
+    for name, value in (("autostart", "true"), ("frame_prefix", "uav2/")):
+        ok, reason = param_client("landing_planner").set(name, value)
+        assert not ok and "read-only" in reason, (name, reason)
+    bad = {name: start_node("landing_planner", "landing_planner_node", "--ros-args", "-p", override)
+           for name, override in (("autostart", "autostart:=1"), ("frame_prefix", "frame_prefix:=/uav1"))}
     deadline = time.monotonic() + 15.0
-    while bad.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.05)  # waiting for the process to exit, not for ROS discovery
-    assert bad.poll() == 2 and "autostart" in bad.output()
+    while any(b.poll() is None for b in bad.values()) and time.monotonic() < deadline:
+        time.sleep(0.05)  # waiting for the processes to exit, not for ROS discovery
+    for name, b in bad.items():
+        assert b.poll() == 2 and f"parameter '{name}'" in b.output(), b.output()
     assert proc.poll() is None
 
 

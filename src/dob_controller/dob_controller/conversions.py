@@ -8,9 +8,9 @@ import numpy as np
 from geometry_msgs.msg import AccelStamped, PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from precland_common.core.envelope import Envelope
+from precland_common.core.frames import PLAIN, FrameNames
 from precland_common.core.rotations import euler_from_quat, unit_quaternion
 from precland_common.ros.conversions import InvalidMessage, require_frame, vehicle_state_from_odometry
-from precland_common.ros.interfaces import BODY_FRAME, WORLD_FRAME
 
 from dob_controller.core.types import AltAttState, state_from_vehicle
 
@@ -18,17 +18,21 @@ __all__ = ["InvalidMessage", "state_from_odometry", "setpoint_from_pose", "wrenc
            "wrench_from_message", "disturbance_message"]
 
 
-def state_from_odometry(msg: Odometry, envelope: Envelope | None = None) -> AltAttState:
-    """xi, xi_dot from /quad/odom (the shared validated conversion, plus the Euler-singularity check)."""
-    s = vehicle_state_from_odometry(msg, envelope)
+def state_from_odometry(msg: Odometry, envelope: Envelope | None = None,
+                        frames: FrameNames = PLAIN) -> AltAttState:
+    """xi, xi_dot from /quad/odom (the shared validated conversion, plus the Euler-singularity check):
+    pose in ``frames.world``, child ``frames.body``, else 'odom_frame'."""
+    s = vehicle_state_from_odometry(msg, envelope, frames.world, frames.body)
     if abs(euler_from_quat(s.q_WB_xyzw)[1]) > math.radians(85.0):
         raise InvalidMessage("odom_pitch", "odom: pitch beyond +-85 deg (Euler singularity)")
     return state_from_vehicle(s)
 
 
-def setpoint_from_pose(msg: PoseStamped, max_tilt_rad: float, envelope: Envelope | None = None) -> np.ndarray:
-    """xi_sp = [z, roll, pitch, yaw] from /setpoint/attitude_altitude (altitude inside ``envelope``)."""
-    require_frame(msg.header.frame_id, WORLD_FRAME, "setpoint")
+def setpoint_from_pose(msg: PoseStamped, max_tilt_rad: float, envelope: Envelope | None = None,
+                       frames: FrameNames = PLAIN) -> np.ndarray:
+    """xi_sp = [z, roll, pitch, yaw] from /setpoint/attitude_altitude (in ``frames.world``, the shared
+    map; altitude inside ``envelope``)."""
+    require_frame(msg.header.frame_id, frames.world, "setpoint")
     z = float(msg.pose.position.z)
     o = msg.pose.orientation
     q_raw = np.array([o.x, o.y, o.z, o.w], dtype=float)
@@ -50,10 +54,11 @@ def setpoint_from_pose(msg: PoseStamped, max_tilt_rad: float, envelope: Envelope
     return np.array([z, roll, pitch, yaw])
 
 
-def wrench_message(stamp, u: np.ndarray, body_frame: str = BODY_FRAME) -> WrenchStamped:
+def wrench_message(stamp, u: np.ndarray, frames: FrameNames = PLAIN) -> WrenchStamped:
+    """/quad/wrench_cmd in ``frames.body``: force.z = u1 (N), torque = u2..u4 (N m)."""
     msg = WrenchStamped()
     msg.header.stamp = stamp
-    msg.header.frame_id = body_frame
+    msg.header.frame_id = frames.body
     msg.wrench.force.z = float(u[0])
     msg.wrench.torque.x = float(u[1])
     msg.wrench.torque.y = float(u[2])
@@ -66,11 +71,17 @@ def wrench_from_message(msg: WrenchStamped) -> np.ndarray:
     return np.array([w.force.z, w.torque.x, w.torque.y, w.torque.z], dtype=float)
 
 
-def disturbance_message(stamp, d_hat: np.ndarray, world_frame: str = WORLD_FRAME) -> AccelStamped:
-    """d_hat: linear.z = d1 (m/s^2), angular = d2..d4 (roll, pitch, yaw accelerations, rad/s^2)."""
+def disturbance_message(stamp, d_hat: np.ndarray, frames: FrameNames = PLAIN) -> AccelStamped:
+    """/dob/disturbance_estimate: the observer's d_hat of eq. (17), one value per controller channel.
+
+    ``header.frame_id`` is ``frames.dob_channels`` ('<prefix>dob_channels'), a label and deliberately
+    not a tf frame: the angular part is per attitude channel (Euler-angle accelerations), not a
+    vector in any frame. linear.z = d1, the altitude channel (m/s^2, along map z); angular.x, .y, .z
+    = d2, d3, d4, the roll, pitch and yaw channels (rad/s^2); linear.x and linear.y are 0.
+    """
     msg = AccelStamped()
     msg.header.stamp = stamp
-    msg.header.frame_id = world_frame
+    msg.header.frame_id = frames.dob_channels
     msg.accel.linear.z = float(d_hat[0])
     msg.accel.angular.x = float(d_hat[1])
     msg.accel.angular.y = float(d_hat[2])

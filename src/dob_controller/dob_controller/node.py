@@ -33,6 +33,7 @@ import sys
 
 from geometry_msgs.msg import AccelStamped, PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
+from precland_common.core.frames import FrameNames
 from precland_common.core.health import CountDelta, RateMeter
 from precland_common.core.stamps import age_violation
 from precland_common.ros import interfaces
@@ -67,6 +68,8 @@ class DobControllerNode(Node):
         self.parameters = NodeParameters(self, parameter_specs(), build_settings, apply=self._apply)
         self.settings: ControllerSettings = self.parameters.objects
         self.supervisor, self.vehicle = build_supervisor(self.settings)
+        # Read-only: the frame ids of every output and every input check, fixed at start-up.
+        self.frames = FrameNames.from_parameter(self.settings.top.frame_prefix)
         self._max_tilt_rad = math.radians(self.settings.top.setpoint_max_tilt_deg)
 
         self._pub_wrench = self.create_publisher(WrenchStamped, interfaces.WRENCH_CMD,
@@ -99,7 +102,7 @@ class DobControllerNode(Node):
         top = self.settings.top
         self.get_logger().info(
             f"{top.controller} controller at {top.rate_hz:.0f} Hz, state timeout {top.state_timeout_s} s, "
-            f"setpoint timeout {top.setpoint_timeout_s} s")
+            f"setpoint timeout {top.setpoint_timeout_s} s, body frame {self.frames.body}")
 
     # -- parameters ---------------------------------------------------------------
     def _apply(self, settings: ControllerSettings, changed: set) -> None:
@@ -119,7 +122,8 @@ class DobControllerNode(Node):
     def _on_setpoint(self, msg: PoseStamped) -> None:
         self._rate_setpoint.tick(self._now_s())
         try:
-            xi_sp = conversions.setpoint_from_pose(msg, self._max_tilt_rad, self.settings.envelope)
+            xi_sp = conversions.setpoint_from_pose(msg, self._max_tilt_rad, self.settings.envelope,
+                                                   self.frames)
         except conversions.InvalidMessage as exc:
             self._reject("rejected_setpoint", exc.reason, str(exc))
             return
@@ -136,7 +140,7 @@ class DobControllerNode(Node):
         self._rate_state.tick(now_s)
         stamp = Time.from_msg(msg.header.stamp)
         try:
-            state = conversions.state_from_odometry(msg, self.settings.envelope)
+            state = conversions.state_from_odometry(msg, self.settings.envelope, self.frames)
         except conversions.InvalidMessage as exc:
             self._reject("rejected_state", exc.reason, str(exc))
             return
@@ -187,9 +191,10 @@ class DobControllerNode(Node):
             self.counts["steps"] += 1
             if step.output.allocation.saturated:
                 self.counts["saturated_steps"] += 1
-        self._pub_wrench.publish(conversions.wrench_message(stamp_msg, step.u))
+        self._pub_wrench.publish(conversions.wrench_message(stamp_msg, step.u, self.frames))
         if step.output is not None:
-            self._pub_dist.publish(conversions.disturbance_message(stamp_msg, step.disturbance_estimate))
+            self._pub_dist.publish(conversions.disturbance_message(stamp_msg, step.disturbance_estimate,
+                                                                   self.frames))
 
     def _set_mode(self, mode: str, why: str) -> None:
         if mode != self._mode:

@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from precland_common.core.envelope import ENVELOPE_DOCS, Envelope
+from precland_common.core.frames import normalized_prefix
 from precland_common.core.params import Doc, ParamSpec, build_dataclass, specs
 from precland_common.core.validation import ParameterError, require_in_range, require_positive
 from precland_common.core.vehicle import VehicleParams
@@ -32,6 +33,7 @@ class TopLevel:
     state_timeout_s: float = 0.1
     setpoint_timeout_s: float = 0.5
     setpoint_max_tilt_deg: float = 45.0
+    frame_prefix: str = ""  # this vehicle's frame ids: '<prefix>base_link', ... (precland_common.core.frames)
 
     def __post_init__(self):
         if self.controller not in CONTROLLERS:
@@ -40,6 +42,7 @@ class TopLevel:
         require_positive("state_timeout_s", self.state_timeout_s)
         require_positive("setpoint_timeout_s", self.setpoint_timeout_s)
         require_in_range("setpoint_max_tilt_deg", self.setpoint_max_tilt_deg, 1.0, 80.0)
+        normalized_prefix(self.frame_prefix)  # ParameterError naming frame_prefix
 
 
 VEHICLE_DOCS = {
@@ -59,6 +62,9 @@ TOP_DOCS = {
                               low=0.0, runtime=True),
     "setpoint_max_tilt_deg": Doc("setpoints tilted more than this are rejected", low=1.0, high=80.0,
                                  runtime=True),
+    "frame_prefix": Doc("prefix of this vehicle's frame ids ('uav1/': /quad/odom's child_frame_id must be "
+                        "uav1/base_link, the wrench is in uav1/base_link, the estimate in uav1/dob_channels; "
+                        "map is shared); empty = the plain names"),
 }
 DOB_DOCS = {
     "lambda_per_s": Doc("Lambda of eq. (13) per channel [z, roll, pitch, yaw]", runtime=True),

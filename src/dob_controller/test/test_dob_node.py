@@ -33,11 +33,25 @@ def test_executable_resolves_like_ros2_run():
     assert "dob_controller:" in installed and "ros__parameters:" in installed
 
 
-def _odom(stamp, z=2.0, roll=0.0, frame="map"):
+def test_disturbance_message_is_labelled_with_the_channels_not_a_tf_frame():
+    from dob_controller.conversions import disturbance_message, wrench_message
+    from precland_common.core.frames import FrameNames
+
+    frames = FrameNames.from_parameter("uav1")
+    msg = disturbance_message(Odometry().header.stamp, np.array([0.5, 1, -2, 3]), frames)
+    assert msg.header.frame_id == "uav1/dob_channels"
+    a = msg.accel
+    assert (a.linear.x, a.linear.y, a.linear.z) == (0.0, 0.0, 0.5)  # d1: altitude channel, m/s^2
+    assert (a.angular.x, a.angular.y, a.angular.z) == (1.0, -2.0, 3.0)  # d2..d4: roll, pitch, yaw
+    assert disturbance_message(msg.header.stamp, np.zeros(4)).header.frame_id == "dob_channels"
+    assert wrench_message(msg.header.stamp, np.zeros(4), frames).header.frame_id == "uav1/base_link"
+
+
+def _odom(stamp, z=2.0, roll=0.0, frame="map", child="base_link"):
     msg = Odometry()
     msg.header.stamp = stamp
     msg.header.frame_id = frame
-    msg.child_frame_id = "base_link"
+    msg.child_frame_id = child
     msg.pose.pose.position.z = z
     q = quat_from_euler(roll, 0.0, 0.0)
     o = msg.pose.pose.orientation
@@ -59,9 +73,10 @@ def _setpoint(stamp, z=2.0, roll=0.0):
 class Harness:
     """Test-side node: publishes state + setpoints, records wrenches and status."""
 
-    def __init__(self, rclpy_context, executor, spin):
+    def __init__(self, rclpy_context, executor, spin, body="base_link"):
         import rclpy
 
+        self.body = body  # the states' child_frame_id: the node's <frame_prefix>base_link
         self.node = rclpy.create_node("dob_test_harness", context=rclpy_context)
         executor.add_node(self.node)
         self.executor, self.spin = executor, spin
@@ -69,6 +84,7 @@ class Harness:
         self.pub_sp = self.node.create_publisher(PoseStamped, interfaces.SETPOINT_ATT_ALT,
                                                  interfaces.COMMAND_QOS)
         self.wrenches = {}
+        self.wrench_frames = set()
         self.status = []
         self._last_stamp_ns = 0
         # Deep queue on the test side: the node publishes keep-last-1 (reliable),
@@ -86,6 +102,7 @@ class Harness:
 
     def _on_wrench(self, msg):
         key = stamp_to_ns(msg.header.stamp)
+        self.wrench_frames.add(msg.header.frame_id)
         w = msg.wrench
         self.wrenches[key] = np.array([w.force.z, w.torque.x, w.torque.y, w.torque.z])
 
@@ -119,7 +136,7 @@ class Harness:
             stamps.append(t_ns)
             if setpoint is not None:
                 self.pub_sp.publish(_setpoint(stamp, **setpoint))
-            self.pub_odom.publish(_odom(stamp, **(odom_kw or {})))
+            self.pub_odom.publish(_odom(stamp, **{"child": self.body, **(odom_kw or {})}))
             if answered:
                 self.spin(self.executor, lambda t=t_ns: t in self.wrenches, 2.0, step_s=period_s / 4)
             self.spin(self.executor, lambda t=t_ns: self.node.get_clock().now().nanoseconds >= t, 1.0,
@@ -157,9 +174,9 @@ class Harness:
         return match()
 
 
-def _harness(rclpy_context, executor, spin, start_node, *args):
+def _harness(rclpy_context, executor, spin, start_node, *args, body="base_link"):
     node = start_node("dob_controller", "dob_controller_node", "--ros-args", "--params-file", PARAMS, *args)
-    h = Harness(rclpy_context, executor, spin)
+    h = Harness(rclpy_context, executor, spin, body)
     h.wait_connected()
     h.proc = node
     return h
@@ -173,6 +190,13 @@ def harness(rclpy_context, executor, spin, start_node):
     hostile state was counted stale instead of implausible, and 200 states got under 90 %
     answers; issue 12 saw 95 answers for 200). The state-timeout test uses strict_harness."""
     return _harness(rclpy_context, executor, spin, start_node, "-p", "state_timeout_s:=2.0")
+
+
+@pytest.fixture
+def prefixed_harness(rclpy_context, executor, spin, start_node):
+    """As ``harness``, with frame_prefix uav1/ (issue 18): the states are map -> uav1/base_link."""
+    return _harness(rclpy_context, executor, spin, start_node, "-p", "state_timeout_s:=2.0",
+                    "-p", "frame_prefix:=uav1/", body="uav1/base_link")
 
 
 @pytest.fixture
@@ -212,14 +236,29 @@ def test_idle_until_setpoint_then_bounded_wrench_one_per_state(harness):
     harness.diagnostic("rejections", lambda s: True)
 
 
-def test_nan_and_wrong_frame_states_are_rejected_and_counted(harness):
-    harness.stream(20, setpoint={"z": 2.0})
+def test_nan_and_wrong_frame_states_are_rejected_and_counted(prefixed_harness):
+    """On a node with frame_prefix uav1/ (issue 18): states of map -> uav1/base_link are flown and
+    the commands are in uav1/ frames; the plain base_link is a wrong frame like any other."""
+    harness = prefixed_harness
+    estimates = []
+    harness.node.create_subscription(AccelStamped, interfaces.DISTURBANCE_ESTIMATE, estimates.append,
+                                     QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    good = harness.stream(20, setpoint={"z": 2.0}, answered=True)
+    assert sum(s in harness.wrenches for s in good) >= 10
+    assert harness.wrench_frames == {"uav1/base_link"}
+    assert harness.spin(harness.executor, lambda: estimates, 5.0)
+    assert {m.header.frame_id for m in estimates} == {"uav1/dob_channels"}  # a label, not a tf frame
+    plain = harness.stream(10, setpoint={"z": 2.0}, odom_kw={"child": "base_link"})
+    # The first odom_frame: nothing else here is in a wrong frame yet.
+    harness.last_status(lambda s: s["rejections"].get("odom_frame", 0) >= 1)
+    why = "child_frame_id 'base_link', expected 'uav1/base_link'"  # logged at the first one
+    assert harness.spin(harness.executor, lambda: why in harness.proc.output(), 5.0), harness.proc.output()
     bad = harness.stream(10, setpoint={"z": 2.0}, odom_kw={"z": math.nan})
     wrong = harness.stream(10, setpoint={"z": 2.0}, odom_kw={"frame": "odom"})
     harness.stream(5, setpoint={"z": 2.0})
-    status = harness.last_status(lambda s: s["rejected_state"] >= 10)
-    assert not any(s in harness.wrenches for s in bad + wrong)  # never flown
-    assert status["rejected_state"] <= 20
+    status = harness.last_status(lambda s: s["rejected_state"] >= 15)
+    assert not any(s in harness.wrenches for s in plain + bad + wrong)  # never flown
+    assert status["rejected_state"] <= 30 and status["mode"] == "track"
 
 
 def test_bad_setpoints_rejected_and_stale_setpoint_holds_level(harness):
@@ -258,6 +297,7 @@ def test_stops_commanding_when_state_goes_stale(strict_harness):
     ("dob.k_per_s:=[10.0,20.0,0.0,20.0]", "dob.k_per_s[2]"),
     ("vehicle.mass_kg:=-1.0", "vehicle.mass_kg"),
     ("controller:=lqr", "controller"),
+    ("frame_prefix:=/uav1", "frame_prefix"),  # tf takes no leading '/'
 ])
 def test_bad_parameters_refuse_to_start(start_node, override, name):
     node = start_node("dob_controller", "dob_controller_node", "--ros-args",

@@ -19,6 +19,7 @@ import numpy as np
 from geometry_msgs.msg import PointStamped, PoseStamped
 from nav_msgs.msg import Odometry
 from precland_common.core.envelope import Envelope
+from precland_common.core.frames import PLAIN, FrameNames
 from precland_common.core.rotations import quat_from_euler
 from precland_common.ros.conversions import (
     InvalidMessage,
@@ -27,7 +28,7 @@ from precland_common.ros.conversions import (
     vec3,
     vehicle_state_from_odometry,
 )
-from precland_common.ros.interfaces import TARGET_RELATIVE_FRAME, UNKNOWN_VARIANCE, WORLD_FRAME
+from precland_common.ros.interfaces import UNKNOWN_VARIANCE
 from sensor_msgs.msg import Range
 
 from landing_planner.core.phases import Phase
@@ -49,11 +50,12 @@ def _frame(frame_id: str, expected: str, what: str) -> None:
         raise InputRejected(exc.reason, str(exc)) from None
 
 
-def vehicle_from_odom(msg: Odometry, envelope: Envelope | None = None) -> VehicleState:
-    """/quad/odom: pose in map (ENU), twist in base_link (FLU) -> velocity rotated to map axes;
-    'odom_implausible' outside ``envelope``."""
+def vehicle_from_odom(msg: Odometry, envelope: Envelope | None = None,
+                      frames: FrameNames = PLAIN) -> VehicleState:
+    """/quad/odom: pose in map (ENU), twist in ``frames.body`` (FLU) -> velocity rotated to map axes;
+    'odom_frame' in other frames, 'odom_implausible' outside ``envelope``."""
     try:
-        return vehicle_state_from_odometry(msg, envelope)
+        return vehicle_state_from_odometry(msg, envelope, frames.world, frames.body)
     except InvalidMessage as exc:
         raise InputRejected(exc.reason, str(exc)) from None
 
@@ -76,8 +78,9 @@ def range_from_msg(msg: Range) -> RangeSample:
     return RangeSample(stamp_to_s(msg.header.stamp), r)
 
 
-def gps_from_msg(msg: PointStamped, envelope: Envelope | None = None) -> GpsFix:
-    _frame(msg.header.frame_id, WORLD_FRAME, "gps")
+def gps_from_msg(msg: PointStamped, envelope: Envelope | None = None, frames: FrameNames = PLAIN) -> GpsFix:
+    """/rover/gps in ``frames.world`` (the shared map, never prefixed)."""
+    _frame(msg.header.frame_id, frames.world, "gps")
     p = vec3(msg.point)
     if not all_finite(p):
         raise InputRejected("gps_nan", "gps: NaN/inf position")
@@ -87,13 +90,15 @@ def gps_from_msg(msg: PointStamped, envelope: Envelope | None = None) -> GpsFix:
     return GpsFix(stamp_to_s(msg.header.stamp), p)
 
 
-def target_from_odom(msg: Odometry, envelope: Envelope | None = None) -> TargetEstimate:
-    """/landing_target/odom: p_target - p_vehicle, v_target - v_vehicle (ENU axes), stamped at exposure.
+def target_from_odom(msg: Odometry, envelope: Envelope | None = None,
+                     frames: FrameNames = PLAIN) -> TargetEstimate:
+    """/landing_target/odom: p_target - p_vehicle, v_target - v_vehicle (ENU axes), stamped at exposure,
+    in ``frames.target_relative`` ('<prefix>quad_enu'; 'target_frame' otherwise).
 
     'target_implausible' outside ``envelope``: farther than max_target_distance_m, a relative speed
     beyond twice max_speed_mps, or a turn rate beyond max_body_rate_radps (a = w x v_T overflowed).
     """
-    _frame(msg.header.frame_id, TARGET_RELATIVE_FRAME, "target")
+    _frame(msg.header.frame_id, frames.target_relative, "target")
     p_rel = vec3(msg.pose.pose.position)
     v_rel = vec3(msg.twist.twist.linear)
     if not all_finite(p_rel, v_rel):
@@ -111,11 +116,12 @@ def target_from_odom(msg: Odometry, envelope: Envelope | None = None) -> TargetE
     return TargetEstimate(stamp_to_s(msg.header.stamp), p_rel, v_rel, turn_rate if known else None)
 
 
-def setpoint_to_pose(sp: Setpoint, stamp) -> PoseStamped:
-    """/setpoint/attitude_altitude: z = altitude setpoint (map), x/y = aim point (plots only)."""
+def setpoint_to_pose(sp: Setpoint, stamp, frames: FrameNames = PLAIN) -> PoseStamped:
+    """/setpoint/attitude_altitude in ``frames.world`` (map): z = altitude setpoint, x/y = aim point
+    (plots only)."""
     msg = PoseStamped()
     msg.header.stamp = stamp
-    msg.header.frame_id = WORLD_FRAME
+    msg.header.frame_id = frames.world
     msg.pose.position.x = float(sp.aim_W_m[0])
     msg.pose.position.y = float(sp.aim_W_m[1])
     msg.pose.position.z = float(sp.z_sp_m)

@@ -16,7 +16,8 @@ reason. While configured, gains, limits, thresholds and the envelope apply at
 the next step (the mission state is kept), except what a phase fixes when it
 is entered (the fallback spot, the abort altitude) and the prediction horizon
 of a target estimate already received; rate_hz and schedule_mode change only
-while unconfigured; autostart is read-only.
+while unconfigured; autostart and frame_prefix (the vehicle's frame ids, every input's frame
+check) are read-only.
 
 No message or call may take the node down: every callback, timer and service
 handler is guarded (an exception is counted as ``<name>_error``, logged, and a
@@ -38,6 +39,7 @@ import rclpy
 from geometry_msgs.msg import PointStamped, PoseStamped
 from nav_msgs.msg import Odometry
 from precland_common.core.envelope import ENVELOPE_DOCS, Envelope
+from precland_common.core.frames import FrameNames
 from precland_common.core.health import CountDelta
 from precland_common.core.params import Doc, ParamSpec, build_dataclass, specs
 from precland_common.core.validation import ParameterError
@@ -61,8 +63,13 @@ from landing_planner.core.types import InputRejected
 NODE_NAME = "landing_planner"
 AUTOSTART = ParamSpec("autostart", False,
                       Doc("configure and activate at start-up (exit 1 if configure fails)", read_only=True))
-# Read once at start-up: declared read-only, and a bad value stops the node (it cannot be fixed
-# later), unlike the planner's own parameters, whose errors are reported by configure.
+FRAME_PREFIX = ParamSpec("frame_prefix", "", Doc(
+    "prefix of this vehicle's frame ids ('uav1/': /quad/odom's child_frame_id must be uav1/base_link, "
+    "/landing_target/odom's frame_id uav1/quad_enu; map is shared); empty = the plain names",
+    read_only=True))
+# Read once at start-up (autostart, frame_prefix): declared read-only, and a bad value stops the
+# node (it cannot be fixed later), unlike the planner's own parameters, whose errors are reported
+# by configure.
 PLANNER_FIELDS = frozenset(PlannerParams.__dataclass_fields__)
 # Plausibility bounds of the inputs and the setpoint: the node's, not the core's (the in-process
 # campaign runs the core on the simulator's own values).
@@ -89,10 +96,12 @@ class LandingPlannerNode(LifecycleNode):
         self._state_t_ns: int | None = None
         self._state_dirty = False
         # Start-up errors are deferred (the node comes up unconfigured and configure reports them),
-        # except autostart's, which raise ParameterError (run_node: exit 2).
-        self.parameters = NodeParameters(self, [*self._specs.values(), AUTOSTART], build_params,
+        # except autostart's and frame_prefix's, which raise ParameterError (run_node: exit 2).
+        self.parameters = NodeParameters(self, [*self._specs.values(), AUTOSTART, FRAME_PREFIX], build_params,
                                          apply=self._apply, refuse=self._refuse_change,
                                          defer_errors=True, static_read_only=False)
+        # The frame ids every input is checked against and the setpoint is stamped in.
+        self.frames = FrameNames.from_parameter(self.get_parameter(FRAME_PREFIX.name).value)
         self.params: PlannerParams | None = None
         objects = self.parameters.objects
         self.envelope: Envelope = objects[1] if objects is not None else Envelope()
@@ -270,16 +279,18 @@ class LandingPlannerNode(LifecycleNode):
             self._reject(err.reason, str(err))
 
     def _on_odom(self, msg: Odometry) -> None:
-        self._feed("update_vehicle", lambda m: conv.vehicle_from_odom(m, self.envelope), msg, "odom")
+        self._feed("update_vehicle", lambda m: conv.vehicle_from_odom(m, self.envelope, self.frames), msg,
+                   "odom")
 
     def _on_range(self, msg: Range) -> None:
         self._feed("update_range", conv.range_from_msg, msg, "range")
 
     def _on_gps(self, msg: PointStamped) -> None:
-        self._feed("update_gps", lambda m: conv.gps_from_msg(m, self.envelope), msg, "gps")
+        self._feed("update_gps", lambda m: conv.gps_from_msg(m, self.envelope, self.frames), msg, "gps")
 
     def _on_target(self, msg: Odometry) -> None:
-        self._feed("update_target", lambda m: conv.target_from_odom(m, self.envelope), msg, "target")
+        self._feed("update_target", lambda m: conv.target_from_odom(m, self.envelope, self.frames), msg,
+                   "target")
 
     def _on_visible(self, msg: Bool) -> None:
         # std_msgs/Bool has no stamp: it is timed with the newest vehicle state, not the node
@@ -320,7 +331,7 @@ class LandingPlannerNode(LifecycleNode):
             # Expected while odometry is missing: counted and summarised, not a state change.
             self._reject("no_setpoint", result.no_output_reason, publish=False)
             return
-        msg = conv.setpoint_to_pose(result.setpoint, now.to_msg())
+        msg = conv.setpoint_to_pose(result.setpoint, now.to_msg(), self.frames)
         why = conv.setpoint_violation(msg, self.envelope, self.params.tilt_max_deg)
         if why is not None:  # the last line of defence: the controller then holds
             self._reject("setpoint_implausible", f"{why}: not published", error=True)

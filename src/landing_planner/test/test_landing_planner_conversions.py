@@ -13,15 +13,17 @@ from landing_planner.core.phases import Phase
 from landing_planner.core.types import InputRejected, Setpoint
 from nav_msgs.msg import Odometry
 from precland_common.core.envelope import ENVELOPE_DOCS, Envelope
+from precland_common.core.frames import FrameNames
 from precland_common.core.rotations import euler_from_quat, quat_from_euler
 from sensor_msgs.msg import Range
 
 from landing_planner import conversions as conv
 
 
-def odom(frame="map", q=(0.0, 0.0, 0.0, 1.0), v_B=(0.0, 0.0, 0.0), p=(1.0, 2.0, 3.0), stamp_s=12.25):
+def odom(frame="map", q=(0.0, 0.0, 0.0, 1.0), v_B=(0.0, 0.0, 0.0), p=(1.0, 2.0, 3.0), stamp_s=12.25,
+         child="base_link"):
     msg = Odometry()
-    msg.header.frame_id, msg.child_frame_id = frame, "base_link"
+    msg.header.frame_id, msg.child_frame_id = frame, child
     msg.header.stamp.sec, msg.header.stamp.nanosec = int(stamp_s), int(round((stamp_s % 1) * 1e9))
     msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = p
     o = msg.pose.pose.orientation
@@ -63,6 +65,22 @@ def test_target_frame_and_nan():
         with pytest.raises(InputRejected) as err:
             conv.target_from_odom(msg)
         assert err.value.reason == reason
+
+
+def test_a_frame_prefix_names_the_vehicle_frames_and_leaves_map_shared():
+    frames = FrameNames.from_parameter("uav1/")
+    assert conv.vehicle_from_odom(odom(child="uav1/base_link"), frames=frames).p_W_m[2] == 3.0
+    assert conv.target_from_odom(odom(frame="uav1/quad_enu"), frames=frames).t_s == 12.25
+    for convert, msg, reason in ((conv.vehicle_from_odom, odom(), "odom_frame"),  # plain base_link
+                                 (conv.target_from_odom, odom(frame="quad_enu"), "target_frame")):
+        with pytest.raises(InputRejected) as err:
+            convert(msg, frames=frames)
+        assert err.value.reason == reason
+    gps = PointStamped()
+    gps.header.frame_id = "map"
+    assert conv.gps_from_msg(gps, frames=frames).p_W_m == pytest.approx([0.0, 0.0, 0.0])
+    sp = Setpoint(1.0, 1.7, 0.0, 0.0, 0.0, np.zeros(2))
+    assert conv.setpoint_to_pose(sp, odom().header.stamp, frames).header.frame_id == "map"
 
 
 def test_range_limits_and_gps():
@@ -110,6 +128,7 @@ def test_shipped_config_is_valid_and_matches_the_defaults():
     path = Path(__file__).resolve().parents[1] / "config" / "landing_planner.yaml"
     values = yaml.safe_load(path.read_text())["landing_planner"]["ros__parameters"]
     assert values.pop("autostart") is False
+    assert values.pop("frame_prefix") == ""
     envelope = {k.removeprefix("envelope."): values.pop(k) for k in list(values) if k.startswith("envelope.")}
     assert PlannerParams(**values) == PlannerParams()
     assert Envelope(**envelope) == Envelope() and set(envelope) == set(ENVELOPE_DOCS)

@@ -10,6 +10,7 @@ from geometry_msgs.msg import PointStamped, PoseStamped
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from nav_msgs.msg import Odometry
+from precland_common.core.frames import PLAIN, FrameNames
 from precland_common.core.rotations import euler_from_quat
 from precland_common.ros import interfaces as itf
 from precland_common.ros.conversions import stamp_to_ns
@@ -48,6 +49,8 @@ class Peer:
         self.z_m = 2.0
         self.target = None  # (rel xyz, stamp age s) or None
         self.target_nan = False
+        self.frames = PLAIN  # the planner's frame_prefix: the frames the vehicle and tracker publish in
+        self.target_frame = None  # the target estimate's frame_id if not frames.target_relative
         self.vehicle_timer = None
 
     def call(self, client, request, idempotent: bool = False):
@@ -72,11 +75,11 @@ class Peer:
         """Publish odometry, range and (optionally) the tracker at 100 Hz from this node."""
         self.vehicle_timer = self.node.create_timer(0.01, self._publish_vehicle)
 
-    def odom_msg(self, stamp, x_m=0.0):
+    def odom_msg(self, stamp, x_m=0.0, child=None):
         odom = Odometry()
         odom.header.stamp = stamp
-        odom.header.frame_id = itf.WORLD_FRAME
-        odom.child_frame_id = itf.BODY_FRAME
+        odom.header.frame_id = self.frames.world
+        odom.child_frame_id = child or self.frames.body
         odom.pose.pose.position.x = x_m
         odom.pose.pose.position.z = self.z_m
         odom.pose.pose.orientation.w = 1.0
@@ -111,7 +114,7 @@ class Peer:
             rel, age_s = self.target
             est = Odometry()
             est.header.stamp = (now - rclpy.duration.Duration(seconds=age_s)).to_msg()
-            est.header.frame_id = itf.TARGET_RELATIVE_FRAME
+            est.header.frame_id = self.target_frame or self.frames.target_relative
             est.pose.pose.position.x, est.pose.pose.position.y, est.pose.pose.position.z = rel
             if self.target_nan:
                 est.twist.twist.linear.x = math.nan
@@ -237,11 +240,14 @@ def test_autostart_with_a_bad_parameter_exits_non_zero(start_node, tmp_path):
     assert "schedule_mode" in proc.output()
 
 
-@pytest.mark.parametrize("bad", ["nan", "stale"])
-def test_nan_or_stale_target_never_produces_a_descent(start_node, peer, repo_root, bad):
+@pytest.mark.parametrize("bad, prefix", [("nan", ""), ("stale", "uav1/")])
+def test_nan_or_stale_target_never_produces_a_descent(start_node, peer, repo_root, bad, prefix):
+    """With frame_prefix uav1/ (issue 18) the vehicle is map -> uav1/base_link and the target is in
+    uav1/quad_enu: those are flown on; the plain names are wrong frames (never a descent either)."""
     proc = start_node("landing_planner", "landing_planner_node", "--ros-args", "--params-file",
                       str(repo_root / "config" / "landing_planner.yaml"), "-p", "autostart:=true",
-                      "-p", "search_altitude_m:=2.0")
+                      "-p", "search_altitude_m:=2.0", *(["-p", f"frame_prefix:={prefix}"] if prefix else []))
+    peer.frames = FrameNames.from_parameter(prefix)
     peer.start_vehicle()
     peer.wait_phase("IDLE")
     # Right above the target: a good estimate would start the descent within 0.3 s.
@@ -255,6 +261,19 @@ def test_nan_or_stale_target_never_produces_a_descent(start_node, peer, repo_roo
     reason = "target_nan" if bad == "nan" else "target_stale"
     assert peer.spin(peer.executor, lambda: f"rejected ({reason})" in proc.output(), TIMEOUT_S)
     peer.wait_rejected(reason)
+    if prefix:
+        # A good estimate in the plain quad_enu, and the vehicle's plain base_link: refused.
+        peer.target, peer.target_nan, peer.target_frame = ([0.0, 0.0, -1.8], 0.04), False, "quad_enu"
+        peer.wait_rejected("target_frame")
+        for _ in range(5):  # best effort, between the good ones of the 100 Hz timer
+            peer.odom_pub.publish(peer.odom_msg(peer.node.get_clock().now().to_msg(), child="base_link"))
+            if peer.spin(peer.executor, lambda: peer.rejected().get("odom_frame", 0) >= 1, 1.0):
+                break
+        peer.wait_rejected("odom_frame")
+        batch = peer.wait_setpoints(30)
+        assert min(s.pose.position.z for s in batch) >= 2.0 - 1e-9
+        assert {s.header.frame_id for s in peer.setpoints} == {"map"}  # shared: never prefixed
+        peer.target_frame = None
     # The same geometry with a good estimate does descend (the check above can fail).
     peer.target, peer.target_nan = ([0.0, 0.0, -1.8], 0.04), False
     peer.wait_phase("DESCEND")

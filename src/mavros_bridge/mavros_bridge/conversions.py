@@ -19,10 +19,11 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from precland_common.core.envelope import Envelope
+from precland_common.core.frames import PLAIN, FrameNames
 from precland_common.core.rotations import unit_quaternion
 from precland_common.core.stamps import FUTURE_TOLERANCE_S, age_violation
 from precland_common.ros.conversions import stamp_to_s
-from precland_common.ros.interfaces import BODY_FRAME, LIDAR_FRAME, TARGET_RELATIVE_FRAME, WORLD_FRAME
+from precland_common.ros.interfaces import LIDAR_FRAME
 from rcl_interfaces.msg import Log
 from sensor_msgs.msg import Imu, Range
 
@@ -30,7 +31,7 @@ from mavros_bridge.core.fcu import FcuState
 from mavros_bridge.core.statustext import FcuText
 from mavros_bridge.core.telemetry import ImuSample, OdomSample, RangeSample
 
-RANGE_FRAME = LIDAR_FRAME
+RANGE_FRAME = LIDAR_FRAME  # without a frame_prefix (FrameNames.lidar)
 DEFAULT_ENVELOPE = Envelope()
 
 
@@ -50,11 +51,12 @@ def _set_quat(target, q_xyzw) -> None:
     target.x, target.y, target.z, target.w = (float(c) for c in q_xyzw)
 
 
-def odom_msg(sample: OdomSample, stamp: Time) -> Odometry:
+def odom_msg(sample: OdomSample, stamp: Time, frames: FrameNames = PLAIN) -> Odometry:
+    """/quad/odom: pose in ``frames.world`` (map), twist in ``frames.body`` ('<prefix>base_link')."""
     msg = Odometry()
     msg.header.stamp = stamp
-    msg.header.frame_id = WORLD_FRAME
-    msg.child_frame_id = BODY_FRAME
+    msg.header.frame_id = frames.world
+    msg.child_frame_id = frames.body
     _set_xyz(msg.pose.pose.position, sample.p_W_m)
     _set_quat(msg.pose.pose.orientation, sample.q_WB_xyzw)
     _set_xyz(msg.twist.twist.linear, sample.v_B_mps)
@@ -62,10 +64,10 @@ def odom_msg(sample: OdomSample, stamp: Time) -> Odometry:
     return msg
 
 
-def imu_msg(sample: ImuSample, stamp: Time) -> Imu:
+def imu_msg(sample: ImuSample, stamp: Time, frames: FrameNames = PLAIN) -> Imu:
     msg = Imu()
     msg.header.stamp = stamp
-    msg.header.frame_id = BODY_FRAME
+    msg.header.frame_id = frames.body
     if sample.q_WB_xyzw is None:
         msg.orientation_covariance[0] = -1.0  # REP-145: orientation unknown
     else:
@@ -75,15 +77,18 @@ def imu_msg(sample: ImuSample, stamp: Time) -> Imu:
     return msg
 
 
-def range_msg(sample: RangeSample, stamp: Time) -> Range:
+def range_msg(sample: RangeSample, stamp: Time, frames: FrameNames = PLAIN,
+              noise_std_m: float = 0.0) -> Range:
+    """/quad/range in ``frames.lidar``; variance = ``noise_std_m`` squared (0: unknown)."""
     msg = Range()
     msg.header.stamp = stamp
-    msg.header.frame_id = RANGE_FRAME
+    msg.header.frame_id = frames.lidar
     msg.radiation_type = Range.INFRARED
     msg.field_of_view = float(sample.field_of_view_rad)
     msg.min_range = float(sample.min_range_m)
     msg.max_range = float(sample.max_range_m)
     msg.range = float(sample.range_m)
+    msg.variance = float(noise_std_m) ** 2
     return msg
 
 
@@ -118,9 +123,10 @@ def _unit_quat(q, what: str) -> np.ndarray:
     return q_xyzw
 
 
-def setpoint_from_pose(msg: PoseStamped, envelope: Envelope = DEFAULT_ENVELOPE) -> tuple[np.ndarray, float]:
-    """(q_WB_xyzw, altitude setpoint m) of /setpoint/attitude_altitude."""
-    _frame(msg.header, WORLD_FRAME)
+def setpoint_from_pose(msg: PoseStamped, envelope: Envelope = DEFAULT_ENVELOPE,
+                       frames: FrameNames = PLAIN) -> tuple[np.ndarray, float]:
+    """(q_WB_xyzw, altitude setpoint m) of /setpoint/attitude_altitude (in map, never prefixed)."""
+    _frame(msg.header, frames.world)
     q = _unit_quat(msg.pose.orientation, "orientation")
     z = float(_finite([msg.pose.position.z], "position.z")[0])
     why = envelope.altitude_violation(z)
@@ -129,9 +135,10 @@ def setpoint_from_pose(msg: PoseStamped, envelope: Envelope = DEFAULT_ENVELOPE) 
     return q, z
 
 
-def thrust_from_wrench(msg: WrenchStamped, max_thrust_n: float = math.inf) -> float:
-    """u1 (N) of /quad/wrench_cmd (force.z in base_link), within [0, max_thrust_n]."""
-    _frame(msg.header, BODY_FRAME)
+def thrust_from_wrench(msg: WrenchStamped, max_thrust_n: float = math.inf,
+                       frames: FrameNames = PLAIN) -> float:
+    """u1 (N) of /quad/wrench_cmd (force.z in ``frames.body``), within [0, max_thrust_n]."""
+    _frame(msg.header, frames.body)
     u1 = float(_finite([msg.wrench.force.z], "force.z")[0])
     if u1 < 0.0:
         raise BadInput("negative_thrust", f"force.z = {u1}")
@@ -140,13 +147,15 @@ def thrust_from_wrench(msg: WrenchStamped, max_thrust_n: float = math.inf) -> fl
     return u1
 
 
-def target_from_odom(msg: Odometry, envelope: Envelope = DEFAULT_ENVELOPE) -> np.ndarray:
-    """r_W = p_target - p_vehicle (ENU axes, m) of /landing_target/odom, inside the envelope.
+def target_from_odom(msg: Odometry, envelope: Envelope = DEFAULT_ENVELOPE,
+                     frames: FrameNames = PLAIN) -> np.ndarray:
+    """r_W = p_target - p_vehicle (ENU axes, m) of /landing_target/odom (in ``frames.target_relative``),
+    inside the envelope.
 
     The relative velocity (twist.linear) is not sent, but a tracker reporting a non-finite or
     impossible one is broken: its position is not trusted either.
     """
-    _frame(msg.header, TARGET_RELATIVE_FRAME)
+    _frame(msg.header, frames.target_relative)
     p, v = msg.pose.pose.position, msg.twist.twist.linear
     r = _finite([p.x, p.y, p.z], "pose.position")
     v_rel = _finite([v.x, v.y, v.z], "twist.linear")

@@ -22,6 +22,7 @@ from collections import Counter
 
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
+from precland_common.core.frames import FrameNames
 from precland_common.core.validation import ParameterError
 from precland_common.ros.conversions import stamp_from_s
 from precland_common.ros.diagnostics import Diagnostics
@@ -39,6 +40,7 @@ from precland_common.ros.interfaces import (
 )
 from precland_common.ros.node_main import run_node
 from precland_common.ros.params import NodeParameters
+from precland_common.ros.tf import TfBroadcaster, odometry_transforms
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from rcl_interfaces.msg import Log
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -98,6 +100,8 @@ class MavrosBridge(Node):
         # Raises ParameterError naming the parameter: run_node reports it and exits non-zero.
         self.parameters = NodeParameters(self, parameter_specs(), build, apply=self._apply)
         self.p: BridgeParams = self.parameters.objects
+        # Read-only: the frame ids of every output and of every input's frame check.
+        self.frames = FrameNames.from_parameter(self.p.frame_prefix)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._t0 = self._now()
         self.counters: Counter[str] = Counter()  # events (sent, stream stops, other systems' traffic)
@@ -140,6 +144,8 @@ class MavrosBridge(Node):
         self._pub_odom = self.create_publisher(Odometry, QUAD_ODOM, SENSOR_QOS)
         self._pub_imu = self.create_publisher(Imu, QUAD_IMU, SENSOR_QOS)
         self._pub_range = self.create_publisher(Range, QUAD_RANGE, SENSOR_QOS)
+        # On a vehicle the bridge is the state source: /tf of every /quad/odom, as rover_sim's.
+        self._tf = TfBroadcaster(self)
         self._pub_connected = self.create_publisher(Bool, "~/connected", STATE_QOS)
         self._pub_status = self.create_publisher(String, "~/status", STATE_QOS)
         self._pub_statustext = self.create_publisher(Log, "~/statustext", STATUSTEXT_QOS)
@@ -315,11 +321,15 @@ class MavrosBridge(Node):
         stamp = stamp_from_s(t_ros)
         if isinstance(sample, OdomSample):
             self._stream.set_altitude(float(sample.p_W_m[2]), now)
-            self._pub_odom.publish(conv.odom_msg(sample, stamp))
+            odom = conv.odom_msg(sample, stamp, self.frames)
+            self._pub_odom.publish(odom)
+            # map -> <prefix>base_link (its pose) and map -> <prefix>quad_enu (/landing_target/odom's
+            # frame: at the vehicle, map axes), the same stamp.
+            self._tf.send(odometry_transforms(odom, self.frames.target_relative))
         elif isinstance(sample, ImuSample):
-            self._pub_imu.publish(conv.imu_msg(sample, stamp))
+            self._pub_imu.publish(conv.imu_msg(sample, stamp, self.frames))
         elif isinstance(sample, RangeSample):
-            self._pub_range.publish(conv.range_msg(sample, stamp))
+            self._pub_range.publish(conv.range_msg(sample, stamp, self.frames, self.p.range_noise_std_m))
 
     def _answer_timesync(self, msg, ros_now: float) -> None:
         """Answer the FCU's TIMESYNC request with our clock expressed in FCU boot time.
@@ -442,7 +452,7 @@ class MavrosBridge(Node):
     # --- ROS -> FCU
     def _on_setpoint(self, msg: PoseStamped) -> None:
         try:
-            q, z = conv.setpoint_from_pose(msg, self.p.envelope)
+            q, z = conv.setpoint_from_pose(msg, self.p.envelope, self.frames)
             conv.require_recent(msg.header.stamp, self._ros_now(), self.p.setpoint_timeout_s)
         except conv.BadInput as exc:
             return self._reject("setpoint", exc)
@@ -450,7 +460,7 @@ class MavrosBridge(Node):
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
         try:
-            u1 = conv.thrust_from_wrench(msg, self.p.max_thrust_n)
+            u1 = conv.thrust_from_wrench(msg, self.p.max_thrust_n, self.frames)
             conv.require_recent(msg.header.stamp, self._ros_now(), self.p.setpoint_timeout_s)
         except conv.BadInput as exc:
             return self._reject("wrench", exc)
@@ -508,7 +518,7 @@ class MavrosBridge(Node):
 
     def _on_landing_target(self, msg: Odometry) -> None:
         try:
-            r_W = conv.target_from_odom(msg, self.p.envelope)
+            r_W = conv.target_from_odom(msg, self.p.envelope, self.frames)
             stamp_s = conv.require_recent(msg.header.stamp, self._ros_now(), self.p.landing_target_max_age_s)
             q_WB = self._telemetry.q_WB_xyzw
             position = self._telemetry.latest_position

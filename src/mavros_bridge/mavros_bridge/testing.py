@@ -13,6 +13,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
+from precland_common.core.frames import PLAIN, FrameNames
 from precland_common.core.rotations import quat_from_euler
 from precland_common.ros.diagnostics import find_status
 from precland_common.ros.interfaces import (
@@ -26,8 +27,10 @@ from precland_common.ros.interfaces import (
     SENSOR_QOS,
     SETPOINT_ATT_ALT,
     STATE_QOS,
+    TF,
     WRENCH_CMD,
 )
+from precland_common.ros.tf import TF_QOS, tf_message_type
 from rcl_interfaces.msg import Log
 from rclpy.duration import Duration
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -41,14 +44,19 @@ HOVER_N = 2.68 * 9.81
 
 
 class Harness:
-    """In-test ROS side: subscribers to the bridge's outputs, publishers of its inputs."""
+    """In-test ROS side: subscribers to the bridge's outputs, publishers of its inputs (in the
+    bridge's ``frames``: its frame_prefix)."""
 
-    def __init__(self, context, executor):
+    def __init__(self, context, executor, frames: FrameNames = PLAIN):
         self.node = rclpy.create_node("bridge_test", context=context)
         executor.add_node(self.node)
+        self.frames = frames
         self.got = {"odom": [], "imu": [], "range": [], "connected": [], "status": [], "statustext": [],
-                    "diagnostics": []}
+                    "diagnostics": [], "tf": []}
         n = self.node
+        tf_type = tf_message_type()
+        if tf_type is not None:  # every transform of /tf, one list
+            n.create_subscription(tf_type, TF, lambda m: self.got["tf"].extend(m.transforms), TF_QOS)
         n.create_subscription(Odometry, QUAD_ODOM, lambda m: self.got["odom"].append(m), SENSOR_QOS)
         n.create_subscription(Imu, QUAD_IMU, lambda m: self.got["imu"].append(m), SENSOR_QOS)
         n.create_subscription(Range, QUAD_RANGE, lambda m: self.got["range"].append(m), SENSOR_QOS)
@@ -74,18 +82,19 @@ class Harness:
         if self.sending:
             stamp = (self.node.get_clock().now() + Duration(seconds=self.stamp_offset_s)).to_msg()
             sp = PoseStamped()
-            sp.header.stamp, sp.header.frame_id = stamp, "map"
+            sp.header.stamp, sp.header.frame_id = stamp, self.frames.world
             sp.pose.position.z = self.altitude_sp
             q = sp.pose.orientation
             q.x, q.y, q.z, q.w = (float(c) for c in self.setpoint_q)
             self.pub_sp.publish(sp)
             w = WrenchStamped()
-            w.header.stamp, w.header.frame_id = stamp, "base_link"
+            w.header.stamp, w.header.frame_id = stamp, self.frames.body
             w.wrench.force.z = HOVER_N
             self.pub_wrench.publish(w)
         if self.target_r is not None:
             t = Odometry()
-            t.header.stamp, t.header.frame_id, t.child_frame_id = now, "quad_enu", "landing_target"
+            t.header.stamp, t.header.frame_id, t.child_frame_id = (now, self.frames.target_relative,
+                                                                    self.frames.target)
             p = t.pose.pose.position
             p.x, p.y, p.z = self.target_r
             self.pub_target.publish(t)

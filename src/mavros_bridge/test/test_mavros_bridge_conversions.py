@@ -10,6 +10,7 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from mavros_bridge.core.fcu import FcuState
 from mavros_bridge.core.telemetry import ImuSample, OdomSample, RangeSample
 from nav_msgs.msg import Odometry
+from precland_common.core.frames import FrameNames
 from precland_common.ros.conversions import stamp_from_s
 from sensor_msgs.msg import Range
 
@@ -85,6 +86,33 @@ def test_output_messages_carry_the_sample():
     assert (r.header.frame_id, r.radiation_type, r.min_range, r.max_range) == (
         "lidar_link", Range.INFRARED, pytest.approx(0.1), pytest.approx(12.0))
     assert r.range == pytest.approx(1.53)
+    assert r.variance == 0.0  # unknown, unless the bridge is told the rangefinder's noise
+
+
+def test_a_frame_prefix_names_every_vehicle_frame_and_leaves_map_shared():
+    """Issue 18: frame_prefix uav1/ (map stays shared); the plain names are wrong frames."""
+    frames = FrameNames.from_parameter("uav1/")
+    stamp = stamp_from_s(5.0)
+    s = OdomSample(1.0, np.array([1.0, 2.0, 3.0]), np.array([0.0, 0.0, math.sqrt(0.5), math.sqrt(0.5)]),
+                   np.zeros(3), np.zeros(3), np.zeros(3))
+    o = conv.odom_msg(s, stamp, frames)
+    assert (o.header.frame_id, o.child_frame_id) == ("map", "uav1/base_link")
+    imu = conv.imu_msg(ImuSample(1.0, np.zeros(3), np.zeros(3), None), stamp, frames)
+    rng = conv.range_msg(RangeSample(1.0, 1.53, 0.1, 12.0, 0.05), stamp, frames, noise_std_m=0.02)
+    assert (imu.header.frame_id, rng.header.frame_id) == ("uav1/base_link", "uav1/lidar_link")
+    assert rng.variance == pytest.approx(0.02 ** 2)  # float32
+    w = WrenchStamped()
+    w.header.frame_id, w.wrench.force.z = "uav1/base_link", 26.0
+    assert conv.thrust_from_wrench(w, frames=frames) == 26.0
+    target = Odometry()
+    target.header.frame_id, target.pose.pose.position.z = "uav1/quad_enu", -2.0
+    assert np.allclose(conv.target_from_odom(target, frames=frames), [0.0, 0.0, -2.0])
+    assert conv.setpoint_from_pose(pose(), frames=frames)[1] == 2.0  # map: never prefixed
+    w.header.frame_id, target.header.frame_id = "base_link", "quad_enu"
+    for check in (lambda: conv.thrust_from_wrench(w, frames=frames),
+                  lambda: conv.target_from_odom(target, frames=frames)):
+        with pytest.raises(conv.BadInput, match="wrong_frame"):
+            check()
 
 
 def test_status_json_is_strict_json():

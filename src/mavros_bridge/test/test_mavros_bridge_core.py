@@ -50,6 +50,7 @@ def test_core_never_imports_rclpy():
     ("connection_url", "http://x"), ("connection_url", "udpin:0.0.0.0:notaport"),
     ("thrust_mode", "throttle"), ("landing_target_frame", "enu"), ("hover_throttle", 1.2),
     ("setpoint_rate_hz", 0.0), ("link_timeout_s", 0.5), ("system_id", 0), ("stream_rate_imu_hz", -1.0),
+    ("range_noise_std_m", -0.01), ("frame_prefix", "/uav1"), ("frame_prefix", "uav-1/"),
 ])
 def test_bad_parameters_name_the_parameter(field, value):
     with pytest.raises(ParameterError) as err:

@@ -9,13 +9,37 @@ import pytest
 from mavros_bridge.core import frames
 from mavros_bridge.testing import Harness, free_udp_port, start_bridge
 from nav_msgs.msg import Odometry
+from precland_common.core.frames import PLAIN, FrameNames
 from precland_common.core.rotations import euler_from_quat, quat_from_euler, rotation_from_quat
+from precland_common.ros.conversions import stamp_to_ns
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from rclpy.duration import Duration
 from sensor_msgs.msg import Range
 from std_srvs.srv import SetBool, Trigger
 
 KEY = hashlib.sha256(b"test key").digest()
+
+
+def tf_of(h, stamp, child):
+    """The /tf transform to ``child`` stamped ``stamp`` (a message's), or None."""
+    return next((t for t in h.got["tf"] if t.child_frame_id == child
+                 and stamp_to_ns(t.header.stamp) == stamp_to_ns(stamp)), None)
+
+
+def assert_tf_is_the_odometry(h, executor, spin, odom, target_relative):
+    """/tf of one /quad/odom message: map -> its child (its pose), map -> ``target_relative`` (at the
+    vehicle, map axes), both with its stamp."""
+    stamp, body = odom.header.stamp, odom.child_frame_id
+    assert spin(executor, lambda: tf_of(h, stamp, body) and tf_of(h, stamp, target_relative), 5.0), \
+        h.got["tf"][-3:]
+    p_odom, q_odom = odom.pose.pose.position, odom.pose.pose.orientation
+    for child, q_expected in ((body, (q_odom.x, q_odom.y, q_odom.z, q_odom.w)),
+                              (target_relative, (0.0, 0.0, 0.0, 1.0))):
+        t = tf_of(h, stamp, child)
+        p, q = t.transform.translation, t.transform.rotation
+        assert t.header.frame_id == odom.header.frame_id == "map"
+        assert (p.x, p.y, p.z) == (p_odom.x, p_odom.y, p_odom.z)
+        assert (q.x, q.y, q.z, q.w) == q_expected
 
 
 def test_px4_end_to_end(start_node, rclpy_context, executor, spin, peer_factory):
@@ -43,6 +67,8 @@ def test_px4_end_to_end(start_node, rclpy_context, executor, spin, peer_factory)
     assert (a.x, a.y, a.z) == pytest.approx((0.1, -0.2, 9.81), abs=1e-5)
     assert (rng.header.frame_id, rng.radiation_type) == ("lidar_link", Range.INFRARED)
     assert rng.range == pytest.approx(1.53)
+    assert rng.variance == pytest.approx(0.02 ** 2)  # range_noise_std_m of the installed config
+    assert_tf_is_the_odometry(h, executor, spin, odom, "quad_enu")  # /tf: map -> base_link, quad_enu
     # Stamps: ROS time, FCU boot time mapped through the estimated offset (loopback delay ~ms).
     ros_now = h.node.get_clock().now().nanoseconds * 1e-9
     stamp = odom.header.stamp.sec + odom.header.stamp.nanosec * 1e-9
@@ -184,6 +210,7 @@ def test_ardupilot_signed_link(start_node, rclpy_context, executor, spin, peer_f
     ("thrust_mode:=throttle", "parameter 'thrust_mode'", 2),  # 2: refused parameters, as every node
     ("signing_key_file:=/nonexistent/key", "parameter 'signing_key_file'", 2),
     ("connection_url:=serial:/dev/nonexistent-fcu:57600", "cannot open the MAVLink link", 1),
+    ("frame_prefix:=/uav1", "parameter 'frame_prefix'", 2),
 ])
 def test_bad_start_up_exits_nonzero_with_a_clear_message(start_node, param, expected, code):
     proc = start_bridge(start_node, free_udp_port(), param)
@@ -195,10 +222,10 @@ def test_bad_start_up_exits_nonzero_with_a_clear_message(start_node, param, expe
 
 
 # --- issue 16: single hostile messages and calls (each of these failed before the hardening)
-def target_odom(node, x, y=0.0, z=-2.0, stamp_offset_s=0.0):
+def target_odom(node, x, y=0.0, z=-2.0, stamp_offset_s=0.0, frame="quad_enu"):
     t = Odometry()
     t.header.stamp = (node.get_clock().now() + Duration(seconds=stamp_offset_s)).to_msg()
-    t.header.frame_id, t.child_frame_id = "quad_enu", "landing_target"
+    t.header.frame_id, t.child_frame_id = frame, "landing_target"
     t.pose.pose.position.x, t.pose.pose.position.y, t.pose.pose.position.z = x, y, z
     return t
 
@@ -253,24 +280,40 @@ def test_heartbeat_from_another_component_does_not_take_over(start_node, rclpy_c
 
 
 def test_future_stamped_inputs_are_refused_as_future(start_node, rclpy_context, executor, spin, peer_factory):
-    """With setpoint_timeout_s 1 s, setpoints stamped 0.5 s ahead were taken (and looked fresh)."""
+    """With setpoint_timeout_s 1 s, setpoints stamped 0.5 s ahead were taken (and looked fresh).
+
+    On a bridge with frame_prefix uav1/ (issue 18): its outputs are in uav1/ frames, and inputs in
+    uav1/base_link and uav1/quad_enu pass the frame check (the stamp check comes after it) while
+    the plain names are wrong frames.
+    """
     port = free_udp_port()
-    proc = start_bridge(start_node, port, "setpoint_timeout_s:=1.0")
-    h = Harness(rclpy_context, executor)
+    proc = start_bridge(start_node, port, "setpoint_timeout_s:=1.0", "frame_prefix:=uav1/")
+    h = Harness(rclpy_context, executor, FrameNames.from_parameter("uav1/"))
     peer = peer_factory(port, autopilot="px4", rates_hz={"HEARTBEAT": 4.0})
-    assert spin(executor, lambda: h.got["odom"] and h.last_status().get("connected"), 15.0), proc.output()
+    assert spin(executor, lambda: all(h.got[k] for k in ("odom", "imu", "range"))
+                and h.last_status().get("connected"), 15.0), proc.output()
+    odom = h.got["odom"][-1]
+    assert (odom.header.frame_id, odom.child_frame_id) == ("map", "uav1/base_link")
+    assert (h.got["imu"][-1].header.frame_id, h.got["range"][-1].header.frame_id) == (
+        "uav1/base_link", "uav1/lidar_link")
+    assert_tf_is_the_odometry(h, executor, spin, odom, "uav1/quad_enu")  # map -> uav1/base_link, ...
     h.stamp_offset_s = 0.5
     h.sending = True
 
-    def targets_refused():
-        h.pub_target.publish(target_odom(h.node, 0.5, stamp_offset_s=0.3))  # depth-1 QoS: keep sending
-        return counter(h, "landing_target.future") >= 5
+    def targets_refused(reason, frame):
+        h.pub_target.publish(target_odom(h.node, 0.5, stamp_offset_s=0.3, frame=frame))  # depth 1: resend
+        return counter(h, f"landing_target.{reason}") >= 5
 
-    assert spin(executor, targets_refused, 5.0), h.last_status()
+    assert spin(executor, lambda: targets_refused("future", "uav1/quad_enu"), 5.0), h.last_status()
+    assert spin(executor, lambda: targets_refused("wrong_frame", "quad_enu"), 5.0), h.last_status()
     assert spin(executor, lambda: counter(h, "setpoint.future") > 10 and counter(h, "wrench.future") > 10,
                 5.0), h.last_status()
     assert peer.messages("SET_ATTITUDE_TARGET") == [] and peer.messages("LANDING_TARGET") == []
-    h.stamp_offset_s = 0.0  # good stamps: the stream starts
+    h.stamp_offset_s = 0.0  # good stamps, but the wrench in the plain base_link: no thrust, no stream
+    h.frames = PLAIN
+    assert spin(executor, lambda: counter(h, "wrench.wrong_frame") > 10, 5.0), h.last_status()
+    assert peer.messages("SET_ATTITUDE_TARGET") == []
+    h.frames = FrameNames.from_parameter("uav1/")  # ... in uav1/base_link: the stream starts
     assert spin(executor, lambda: len(peer.messages("SET_ATTITUDE_TARGET")) >= 5, 5.0)
     assert proc.poll() is None
 

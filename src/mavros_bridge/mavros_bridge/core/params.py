@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from precland_common.core.envelope import ENVELOPE_DOCS, Envelope
+from precland_common.core.frames import normalized_prefix
 from precland_common.core.params import Doc, ParamSpec, build_dataclass, specs
 from precland_common.core.validation import (
     ParameterError,
@@ -49,6 +50,9 @@ class BridgeParams:
     # Telemetry.
     telemetry_timeout_s: float = 0.5  # position older than this (FCU time) -> no odom
     range_field_of_view_rad: float = 0.05  # used when DISTANCE_SENSOR has no horizontal_fov
+    range_noise_std_m: float = 0.02  # the rangefinder's 1-sigma noise: /quad/range variance = its square
+    # This vehicle's frame ids ('<prefix>base_link', ...; precland_common.core.frames), outputs and checks.
+    frame_prefix: str = ""
     # Plausibility of telemetry and inputs (beyond: a broken sensor, a unit error or an attack).
     envelope: Envelope = field(default_factory=Envelope)  # position, speed, rates, altitude, target
     telemetry_max_accel_mps2: float = 160.0  # each IMU axis; ~16 g, an accelerometer's range
@@ -127,6 +131,8 @@ class BridgeParams:
             raise ParameterError("stream_retry_max_s", f"must be >= stream_retry_initial_s "
                                  f"({self.stream_retry_initial_s:g} s), got {self.stream_retry_max_s!r}")
         require_non_negative("failsafe_level_s", self.failsafe_level_s)
+        require_non_negative("range_noise_std_m", self.range_noise_std_m)
+        normalized_prefix(self.frame_prefix)  # ParameterError naming frame_prefix
         require_non_negative("command_reason_wait_s", self.command_reason_wait_s)
         if self.failsafe_action not in FAILSAFE_ACTIONS:
             raise ParameterError("failsafe_action",
@@ -162,6 +168,12 @@ DOCS = {
     "telemetry_timeout_s": Doc("max FCU-time gap between attitude and position for odometry", low=0.0),
     "range_field_of_view_rad": Doc("Range.field_of_view when DISTANCE_SENSOR gives none (or one "
                                    "outside (0, pi])", low=0.0),
+    "range_noise_std_m": Doc("the rangefinder's 1-sigma range noise: /quad/range variance = its square "
+                             "(0 = unknown, sensor_msgs/Range's convention)", low=0.0),
+    "frame_prefix": Doc("prefix of this vehicle's frame ids ('uav1/': /quad/odom and /tf map -> "
+                        "uav1/base_link, /tf map -> uav1/quad_enu, /quad/range in uav1/lidar_link, "
+                        "/quad/wrench_cmd expected in uav1/base_link, /landing_target/odom in uav1/quad_enu; "
+                        "map is shared); empty = the plain names"),
     **{f"envelope.{name}": doc for name, doc in ENVELOPE_DOCS.items()},
     "telemetry_max_accel_mps2": Doc("IMU specific force beyond this on any axis is rejected", low=0.0,
                                     runtime=True),
