@@ -131,8 +131,13 @@ def harness(rclpy_context, executor, spin):
 def test_node_publishes_the_estimate_stamped_with_the_image(start_node, harness, spin):
     proc = start_node("ir_beacon_tracker", "ir_beacon_tracker_node", *EXPOSURE_STAMPED)
     harness.wait_connected(proc)
-    stamps = harness.send_frames(40, _beacon_image)
-    assert spin(harness.executor, lambda: len(harness.target) >= 20, 5.0), proc.output()
+    # Batches until 20 estimates (a starved node refuses frames whose odometry came late).
+    stamps = []
+    for _ in range(20):
+        stamps += harness.send_frames(20, _beacon_image)
+        if spin(harness.executor, lambda: len(harness.target) >= 20, 1.0):
+            break
+    assert len(harness.target) >= 20, proc.output()
     sent = {(s.sec, s.nanosec) for s in stamps}
     for msg in harness.target:
         assert (msg.header.stamp.sec, msg.header.stamp.nanosec) in sent
@@ -145,10 +150,16 @@ def test_node_publishes_the_estimate_stamped_with_the_image(start_node, harness,
     cov = np.array(last.pose.covariance).reshape(6, 6)
     assert 0.0 < cov[0, 0] < 0.01 and 0.0 < cov[2, 2] < 0.01 and cov[3, 3] > 1e3
     assert last.pose.pose.orientation.w == 1.0
-    # Every frame is answered; a first frame that came before any odometry (a busy machine) is
-    # refused and answered false, every one after the first fused is visible.
+    # Every frame is answered (true once fused; a frame refused, e.g. odometry that came too late
+    # on a busy machine, is answered false and counted), and the newest is visible.
     answers = [b.data for b in harness.visible]
-    assert True in answers and all(answers[answers.index(True):]), answers
+    assert True in answers and answers[-1], answers
+    late_false = answers[answers.index(True):].count(False)
+
+    def counted():  # the status may come up to 1 s after the answers
+        return late_false <= (sum(harness.status[-1]["rejected"].values()) if harness.status else 0)
+
+    assert spin(harness.executor, counted, 3.0), (answers, harness.status[-1:])
     assert proc.poll() is None
 
 
@@ -291,3 +302,56 @@ def test_envelope_parameters_can_change_at_run_time(start_node, harness, param_c
     ok, reason = client.set("envelope.min_altitude_m", "1000.0")
     assert not ok and "envelope.min_altitude_m" in reason
     assert proc.poll() is None
+
+
+def test_frame_prefix_frames_and_the_sensor_mounts_on_tf_static(start_node, harness, param_client, spin):
+    """frame_prefix 'uav1/': images must be in uav1/camera_optical (the plain frame is refused and
+    counted), estimates come in uav1/quad_enu; /tf_static holds base_link -> camera_optical from the
+    camera_mount parameters and base_link -> lidar_link, again after a recalibration."""
+    from precland_common.core.rotations import rotation_from_quat
+    from precland_common.ros.tf import TF_STATIC_QOS
+    from tf2_msgs.msg import TFMessage
+
+    static = []
+    harness.node.create_subscription(TFMessage, itf.TF_STATIC, static.append, TF_STATIC_QOS)
+    proc = start_node("ir_beacon_tracker", "ir_beacon_tracker_node", *EXPOSURE_STAMPED,
+                      "-p", "frame_prefix:=uav1/")
+    assert spin(harness.executor, lambda: bool(static), 20.0), proc.output()
+    mounts = {t.child_frame_id: t for t in static[-1].transforms}
+    assert set(mounts) == {"uav1/camera_optical", "uav1/lidar_link"}
+    assert {t.header.frame_id for t in mounts.values()} == {"uav1/base_link"}
+
+    def pose(t):
+        r, p = t.transform.rotation, t.transform.translation
+        return rotation_from_quat(np.array([r.x, r.y, r.z, r.w])), np.array([p.x, p.y, p.z])
+
+    R, p = pose(mounts["uav1/camera_optical"])
+    assert np.allclose(R, CameraMount().R_BC, atol=1e-12) and np.allclose(p, CameraMount().p_BC_B_m)
+    R, p = pose(mounts["uav1/lidar_link"])
+    assert np.allclose(R @ [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]) and np.allclose(p, 0.0)  # beam down
+
+    def odom(t):
+        msg = _odom(t)
+        msg.child_frame_id = "uav1/base_link"
+        return msg
+
+    harness.wait_connected(proc)
+    harness.send_frames(10, _beacon_image, odom_fn=odom)  # images in the plain camera_optical
+    assert spin(harness.executor, lambda: harness.rejected("image_frame_id") >= 1, 10.0), harness.status[-1:]
+    assert harness.target == []
+    for _ in range(30):
+        harness.send_frames(15, lambda t, rng: _beacon_image(t, rng, frame_id="uav1/camera_optical"),
+                            odom_fn=odom)
+        if spin(harness.executor, lambda: len(harness.target) >= 3, 0.5):
+            break
+    assert harness.target, proc.output()
+    assert {(m.header.frame_id, m.child_frame_id) for m in harness.target} == {
+        ("uav1/quad_enu", "uav1/landing_target")}
+    ok, reason = param_client("ir_beacon_tracker").set("camera_mount.p_BC_B_m", "[0.0, 0.01, -0.1]")
+    assert ok, reason
+
+    def recalibrated():
+        cam = [t for t in static[-1].transforms if t.child_frame_id == "uav1/camera_optical"]
+        return bool(cam) and np.allclose(pose(cam[0])[1], [0.0, 0.01, -0.1])
+
+    assert spin(harness.executor, recalibrated, 10.0), static[-1]

@@ -146,7 +146,13 @@ def fly_tilted_in_offboard(h, executor, spin, peer, autopilot):
     h.sending = True
     # PX4 takes OFFBOARD only after >= 2 Hz setpoints for 1 s: wait for 60 of them (1.2 s at 50 Hz).
     assert spin(executor, lambda: len(peer.messages("SET_ATTITUDE_TARGET")) >= 60, 15.0)
-    res = h.call(executor, spin, Trigger, "/mavros_bridge/set_mode/offboard", Trigger.Request())
+    # The bridge refuses the mode while its stream is stopped (setpoint_timeout_s of wall clock,
+    # 0.2 s here): a starved test process can leave such a gap. Asked again once it streams.
+    for _ in range(5):
+        assert spin(executor, lambda: h.last_status().get("streaming"), 10.0), h.last_status()
+        res = h.call(executor, spin, Trigger, "/mavros_bridge/set_mode/offboard", Trigger.Request())
+        if res.success or "setpoint stream not running" not in res.message:
+            break
     assert res.success, res.message
     res = h.call(executor, spin, SetBool, "/mavros_bridge/arm", SetBool.Request(data=True))
     assert res.success, res.message
