@@ -112,7 +112,7 @@ class ParamClient:
         import rclpy
         from rcl_interfaces.srv import GetParameters, SetParameters
 
-        self.node = rclpy.create_node(f"param_client_{node_name}", context=rclpy_context)
+        self.node = rclpy.create_node(f"param_client_{node_name.replace('/', '_')}", context=rclpy_context)
         executor.add_node(self.node)
         self.executor, self.spin = executor, spin
         self.set_client = self.node.create_client(SetParameters, f"/{node_name}/set_parameters")

@@ -1,14 +1,13 @@
 # dob_controller_node parameters. Values equal the core defaults; every name
 # is documented in src/dob_controller/README.md. Channel order of every
 # 4-vector: [z, roll, pitch, yaw].
-dob_controller:
+/**/dob_controller:  # any namespace: rclpy matches the key against the full node name
   ros__parameters:
     controller: dob            # dob | pid (baseline)
     rate_hz: 400.0             # control rate = observer step; Gamma / rate_hz must stay < 1
     state_timeout_s: 0.1       # no valid /quad/odom for this long: stop commanding
     setpoint_timeout_s: 0.5    # no setpoint for this long: hold level attitude + last altitude
     setpoint_max_tilt_deg: 45.0
-    frame_prefix: ""           # this vehicle's frame ids: 'uav1/' -> uav1/base_link, uav1/dob_channels (map is shared); read-only
     frame_prefix: ""           # this vehicle's frame ids: 'uav1/' -> uav1/base_link, uav1/dob_channels (map is shared); read-only
     vehicle:                   # Table 2 of the paper + motor limits
       mass_kg: 2.68

@@ -1,6 +1,6 @@
 # ir_beacon_tracker_node parameters (README: src/ir_beacon_tracker/README.md).
 # Defaults match the dataclasses in ir_beacon_tracker.core; values are validated at start-up.
-ir_beacon_tracker:
+/**/ir_beacon_tracker:  # any namespace: rclpy matches the key against the full node name
   ros__parameters:
     # mono8 level a beacon pixel must exceed (0-255) [DN]
     detector.threshold_dn: 40

@@ -1,6 +1,6 @@
 # landing_planner_node parameters (src/landing_planner/README.md, "Parameters").
 # Altitudes (*_altitude_m) are map z; heights (*_height_m) are above the surface below.
-landing_planner:
+/**/landing_planner:  # any namespace: rclpy matches the key against the full node name
   ros__parameters:
     rate_hz: 100.0  # planner step and setpoint rate (Hz)
     schedule_mode: "improved"  # altitude scheduling: 'paper' (eq. (26)-(27), bare 0.3 m threshold) or 'improved'
@@ -75,5 +75,4 @@ landing_planner:
     envelope.max_altitude_m: 500.0  # altitude setpoints above this are never published (m)
     envelope.max_target_distance_m: 100.0  # target estimates farther than this are rejected (m)
     autostart: false  # configure and activate at start-up (exit 1 if configure fails)
-    frame_prefix: ""  # this vehicle's frame ids: 'uav1/' -> uav1/base_link, uav1/quad_enu (map is shared); read-only, a bad one stops the node
     frame_prefix: ""  # this vehicle's frame ids: 'uav1/' -> uav1/base_link, uav1/quad_enu (map is shared); read-only, a bad one stops the node

@@ -1,6 +1,6 @@
 # mavros_bridge_node: MAVLink link to a PX4 / ArduPilot flight controller.
 # Units are in the names; see src/mavros_bridge/README.md for every parameter.
-mavros_bridge:
+/**/mavros_bridge:  # any namespace: rclpy matches the key against the full node name
   ros__parameters:
     # Link. PX4 SITL: udpin:0.0.0.0:14540. ArduPilot SITL: tcp:127.0.0.1:5762 or udpin:0.0.0.0:14550.
     # Telemetry radio / USB / TELEM2 UART: serial:/dev/ttyACM0:921600 (needs pyserial).
@@ -20,10 +20,6 @@ mavros_bridge:
     # Telemetry.
     telemetry_timeout_s: 0.5
     range_field_of_view_rad: 0.05
-    range_noise_std_m: 0.02      # the rangefinder's 1-sigma noise: /quad/range variance = its square (0 = unknown)
-    # This vehicle's frame ids: 'uav1/' -> /quad/odom and /tf map -> uav1/base_link, /quad/range in
-    # uav1/lidar_link, inputs expected in uav1/base_link, uav1/quad_enu (map is shared). Read-only.
-    frame_prefix: ""
     range_noise_std_m: 0.02      # the rangefinder's 1-sigma noise: /quad/range variance = its square (0 = unknown)
     # This vehicle's frame ids: 'uav1/' -> /quad/odom and /tf map -> uav1/base_link, /quad/range in
     # uav1/lidar_link, inputs expected in uav1/base_link, uav1/quad_enu (map is shared). Read-only.

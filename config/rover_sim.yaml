@@ -1,6 +1,6 @@
 # rover_sim_node parameters (every one; defaults = the core dataclasses).
 # Override any of them on the command line: --ros-args -p rover.speed_mps:=4.0
-rover_sim:
+/**/rover_sim:  # any namespace: rclpy matches the key against the full node name
   ros__parameters:
     # --- node / scenario
     mode: 'lockstep'

@@ -97,3 +97,22 @@ def test_a_namespaced_clock_reads_back_as_the_worlds_clock():
     assert itf.relative_to("/uav1/clock", "/uav1") == itf.CLOCK
     assert itf.relative_to("/uav2/quad/odom", "/uav1") == "/uav2/quad/odom"  # not ours: as is
     assert itf.relative_to("/diagnostics", "/uav1") == itf.DIAGNOSTICS
+
+
+def test_a_namespaced_node_takes_its_parameter_file_and_a_bare_key_is_refused(start_node, param_client,
+                                                                             tmp_path):
+    """rclpy applies a 'dob_controller:' section only to /dob_controller: our files use
+    '/**/dob_controller:', and a file that would be silently ignored under a namespace is refused."""
+    from precland_common.ros.processes import wait_until
+
+    anywhere = tmp_path / "anywhere.yaml"
+    anywhere.write_text("/**/dob_controller:\n  ros__parameters:\n    state_timeout_s: 0.3\n")
+    proc = start_node("dob_controller", "dob_controller_node", "--ros-args", "-r", "__ns:=/uav1",
+                      "--params-file", str(anywhere))
+    assert param_client("uav1/dob_controller").get("state_timeout_s").double_value == 0.3, proc.output()
+    bare = tmp_path / "bare.yaml"
+    bare.write_text("dob_controller:\n  ros__parameters:\n    state_timeout_s: 0.3\n")
+    refused = start_node("dob_controller", "dob_controller_node", "--ros-args", "-r", "__ns:=/uav1",
+                         "--params-file", str(bare))
+    assert wait_until(lambda: refused.poll() is not None, 30.0) and refused.poll() == 2, refused.output()
+    assert "use '/**/dob_controller:'" in refused.output(), refused.output()

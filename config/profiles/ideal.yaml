@@ -5,7 +5,7 @@
 #       --params-file config/profiles/ideal.yaml
 # (installed: share/rover_sim/config/profiles/). For rover_sim only: the tracker, planner and
 # controller are never given these values.
-rover_sim:
+/**/rover_sim:  # any namespace: rclpy matches the key against the full node name
   ros__parameters:
     companion_estimate.rate_hz: 400.0
     companion_estimate.latency_s: 0.0

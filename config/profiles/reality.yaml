@@ -5,7 +5,7 @@
 # (installed: share/rover_sim/config/profiles/; the start script and the campaign: --profile).
 # For rover_sim only: the tracker, planner and controller are never given these values.
 # Each value's source; "assumed" where no datasheet or firmware gives a figure.
-rover_sim:
+/**/rover_sim:  # any namespace: rclpy matches the key against the full node name
   ros__parameters:
     # /quad/odom_companion: the EKF output the tracker and planner get over MAVLink.
     # PX4's onboard MAVLink mode streams ODOMETRY and LOCAL_POSITION_NED at 30 Hz and

@@ -14,7 +14,7 @@ PKG = Path(__file__).resolve().parents[1]
 def test_yaml_holds_every_parameter_with_its_default_and_a_description():
     config = PKG / "config" / "ir_beacon_tracker.yaml"
     assert config.is_symlink() and config.resolve() == (PKG.parents[1] / "config" / "ir_beacon_tracker.yaml")
-    values = yaml.safe_load(config.read_text())["ir_beacon_tracker"]["ros__parameters"]
+    values = yaml.safe_load(config.read_text())["/**/ir_beacon_tracker"]["ros__parameters"]
     defaults = parameter_defaults()
     assert set(values) == set(defaults) == set(DOCS)
     for name, default in defaults.items():

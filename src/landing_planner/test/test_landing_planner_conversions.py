@@ -126,7 +126,7 @@ def test_state_json():
 
 def test_shipped_config_is_valid_and_matches_the_defaults():
     path = Path(__file__).resolve().parents[1] / "config" / "landing_planner.yaml"
-    values = yaml.safe_load(path.read_text())["landing_planner"]["ros__parameters"]
+    values = yaml.safe_load(path.read_text())["/**/landing_planner"]["ros__parameters"]
     assert values.pop("autostart") is False
     assert values.pop("frame_prefix") == ""
     envelope = {k.removeprefix("envelope."): values.pop(k) for k in list(values) if k.startswith("envelope.")}

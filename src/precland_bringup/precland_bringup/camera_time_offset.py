@@ -160,7 +160,12 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if not args.bag.exists():
         parser.error(f"no bag at {args.bag}")
-    odom_topic = args.odom_topic or pick_odom_topic(args.bag)
+    if args.odom_topic is None:
+        odom_topic = pick_odom_topic(args.bag)
+    else:  # as `ros2 bag info` shows it (/uav1/quad/odom) or as the interface names it (quad/odom)
+        odom_topic = itf.relative_to("/" + args.odom_topic.lstrip("/"), bag_namespace(args.bag))
+        if not any(True for _ in read_bag(args.bag, topics={odom_topic})):
+            parser.error(f"--odom-topic {args.odom_topic}: no such topic with messages in {args.bag}")
     values = tracker_values(args.params, _parse_set(args.set), (args.prior_s, args.prior_sigma_s))
     m = measure(args.bag, values, odom_topic)
     print(f"odometry {m.odom_topic}; {m.frames} frames; prior {1e3 * m.prior_s[0]:.1f} +- "

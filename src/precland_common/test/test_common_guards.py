@@ -163,3 +163,33 @@ def test_mutate_makes_every_kind_of_hostile_message_reproducibly():
     nan_msg = Odometry()
     nan_msg.twist.twist.linear.x = math.nan
     assert all_finite_numbers(good) and not all_finite_numbers(nan_msg)
+
+
+def test_a_bare_node_key_in_a_namespace_is_refused_with_the_key_that_works(tmp_path):
+    """rclpy applies 'node:' only to /node: under -r __ns:=/uav1 the file would be ignored
+    silently; '/**/node:' applies in any namespace."""
+    bare = tmp_path / "bare.yaml"
+    bare.write_text("node:\n  ros__parameters:\n    a: 1\n")
+    anywhere = tmp_path / "anywhere.yaml"
+    anywhere.write_text("/**/node:\n  ros__parameters:\n    a: 1\n")
+    mine = tmp_path / "mine.yaml"
+    mine.write_text("/uav1/node:\n  ros__parameters:\n    a: 1\n")
+    argv = ["exe", "--ros-args", "-r", "__ns:=/uav1", "--params-file"]
+    problem = params_file_problems([*argv, str(bare)], "node")
+    assert len(problem) == 1 and "use '/**/node:'" in problem[0] and "'/uav1'" in problem[0]
+    assert params_file_problems([*argv, str(anywhere)], "node") == []
+    assert params_file_problems([*argv, str(mine)], "node") == []
+    assert params_file_problems(["exe", "--ros-args", "--params-file", str(anywhere)], "node") == []
+    root = params_file_problems(["exe", "--ros-args", "--params-file", str(mine)], "node")
+    assert "has no section" in root[0]
+
+
+def test_the_in_process_reader_applies_the_sections_rclpy_applies(tmp_path):
+    from precland_common.core.params import load_params_file, node_section_keys
+
+    path = tmp_path / "p.yaml"
+    path.write_text("/**:\n  ros__parameters:\n    a: 1\n    b: 1\n/**/node:\n  ros__parameters:\n    b: 2\n")
+    assert load_params_file(path, "node") == {"a": 1, "b": 2}
+    data = {"/**": {}, "/**/node": {}, "node": {}, "/uav1/node": {}}
+    assert node_section_keys(data, "node") == ["/**", "/**/node", "node"]
+    assert node_section_keys(data, "node", "/uav1") == ["/**", "/**/node", "/uav1/node"]

@@ -72,10 +72,10 @@ def test_every_parameter_has_a_description_and_is_in_the_yaml(repo_root):
     assert names <= set(DOCS), sorted(names - set(DOCS))
     assert all(DOCS[n].strip() for n in names)
     y = yaml.safe_load((repo_root / "config" / "rover_sim.yaml").read_text())
-    listed = set(y["rover_sim"]["ros__parameters"]) - {"use_sim_time"}
+    listed = set(y["/**/rover_sim"]["ros__parameters"]) - {"use_sim_time"}
     assert listed == names
     # the YAML's values are the defaults
-    built = build(SimParams(), y["rover_sim"]["ros__parameters"])
+    built = build(SimParams(), y["/**/rover_sim"]["ros__parameters"])
     assert built == SimParams()
     assert (repo_root / "src/rover_sim/config/rover_sim.yaml").resolve() == \
         (repo_root / "config/rover_sim.yaml").resolve()

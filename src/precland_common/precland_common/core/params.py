@@ -130,6 +130,19 @@ def _flatten_tree(tree: dict, prefix: str = "") -> dict:
     return out
 
 
+def node_section_keys(data, node_name: str, namespace: str = "/") -> list[str]:
+    """The sections of a parameter file that rclpy applies to ``node_name`` in ``namespace``,
+    wildcard first (the node's own then override it), as rcl matches them: '/**', '/**/<node>'
+    (any namespace: our config files), '<node>' and '/<node>' (root namespace only), and
+    '<namespace>/<node>'. A bare '<node>:' key is NOT applied to a node in a namespace."""
+    if not isinstance(data, dict):
+        return []
+    ns = "/" + namespace.strip("/")
+    full = f"{ns.rstrip('/')}/{node_name}"
+    ordered = ["/**", f"/**/{node_name}"] + ([node_name, f"/{node_name}"] if ns == "/" else [full])
+    return [k for k in ordered if k in data]
+
+
 def load_params_file(path: Path, node_name: str) -> dict:
     """Flat ``{dotted.name: value}`` of ``node_name``'s ros__parameters in a ROS 2 parameter file.
 
@@ -139,11 +152,10 @@ def load_params_file(path: Path, node_name: str) -> dict:
     import yaml  # python3-yaml; imported here so the rest of the module needs numpy only
 
     data = yaml.safe_load(Path(path).read_text()) or {}
-    # As rclpy reads a parameter file: the wildcard section first, the node's own over it.
-    sections = [data.get(key) for key in ("/**", node_name, "/" + node_name)]
+    sections = [data[key] for key in node_section_keys(data, node_name)]
     sections = [s["ros__parameters"] for s in sections if isinstance(s, dict) and "ros__parameters" in s]
     if not sections:
-        raise KeyError(f"{path}: no '{node_name}: ros__parameters:' section")
+        raise KeyError(f"{path}: no '/**/{node_name}: ros__parameters:' section")
     out = {}
     for section in sections:
         out.update(_flatten_tree(section))

@@ -11,6 +11,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 
+from precland_common.core.params import node_section_keys
 from precland_common.core.validation import ParameterError
 
 EXIT_BAD_PARAMETERS = 2  # a node that refuses its parameters exits with this code
@@ -83,13 +84,17 @@ def params_file_problems(argv: list[str], node_name: str) -> list[str]:
     problems = []
     in_ros_args = False
     files = []
+    namespace = "/"
     for i, arg in enumerate(argv):
+        nxt = argv[i + 1] if i + 1 < len(argv) else ""
         if arg == "--ros-args":
             in_ros_args = True
         elif arg == "--":
             in_ros_args = False
         elif in_ros_args and arg == "--params-file":
-            files.append(argv[i + 1] if i + 1 < len(argv) else "")
+            files.append(nxt)
+        elif in_ros_args and arg in ("-r", "--remap") and nxt.startswith("__ns:="):
+            namespace = nxt[len("__ns:="):]
     for path in files:
         try:
             with open(path) as f:
@@ -100,11 +105,13 @@ def params_file_problems(argv: list[str], node_name: str) -> list[str]:
         except yaml.YAMLError as exc:
             problems.append(f"the parameter file '{path}' is not valid YAML: {str(exc).splitlines()[0]}")
             continue
-        sections = [k for k in (data or {}) if isinstance(data, dict)] if isinstance(data, dict) else []
-        mine = [k for k in sections if k in (node_name, "/" + node_name, "/**")]
+        sections = list(data) if isinstance(data, dict) else []
+        mine = node_section_keys(data, node_name, namespace)
         if not mine:
+            hint = (f"; a '{node_name}:' key applies only in the root namespace, this node is in "
+                    f"'{namespace}': use '/**/{node_name}:'" if node_name in sections else "")
             problems.append(f"the parameter file '{path}' has no section for node '{node_name}' "
-                            f"(it has {sections or 'none'}): its values would be ignored")
+                            f"(it has {sections or 'none'}): its values would be ignored{hint}")
         elif not all(isinstance(data[k], dict) and "ros__parameters" in data[k] for k in mine):
             problems.append(f"the parameter file '{path}': section '{mine[0]}' has no 'ros__parameters:'")
     return problems
