@@ -17,6 +17,7 @@ from collections import Counter
 import pytest
 from precland_bringup.recorder import read_bag
 from precland_bringup.scenario import LandingScenario
+from precland_common.core.frames import DOB_CHANNELS
 from precland_common.ros import interfaces as itf
 
 
@@ -179,7 +180,7 @@ def test_the_in_process_loop_hands_its_cores_the_stamps_the_nodes_received(lande
 
 
 # Frame ids that name no place: the disturbance estimate's channels (dob_controller README).
-NOT_TF_FRAMES = {"dob_channels"}
+NOT_TF_FRAMES = {DOB_CHANNELS}
 
 
 def test_the_recording_holds_tf_for_every_frame_and_diagnostics_of_every_node(landed):

@@ -86,8 +86,9 @@ def test_a_namespace_ros_would_refuse_is_refused_by_name(tmp_path, ros_env):
     ("landing_planner/state", "/a/b", "/a/b/landing_planner/state")])
 def test_names_resolve_and_come_back(name, ns, full):
     from precland_common.ros import interfaces as itf
+    from rclpy.expand_topic_name import expand_topic_name
 
-    assert itf.resolve(name, ns) == full
+    assert expand_topic_name(name, "node", "/" + ns.strip("/")) == full  # what a node resolves
     assert itf.relative_to(full, ns) == name
 
 

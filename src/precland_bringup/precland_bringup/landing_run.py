@@ -97,13 +97,16 @@ OUTPUTS = ("bag", "report", "logs", "scenario.json", "result.json")
 
 
 def validate_namespace(namespace: str) -> str:
-    """'/uav1' from '/uav1', 'uav1' or '/uav1/'; a name ROS would refuse is refused here, by name."""
-    import re
+    """'/uav1' from '/uav1', 'uav1' or '/uav1/'; a name ROS would refuse is refused here, by name
+    (rclpy's own namespace rules)."""
+    from rclpy.exceptions import InvalidNamespaceException
+    from rclpy.validate_namespace import validate_namespace as rclpy_validate
 
     ns = "/" + namespace.strip("/")
-    if ns != "/" and not re.fullmatch(r"(/[A-Za-z_][A-Za-z0-9_]*)+", ns):
-        raise ValueError(f"--namespace {namespace!r}: each part must start with a letter or '_' and "
-                         "hold only letters, digits and '_' (ROS 2 name rules)")
+    try:
+        rclpy_validate(ns)
+    except InvalidNamespaceException as exc:
+        raise ValueError(f"--namespace {namespace!r}: {str(exc).splitlines()[0]}") from None
     return ns
 
 

@@ -126,13 +126,17 @@ def test_a_guarded_callback_counts_instead_of_raising_and_a_service_still_answer
     assert res.success is False and "no COMMAND_ACK" in res.message and log.counts["arm_error"] == 1
 
 
+def _section_file(tmp_path, key: str, body: str = "a: 1"):
+    """A parameter file with one section ``key`` holding ``body``."""
+    path = tmp_path / f"{key.replace('/', '_').replace('*', 'w')}.yaml"
+    path.write_text(f"{key}:\n  ros__parameters:\n    {body}\n")
+    return path
+
+
 def test_parameter_files_are_checked_before_the_node_starts(tmp_path):
-    good = tmp_path / "good.yaml"
-    good.write_text("node:\n  ros__parameters:\n    a: 1\n")
-    wild = tmp_path / "wild.yaml"
-    wild.write_text("/**:\n  ros__parameters:\n    use_sim_time: true\n")
-    other = tmp_path / "other.yaml"
-    other.write_text("someone_else:\n  ros__parameters:\n    a: 1\n")
+    good = _section_file(tmp_path, "node")
+    wild = _section_file(tmp_path, "/**", "use_sim_time: true")
+    other = _section_file(tmp_path, "someone_else")
     bad = tmp_path / "bad.yaml"
     bad.write_text("node: [\n")
     argv = ["exe", "--ros-args", "--params-file"]
@@ -168,12 +172,9 @@ def test_mutate_makes_every_kind_of_hostile_message_reproducibly():
 def test_a_bare_node_key_in_a_namespace_is_refused_with_the_key_that_works(tmp_path):
     """rclpy applies 'node:' only to /node: under -r __ns:=/uav1 the file would be ignored
     silently; '/**/node:' applies in any namespace."""
-    bare = tmp_path / "bare.yaml"
-    bare.write_text("node:\n  ros__parameters:\n    a: 1\n")
-    anywhere = tmp_path / "anywhere.yaml"
-    anywhere.write_text("/**/node:\n  ros__parameters:\n    a: 1\n")
-    mine = tmp_path / "mine.yaml"
-    mine.write_text("/uav1/node:\n  ros__parameters:\n    a: 1\n")
+    bare = _section_file(tmp_path, "node")
+    anywhere = _section_file(tmp_path, "/**/node")
+    mine = _section_file(tmp_path, "/uav1/node")
     argv = ["exe", "--ros-args", "-r", "__ns:=/uav1", "--params-file"]
     problem = params_file_problems([*argv, str(bare)], "node")
     assert len(problem) == 1 and "use '/**/node:'" in problem[0] and "'/uav1'" in problem[0]

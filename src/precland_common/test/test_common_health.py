@@ -22,6 +22,8 @@ def _lockstep(meter, t0_ns, t1_ns, step_ns=2_500_000):
 
 
 def test_rate_meter_counts_messages_per_second_of_the_given_clock():
+    """Times are passed in (synthetic lockstep sim times, no clock read): the rates asserted are
+    arithmetic on them, exact whatever the machine's load."""
     meter = RateMeter(itf.QUAD_ODOM)
     assert meter.read(5.0).rate_hz is None and meter.read(5.0).count == 0  # nothing yet
     _lockstep(meter, 0, 500_000_000)

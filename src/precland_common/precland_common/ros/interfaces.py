@@ -24,18 +24,10 @@ from precland_common.core import frames
 # start script remaps a namespaced vehicle's /clock to <namespace>/clock (CLOCK_IN_NAMESPACE).
 
 
-def resolve(name: str, namespace: str = "/") -> str:
-    """The fully qualified name of ``name`` for a node in ``namespace`` (what `ros2 topic list`
-    shows): resolve("quad/odom", "/uav1") == "/uav1/quad/odom"; absolute names stay as they are."""
-    if name.startswith("/"):
-        return name
-    namespace = "/" + namespace.strip("/")
-    return f"{namespace.rstrip('/')}/{name}"
-
-
 def relative_to(topic: str, namespace: str = "/") -> str:
-    """The inverse of :func:`resolve` for a topic of this interface: "/uav1/quad/odom" -> "quad/odom"
-    in /uav1; a global name (/clock, /diagnostics) or one outside the namespace is returned as is."""
+    """The inverse of rclpy's expand_topic_name for a topic of this interface: "/uav1/quad/odom" ->
+    "quad/odom" in /uav1; a global name (/clock, /diagnostics) or one outside the namespace is
+    returned as is."""
     prefix = "/" + namespace.strip("/")
     prefix = prefix.rstrip("/") + "/"
     if topic in GLOBAL_NAMES or not topic.startswith(prefix):
