@@ -50,6 +50,7 @@ from rover_sim.core.sim import SimParams, Simulation
 from rover_sim.params import build as build_sim
 
 from precland_bringup.fcu_attitude import FcuPathParams, FcuVehiclePath, vertical_accel_W
+from precland_bringup.quality import command_effort, tilt_from_quat
 from precland_bringup.scenario import LandingScenario
 
 END_PHASES = (Phase.DONE, Phase.ABORTED)
@@ -71,6 +72,9 @@ class LandingOutcome:
     reason: str = ""
     phases: list = field(default_factory=list)  # (t_s, phase, attempt, reason)
     rover_turning_at_touchdown: bool | None = None  # |yaw rate| > TURNING_RADPS at the first contact
+    # Command quality from start_landing to the scored touchdown (or the run's end):
+    # precland_bringup.quality.command_effort, keys quality.EFFORT_KEYS.
+    effort: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -103,6 +107,11 @@ class InProcessLanding:
         self._lidar = (sp.lidar.min_range_m, sp.lidar.max_range_m)
         self.rejected: dict[str, int] = {}
         self._turning_at_touchdown: bool | None = None
+        # From start_landing on: (t, u applied) per control step, (t, roll, pitch setpoint) per
+        # planner step, (t, true tilt) per control step; command_effort reads them at the end.
+        self._u_log: list = []
+        self._sp_log: list = []
+        self._tilt_log: list = []
         self.vehicle_path = None  # 'dob': the controller's wrench goes to the motors
         if scn.vehicle_path != "dob":
             self.vehicle_path = FcuVehiclePath(FcuPathParams(mode=scn.vehicle_path), sp.plant.vehicle,
@@ -178,6 +187,8 @@ class InProcessLanding:
                 if result.setpoint is not None:
                     s = result.setpoint
                     self._setpoint = (np.array([s.z_sp_m, s.roll_rad, s.pitch_rad, s.yaw_rad]), t)
+                if started and self._setpoint is not None:
+                    self._sp_log.append((t, self._setpoint[0][1], self._setpoint[0][2]))
             state = state_from_vehicle(vehicle)
             sp_xi, sp_t = self._setpoint if self._setpoint is not None else (None, None)
             u = self.supervisor.step(state, t_est, sp_xi, sp_t).u  # the node: the odometry's stamp
@@ -185,6 +196,9 @@ class InProcessLanding:
                 accel_z = 0.0 if m.imu is None else vertical_accel_W(m.imu.q_WB_xyzw, m.imu.accel_B_mps2)
                 u = self.vehicle_path.step(u, sp_xi, est.q_WB_xyzw, est.w_B_radps, est.p_W_m, est.v_W_mps,
                                            accel_z)
+            if started:
+                self._u_log.append((t, *u))
+                self._tilt_log.append((t, *sim.truth.q_WB_xyzw))
             if sim.step(u) and self._turning_at_touchdown is None:  # first contact: was the rover turning?
                 self._turning_at_touchdown = abs(sim.rover_state.yaw_rate_radps) > TURNING_RADPS
             if sim.crash is not None or done_t is not None:
@@ -217,7 +231,14 @@ class InProcessLanding:
             touchdown_surface=None if td is None else td.surface,
             crashed=crash is not None or bool(td is not None and td.crashed),
             final_phase=final, t_end_s=sim.t_s, wall_time_s=wall_s, reason=reason, phases=phases,
-            rover_turning_at_touchdown=self._turning_at_touchdown)
+            rover_turning_at_touchdown=self._turning_at_touchdown, effort=self._effort(td))
+
+    def _effort(self, td) -> dict:
+        t1 = td.t_s if td is not None else math.inf  # the scored touchdown (the last one)
+        u = np.array([row[1:] for row in self._u_log if row[0] <= t1]).reshape(-1, 4)
+        sp = np.array([row[1:] for row in self._sp_log if row[0] <= t1]).reshape(-1, 2)
+        q = np.array([row[1:] for row in self._tilt_log if row[0] <= t1]).reshape(-1, 4)
+        return command_effort(u, 1e9 / self._dt_ns, sp, self.planner_params.rate_hz, tilt_from_quat(q))
 
 
 def fly(scn: LandingScenario) -> LandingOutcome:

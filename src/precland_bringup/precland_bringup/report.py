@@ -16,6 +16,7 @@ import numpy as np
 from precland_common.core.rotations import euler_from_quat
 from precland_common.ros import interfaces as itf
 
+from precland_bringup.quality import EFFORT_KEYS, command_effort, tilt_from_quat
 from precland_bringup.recorder import read_bag
 
 DESCENT_PHASES = ("DESCEND", "FINAL_APPROACH")
@@ -100,7 +101,36 @@ def landing_row(run: dict, success_radius_m: float | None = None) -> dict:
            "final_phase": run["planner"][-1]["phase"] if run["planner"] else None}
     row["success"] = bool(td and td["surface"] == "platform" and not td["crashed"]
                           and final.get("crash") is None)
+    row["effort"] = landing_effort(run, td["t_s"] if td else None)
     return row
+
+
+def landing_effort(run: dict, touchdown_t_s: float | None) -> dict:
+    """The campaign's command-quality figures (precland_bringup.quality.command_effort) of a recorded
+    landing: /dob/wrench_cmd and the attitude setpoint from the planner's start to the touchdown."""
+    start = next((p["t"] for p in run["planner"] if p["phase"] not in ("IDLE", "UNCONFIGURED")), None)
+    if "wrench" not in run:  # the start script's summary without a recording (--no-record)
+        return {k: None for k in EFFORT_KEYS}
+    tw, w = run["wrench"]
+    ts, sp = run["sp_euler"]
+    tq, q = run["quad"]
+    if start is None or len(tw) < 4 or len(ts) < 4:
+        return {k: None for k in EFFORT_KEYS}
+    t1 = touchdown_t_s if touchdown_t_s is not None else max(tw[-1], ts[-1])
+
+    def window(t, v):
+        keep = (t >= start) & (t <= t1)
+        return t[keep], v[keep]
+
+    tw, w = window(tw, w)
+    ts, sp = window(ts, sp)
+    _, q = window(tq, q) if len(tq) else (tq, np.zeros((0, 7)))
+
+    def rate(t):  # the recorded stream's rate (Hz), from its median sample interval
+        return 1.0 / float(np.median(np.diff(t))) if len(t) > 1 else float("nan")
+
+    e = command_effort(w, rate(tw), sp[:, :2], rate(ts), tilt_from_quat(q[:, 3:7]) if len(q) else [])
+    return {k: None if not np.isfinite(v) else v for k, v in e.items()}
 
 
 def _relative_truth(run):
@@ -225,6 +255,16 @@ def table_markdown(rows: list[dict]) -> str:
         t = "-" if row["time_to_land_s"] is None else f"{row['time_to_land_s']:.1f}"
         lines.append(f"| {i} | {cm(row['x_error_m'])} | {cm(row['y_error_m'])} | "
                      f"{cm(row['planar_error_m'])} | {t} | {'yes' if row['success'] else 'no'} |")
+    effort = [row.get("effort") or {} for row in rows]
+    if any(e.get("u1_hf_rms_n") is not None for e in effort):
+        lines += ["", "Command quality, start_landing to touchdown (precland_bringup.quality):", "",
+                  "| run | u1 > 5 Hz RMS (N) | u1 TV (N/s) | torque > 5 Hz RMS (N m) "
+                  "| att. sp > 5 Hz RMS (deg) | att. sp TV (deg/s) | att. sp peak rate (deg/s) "
+                  "| att. sp max step (deg) | peak tilt (deg) |",
+                  "|---|---|---|---|---|---|---|---|---|"]
+        for i, e in enumerate(effort, 1):
+            cells = ("-" if e.get(k) is None else f"{e[k]:.2f}" for k in EFFORT_KEYS)
+            lines.append(f"| {i} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 

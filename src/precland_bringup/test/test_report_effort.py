@@ -1,0 +1,29 @@
+"""The single landing's report carries the campaign's command-quality figures, from the recording."""
+
+import math
+
+import numpy as np
+import pytest
+from precland_bringup.report import landing_effort, table_markdown
+
+
+def test_effort_of_a_recorded_landing_is_taken_between_start_and_touchdown():
+    tw = np.arange(0.0, 10.0, 0.0025)
+    w = np.tile([26.0, 0.0, 0.0, 0.0], (len(tw), 1))
+    w[tw > 9.0, 0] += 5.0 * np.sin(2 * math.pi * 50.0 * tw[tw > 9.0])  # shaking after the touchdown only
+    ts = np.arange(0.0, 10.0, 0.01)
+    sp = np.zeros((len(ts), 3))
+    sp[ts >= 4.0, 1] = math.radians(8.0)  # one 8 deg pitch step inside the window
+    sp[ts >= 0.5, 0] = 0.0
+    tq = np.arange(0.0, 10.0, 0.01)
+    q = np.zeros((len(tq), 7))
+    q[:, 6] = 1.0
+    run = {"planner": [{"t": 0.0, "phase": "IDLE"}, {"t": 1.0, "phase": "START"}],
+           "wrench": (tw, w), "sp_euler": (ts, sp), "quad": (tq, q)}
+    e = landing_effort(run, touchdown_t_s=8.0)
+    assert e["u1_hf_rms_n"] == pytest.approx(0.0, abs=1e-9)  # the shaking after 9 s is outside
+    assert e["att_sp_max_step_deg"] == pytest.approx(8.0)
+    assert e["peak_tilt_deg"] == pytest.approx(0.0, abs=1e-6)
+    assert "| 1 | 0.00 |" in table_markdown([{"x_error_m": 0.01, "y_error_m": 0.0, "planar_error_m": 0.01,
+                                               "time_to_land_s": 5.0, "success": True, "effort": e}])
+    assert landing_effort({"planner": run["planner"]}, 8.0)["u1_hf_rms_n"] is None  # --no-record
