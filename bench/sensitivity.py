@@ -38,7 +38,7 @@ from precland_bringup.quality import rms_above_hz, total_variation_per_s
 from precland_bringup.scenario import params_file
 from precland_common.core.params import load_params_file
 
-from precland_bringup import campaign
+from precland_bringup import campaign, stats
 
 GROUPS = (  # (row, key prefixes of reality.yaml); None: the whole profile
     ("ideal", ()),
@@ -119,23 +119,6 @@ def command_quality(u1, sp, t0: float, t1: float) -> dict:
                                               if len(s) > 4 else float("nan"))}
 
 
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    if n == 0:
-        return (float("nan"), float("nan"))
-    p = k / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return (centre - half, centre + half)
-
-
-def bootstrap_mean(x: np.ndarray, n_boot: int = 2000) -> tuple[float, float]:
-    if len(x) < 2:
-        return (float("nan"), float("nan"))
-    rng = np.random.default_rng(0)
-    means = rng.choice(x, size=(n_boot, len(x))).mean(axis=1)
-    return tuple(float(v) for v in np.percentile(means, [2.5, 97.5]))
-
-
 def summarise(row: str, records: list[dict], extra_means: tuple = ()) -> dict:
     """One row of the table; ``extra_means``: more per-landing keys averaged the same way."""
     ok = [r for r in records if r["success"]]
@@ -152,9 +135,9 @@ def summarise(row: str, records: list[dict], extra_means: tuple = ()) -> dict:
         return float(v.mean()) if len(v) else None
 
     return {"row": row, "n": len(records), "successes": len(ok),
-            "success_ci95": wilson(len(ok), len(records)), "failures": failures,
+            "success_ci95": stats.wilson(len(ok), len(records)), "failures": failures,
             "mean_error_m": float(err.mean()) if len(err) else None,
-            "mean_error_ci95_m": bootstrap_mean(err),
+            "mean_error_ci95_m": stats.bootstrap_ci(err),
             "p95_error_m": float(np.percentile(err, 95)) if len(err) else None,
             "u1_rms_above_5hz_n": mean_of("u1_rms_above_5hz_n"),
             "attitude_sp_rms_above_5hz_deg": mean_of("attitude_sp_rms_above_5hz_deg"),

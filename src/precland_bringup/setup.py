@@ -1,3 +1,5 @@
+from glob import glob
+
 from setuptools import find_packages, setup
 
 package_name = "precland_bringup"
@@ -9,6 +11,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", glob("config/*.yaml")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -20,6 +23,7 @@ setup(
         "console_scripts": [
             "landing_run = precland_bringup.landing_run:main",
             "campaign = precland_bringup.campaign:main",
+            "tune = precland_bringup.tune:main",
             "report = precland_bringup.report:main",
             "camera_time_offset = precland_bringup.camera_time_offset:main",
         ],

@@ -45,7 +45,7 @@ from precland_common.ros.domains import lease_domain
 from precland_common.ros.processes import NodeProcess
 from precland_common.ros.services import call_service
 
-from precland_bringup.scenario import NODES, PROFILES, LandingScenario, params_file
+from precland_bringup.scenario import NODES, PROFILES, LandingScenario, load_overlay, params_file
 
 EXECUTABLES = {
     "dob_controller": "dob_controller_node",
@@ -476,6 +476,9 @@ def parse_args(argv=None):
     p.add_argument("--occlude", type=float, nargs=2, default=None, metavar=("T0", "SECONDS"),
                    help="hide the beacon from sim time T0 for SECONDS")
     p.add_argument("--no-beacon", action="store_true", help="the camera never sees the beacon")
+    p.add_argument("--params-file", type=Path, default=None,
+                   help="a parameter overlay on top of config/*.yaml (e.g. tune's output; "
+                        "`/**/<node>:` keys)")
     p.add_argument("--out", type=Path, default=Path("out/landing"), help="folder for bag, logs, report")
     p.add_argument("--no-record", action="store_true", help="no bag and no report")
     p.add_argument("--domain-id", type=int, default=None)
@@ -491,12 +494,17 @@ def scenario_from_args(a) -> LandingScenario:
         wind_direction_deg=a.wind_direction, noise_scale=a.noise_scale, seed=a.seed,
         initial_x_m=a.start[0], initial_y_m=a.start[1], initial_z_m=a.start[2],
         planner_mode=a.planner_mode, controller=a.controller, time_limit_s=a.time_limit,
-        beacon_visible=not a.no_beacon, occlusion_s=tuple(a.occlude or ()), profile=a.profile)
+        beacon_visible=not a.no_beacon, occlusion_s=tuple(a.occlude or ()), profile=a.profile,
+        extra=load_overlay(a.params_file) if a.params_file else {})
 
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    scn = scenario_from_args(args)
+    try:
+        scn = scenario_from_args(args)
+    except (OSError, ValueError) as exc:  # an unreadable or empty --params-file
+        print(f"landing_run: --params-file: {exc}", file=sys.stderr)
+        return 2
     try:
         namespace = validate_namespace(args.namespace)
     except ValueError as exc:
@@ -523,6 +531,12 @@ def main(argv=None) -> int:
               f"{row['time_to_land_s'] or float('nan'):.1f} s from descent start to touchdown")
     else:
         print(f"landing: FAILED ({result.outcome}); no touchdown")
+    effort = row.get("effort") or {}
+    if effort.get("u1_hf_rms_n") is not None:
+        print(f"commands: u1 {effort['u1_hf_rms_n']:.2f} N RMS above 5 Hz, attitude setpoint largest step "
+              f"{effort['att_sp_max_step_deg']:.1f} deg per 10 ms, "
+              f"peak tilt {effort['peak_tilt_deg']:.1f} deg "
+              f"(report: landing_table.md)")
     if result.died:
         print(f"nodes that died: {result.died}")
     if any(result.lockstep_timeouts.values()):

@@ -50,6 +50,24 @@ def params_file(node: str, profile: str | None = None) -> Path:
     return Path(get_package_share_directory(node)) / "config" / name
 
 
+def load_overlay(path: Path) -> dict:
+    """{node: {name: value}} of a ROS 2 parameter file keyed by node (`/**/<node>:`) on top of
+    config/*.yaml, e.g. the overlay `tune` writes; nodes it does not name keep their config."""
+    import yaml
+
+    out = {}
+    for node in NODES:
+        try:
+            out[node] = load_params_file(path, node)
+        except KeyError:
+            continue
+        except yaml.YAMLError as exc:
+            raise ValueError(f"{path}: not a YAML parameter file: {exc}") from None
+    if not out:
+        raise ValueError(f"{path}: no '/**/<node>: ros__parameters:' section for any of {list(NODES)}")
+    return out
+
+
 @dataclass(frozen=True)
 class LandingScenario:
     """Everything that varies between landings; the rest comes from config/*.yaml."""
