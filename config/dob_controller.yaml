@@ -25,6 +25,7 @@
       normalisation: per_channel     # per_channel | vector (eq. (13) as printed)
       attitude_model: rigid_body     # rigid_body | paper (eq. (3))
       actuator_lag_s: 0.03           # rotor lag modelled by the observer; 0 = paper
+      disturbance_filter_hz: [2.0, 0.0, 0.0, 0.0]  # low-pass of the d_hat the law cancels (Hz); 0 = paper. z: u1 noise 3.3 -> ~1 N RMS > 5 Hz (issue 14)
     pid:
       angle_p_per_s: [1.0, 6.5, 6.5, 2.8]
       rate_p_per_s: [4.0, 25.0, 25.0, 15.0]

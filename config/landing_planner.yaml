@@ -5,6 +5,7 @@
     rate_hz: 100.0  # planner step and setpoint rate (Hz)
     schedule_mode: "improved"  # altitude scheduling: 'paper' (eq. (26)-(27), bare 0.3 m threshold) or 'improved'
     odom_timeout_s: 0.1  # no setpoint is published when /quad/odom is older than this (s)
+    vehicle_prediction_max_s: 0.1  # the odometry's horizontal position and velocity are predicted to the planner step (with the acceleration of its attitude) for at most this long, 0 = off (s)
     range_timeout_s: 0.2  # a /quad/range sample older than this is ignored (s)
     height_median_window_s: 0.05  # the height above the target is the median of the lidar ranges of this window (0 = the last range) (s)
     gps_timeout_s: 2.0  # a /rover/gps fix older than this counts as no GPS (s)
@@ -55,6 +56,8 @@
     horizontal_speed_max_mps: 8.0  # limit of the horizontal velocity setpoint (m/s)
     accel_max_mps2: 5.0  # limit of the horizontal acceleration setpoint (m/s^2)
     tilt_max_deg: 30.0  # limit of the total tilt of the attitude setpoint (deg)
+    tilt_filter_tau_s: 0.0  # time constant of the first-order low-pass on the roll/pitch setpoint (its delay at low frequency), 0 = off (s)
+    tilt_rate_max_degps: 500.0  # rate limit of the roll/pitch setpoint: at most 5 deg per 100 Hz step, 0 = off (deg/s)
     target_velocity_feedforward: true  # feed the target's (or GPS) velocity forward into the position loop
     yaw_mode: "hold"  # 'hold' (yaw at start) or 'target_heading' (align with the target's velocity)
     yaw_rate_max_degps: 45.0  # rate limit of the yaw setpoint (deg/s)

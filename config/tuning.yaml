@@ -10,6 +10,9 @@ space:
     descent_stop_error_m: {low: 0.2, high: 1.0}
     target_velocity_filter_tau_s: {low: 0.0, high: 0.5}
     horizontal_close_radius_m: {low: 0.15, high: 0.45}
+    velocity_integral_gain_per_s2: {low: 0.0, high: 3.0}
+    vehicle_prediction_max_s: {low: 0.0, high: 0.1}
+    tilt_filter_tau_s: {low: 0.0, high: 0.03}
   ir_beacon_tracker:
     target_accel_time_constant_s: {low: 0.3, high: 3.0, log: true}
     pixel_sigma_px: {low: 0.2, high: 2.0, log: true}

@@ -76,6 +76,9 @@ DOB_DOCS = {
     "attitude_model": Doc("rigid_body (exact Euler-angle dynamics) or paper (eq. (3))",
                           choices=ATTITUDE_MODELS),
     "actuator_lag_s": Doc("rotor lag the observer models; 0 = the paper's observer", low=0.0, runtime=True),
+    "disturbance_filter_hz": Doc("cutoff of the first-order low-pass on the d_hat the control law cancels, "
+                                 "per channel; 0 = unfiltered (the paper); below rate_hz / 2", low=0.0,
+                                 runtime=True),
 }
 PID_DOCS = {
     "angle_p_per_s": Doc("outer P gain per channel", runtime=True),

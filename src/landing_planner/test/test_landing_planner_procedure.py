@@ -282,6 +282,33 @@ def test_on_the_gear_the_final_approach_levels_instead_of_chasing(contact_m):
         assert tilt > 0.05
 
 
+def test_on_the_gear_stays_level_while_the_range_jitters_and_one_near_return_does_not_count():
+    """The contact is latched for the rest of the final approach: the raw range's noise crossing
+    ground_contact_range_m must not switch the setpoint between level and the loop's tilt (it did,
+    20-27 deg every few steps: a landing's largest setpoint steps). The test is on the median range
+    (height_median_window_s), so one near return (dust) higher up does not latch a level descent."""
+    b = descend_bench(ground_contact_range_m=0.1, height_median_window_s=0.05)
+    b.p = np.array([0.0, 0.0, PLATFORM_M + 0.25])
+    b.rel = [0.0, 0.0, -0.25]
+    b.until(Phase.FINAL_APPROACH, 0.1)
+    b.rel, b.v_rel = [0.4, 0.0, -0.3], np.array([1.0, 0.0, 0.0])
+    b.range_override = 0.0  # one near return at 0.3 m
+    b.tick()
+    b.range_override = None
+    b.tick(4)
+    assert abs(b.last.setpoint.pitch_rad) > 0.05 and not b.planner._mission.on_gear  # still chasing
+    b.p = np.array([0.0, 0.0, PLATFORM_M + 0.05])  # on the gear ...
+    b.rel = [0.4, 0.0, -0.05]
+    b.tick(30)  # (the median's few samples, then the setpoint's rate limit down to level)
+    assert (b.last.setpoint.roll_rad, b.last.setpoint.pitch_rad) == (0.0, 0.0)
+    tilts = []
+    for i in range(60):  # ... the range crosses the threshold: the gear settles, the platform rocks
+        b.range_override = 0.15 if (i // 10) % 2 == 0 else 0.05
+        b.tick()
+        tilts.append(max(abs(b.last.setpoint.roll_rad), abs(b.last.setpoint.pitch_rad)))
+    assert b.phase is Phase.FINAL_APPROACH and max(tilts) == 0.0
+
+
 def test_no_landing_while_range_jitters_or_vehicle_moves():
     b = descend_bench()
     b.p = np.array([0.0, 0.0, PLATFORM_M + 0.25])

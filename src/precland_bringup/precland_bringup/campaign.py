@@ -411,6 +411,7 @@ def replay(path: Path, index: int, multi_process: bool = False, out: Path = Path
         replayed = {k: result.row.get(k) for k in ("planar_error_m", "x_error_m", "y_error_m",
                                                     "time_to_land_s")}
         replayed["success"] = result.success
+        replayed.update({k: (result.row.get("effort") or {}).get(k) for k in EFFORT_KEYS})
     else:
         replayed = fly_scenario(scn)
     differences = {k: (rec.get(k), replayed.get(k)) for k in replayed

@@ -36,6 +36,17 @@ Two extensions beyond the paper, both off with ``attitude_model='paper'`` and
   appears to the observer as a fast disturbance and K + Gamma is limited to
   about 70/s before the loop oscillates (bench sweep); with it Gamma can be
   raised to track eq. (28)'s 1 Hz terms within a few percent.
+
+A third, ``disturbance_filter_hz`` (per channel, 0 = off: the paper's law), low-passes the
+d_hat that eq. (15) cancels, d_c = d_hat / (1 + s / (2 pi f_c)); the observer itself still
+runs eq. (18) unfiltered. Why: d_hat = mu + Gamma sigma carries Gamma sigma straight into u,
+so u sees the state estimate's noise through K + Gamma (70/s on z: 2.68 kg x 70/s x the
+velocity noise, plus Lambda times the position noise), which made u1 swing by 3.3 N RMS above
+5 Hz on the reality profile. Since d_hat_dot = -Gamma (d_hat - d) whatever u is (the observer
+is fed the u the rotors produce), the filter does not close a new loop: d_c follows a
+disturbance through the two first-order lags 1/Gamma and 1/(2 pi f_c) (their mean delay is
+the sum of the time constants: 17 + 80 ms on z at the default 2 Hz), and sigma_dot = -K sigma +
+(d - d_c) keeps its steady state at zero. The cost is a slower rejection of fast disturbances.
 """
 
 from __future__ import annotations
@@ -76,6 +87,8 @@ class DobGains:
     normalisation: str = "per_channel"
     attitude_model: str = "rigid_body"
     actuator_lag_s: float = 0.03
+    # First-order low-pass of the d_hat the control law uses, per channel (Hz); 0 = d_hat as it is.
+    disturbance_filter_hz: tuple = (2.0, 0.0, 0.0, 0.0)
     rate_hz: float = 400.0
 
     def __post_init__(self):
@@ -87,6 +100,16 @@ class DobGains:
             require_all_positive(name, values)
         require_positive("rate_hz", self.rate_hz)
         require_non_negative("actuator_lag_s", self.actuator_lag_s)
+        cutoffs = _four(self.disturbance_filter_hz)
+        if len(cutoffs) != 4:
+            raise ParameterError("disturbance_filter_hz",
+                                 f"needs 4 values [z, roll, pitch, yaw], got {len(cutoffs)}")
+        object.__setattr__(self, "disturbance_filter_hz", cutoffs)
+        for i, hz in enumerate(cutoffs):
+            require_non_negative(f"disturbance_filter_hz[{i}]", hz)
+            if hz >= self.rate_hz / 2.0:
+                raise ParameterError(f"disturbance_filter_hz[{i}]",
+                                     f"{hz} Hz is at or beyond the Nyquist rate of rate_hz={self.rate_hz}")
         if self.attitude_model not in ATTITUDE_MODELS:
             raise ParameterError("attitude_model",
                                  f"must be one of {ATTITUDE_MODELS}, got {self.attitude_model!r}")
@@ -127,6 +150,7 @@ def sliding_terms(e: np.ndarray, e_dot: np.ndarray, lam: np.ndarray,
 class _ObserverState:
     mu: np.ndarray = field(default_factory=lambda: np.zeros(4))
     u_lagged: np.ndarray | None = None  # estimate of the u the rotors produce
+    d_filtered: np.ndarray | None = None  # the low-passed d_hat the control law uses
 
 
 def model_terms(state: AltAttState, vehicle: VehicleParams, attitude_model: str
@@ -168,6 +192,10 @@ class DobController:
         self._gamma = np.array(gains.gamma_per_s)
         self._lag_alpha = (1.0 - np.exp(-self.dt_s / gains.actuator_lag_s)
                            if gains.actuator_lag_s > 0 else 1.0)
+        # Exact discretisation of 1 / (1 + s / (2 pi f)) for a d_hat held over the step; 1 = off.
+        hz = np.array(gains.disturbance_filter_hz)
+        self._d_on = hz > 0.0
+        self._d_alpha = np.where(self._d_on, 1.0 - np.exp(-2.0 * np.pi * hz * self.dt_s), 1.0)
 
     def set_gains(self, gains: DobGains) -> None:
         """New Lambda, K, Gamma or actuator lag in flight, keeping the disturbance estimate.
@@ -204,11 +232,19 @@ class DobController:
         sigma, zeta = sliding_terms(e, e_dot, self._lam, self.gains.normalisation)
         f, b = model_terms(state, self.vehicle, self.gains.attitude_model)
         d_hat = self._obs.mu + self._gamma * sigma
-        u_req = _solve_block(b, -self._k * sigma - zeta - f + ref.xi_ddot - d_hat)
+        obs = self._obs
+        # What the control law cancels: d_hat low-passed per channel (disturbance_filter_hz; the
+        # module docstring). The observer below still integrates the unfiltered eq. (18).
+        if obs.d_filtered is None:
+            obs.d_filtered = d_hat.copy()
+        else:
+            # (an unfiltered channel takes d_hat itself, bit for bit)
+            obs.d_filtered = np.where(self._d_on, obs.d_filtered + self._d_alpha * (d_hat - obs.d_filtered),
+                                      d_hat)
+        u_req = _solve_block(b, -self._k * sigma - zeta - f + ref.xi_ddot - obs.d_filtered)
         alloc = self.mixer.allocate(u_req)
         # What the rotors produce during this step: the achieved command, or its
         # first-order lag when the observer models the actuator.
-        obs = self._obs
         if obs.u_lagged is None:
             obs.u_lagged = alloc.u_achieved.copy()
         else:
@@ -218,4 +254,4 @@ class DobController:
         mu_dot = -self._gamma * obs.mu - self._gamma * (m + self._gamma * sigma)
         obs.mu = obs.mu + self.dt_s * mu_dot
         self._last = (e, e_dot, d_hat, m, zeta)
-        return ControlOutput(alloc.u_achieved, u_req, alloc, d_hat, e)
+        return ControlOutput(alloc.u_achieved, u_req, alloc, d_hat, e, obs.d_filtered.copy())

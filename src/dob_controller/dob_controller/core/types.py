@@ -41,6 +41,9 @@ class ControlOutput:
     allocation: Allocation
     disturbance_estimate: np.ndarray  # d_hat, [m/s^2, rad/s^2 x3]; zeros for PID
     tracking_error: np.ndarray  # e_xi = xi - xi_sp (yaw wrapped)
+    # What the control law cancels: d_hat through dob.disturbance_filter_hz (= d_hat where a
+    # channel's filter is off); None for PID.
+    disturbance_compensation: np.ndarray | None = None
 
 
 def state_from_pose_twist(p_W_m, v_W_mps, q_WB_xyzw, w_B_radps) -> AltAttState:

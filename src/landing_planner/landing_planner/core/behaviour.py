@@ -42,6 +42,7 @@ class MissionState:
     paper: PaperSchedule | None = None  # the eq. (26)-(27) staircase of the current descent
     touchdown_z_m: float | None = None  # vehicle z when touchdown was detected
     integral_W_mps2: np.ndarray = field(default_factory=lambda: np.zeros(2))  # velocity-loop integral
+    on_gear: bool = False  # this final approach has seen the range of ground contact (latched)
 
     def hold_here(self, t_s: float, vehicle: VehicleState) -> None:
         """First step: hold where we are."""
@@ -236,6 +237,7 @@ class FinalApproach(_TracksTarget):
 
     def enter(self, previous, vehicle, m, d, p):
         m.z_sp_m = min(m.z_sp_m, float(vehicle.p_W_m[2]))
+        m.on_gear = False
 
     def update_altitude(self, obs, aim, m, d, inputs, p):
         m.z_sp_m = ramp_down(m.z_sp_m, p.final_descent_rate_mps, float(obs.vehicle.p_W_m[2]), NO_FLOOR_M, p)
@@ -244,12 +246,19 @@ class FinalApproach(_TracksTarget):
     def setpoint(self, obs, m, d, inputs, p):
         sp = super().setpoint(obs, m, d, inputs, p)
         contact_m = p.ground_contact_range_m
-        if contact_m > 0.0 and obs.range_m is not None and obs.range_m <= contact_m:
+        # The median of height_median_window_s (obs.height_m while the lidar is fresh): one near
+        # return (dust) must not latch a blind, level descent.
+        if contact_m > 0.0 and obs.range_m is not None and obs.height_m <= contact_m:
+            m.on_gear = True
+        if m.on_gear:
             # On the gear (or about to be) on a platform that drives, turns and rocks: the
             # horizontal loop would keep tilting to follow the target while the feet cannot
             # move, and its integrator winds up (20 deg setpoints tipped a vehicle over at rest;
             # PX4's position controller drops its corrections and integrators on ground contact).
-            # The descent goes on, so the landed detector's hold can complete.
+            # The descent goes on, so the landed detector's hold can complete. Latched until the
+            # phase ends: the raw range's noise (2 cm and more) crosses the threshold back and
+            # forth while the gear settles, and an unlatched test switched the setpoint between
+            # level and the loop's 20-27 deg every few steps (a landing's largest setpoint steps).
             m.integral_W_mps2 = np.zeros_like(m.integral_W_mps2)
             sp = dataclasses.replace(sp, roll_rad=0.0, pitch_rad=0.0)
         return sp

@@ -35,6 +35,8 @@ from precland_common.core.vehicle import GRAVITY_MPS2
 
 from landing_planner.core.params import PlannerParams
 
+TILT_SNAP_RAD = math.radians(0.01)  # smooth_tilt: this close to the goal, the goal itself
+
 
 def saturate_norm(v: np.ndarray, limit: float) -> np.ndarray:
     """``v`` scaled down to norm ``limit`` if longer (direction kept)."""
@@ -95,6 +97,31 @@ def horizontal_command(p_aim_W_m: np.ndarray, v_ff_W_mps: np.ndarray, p_W_m: np.
                                  params.velocity_integral_max_mps2)
     roll, pitch = attitude_from_acceleration(a_sp[0], a_sp[1], yaw_rad, a_z_mps2)
     return HorizontalCommand(a_sp, v_sp, roll, pitch, integral)
+
+
+def smooth_tilt(prev_rp_rad: np.ndarray | None, goal_rp_rad, params: PlannerParams) -> np.ndarray:
+    """One planner step of the (roll, pitch) setpoint from ``prev_rp_rad`` towards the goal.
+
+    First a first-order low-pass with time constant tilt_filter_tau_s (exact for a goal held
+    over the step; 0 = off), then the step is limited to tilt_rate_max_degps * dt_s in norm
+    (0 = off), the direction kept: no single step of either angle exceeds that. Within
+    TILT_SNAP_RAD of the goal the goal itself is taken, so a level setpoint (on the gear, on the
+    ground) becomes exactly level instead of only approaching it. None (the first setpoint):
+    the goal itself.
+    """
+    goal = np.asarray(goal_rp_rad, dtype=float)
+    if prev_rp_rad is None:
+        return goal.copy()
+    prev = np.asarray(prev_rp_rad, dtype=float)
+    out = goal
+    tau = params.tilt_filter_tau_s
+    if tau > 0.0:
+        out = prev + (1.0 - math.exp(-params.dt_s / tau)) * (goal - prev)
+    if params.tilt_rate_max_degps > 0.0:
+        out = prev + saturate_norm(out - prev, math.radians(params.tilt_rate_max_degps) * params.dt_s)
+    if float(np.linalg.norm(goal - out)) <= TILT_SNAP_RAD:
+        return goal.copy()
+    return np.array(out, dtype=float)
 
 
 def step_yaw(yaw_sp_rad: float, yaw_goal_rad: float, dt_s: float, params: PlannerParams) -> float:

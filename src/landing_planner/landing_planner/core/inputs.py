@@ -31,6 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from precland_common.core import stamps
+from precland_common.core.rotations import rotation_from_quat
+from precland_common.core.vehicle import GRAVITY_MPS2
 
 from landing_planner.core.control import saturate_norm
 from landing_planner.core.params import PlannerParams
@@ -72,6 +74,38 @@ class TargetTrack:
 
     def velocity_at(self, t_s: float) -> np.ndarray:
         return self.v_T_W_mps + self.a_T_W_mps2 * min(max(t_s - self.t_s, 0.0), self.horizon_s)
+
+
+def tilt_acceleration_W(q_WB_xyzw) -> np.ndarray:
+    """Horizontal acceleration (x, y, 0) the attitude gives when the thrust holds the altitude:
+    g (R e3)_xy / (R e3)_z, the forward model the planner inverts (control.py), in map axes."""
+    thrust_axis = rotation_from_quat(np.asarray(q_WB_xyzw, dtype=float))[:, 2]
+    if thrust_axis[2] <= 0.1:  # beyond ~84 deg of tilt: no altitude-holding thrust exists; no guess
+        return np.zeros(3)
+    return np.array([thrust_axis[0], thrust_axis[1], 0.0]) * (GRAVITY_MPS2 / thrust_axis[2])
+
+
+def predict_horizontal(vehicle: VehicleState, t_s: float, max_s: float) -> VehicleState:
+    """The vehicle's horizontal position and velocity carried from its stamp to ``t_s``.
+
+    The odometry the planner steers on (/quad/odom_companion: 40 Hz, 20 ms late under the
+    reality profile) is held between samples while the target prediction runs on to ``t_s``:
+    held, the position error grows by the relative velocity times the sample's age and drops
+    back at the next sample, and the velocity by the acceleration times the age, a 40 Hz
+    sawtooth that k_p k_v and k_v turn into tilt-setpoint jumps. The prediction uses the
+    acceleration of the vehicle's own attitude (:func:`tilt_acceleration_W`) for
+    dt = min(t_s - stamp, max_s): p + v dt + a dt^2 / 2, v + a dt. Altitude, vertical velocity,
+    attitude and rates are left as measured; dt <= 0 (or max_s 0) returns ``vehicle`` itself.
+    """
+    dt = min(t_s - vehicle.t_s, max_s)
+    if dt <= 0.0:
+        return vehicle
+    a = tilt_acceleration_W(vehicle.q_WB_xyzw)
+    v0 = np.asarray(vehicle.v_W_mps, dtype=float)
+    p = np.asarray(vehicle.p_W_m, dtype=float) + (v0 + 0.5 * a * dt) * dt
+    v = v0 + a * dt
+    p[2], v[2] = vehicle.p_W_m[2], vehicle.v_W_mps[2]
+    return VehicleState(vehicle.t_s + dt, p, v, vehicle.q_WB_xyzw, vehicle.w_B_radps)
 
 
 class PlannerInputs:
@@ -215,8 +249,23 @@ class PlannerInputs:
             return None
         return self._odom[-1]
 
+    def predicted_vehicle(self, t_s: float) -> VehicleState | None:
+        """:meth:`fresh_vehicle` with its horizontal state predicted to ``t_s`` (see
+        :func:`predict_horizontal`), for at most vehicle_prediction_max_s; None when not fresh."""
+        vehicle = self.fresh_vehicle(t_s)
+        if vehicle is None:
+            return None
+        return predict_horizontal(vehicle, t_s, self.params.vehicle_prediction_max_s)
+
     def _vehicle_at(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
-        """Vehicle position and velocity at ``t_s``, interpolated in the odometry history."""
+        """Vehicle position and velocity at ``t_s``, interpolated in the odometry history; after
+        the newest odometry, its horizontal state predicted as the planner step predicts it
+        (:func:`predict_horizontal`), so an image newer than the odometry (a 20 ms late, 40 Hz
+        companion estimate) puts the target where the step's predicted vehicle sees it."""
+        newest = self._odom[-1]
+        if t_s > newest.t_s and self.params.vehicle_prediction_max_s > 0.0:
+            ahead = predict_horizontal(newest, t_s, self.params.vehicle_prediction_max_s)
+            return np.asarray(ahead.p_W_m, dtype=float).copy(), np.asarray(ahead.v_W_mps, dtype=float).copy()
         times = np.array([s.t_s for s in self._odom])
         ps = np.array([s.p_W_m for s in self._odom])
         vs = np.array([s.v_W_mps for s in self._odom])

@@ -33,6 +33,9 @@ class PlannerParams:
 
     # Input freshness.
     odom_timeout_s: float = 0.1
+    # The horizontal vehicle state is predicted from its stamp to the planner step for at most
+    # this long (0 = the last odometry as it came; inputs.predict_horizontal).
+    vehicle_prediction_max_s: float = 0.1
     range_timeout_s: float = 0.2
     # Height above the target: the median of the lidar ranges of this window (0 = the last range).
     # One spurious near return must not commit the vehicle to its blind final approach.
@@ -93,6 +96,9 @@ class PlannerParams:
     horizontal_speed_max_mps: float = 8.0
     accel_max_mps2: float = 5.0
     tilt_max_deg: float = 30.0
+    # Smoothing of the published roll/pitch setpoint (control.smooth_tilt): a low-pass, then a rate limit.
+    tilt_filter_tau_s: float = 0.0
+    tilt_rate_max_degps: float = 500.0  # 5 deg per 100 Hz step
     target_velocity_feedforward: bool = True
     yaw_mode: str = "hold"
     yaw_rate_max_degps: float = 45.0
@@ -142,6 +148,7 @@ class PlannerParams:
         for name in ("range_min_m", "horizontal_close_hold_s", "target_velocity_filter_tau_s",
                      "velocity_integral_gain_per_s2", "touchdown_lookahead_max_s", "heading_min_speed_mps",
                      "done_delay_s", "target_prediction_accel_horizon_s", "edge_jump_m",
+                     "vehicle_prediction_max_s", "tilt_filter_tau_s", "tilt_rate_max_degps",
                      "ground_contact_range_m",
                      "height_median_window_s",
                      "turn_hold_height_m", "turn_hold_accel_mps2", "turn_hold_max_s"):
@@ -225,6 +232,9 @@ DOCS = {
                          choices=SCHEDULE_MODES),
     "odom_timeout_s": Doc("no setpoint is published when /quad/odom is older than this",
                           low=0.0, runtime=True),
+    "vehicle_prediction_max_s": Doc("the odometry's horizontal position and velocity are predicted to the "
+                                    "planner step (with the acceleration of its attitude) for at most this "
+                                    "long, 0 = off", low=0.0, runtime=True),
     "range_timeout_s": Doc("a /quad/range sample older than this is ignored", low=0.0, runtime=True),
     "height_median_window_s": Doc("the height above the target is the median of the lidar ranges of this "
                                   "window (0 = the last range)", low=0.0, runtime=True),
@@ -306,6 +316,10 @@ DOCS = {
     "horizontal_speed_max_mps": Doc("limit of the horizontal velocity setpoint", low=0.0, runtime=True),
     "accel_max_mps2": Doc("limit of the horizontal acceleration setpoint", low=0.0, runtime=True),
     "tilt_max_deg": Doc("limit of the total tilt of the attitude setpoint", low=1.0, high=60.0, runtime=True),
+    "tilt_filter_tau_s": Doc("time constant of the first-order low-pass on the roll/pitch setpoint "
+                             "(its delay at low frequency), 0 = off", low=0.0, runtime=True),
+    "tilt_rate_max_degps": Doc("rate limit of the roll/pitch setpoint (the norm of a step is at most this "
+                               "times 1 / rate_hz), 0 = off", low=0.0, runtime=True),
     "target_velocity_feedforward": Doc("feed the target's (or GPS) velocity forward into the position loop",
                                        runtime=True),
     "yaw_mode": Doc("'hold' (yaw at start) or 'target_heading' (align with the target's velocity)",

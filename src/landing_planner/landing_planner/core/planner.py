@@ -8,10 +8,11 @@
 * ``phases``: the pure transition table of the procedure;
 * ``behaviour``: per phase, the entry action and the setpoint, on one ``MissionState``.
 
-One ``step(t)``: observe (vehicle, visibility, target relative to the vehicle, predicted
-touchdown miss, height) -> evaluate the conditions (the detectors update here) -> transition,
-running the new phase's entry action -> the phase's setpoint. Map frame ENU, times in
-seconds on the node clock.
+One ``step(t)``: observe (vehicle, its horizontal state predicted to t, visibility, target
+relative to the vehicle, predicted touchdown miss, height) -> evaluate the conditions (the
+detectors update here) -> transition, running the new phase's entry action -> the phase's
+setpoint, its roll/pitch moved from the last published one by ``control.smooth_tilt``
+(low-pass and rate limit). Map frame ENU, times in seconds on the node clock.
 
 The planner guards its own state: a setpoint or mission state (altitude and yaw setpoints,
 hold point, velocity-loop integral, target track) that is not finite resets the mission to
@@ -22,12 +23,14 @@ numbers: a finite step is computed bit for bit as without it.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from landing_planner.core.behaviour import BEHAVIOURS, MissionState, Observation
+from landing_planner.core.control import smooth_tilt
 from landing_planner.core.detectors import EDGE_CONFIRM_SAMPLES, EDGE_WINDOW_S, Detectors
 from landing_planner.core.inputs import (
     BLIND_GRACE_S,
@@ -84,6 +87,9 @@ class LandingPlanner:
     def __init__(self, params: PlannerParams):
         self.params = params
         self.inputs = PlannerInputs(params)
+        # The last published (roll, pitch) setpoint: control.smooth_tilt moves on from it, also
+        # across reset() (a hold after a fault is levelled as smoothly as any other setpoint).
+        self._tilt_rp_rad: np.ndarray | None = None
         self.reset()
 
     def set_params(self, params: PlannerParams) -> None:
@@ -157,7 +163,7 @@ class LandingPlanner:
     # ------------------------------------------------------------------- step
     def step(self, t_s: float) -> StepResult:
         p, inputs = self.params, self.inputs
-        vehicle = inputs.fresh_vehicle(t_s)
+        vehicle = inputs.predicted_vehicle(t_s)  # horizontally carried to t_s (inputs.predict_horizontal)
         if vehicle is None:
             return StepResult(None, self.phase, self.attempt, self.reason, False, "no fresh odometry")
         if self._mission.z_sp_m is None:  # first step: hold where we are
@@ -177,7 +183,13 @@ class LandingPlanner:
         fault = self._fault(setpoint)
         if fault:
             return self._hold_after_fault(t_s, vehicle, fault)
-        return StepResult(setpoint, self.phase, self.attempt, self.reason, tr.changed)
+        return StepResult(self._smoothed(setpoint), self.phase, self.attempt, self.reason, tr.changed)
+
+    def _smoothed(self, setpoint: Setpoint) -> Setpoint:
+        """The setpoint with its roll/pitch moved by control.smooth_tilt from the last published one."""
+        rp = smooth_tilt(self._tilt_rp_rad, (setpoint.roll_rad, setpoint.pitch_rad), self.params)
+        self._tilt_rp_rad = rp
+        return dataclasses.replace(setpoint, roll_rad=float(rp[0]), pitch_rad=float(rp[1]))
 
     # ----------------------------------------------------------------- guards
     def _fault(self, setpoint: Setpoint) -> str:
@@ -206,7 +218,7 @@ class LandingPlanner:
                                                    self.params)
         if self._fault(setpoint):  # not even a hold is finite: output nothing
             return StepResult(None, self.phase, self.attempt, self.reason, True, "non-finite hold", fault)
-        return StepResult(setpoint, self.phase, self.attempt, self.reason, True, "", fault)
+        return StepResult(self._smoothed(setpoint), self.phase, self.attempt, self.reason, True, "", fault)
 
     # ---------------------------------------------------------------- helpers
     def _conditions(self, obs: Observation) -> Conditions:

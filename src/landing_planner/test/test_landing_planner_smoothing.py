@@ -1,0 +1,143 @@
+"""Smooth setpoints (issue 14): the tilt setpoint's low-pass and rate limit (control.smooth_tilt) and
+the horizontal prediction of the odometry to the planner step (inputs.predict_horizontal)."""
+
+import math
+
+import numpy as np
+import pytest
+from landing_planner.core.control import TILT_SNAP_RAD, smooth_tilt
+from landing_planner.core.inputs import predict_horizontal, tilt_acceleration_W
+from landing_planner.core.params import PlannerParams
+from landing_planner.core.planner import LandingPlanner
+from landing_planner.core.types import VehicleState
+from landing_planner.testing.kinematic_sim import SimConfig, run
+from precland_common.core.rotations import quat_from_euler
+from precland_common.core.validation import ParameterError
+from precland_common.core.vehicle import GRAVITY_MPS2
+
+GOAL = np.radians([20.0, -18.0])  # a 27 deg swing: what the saturated velocity loop asked in one step
+
+
+def test_the_rate_limit_holds_and_keeps_the_direction():
+    p = PlannerParams(tilt_filter_tau_s=0.0, tilt_rate_max_degps=200.0)
+    rp, out = np.zeros(2), []
+    for _ in range(30):
+        nxt = smooth_tilt(rp, GOAL, p)
+        out.append(nxt)
+        assert np.linalg.norm(nxt - rp) <= math.radians(200.0) * p.dt_s + 1e-12
+        rp = nxt
+    np.testing.assert_allclose(out[-1], GOAL)  # 27 deg at 2 deg per step: there after 14 steps
+    direction = GOAL / np.linalg.norm(GOAL)
+    np.testing.assert_allclose(out[3] / np.linalg.norm(out[3]), direction)
+
+
+def test_the_low_pass_step_response_and_its_delay():
+    tau = 0.03
+    p = PlannerParams(tilt_filter_tau_s=tau, tilt_rate_max_degps=0.0)
+    rp, hist = np.zeros(2), []
+    for _ in range(100):
+        rp = smooth_tilt(rp, GOAL, p)
+        hist.append(rp)
+    for k, value in enumerate(hist, start=1):
+        # exact first-order until within TILT_SNAP_RAD, where it takes the goal itself
+        np.testing.assert_allclose(value, GOAL * (1 - math.exp(-k * p.dt_s / tau)), rtol=1e-9,
+                                   atol=TILT_SNAP_RAD)
+    np.testing.assert_array_equal(hist[-1], GOAL)
+    # Delay: the area between the step and the response is tau (to the step's discretisation).
+    area = sum(float(GOAL[0] - v[0]) for v in hist) * p.dt_s / GOAL[0]
+    assert area == pytest.approx(tau - p.dt_s / 2, rel=0.05)
+
+
+def test_off_and_the_first_setpoint_pass_unchanged():
+    off = PlannerParams(tilt_filter_tau_s=0.0, tilt_rate_max_degps=0.0)
+    np.testing.assert_array_equal(smooth_tilt(np.zeros(2), GOAL, off), GOAL)
+    np.testing.assert_array_equal(smooth_tilt(None, GOAL, PlannerParams()), GOAL)
+
+
+class _Recording(LandingPlanner):
+    def __init__(self, params):
+        super().__init__(params)
+        self.tilts = []
+
+    def step(self, t_s):
+        result = super().step(t_s)
+        if result.setpoint is not None:
+            self.tilts.append((result.setpoint.roll_rad, result.setpoint.pitch_rad))
+        return result
+
+
+def test_a_whole_landing_keeps_every_setpoint_step_within_the_limit():
+    params = PlannerParams()
+    planner = _Recording(params)
+    result = run(planner, SimConfig(rover_speed_mps=2.0, noise_std_m=0.05, noise_std_mps=0.1,
+                                    gps_noise_std_m=1.0), np.random.default_rng(3))
+    assert result.on_platform
+    steps = np.abs(np.diff(np.degrees(np.array(planner.tilts)), axis=0))
+    assert steps.max() <= params.tilt_rate_max_degps / params.rate_hz + 1e-9
+    # ... and it did have something to limit: without smoothing the same landing jumps
+    raw = _Recording(PlannerParams(tilt_filter_tau_s=0.0, tilt_rate_max_degps=0.0))
+    run(raw, SimConfig(rover_speed_mps=2.0, noise_std_m=0.05, noise_std_mps=0.1, gps_noise_std_m=1.0),
+        np.random.default_rng(3))
+    assert np.abs(np.diff(np.degrees(np.array(raw.tilts)), axis=0)).max() > 3 * steps.max()
+
+
+def _state(t_s, v=(2.0, -1.0, 0.3), roll=0.0, pitch=0.0):
+    return VehicleState(t_s, np.array([1.0, 2.0, 3.0]), np.array(v, dtype=float),
+                        quat_from_euler(roll, pitch, 0.0), np.zeros(3))
+
+
+def test_the_prediction_carries_position_and_velocity_with_the_attitude_acceleration():
+    level = predict_horizontal(_state(1.0), 1.03, 0.1)
+    np.testing.assert_allclose(level.p_W_m, [1.06, 1.97, 3.0])  # z as measured
+    np.testing.assert_allclose(level.v_W_mps, [2.0, -1.0, 0.3])
+    assert level.t_s == pytest.approx(1.03)
+    pitch = math.radians(10.0)  # nose down (ENU, FLU): thrust tilts towards +x
+    a = tilt_acceleration_W(quat_from_euler(0.0, pitch, 0.0))
+    np.testing.assert_allclose(a, [GRAVITY_MPS2 * math.tan(pitch), 0.0, 0.0], atol=1e-12)
+    tilted = predict_horizontal(_state(1.0, pitch=pitch), 1.04, 0.1)
+    np.testing.assert_allclose(tilted.v_W_mps[:2], [2.0 + a[0] * 0.04, -1.0])
+    np.testing.assert_allclose(tilted.p_W_m[:2], [1.0 + 2.0 * 0.04 + 0.5 * a[0] * 0.04 ** 2, 2.0 - 0.04])
+
+
+def test_the_prediction_is_capped_and_off_at_zero():
+    capped = predict_horizontal(_state(1.0), 1.5, 0.1)
+    assert capped.t_s == pytest.approx(1.1)
+    np.testing.assert_allclose(capped.p_W_m[:2], [1.2, 1.9])
+    s = _state(1.0)
+    assert predict_horizontal(s, 1.05, 0.0) is s
+    assert predict_horizontal(s, 0.99, 0.1) is s  # an odometry stamped after the step: as it came
+
+
+@pytest.mark.parametrize(("overrides", "name"), [
+    (dict(tilt_rate_max_degps=-1.0), "tilt_rate_max_degps"),
+    (dict(tilt_rate_max_degps=math.inf), "tilt_rate_max_degps"),
+    (dict(tilt_filter_tau_s=-0.01), "tilt_filter_tau_s"),
+    (dict(tilt_filter_tau_s="0.03"), "tilt_filter_tau_s"),
+    (dict(vehicle_prediction_max_s=math.nan), "vehicle_prediction_max_s"),
+    (dict(vehicle_prediction_max_s=-0.1), "vehicle_prediction_max_s"),
+])
+def test_bad_values_name_the_parameter(overrides, name):
+    with pytest.raises(ParameterError) as err:
+        PlannerParams(**overrides)
+    assert err.value.name == name
+    assert f"'{name}'" in str(err.value)
+
+
+@pytest.mark.parametrize(("max_s", "x_expected"), [(0.1, 1.0 + 2.0 * 0.03), (0.0, 1.0)])
+def test_an_image_newer_than_the_odometry_is_placed_with_the_predicted_vehicle(max_s, x_expected):
+    """The companion odometry is 20 ms late at 40 Hz, so an image is often newer than the newest
+    odometry: p_T = p_V(t_m) + p_rel needs p_V predicted to t_m as the step predicts it (held,
+    rel at the step would be off by v x the age: 6 cm at 2 m/s and 30 ms)."""
+    from landing_planner.core.inputs import PlannerInputs
+    from landing_planner.core.types import TargetEstimate
+
+    inputs = PlannerInputs(PlannerParams(vehicle_prediction_max_s=max_s))
+    inputs.update_vehicle(VehicleState(1.0, np.array([0.0, 0.0, 3.0]), np.array([2.0, 0.0, 0.0]),
+                                       quat_from_euler(0.0, 0.0, 0.0), np.zeros(3)))
+    inputs.update_target(TargetEstimate(1.03, np.array([1.0, 0.0, -2.8]), np.array([0.0, 0.0, 0.0])))
+    np.testing.assert_allclose(inputs.target.p_T_W_m, [x_expected, 0.0, 0.2], atol=1e-12)
+    np.testing.assert_allclose(inputs.target.v_T_W_mps, [2.0, 0.0, 0.0], atol=1e-12)
+    if max_s > 0.0:  # the step at 1.03 s sees the target straight ahead by p_rel, as the image did
+        vehicle = inputs.predicted_vehicle(1.03)
+        rel, _ = inputs.relative_target(1.03, vehicle)
+        np.testing.assert_allclose(rel, [1.0, 0.0, -2.8], atol=1e-12)
