@@ -95,6 +95,9 @@
     max_pending_frames: 3
     # image older than this (node clock, honours use_sim_time) is stale; 0 disables [s]
     max_image_age_s: 0.5
+    # lockstep simulation only (landing_run sets it): each frame's answer is held until odometry
+    # stamped at or after image stamp - this has arrived; < 0 = answer at once (a vehicle) [s]
+    lockstep_answer_slack_s: -1.0
     # Plausibility envelope (precland_common.core.envelope, the same bounds in every node):
     # /quad/odom beyond it is rejected (odom_implausible), an estimate beyond it is never published.
     # inputs with |x|, |y| or |z| beyond this are rejected (a broken estimate) [m]

@@ -13,6 +13,7 @@
     lockstep_wait_for_clock_readers: 0
     setpoint_rate_hz: 100.0
     duration_s: 0.0
+    finish_after_rest_s: -1.0
     publish_ground_truth: true
     realtime_max_catchup_steps: 40
     linger_s: 10.0

@@ -10,6 +10,7 @@ file of their own: pytest-xdist runs each file on one worker).
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 import re
 from collections import Counter
@@ -25,11 +26,9 @@ from precland_common.ros import interfaces as itf
 def landed(tmp_path_factory, e2e):
     """The main job's landing (./dev land: 2 m/s, default wind, seed 1), recorded, shared below.
 
-    One landing under the reality profile (the main job's), not a statistic: its error varies from
-    run to run (5.8, 11.9, 11.0 and, on a clean clone with the suite on two workers, 33.7 cm: the
-    multi-process loop is not yet repeatable under the reality profile, issue 12), so this test
-    asks for the landing (on the platform, upright) and leaves precision to bench/sensitivity.py
-    and the campaign (README: 199/200 landed, mean 7.5 cm, p95 24 cm on the evaluation seeds).
+    One landing under the reality profile (the main job's), not a statistic: lockstep makes it the
+    same landing on every run (the repeatability test below), so this test asks for the landing (on
+    the platform, upright) and leaves precision to the campaign's evaluation seeds.
     """
     from precland_common.ros.domains import lease_domain
 
@@ -53,6 +52,26 @@ def test_lands_on_the_rover_at_2mps_with_wind(landed, e2e):
     sim_log = open(result.logs["rover_sim"]).read().splitlines()
     touchdown_lines = [line for line in sim_log if re.search(r"\[INFO\].*touchdown \d+:", line)]
     assert len(touchdown_lines) == 1 and "touchdown 1:" in touchdown_lines[0], sim_log[-20:]
+
+
+def test_the_main_job_flies_the_same_landing_twice_message_for_message(landed, e2e, tmp_path):
+    """Issue 12: lockstep is exact. The main job flown again in fresh processes (the suite's other
+    worker busy beside it) gives the same result.json and a recording whose every message is the
+    same byte for byte (bag_compare: the wall-clock /diagnostics and /sim/events' wall-time
+    fields left out), ending at the same simulated step."""
+    from precland_bringup.bag_compare import compare
+    from precland_common.ros.domains import lease_domain
+
+    run, first = landed
+    with lease_domain() as lease:
+        run2, second = e2e.fly(tmp_path, lease.domain_id, run.scn, record=True)
+
+    def outcome(r, out) -> dict:
+        text = json.dumps({k: v for k, v in r.as_dict().items() if k != "wall_time_s"}, default=str)
+        return json.loads(text.replace(str(out), "OUT"))
+
+    assert outcome(second, run2.out) == outcome(first, run.out)
+    assert compare(first.bag, second.bag) == []
 
 
 def test_recording_reads_back_with_counts_and_types(landed):
@@ -120,8 +139,6 @@ def test_the_camera_offset_measured_from_the_recording_is_the_simulators(landed,
     truth_s = build_simulation(run.scn).camera_latency_s  # the per-landing draw, as rover_sim made it
     out = tmp_path / "offset.json"
     code = camera_time_offset.main([str(result.bag), "--json", str(out)])
-    import json
-
     m = json.loads(out.read_text())
     assert m["odom_topic"] == itf.QUAD_ODOM_COMPANION  # the tracker's own input under reality
     assert code == 0 and m["settled"], m

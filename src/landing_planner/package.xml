@@ -23,7 +23,7 @@
   <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>lifecycle_msgs</test_depend>
-  <test_depend>rosgraph_msgs</test_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-yaml</test_depend>
 

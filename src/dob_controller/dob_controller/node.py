@@ -56,6 +56,8 @@ from dob_controller.settings import (
     parameter_specs,
 )
 
+STATUS_PERIOD_S = 1.0  # /dob_controller/status at least this often (node clock), and on every change
+
 
 class DobControllerNode(Node):
     def __init__(self, **kwargs):
@@ -90,7 +92,12 @@ class DobControllerNode(Node):
         # Watchdog, status and diagnostics on the node's clock: sim time when use_sim_time (1 Hz
         # of sim time in a bag), the system clock on a vehicle.
         self.create_timer(0.05, self._watchdog)
-        self.create_timer(1.0, self._publish_status)  # and on every change
+        # The status on every change and once per second of state stamps from the step; this
+        # timer only when no step published it (no states). A timer due at the sim instant of a
+        # step runs before or after it, so in lockstep its counts would differ from run to run.
+        self.create_timer(STATUS_PERIOD_S, self._on_status_timer)
+        self._status_t_ns: int | None = None  # node clock at the last status
+        self._status_second: int | None = None  # whole second of the state stamp of the step's last
         Diagnostics(self).every_second(self._health, self.rejections)
 
         self._setpoint = None  # (xi_sp, stamp Time)
@@ -195,6 +202,10 @@ class DobControllerNode(Node):
         if step.output is not None:
             self._pub_dist.publish(conversions.disturbance_message(stamp_msg, step.disturbance_estimate,
                                                                    self.frames))
+        second = stamp.nanoseconds // 1_000_000_000
+        if second != self._status_second:
+            self._status_second = second
+            self._publish_status()
 
     def _set_mode(self, mode: str, why: str) -> None:
         if mode != self._mode:
@@ -226,10 +237,16 @@ class DobControllerNode(Node):
                                  self._rate_setpoint.read(now_s), rejected,
                                  self._rejected_delta.update(rejected))
 
+    def _on_status_timer(self) -> None:
+        now_ns = self.get_clock().now().nanoseconds
+        if self._status_t_ns is None or not 0 <= now_ns - self._status_t_ns < 1.5 * STATUS_PERIOD_S * 1e9:
+            self._publish_status()
+
     def _publish_status(self) -> None:
         status = dict(self.counts, mode=self._mode, state_stale=self._state_stale,
                       controller=self.settings.top.controller, rejections=self.rejections.as_dict())
         self._pub_status.publish(String(data=json.dumps(status)))
+        self._status_t_ns = self.get_clock().now().nanoseconds
 
 
 def main(args=None) -> int:

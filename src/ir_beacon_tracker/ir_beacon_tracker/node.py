@@ -42,6 +42,7 @@ from ir_beacon_tracker.conversions import (
     target_odom_msg,
     vehicle_state_from_odometry,
 )
+from ir_beacon_tracker.core.answers import AnswerQueue
 from ir_beacon_tracker.core.health import tracker_health
 from ir_beacon_tracker.core.tracker import BeaconTracker, CameraFrame, FrameResult
 from ir_beacon_tracker.parameters import build, parameter_specs
@@ -75,6 +76,7 @@ class IrBeaconTrackerNode(Node):
         self._status_t_ns: int | None = None
         self._phase = self.tracker.phase
         self._visible = False  # the last answer on /landing_target/visible
+        self._answers = AnswerQueue()  # (visible, estimate) per frame, until due (_release)
         self._rates: dict[str, RateMeter] = {}  # input rates on the node clock, for /diagnostics
         self._rejected_delta = CountDelta()
 
@@ -236,6 +238,8 @@ class IrBeaconTrackerNode(Node):
         accepted, results = self.tracker.add_odom(sample)
         if not accepted:
             self._reject("odom_invalid", "sample not accepted by the odometry history")
+        else:
+            self._answers.odometry(stamp_to_ns(msg.header.stamp))
         self._emit(results)
 
     def _on_range(self, msg: Range) -> None:
@@ -254,36 +258,47 @@ class IrBeaconTrackerNode(Node):
     # --- output -------------------------------------------------------------------------------
     def _emit(self, results: list[FrameResult]) -> None:
         for result in results:
-            if result.filter_reset is not None:
-                self._reject(result.filter_reset, f"filter state not finite at t = {result.t_s:.3f} s: "
-                                                  "reset to empty", error=True)
-            if result.rejected is not None:
-                self._reject(result.rejected, f"frame at t = {result.t_s:.3f} s")
-                # Still one answer per frame the tracker took (the lockstep simulator waits for
-                # it): e.g. the first frames, whose pairing instant stamp - t_d lies before the
-                # first odometry, would otherwise cost the simulator its dead-node limit.
-                self.pub_visible.publish(Bool(data=False))
-                self._visible = False
-                continue
-            if result.frame_note in FRAME_NOTES_COUNTED:
-                self.frame_notes.reject(result.frame_note, f"frame at t = {result.t_s:.3f} s")
-                self._status_changed()
-            visible, estimate = bool(result.visible), result.estimate
-            if estimate is not None:
-                why = estimate_violation(estimate, self.node_params.envelope)
-                if why is not None:
-                    # Beyond what the camera can see: the filter state is wrong, not the world.
-                    self._reject("estimate_implausible", f"{why}: not published, filter reset", error=True)
-                    self.tracker.reset()
-                    visible, estimate = False, None
-            self.pub_visible.publish(Bool(data=visible))
-            self._visible = visible
-            if estimate is not None:
-                target = target_odom_msg(estimate, stamp_from_ns(result.key), self.frames)
+            self._answers.add(result.key, self._answer(result))
+        self._release()
+
+    def _answer(self, result: FrameResult) -> tuple[bool, Odometry | None]:
+        """The checks and counts of one processed frame -> (visible, the estimate to publish)."""
+        if result.filter_reset is not None:
+            self._reject(result.filter_reset, f"filter state not finite at t = {result.t_s:.3f} s: "
+                                              "reset to empty", error=True)
+        if result.rejected is not None:
+            self._reject(result.rejected, f"frame at t = {result.t_s:.3f} s")
+            # Still one answer per frame the tracker took (the lockstep simulator waits for
+            # it): e.g. the first frames, whose pairing instant stamp - t_d lies before the
+            # first odometry, would otherwise cost the simulator its dead-node limit.
+            return False, None
+        if result.frame_note in FRAME_NOTES_COUNTED:
+            self.frame_notes.reject(result.frame_note, f"frame at t = {result.t_s:.3f} s")
+            self._status_changed()
+        visible, estimate = bool(result.visible), result.estimate
+        if estimate is not None:
+            why = estimate_violation(estimate, self.node_params.envelope)
+            if why is not None:
+                # Beyond what the camera can see: the filter state is wrong, not the world.
+                self._reject("estimate_implausible", f"{why}: not published, filter reset", error=True)
+                self.tracker.reset()
+                return False, None
+        return visible, None if estimate is None else target_odom_msg(estimate, stamp_from_ns(result.key),
+                                                                      self.frames)
+
+    def _release(self) -> None:
+        """Publish the answers that are due (core.answers: at once on a vehicle; in lockstep when
+        the simulator waits for them)."""
+        self._answers.slack_s = self.node_params.lockstep_answer_slack_s
+        for visible, target in self._answers.due():
+            # The estimate before the answer on /visible: the simulator steps on once it has that
+            # Bool, so whatever it waits for must be the last of the frame's messages.
+            if target is not None:
                 self.pub_odom.publish(target)
                 self._tf.send(odometry_transforms(target))  # quad_enu -> landing_target
                 self.n_frames_out += 1
-
+            self.pub_visible.publish(Bool(data=visible))
+            self._visible = visible
 
 def main(args=None) -> int:
     return run_node(IrBeaconTrackerNode, NODE_NAME, args)

@@ -19,7 +19,7 @@ from precland_common.core.camera import CameraMount
 from precland_common.core.envelope import ENVELOPE_DOCS, Envelope
 from precland_common.core.frames import normalized_prefix
 from precland_common.core.params import Doc, ParamSpec, build_dataclass, specs
-from precland_common.core.validation import require_non_negative
+from precland_common.core.validation import require_finite, require_non_negative
 
 from ir_beacon_tracker.core.detection import DetectorParams
 from ir_beacon_tracker.core.tracker import TrackerParams
@@ -32,9 +32,13 @@ class NodeParams:
     # in-process campaign runs the core on the simulator's own values).
     envelope: Envelope = field(default_factory=Envelope)
     frame_prefix: str = ""  # this vehicle's frame ids: '<prefix>camera_optical', ... (core.frames)
+    # Lockstep only (the start script sets it): each frame's answer waits for odometry stamped at
+    # or after (image stamp - this), the moment the simulator waits for it. < 0: answer at once.
+    lockstep_answer_slack_s: float = -1.0
 
     def __post_init__(self):
         require_non_negative("max_image_age_s", self.max_image_age_s)
+        require_finite("lockstep_answer_slack_s", self.lockstep_answer_slack_s)
         normalized_prefix(self.frame_prefix)  # ParameterError naming frame_prefix
 
 
@@ -123,6 +127,11 @@ DOCS: dict[str, Doc] = {
     "max_pending_frames": _run("frames kept waiting for odometry that covers their stamp", unit="-", low=1),
     "max_image_age_s": _run("image older than this (node clock, honours use_sim_time) is stale; 0 disables",
                             low=0.0),
+    "lockstep_answer_slack_s": _run("lockstep simulation only (landing_run sets it): each frame's answer "
+                                    "(/landing_target/odom, then /visible) is held until odometry stamped at "
+                                    "or after image stamp - this has arrived, when the simulator waits for "
+                                    "it, so a run repeats bit for bit; < 0 = answer at once (a vehicle)",
+                                    low=-1.0, high=1.0),
     **{f"envelope.{name}": doc for name, doc in ENVELOPE_DOCS.items()},
     "frame_prefix": Doc("prefix of this vehicle's frame ids ('uav1/': uav1/camera_optical, uav1/base_link; "
                         "map is shared); the images' frame_id must carry it", unit="-", read_only=True),

@@ -355,3 +355,29 @@ def test_frame_prefix_frames_and_the_sensor_mounts_on_tf_static(start_node, harn
         return bool(cam) and np.allclose(pose(cam[0])[1], [0.0, 0.01, -0.1])
 
     assert spin(harness.executor, recalibrated, 10.0), static[-1]
+
+
+def test_in_lockstep_a_frames_answer_waits_for_the_odometry_at_its_stamp(start_node, harness, spin):
+    """lockstep_answer_slack_s (the start script's 4 ms): a frame the tracker can already process
+    (its odometry 4.5 ms short of the stamp, within odom_max_extrapolation_s) is answered only
+    once odometry within 4 ms of its stamp has come, estimate and Bool together, nothing lost."""
+    proc = start_node("ir_beacon_tracker", "ir_beacon_tracker_node", *EXPOSURE_STAMPED,
+                      "-p", "lockstep_answer_slack_s:=0.004")
+    harness.wait_connected(proc)
+    harness.track(proc)  # each frame's odometry reaches past its stamp: answered at once
+    rng = np.random.default_rng(1)
+    t = time.time()
+    harness.pub_odom.publish(_odom(t - 0.0045))
+    harness.pub_range.publish(_range(t - 0.0045))
+    spin(harness.executor, lambda: False, 0.2)  # the odometry in before the image
+    n_visible, n_target = len(harness.visible), len(harness.target)
+    harness.pub_image.publish(_beacon_image(t, rng))
+    # Held: nothing for this frame while the odometry stays 4.5 ms short (0.5 s of waiting).
+    assert not spin(harness.executor, lambda: len(harness.visible) > n_visible, 0.5), proc.output()
+    harness.pub_odom.publish(_odom(t - 0.003))
+    assert spin(harness.executor, lambda: len(harness.visible) > n_visible
+                and len(harness.target) > n_target, 10.0), proc.output()
+    assert harness.visible[-1].data
+    stamp = harness.target[-1].header.stamp
+    assert (stamp.sec, stamp.nanosec) == (stamp_from_s(t).sec, stamp_from_s(t).nanosec)
+    assert proc.poll() is None

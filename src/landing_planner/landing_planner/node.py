@@ -34,6 +34,7 @@ STATE_MIN_INTERVAL_S) and at 1 Hz while active.
 from __future__ import annotations
 
 import sys
+from collections import deque
 
 import rclpy
 from geometry_msgs.msg import PointStamped, PoseStamped
@@ -48,8 +49,11 @@ from precland_common.ros.diagnostics import Diagnostics
 from precland_common.ros.guard import RejectionLog, guarded, guarded_service
 from precland_common.ros.node_main import run_node, spin_until_shutdown
 from precland_common.ros.params import NodeParameters
+from rclpy.clock import ClockType
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.time import Time
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Range
 from std_msgs.msg import Bool, String
 from std_srvs.srv import Trigger
@@ -78,6 +82,8 @@ ENVELOPE_SPECS = specs(Envelope(), ENVELOPE_DOCS, "envelope.")
 SERVICE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                          reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 STATE_MIN_INTERVAL_S = 0.2  # /landing_planner/state on a change of the counts, at most this often
+STATE_PERIOD_S = 1.0  # ... and at least this often while active
+MAX_DEFERRED_INPUTS = 200  # answers kept for the next step; beyond (no steps) taken at once
 # Valid messages with nothing usable (REP 117 ranges) and the planner's own idle steps: counted in
 # "rejected", not warned (no_setpoint: first occurrence and summaries only, no state publication).
 QUIET_REASONS = frozenset({"range_no_return", "range_too_close"})
@@ -109,6 +115,9 @@ class LandingPlannerNode(LifecycleNode):
         self._active = False
         self._lifecycle = "unconfigured"
         self._configure_error = ""
+        self._sim_time = False  # use_sim_time, read at configure
+        self._deferred: deque = deque()  # the tracker's answers for the next step (_on_target)
+        self._clock_ns: int | None = None  # the newest /clock (sim time)
         self._subs = []
         self._topics: dict[str, str] = {}  # input name -> resolved topic, while configured
         # Not "_timers": that is rclpy Node's own list of the node's timers (the executor's view);
@@ -189,24 +198,28 @@ class LandingPlannerNode(LifecycleNode):
                 (Odometry, itf.QUAD_ODOM, self._on_odom, "odom", itf.SENSOR_QOS),
                 (Range, itf.QUAD_RANGE, self._on_range, "range", itf.SENSOR_QOS),
                 (PointStamped, itf.ROVER_GPS, self._on_gps, "gps", itf.SENSOR_QOS),
-                (Odometry, itf.LANDING_TARGET_ODOM, self._on_target, "target", itf.COMMAND_QOS),
-                (Bool, itf.LANDING_TARGET_VISIBLE, self._on_visible, "visible", itf.COMMAND_QOS)):
+                (Odometry, itf.LANDING_TARGET_ODOM, self._on_target, "target", itf.COMMAND_QUEUE_QOS),
+                (Bool, itf.LANDING_TARGET_VISIBLE, self._on_visible, "visible", itf.COMMAND_QUEUE_QOS)):
             sub = self.create_subscription(msg_type, topic, guarded(callback, self.log, name), qos)
             self._subs.append(sub)
             self._topics[name] = sub.topic_name
         self._setpoint_pub = self.create_lifecycle_publisher(PoseStamped, itf.SETPOINT_ATT_ALT,
                                                              itf.COMMAND_QOS)
-        # Wall clock: a timer at rate_hz. Sim time: a timer 10x faster that steps on the first
-        # /clock update at or after each multiple of dt (see _on_timer): a plain timer's phase
-        # is wherever the clock was at activation, and lockstep waits for a setpoint at exactly
-        # the multiples of dt.
+        # Wall clock: a timer at rate_hz. Sim time: the step runs in a /clock callback of our own,
+        # on the first update at or after each multiple of dt (see _on_clock). Not a timer: its
+        # event is queued only once the time source has taken the update, after whatever the
+        # simulator published since, so what a step had seen depended on the processes' speed;
+        # the /clock callback comes in order, before the messages of the step it opens.
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
         self._dt_ns = round(1e9 * self.params.dt_s)
         self._last_tick = None
-        period_s = self.params.dt_s / 10.0 if self._sim_time else self.params.dt_s
-        self._active_timers = [
-            self.create_timer(period_s, guarded(self._on_timer, self.log, "step"), autostart=False),
-            self.create_timer(1.0, guarded(self._publish_state, self.log, "state"), autostart=False)]
+        if self._sim_time:
+            on_clock = guarded(self._on_clock, self.log, "step")
+            self._subs.append(self.create_subscription(Clock, itf.CLOCK, on_clock, itf.SENSOR_QOS))
+            self._active_timers = []
+        else:
+            on_timer = guarded(self._on_timer, self.log, "step")
+            self._active_timers = [self.create_timer(self.params.dt_s, on_timer, autostart=False)]
         self._lifecycle = "inactive"
         self.get_logger().info(f"configured: mode {self.params.schedule_mode}, {self.params.rate_hz:g} Hz")
         self._publish_state()
@@ -224,6 +237,7 @@ class LandingPlannerNode(LifecycleNode):
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         for timer in self._active_timers:
             timer.cancel()
+        self._deferred.clear()
         self.planner.reset()
         self.planner.reason = "deactivated"
         self._active = False
@@ -253,8 +267,15 @@ class LandingPlannerNode(LifecycleNode):
         self._lifecycle = "unconfigured"
 
     # ----------------------------------------------------------------- inputs
+    def _now_ns(self) -> int:
+        """The node clock; on sim time the newest /clock of our own subscription (the time source
+        may take the same update after our callback ran)."""
+        if self._sim_time and self._clock_ns is not None:
+            return max(self._clock_ns, self.get_clock().now().nanoseconds)
+        return self.get_clock().now().nanoseconds
+
     def _now_s(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
+        return self._now_ns() * 1e-9
 
     def _reject(self, reason: str, detail: str = "", error: bool = False, publish: bool = True) -> None:
         if reason in QUIET_REASONS:
@@ -288,37 +309,73 @@ class LandingPlannerNode(LifecycleNode):
     def _on_gps(self, msg: PointStamped) -> None:
         self._feed("update_gps", lambda m: conv.gps_from_msg(m, self.envelope, self.frames), msg, "gps")
 
+    # The tracker's answers are taken at the start of the next step, in the order they came: the
+    # planner places a target estimate with the odometry at its stamp, and times a Bool with the
+    # newest odometry, so taken on arrival they depended on whether the simulator's odometry or
+    # the tracker's answer to it came first; at the step, every odometry published before it is in.
     def _on_target(self, msg: Odometry) -> None:
-        self._feed("update_target", lambda m: conv.target_from_odom(m, self.envelope, self.frames), msg,
-                   "target")
+        self._defer("target", lambda: self._feed(
+            "update_target", lambda m: conv.target_from_odom(m, self.envelope, self.frames), msg, "target"))
 
     def _on_visible(self, msg: Bool) -> None:
+        self._defer("visible", lambda: self._take_visible(msg.data))
+
+    def _defer(self, name: str, take) -> None:
+        take = guarded(take, self.log, name)  # one that fails is counted, the step still runs
+        if self._active and len(self._deferred) < MAX_DEFERRED_INPUTS:
+            self._deferred.append((name, take))
+        else:  # no step to wait for (inactive), or no step for a long while: now
+            take()
+
+    def _take_deferred(self) -> None:
+        # The tracker publishes a frame's estimate before its Bool (the Bool is the simulator's
+        # barrier, so it goes last); the planner takes the Bool first, as the tracker means it:
+        # an estimate of a frame that saw the beacon again must not be judged blind.
+        queue = self._deferred
+        while queue:
+            name, take = queue.popleft()
+            if name == "target" and queue and queue[0][0] == "visible":
+                queue.popleft()[1]()
+            take()
+
+    def _take_visible(self, visible: bool) -> None:
         # std_msgs/Bool has no stamp: it is timed with the newest vehicle state, not the node
-        # clock. In lockstep the Bool of an image and the next /clock can be waiting together,
-        # and rclpy's executor takes /clock (the time source's subscription, created first)
-        # before it: on the clock the time would depend on the scheduler; the newest odometry
-        # is the same on every run (the state of t_k is published only after the answer).
+        # clock (which would put it where the scheduler happened to run us).
         if self.planner is not None:
             t_s = self.planner.inputs.newest_vehicle_t_s
-            self.planner.update_visibility(self._now_s() if t_s is None else t_s, msg.data)
+            self.planner.update_visibility(self._now_s() if t_s is None else t_s, visible)
 
     # ------------------------------------------------------------------- step
     def _on_timer(self) -> None:
+        if self._active and self.planner is not None:
+            self._tick(self.get_clock().now())
+
+    def _on_clock(self, msg: Clock) -> None:
+        now = Time.from_msg(msg.clock, clock_type=ClockType.ROS_TIME)
+        self._clock_ns = now.nanoseconds
         if not self._active or self.planner is None:
             return
-        now = self.get_clock().now()
-        if self._sim_time:
-            tick = now.nanoseconds // self._dt_ns
-            if self._last_tick is None and (now.nanoseconds == 0 or now.nanoseconds % self._dt_ns):
-                # The first step waits for the next multiple of dt: stepping at whatever clock
-                # update came first after activation would publish a setpoint off the grid the
-                # lockstep simulator waits on, and the controller might see it or not.
-                self._last_tick = tick
-                return
-            if self._last_tick is not None and tick <= self._last_tick:
-                return
+        tick = now.nanoseconds // self._dt_ns
+        if self._last_tick is None and (now.nanoseconds == 0 or now.nanoseconds % self._dt_ns):
+            # The first step waits for the next multiple of dt: stepping at whatever clock
+            # update came first after activation would publish a setpoint off the grid the
+            # lockstep simulator waits on, and the controller might see it or not.
             self._last_tick = tick
+            return
+        if self._last_tick is not None and tick <= self._last_tick:
+            return
+        self._last_tick = tick
+        self._tick(now)
+
+    def _tick(self, now: Time) -> None:
+        self._take_deferred()
         self._step(now)
+        # The periodic state from the step, not a timer of its own: two timers due at one sim
+        # instant run in either order, so the state would say the phase before or after the step.
+        since_ns = None if self._state_t_ns is None else now.nanoseconds - self._state_t_ns
+        if since_ns is None or not 0 <= since_ns < STATE_PERIOD_S * 1e9 \
+                or (self._state_dirty and since_ns >= STATE_MIN_INTERVAL_S * 1e9):
+            self._publish_state()
 
     def _step(self, now) -> None:
         result = self.planner.step(now.nanoseconds * 1e-9)
@@ -348,14 +405,14 @@ class LandingPlannerNode(LifecycleNode):
 
     def _state_changed(self) -> None:
         """The counts changed: publish the state now, or at the next state tick if one just went."""
-        now_ns = self.get_clock().now().nanoseconds
+        now_ns = self._now_ns()
         if self._state_t_ns is None or not 0 <= now_ns - self._state_t_ns < STATE_MIN_INTERVAL_S * 1e9:
             self._publish_state()
         else:
             self._state_dirty = True
 
     def _on_state_timer(self) -> None:
-        if self._state_dirty:
+        if self._state_dirty and not self._active:  # while active, the step publishes it
             self._publish_state()
 
     def _health(self):
@@ -383,7 +440,7 @@ class LandingPlannerNode(LifecycleNode):
             data = conv.state_json(pl.phase, pl.attempt, pl.reason, self._now_s(), self.params.schedule_mode,
                                    self._lifecycle, rejected=rejected, reacquired=pl.reacquired)
         self._state_pub.publish(String(data=data))
-        self._state_t_ns, self._state_dirty = self.get_clock().now().nanoseconds, False
+        self._state_t_ns, self._state_dirty = self._now_ns(), False
 
     # --------------------------------------------------------------- services
     def _refusal(self) -> str | None:

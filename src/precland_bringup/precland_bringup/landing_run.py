@@ -58,6 +58,9 @@ EXECUTABLES = {
 # depend on the simulator's profile, and the in-process loop (precland_bringup.closed_loop) is
 # wired the same way.
 COMPANION_NODES = ("ir_beacon_tracker", "landing_planner")
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+FINISH_AFTER_REST_S = 3.0  # the simulator's finish_after_rest_s: the world ends this long after rest
+FINISH_WAIT_WALL_S = 60.0  # after DONE, wait at most this long (wall) for that end
 
 
 class Stop(Exception):
@@ -153,6 +156,10 @@ class LandingRun:
         env = dict(os.environ)
         env.update(ROS_DOMAIN_ID=str(self.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                    PYTHONUNBUFFERED="1", RCUTILS_LOGGING_BUFFERED_STREAM="0")
+        # One BLAS thread per node: OpenBLAS splits even the tracker's small products over its
+        # threads in an order that varies from run to run, and the rounding made two landings of
+        # one seed differ (issue 12); on two cores the extra threads only compete with the nodes.
+        env.update({name: "1" for name in BLAS_THREAD_VARIABLES})
         env.pop("ROS_STATIC_PEERS", None)
         return env
 
@@ -174,6 +181,13 @@ class LandingRun:
             # Hold the world before the step that reaches start_landing_at_s: the request is
             # answered while every clock stands still, so the landing starts at an exact sim time.
             overrides["lockstep_pause_at_s"] = float(self.scn.start_landing_at_s)
+            # ... and end the run at a sim time of its own: after the planner's DONE (1 s after
+            # its touchdown detection) the world stops FINISH_AFTER_REST_S after the vehicle came
+            # to rest, not when this script gets round to stopping it, so two runs end alike.
+            overrides["finish_after_rest_s"] = FINISH_AFTER_REST_S
+        if node == "ir_beacon_tracker":
+            # Answer each image when the simulator waits for the answer, not earlier (issue 12).
+            overrides["lockstep_answer_slack_s"] = itf.LOCKSTEP_IMAGE_ANSWER_SLACK_NS * 1e-9
         overrides.update(self.extra_overrides.get(node, {}))
         args = ["--ros-args", "--params-file", str(params_file(node)), *self._namespace_args()]
         if node in COMPANION_NODES:
@@ -399,10 +413,18 @@ class LandingRun:
             if final.get("crash"):
                 self.log(f"landing_run: crash: {final['crash']['reason']}", file=sys.stderr)
                 return RunResult("failed", False)
-            if last_phase in ("DONE", "ABORTED"):
+            if last_phase == "ABORTED":
                 self._spin_briefly(0.5)
-                return RunResult("landed" if last_phase == "DONE" else "failed", last_phase == "DONE")
-            if final.get("finished") or self._sim_t_s >= self.scn.time_limit_s:
+                return RunResult("failed", False)
+            finished = bool(final.get("finished"))
+            if last_phase == "DONE" or (finished and last_phase == "LANDED"):
+                # Wait for the world's own end (finish_after_rest_s), then for what is in flight.
+                end = min(deadline, time.monotonic() + FINISH_WAIT_WALL_S)
+                while not (self.events and self.events[-1].get("finished")) and time.monotonic() < end:
+                    self._spin_batch()
+                self._spin_briefly(0.5)
+                return RunResult("landed", True)
+            if finished or self._sim_t_s >= self.scn.time_limit_s:
                 self.log(f"landing_run: time limit {self.scn.time_limit_s} s (sim) reached", file=sys.stderr)
                 return RunResult("time_limit", False)
             if time.monotonic() > deadline:

@@ -158,8 +158,9 @@ def bag_namespace(path: Path) -> str:
     return (info.get("custom_data") or {}).get(NAMESPACE_KEY, "/")
 
 
-def read_bag(path: Path, topics=None):
-    """Yield (topic, ros_type, t_ns, message) from a bag, decoded with the Jazzy type store.
+def read_bag(path: Path, topics=None, raw: bool = False):
+    """Yield (topic, ros_type, t_ns, message) from a bag, decoded with the Jazzy type store
+    (``raw``: the serialized CDR bytes as recorded, undecoded).
 
     ``topic`` (and the ``topics`` filter) in the interface's own form (precland_common's
     interfaces: "quad/odom", "/clock"), whatever namespace the bag was recorded in; a bag
@@ -172,5 +173,6 @@ def read_bag(path: Path, topics=None):
     with Reader(Path(path)) as reader:
         names = {c.id: itf.relative_to(c.topic, namespace) for c in reader.connections}
         conns = [c for c in reader.connections if topics is None or names[c.id] in topics]
-        for conn, t_ns, raw in reader.messages(connections=conns):
-            yield names[conn.id], conn.msgtype, t_ns, typestore.deserialize_cdr(raw, conn.msgtype)
+        for conn, t_ns, data in reader.messages(connections=conns):
+            message = data if raw else typestore.deserialize_cdr(data, conn.msgtype)
+            yield names[conn.id], conn.msgtype, t_ns, message

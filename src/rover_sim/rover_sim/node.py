@@ -30,7 +30,6 @@ from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import CameraInfo, Image, Imu, Range
 from std_msgs.msg import Bool, String
@@ -51,12 +50,7 @@ SERVICE_EVERY_STEPS = 100  # lockstep: let the executor run the node's other ent
 # exactly 5 ms (a 40 Hz stream against 50 Hz images meets it every 100 ms), and waiting for an
 # answer it cannot give costs the dead-node limit. With the default companion stream (/quad/odom's
 # samples) every image the tracker can answer at once is waited for at once, as before that stream.
-IMAGE_ANSWER_SLACK_NS = 4_000_000
-# The 'visible' barrier counts answers, and a tracker waiting for late odometry answers several
-# images at once: keep every one until taken (COMMAND_QOS's keep-last-1 would drop all but the
-# last). Reliable like the tracker's publisher, so the two match.
-VISIBLE_COUNT_QOS = QoSProfile(history=itf.COMMAND_QOS.history, depth=50,
-                               reliability=itf.COMMAND_QOS.reliability, durability=itf.COMMAND_QOS.durability)
+IMAGE_ANSWER_SLACK_NS = itf.LOCKSTEP_IMAGE_ANSWER_SLACK_NS
 
 
 class _SubscriptionWaiter:
@@ -193,7 +187,7 @@ class RoverSimNode(Node):
             if "visible" in active:
                 self._barriers["visible"].sub = self.create_subscription(
                     Bool, itf.LANDING_TARGET_VISIBLE, guarded(self._on_visible, self.rejections, "visible"),
-                    VISIBLE_COUNT_QOS)
+                    itf.COMMAND_QUEUE_QOS)
             if "setpoint" in active:
                 on_setpoint = guarded(self._on_setpoint, self.rejections, "setpoint")
                 self._barriers["setpoint"].sub = self.create_subscription(
@@ -208,7 +202,8 @@ class RoverSimNode(Node):
         self._info = conv.camera_info_msg(0, self.sim_params.camera, self.frames)
         self._stamp_offset_ns = 0 if self._lockstep else self.get_clock().now().nanoseconds
         self._events_dirty = True
-        self._last_events_wall = -math.inf
+        self._last_events_t_s = -math.inf  # sim time of the last /sim/events
+        self._rest_since_s: float | None = None  # on a surface since (sim time), after a touchdown
         self.finished = False
         self._wall_start: float | None = None
         self._clock_sent_k = -1
@@ -296,11 +291,13 @@ class RoverSimNode(Node):
         return 0.0 if self._wall_start is None else time.monotonic() - self._wall_start
 
     def _publish_events(self, force: bool = True) -> None:
-        now = time.monotonic()
-        if force or (self._events_dirty and now - self._last_events_wall > 1.0):
+        # A change at most once per simulated second (not wall: in lockstep the messages would
+        # depend on the machine's speed).
+        now_s = self.sim.t_s
+        if force or (self._events_dirty and now_s - self._last_events_t_s > 1.0):
             self._pub_events.publish(conv.events_msg(self._summary()))
             self._events_dirty = False
-            self._last_events_wall = now
+            self._last_events_t_s = now_s
 
     def _publish_diagnostics(self) -> None:
         sim, p = self.sim, self.node_params
@@ -390,6 +387,14 @@ class RoverSimNode(Node):
         d = self.node_params.duration_s
         if d > 0.0 and self.sim.t_s >= d - 1e-9:
             self.finished = True
+        rest_s = self.node_params.finish_after_rest_s
+        if self.sim.plant.on_surface is None or not self.sim.touchdowns:
+            self._rest_since_s = None
+        elif self._rest_since_s is None:
+            self._rest_since_s = self.sim.t_s
+        resting_s = None if self._rest_since_s is None else self.sim.t_s - self._rest_since_s
+        if rest_s >= 0.0 and resting_s is not None and resting_s >= rest_s - 1e-9:
+            self.finished = True
         if self.finished or self.sim.t_ns // NS_PER_S > self._diagnostics_s:
             self._diagnostics_s = self.sim.t_ns // NS_PER_S
             self._publish_diagnostics()
@@ -443,7 +448,8 @@ class RoverSimNode(Node):
         its camera offset and extrapolates the newest sample by a few ms). A slower or later
         companion stream defers an image until its odometry is out, instead of waiting the
         dead-node limit for an answer the tracker cannot give yet. A tracker whose offset is
-        well above zero may answer before it is waited for: then the run is not bit-repeatable."""
+        above zero can answer sooner; the start script makes it hold the answer until this
+        moment (its lockstep_answer_slack_s), else the run would not be bit-repeatable."""
         newest = self._newest_companion_stamp_ns
         while self._unanswered_images and newest is not None \
                 and self._unanswered_images[0] <= newest + IMAGE_ANSWER_SLACK_NS:

@@ -40,6 +40,7 @@ class NodeParams:
     lockstep_wait_for_clock_readers: int = 0
     setpoint_rate_hz: float = 100.0
     duration_s: float = 0.0
+    finish_after_rest_s: float = -1.0  # < 0: run to duration_s
     publish_ground_truth: bool = True
     realtime_max_catchup_steps: int = 40
     linger_s: float = 10.0
@@ -59,6 +60,7 @@ class NodeParams:
         require_non_negative("lockstep_wait_for_clock_readers", self.lockstep_wait_for_clock_readers)
         require_positive("setpoint_rate_hz", self.setpoint_rate_hz)
         require_non_negative("duration_s", self.duration_s)
+        require_finite("finish_after_rest_s", self.finish_after_rest_s)
         require_positive("realtime_max_catchup_steps", self.realtime_max_catchup_steps)
         require_non_negative("linger_s", self.linger_s)
         normalized_prefix(self.frame_prefix)  # ParameterError naming frame_prefix
@@ -87,6 +89,10 @@ DOCS = {
                                        "starts at t = 0); 0: none",
     "setpoint_rate_hz": "rate of the planner's /setpoint/attitude_altitude the 'setpoint' barrier expects",
     "duration_s": "stop after this much simulated time and exit 0 (0 = run until Ctrl-C)",
+    "finish_after_rest_s": "finish (as at duration_s) once the vehicle has stayed on a surface this long "
+                           "of sim time after its last touchdown: the landing is then scored and cannot "
+                           "change, and every run of a scenario ends at the same step (the start script: "
+                           "3 s); < 0: run to duration_s",
     "publish_ground_truth": "publish /sim/quad/ground_truth and /sim/rover/ground_truth",
     "realtime_max_catchup_steps": "realtime mode: most steps one timer tick runs to catch up the wall clock",
     "linger_s": "after duration_s, keep serving until a /sim/events subscriber has been matched for "

@@ -48,6 +48,12 @@ SENSOR_HISTORY_QOS = QoSProfile(
 COMMAND_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1,
     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+# COMMAND_QOS's match with a deep queue, for a subscriber that must take every message of a
+# burst: the simulator counts the tracker's answers, and the planner gets the estimates of frames
+# answered together (keep-last-1 would keep whichever came last before its executor ran).
+COMMAND_QUEUE_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=50,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 STATE_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1,
     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -58,6 +64,10 @@ QUAD_ODOM = "quad/odom"  # nav_msgs/Odometry: pose in map (ENU), twist in base_l
 # frames and covariance conventions. The start script remaps the tracker's and planner's
 # /quad/odom to it.
 QUAD_ODOM_COMPANION = "quad/odom_companion"
+# Lockstep: the simulator waits for the tracker's answer to an image once the companion odometry
+# it published reaches the image stamp minus this, and the start script makes the tracker hold
+# its answer until then (its lockstep_answer_slack_s), so the answer comes at one sim step.
+LOCKSTEP_IMAGE_ANSWER_SLACK_NS = 4_000_000
 QUAD_IMU = "quad/imu"  # sensor_msgs/Imu
 QUAD_RANGE = "quad/range"  # sensor_msgs/Range, downward lidar
 CAMERA_IMAGE = "camera/image_raw"  # sensor_msgs/Image, mono8

@@ -1,0 +1,112 @@
+"""Compare two recordings of a landing message by message (is the lockstep loop repeatable?).
+
+    python -m precland_bringup.bag_compare out/run_a/bag out/run_b/bag
+
+Per topic, the sequence of decoded messages (header stamps and payloads; not the recorder's
+receive times, which are the recorder's own race with /clock) must be equal. Topics with more
+than one publisher (/tf: the simulator's and the tracker's transforms) interleave in the order the
+recorder happened to receive them, so they are compared as sorted multisets. What is wall clock
+by design is left out and said so: /diagnostics (each node's rates, measured on its own timer) and
+the wall-clock fields of /sim/events (WALL_CLOCK_EVENT_KEYS). Exit 0 when the recordings agree,
+1 with the first difference of every topic otherwise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from precland_common.ros import interfaces as itf
+
+from precland_bringup.recorder import read_bag
+
+WALL_CLOCK_TOPICS = frozenset({itf.DIAGNOSTICS})
+WALL_CLOCK_EVENT_KEYS = ("wall_time_s", "realtime_factor")
+MULTI_PUBLISHER_TOPICS = frozenset({itf.TF})
+
+
+@dataclass(frozen=True)
+class TopicDifference:
+    topic: str
+    count_a: int
+    count_b: int
+    first_index: int | None  # the first message that differs (None: only the counts do)
+    detail: str
+
+    def __str__(self) -> str:
+        at = "" if self.first_index is None else f", first difference at message {self.first_index}"
+        return f"{self.topic}: {self.count_a} vs {self.count_b} messages{at}: {self.detail}"
+
+
+def _decode(ros_type: str, data: bytes):
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_JAZZY).deserialize_cdr(data, ros_type)
+
+
+def load(bag: Path) -> dict[str, list[tuple[str, bytes]]]:
+    """topic -> its (type, serialized message) in recorded order (multi-publisher topics sorted);
+    wall clock left out."""
+    out: dict[str, list] = {}
+    for topic, ros_type, _t_ns, data in read_bag(bag, raw=True):
+        if topic in WALL_CLOCK_TOPICS:
+            continue
+        if topic == itf.SIM_EVENTS:
+            fields = json.loads(_decode(ros_type, data).data)
+            data = json.dumps({k: v for k, v in fields.items() if k not in WALL_CLOCK_EVENT_KEYS},
+                              sort_keys=True).encode()
+        out.setdefault(topic, []).append((ros_type, bytes(data)))
+    for topic in MULTI_PUBLISHER_TOPICS & out.keys():
+        out[topic].sort()
+    return out
+
+
+def _shown(item: tuple[str, bytes]) -> str:
+    ros_type, data = item
+    try:
+        return str(_decode(ros_type, data))[:300]
+    except Exception:  # our JSON of /sim/events, or a type the store lacks
+        return data[:300].decode(errors="replace")
+
+
+def compare(bag_a: Path, bag_b: Path) -> list[TopicDifference]:
+    """Every topic on which the two recordings differ (empty: the same flight, message for message:
+    the same serialized bytes, so the same stamps and payloads to the last bit)."""
+    a, b = load(bag_a), load(bag_b)
+    differences = []
+    for topic in sorted(a.keys() | b.keys()):
+        ma, mb = a.get(topic, []), b.get(topic, [])
+        first = next((i for i, (x, y) in enumerate(zip(ma, mb, strict=False)) if x != y), None)
+        if first is not None:
+            detail = f"{_shown(ma[first])} != {_shown(mb[first])}"
+        elif len(ma) != len(mb):
+            detail = "one recording has more (a run that stopped later)"
+        else:
+            continue
+        differences.append(TopicDifference(topic, len(ma), len(mb), first, detail))
+    return differences
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("bag_a", type=Path)
+    p.add_argument("bag_b", type=Path)
+    args = p.parse_args(argv)
+    for path in (args.bag_a, args.bag_b):
+        if not (path / "metadata.yaml").is_file():
+            print(f"bag_compare: {path} is not a rosbag2 directory (no metadata.yaml)", file=sys.stderr)
+            return 2
+    differences = compare(args.bag_a, args.bag_b)
+    for d in differences:
+        print(d)
+    left_out = ", ".join(sorted(WALL_CLOCK_TOPICS)) + f"; {itf.SIM_EVENTS} {'/'.join(WALL_CLOCK_EVENT_KEYS)}"
+    print(f"bag_compare: {'the same' if not differences else f'{len(differences)} topics differ'} "
+          f"(wall clock left out: {left_out})")
+    return 0 if not differences else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
