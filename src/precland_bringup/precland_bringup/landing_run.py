@@ -259,7 +259,10 @@ class LandingRun:
             if self._lease is not None:
                 self._lease.release()
         result.logs = {n: str(p.log_path) for n, p in self.procs.items()}
-        result.phases = [(s["t"], s["phase"], s["attempt"], s["reason"]) for s in self.states]
+        # From the first configured state on: whether this script also saw the planner unconfigured
+        # depends on when its subscription matched (wall clock), not on the flight.
+        first = next((i for i, s in enumerate(self.states) if s["phase"] != "UNCONFIGURED"), len(self.states))
+        result.phases = [(s["t"], s["phase"], s["attempt"], s["reason"]) for s in self.states[first:]]
         final = self.events[-1] if self.events else {}
         result.lockstep_timeouts = final.get("lockstep_timeouts_by_barrier") or {}
         # The last simulated step: the newest /clock (the simulator's last event can be older,

@@ -159,4 +159,11 @@ def run_node(make_node: Callable, name: str, args=None,
         rclpy.logging.get_logger(name).fatal(f"{prefix}: {exc}")
         rclpy.try_shutdown()
         return code
-    return spin(node)
+    try:
+        return spin(node)
+    finally:
+        # Done. A stop signal from here on (the start script stopping the group while this
+        # process exits on its own, e.g. the simulator after its run) must not kill the teardown:
+        # Python restores the default handlers while it finalizes, and the exit code was -2.
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_IGN)
