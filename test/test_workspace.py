@@ -33,15 +33,18 @@ THIRD_PARTY_KEYS = {
     "numpy": "python3-numpy", "cv2": "python3-opencv", "yaml": "python3-yaml",
     "pymavlink": "python3-pymavlink", "serial": "python3-serial", "matplotlib": "python3-matplotlib",
     "rosbags": "python3-rosbags-pip", "pytest": "python3-pytest",
+    "dask": "python3-dask-pip", "optuna": "python3-optuna-pip",
 }
 ROS_PYTHON_PACKAGES = {
     "rclpy", "rcl_interfaces", "builtin_interfaces", "std_msgs", "geometry_msgs", "nav_msgs", "sensor_msgs",
     "std_srvs", "lifecycle_msgs", "rosgraph_msgs", "diagnostic_msgs", "tf2_msgs", "ament_index_python",
 }
 ROS_MODULES = ROS_PYTHON_PACKAGES | {f"{COMMON}.ros"}
-KNOWN_KEYS = set(THIRD_PARTY_KEYS.values()) | ROS_PYTHON_PACKAGES | set(PACKAGES)
 # Run-time dependencies no module imports by name, each with the reason.
-INDIRECT = {"mavros_bridge": {"python3-serial"}}  # pymavlink opens serial: links with pyserial
+INDIRECT = {"mavros_bridge": {"python3-serial"},  # pymavlink opens serial: links with pyserial
+            "precland_bringup": {"python3-distributed-pip"}}  # dask.distributed is the 'distributed' package
+KNOWN_KEYS = (set(THIRD_PARTY_KEYS.values()) | ROS_PYTHON_PACKAGES | set(PACKAGES)
+              | set().union(*INDIRECT.values()))
 
 
 def _imports(path: Path) -> set[str]:
