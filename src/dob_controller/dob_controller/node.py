@@ -56,7 +56,7 @@ from dob_controller.settings import (
     parameter_specs,
 )
 
-STATUS_PERIOD_S = 1.0  # /dob_controller/status at least this often (node clock), and on every change
+STATUS_PERIOD_S = 1.0  # /dob_controller/status: once per second of state stamps, and on every change
 
 
 class DobControllerNode(Node):
@@ -93,8 +93,9 @@ class DobControllerNode(Node):
         # of sim time in a bag), the system clock on a vehicle.
         self.create_timer(0.05, self._watchdog)
         # The status on every change and once per second of state stamps from the step; this
-        # timer only when no step published it (no states). A timer due at the sim instant of a
-        # step runs before or after it, so in lockstep its counts would differ from run to run.
+        # timer only when no step published it for 1.5 periods (no states: then every 2 s). A
+        # timer due at the sim instant of a step runs before or after it, so in lockstep its
+        # counts would differ from run to run.
         self.create_timer(STATUS_PERIOD_S, self._on_status_timer)
         self._status_t_ns: int | None = None  # node clock at the last status
         self._status_second: int | None = None  # whole second of the state stamp of the step's last

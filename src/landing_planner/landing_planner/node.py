@@ -324,8 +324,9 @@ class LandingPlannerNode(LifecycleNode):
         take = guarded(take, self.log, name)  # one that fails is counted, the step still runs
         if self._active and len(self._deferred) < MAX_DEFERRED_INPUTS:
             self._deferred.append((name, take))
-        else:  # no step to wait for (inactive), or no step for a long while: now
-            take()
+            return
+        self._take_deferred()  # no step for a long while: the older ones first, then this one
+        take()
 
     def _take_deferred(self) -> None:
         # The tracker publishes a frame's estimate before its Bool (the Bool is the simulator's

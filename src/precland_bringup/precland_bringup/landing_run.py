@@ -59,7 +59,8 @@ EXECUTABLES = {
 # wired the same way.
 COMPANION_NODES = ("ir_beacon_tracker", "landing_planner")
 BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
-FINISH_AFTER_REST_S = 3.0  # the simulator's finish_after_rest_s: the world ends this long after rest
+FINISH_AFTER_REST_S = 5.0  # the simulator's finish_after_rest_s: the world ends this long after rest
+# (the planner's DONE comes 1.5-2 s after rest: landed_hold_s 0.5 + done_delay_s 1 + detection)
 FINISH_WAIT_WALL_S = 60.0  # after DONE, wait at most this long (wall) for that end
 
 
@@ -386,6 +387,13 @@ class LandingRun:
                 last_phase = s["phase"]
                 self.log(f"t = {s['t']:7.2f} s  {last_phase:15s} attempt {s['attempt']}: {s['reason']}")
             dead = self._dead()
+            if dead.get("rover_sim") == 0:
+                # The world may have ended by itself (finish_after_rest_s) and exited 0: not a
+                # death once its last /sim/events (transient local) is in.
+                if not (self.events and self.events[-1].get("finished")):
+                    self._spin_briefly(1.0)
+                if self.events and self.events[-1].get("finished"):
+                    del dead["rover_sim"]
             if dead:
                 for name, code in dead.items():
                     self.log(f"landing_run: {EXECUTABLES[name]} died (exit code {code}); "
@@ -427,6 +435,12 @@ class LandingRun:
                     self._spin_batch()
                 self._spin_briefly(0.5)
                 return RunResult("landed", True)
+            rested = final.get("touchdown")
+            if finished and rested and float(final.get("t_s") or 0.0) < self.scn.time_limit_s - 1e-6:
+                self.log(f"landing_run: the vehicle rested on the {rested['surface']} for "
+                         f"{FINISH_AFTER_REST_S:g} s of sim time, the planner still in {last_phase} "
+                         "(no LANDED): failed", file=sys.stderr)
+                return RunResult("failed", False)
             if finished or self._sim_t_s >= self.scn.time_limit_s:
                 self.log(f"landing_run: time limit {self.scn.time_limit_s} s (sim) reached", file=sys.stderr)
                 return RunResult("time_limit", False)

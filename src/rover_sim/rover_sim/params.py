@@ -92,7 +92,7 @@ DOCS = {
     "finish_after_rest_s": "finish (as at duration_s) once the vehicle has stayed on a surface this long "
                            "of sim time after its last touchdown: the landing is then scored and cannot "
                            "change, and every run of a scenario ends at the same step (the start script: "
-                           "3 s); < 0: run to duration_s",
+                           "5 s); < 0: run to duration_s",
     "publish_ground_truth": "publish /sim/quad/ground_truth and /sim/rover/ground_truth",
     "realtime_max_catchup_steps": "realtime mode: most steps one timer tick runs to catch up the wall clock",
     "linger_s": "after duration_s, keep serving until a /sim/events subscriber has been matched for "
