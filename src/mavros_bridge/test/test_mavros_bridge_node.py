@@ -243,10 +243,16 @@ def test_landing_target_beyond_float32_does_not_kill_the_node(start_node, rclpy_
     peer = peer_factory(port, autopilot="px4", rates_hz={"HEARTBEAT": 4.0})
     assert spin(executor, lambda: h.got["odom"] and h.last_status().get("connected"), 15.0), proc.output()
     for x in (1e39, 1e30, 3e38, -1e39):
-        for _ in range(3):
+        # Each one counted: the target topic keeps the last message only, so on a busy machine a
+        # message sent while the node is busy can be replaced by the next; resend until counted
+        # (this test sent 12 at a fixed 20 ms pace and once saw 11 under load).
+        before = counter(h, "landing_target.implausible")
+        for _ in range(20):
             h.pub_target.publish(target_odom(h.node, x))
-            spin(executor, lambda: False, 0.02)
-    assert spin(executor, lambda: counter(h, "landing_target.implausible") >= 12, 5.0), h.last_status()
+            if spin(executor, lambda b=before: counter(h, "landing_target.implausible") > b, 0.5):
+                break
+        else:
+            raise AssertionError(f"x = {x} never counted: {h.last_status()}")
     assert proc.poll() is None, proc.output()
     assert peer.messages("LANDING_TARGET") == []
     # Good targets still go out, and the bound is a run-time parameter.
@@ -254,8 +260,9 @@ def test_landing_target_beyond_float32_does_not_kill_the_node(start_node, rclpy_
     assert spin(executor, lambda: len(peer.messages("LANDING_TARGET")) == 1, 5.0)
     ok, reason = param_client("mavros_bridge").set("envelope.max_target_distance_m", "1.0")
     assert ok, reason
+    before = counter(h, "landing_target.implausible")
     h.pub_target.publish(target_odom(h.node, 0.5))  # 2.06 m away: now beyond the envelope
-    assert spin(executor, lambda: counter(h, "landing_target.implausible") >= 13, 5.0)
+    assert spin(executor, lambda: counter(h, "landing_target.implausible") > before, 5.0)
     assert len(peer.messages("LANDING_TARGET")) == 1 and proc.poll() is None
 
 
