@@ -50,8 +50,14 @@ from ir_beacon_tracker.parameters import build, parameter_specs
 NODE_NAME = "ir_beacon_tracker"
 # std_msgs/String JSON, STATE_QOS. Not (yet) in precland_common.ros.interfaces.
 STATUS_TOPIC = itf.TRACKER_STATUS
-STATUS_PERIOD_S = 1.0  # the status is published at least this often (node clock) ...
-STATUS_MIN_INTERVAL_S = 0.1  # ... and on a change, at most this often
+# While frames are answered the status goes out with them, on their image stamps: at least every
+# STATUS_PERIOD_S of image time and, on a change, at most every STATUS_MIN_INTERVAL_S. Sent just
+# before the frame's /visible answer (the lockstep barrier), it is the same in every run; a timer
+# on the node clock (which fires wherever the processes' speed puts it) would not be. Without
+# answered frames for STATUS_IDLE_S (no camera, before the simulator starts) the timer sends it.
+STATUS_PERIOD_S = 1.0
+STATUS_MIN_INTERVAL_S = 0.1
+STATUS_IDLE_S = 1.5  # node clock
 FRAME_NOTES_COUNTED = ("saturated", "too_many_candidates")
 # REP 117: +inf = no return within max_range, -inf = closer than min_range. Valid readings with
 # no usable distance (the altitude fallback is used): counted, never warned.
@@ -73,7 +79,8 @@ class IrBeaconTrackerNode(Node):
         self._held_image: Image | None = None
         self.n_frames_out = 0
         self._status_dirty = True
-        self._status_t_ns: int | None = None
+        self._status_t_ns: int | None = None  # the last status's t (image stamp or node clock)
+        self._answered_at_ns: int | None = None  # node clock of the last answered frame
         self._phase = self.tracker.phase
         self._visible = False  # the last answer on /landing_target/visible
         self._answers = AnswerQueue()  # (visible, estimate) per frame, until due (_release)
@@ -160,21 +167,32 @@ class IrBeaconTrackerNode(Node):
                               td_s, td_sigma_s, self.frame_notes.as_dict(), rates, self.tracker.params,
                               rejected, self._rejected_delta.update(rejected))
 
-    def _status_changed(self) -> None:
-        self._status_dirty = True
-        now_ns = self._now_ns()
-        if self._status_t_ns is None or not 0 <= now_ns - self._status_t_ns < STATUS_MIN_INTERVAL_S * 1e9:
-            self._publish_status()
+    def _frames_flowing(self) -> bool:
+        """Frames answered within STATUS_IDLE_S of the node clock: they carry the status."""
+        if self._answered_at_ns is None:
+            return False
+        return 0 <= self._now_ns() - self._answered_at_ns < STATUS_IDLE_S * 1e9
 
-    def _on_status_timer(self) -> None:
+    def _status_due(self, now_ns: int) -> bool:
         if self.tracker.phase is not self._phase:
             self._phase, self._status_dirty = self.tracker.phase, True
-        elapsed_ns = self._now_ns() - (self._status_t_ns or 0)
-        if elapsed_ns < 0 or elapsed_ns >= STATUS_PERIOD_S * 1e9 or self._status_dirty:
-            self._publish_status()
+        if self._status_t_ns is None:
+            return True
+        elapsed_ns = now_ns - self._status_t_ns
+        return elapsed_ns < 0 or elapsed_ns >= STATUS_PERIOD_S * 1e9 or (
+            self._status_dirty and elapsed_ns >= STATUS_MIN_INTERVAL_S * 1e9)
 
-    def _publish_status(self) -> None:
-        now_ns = self._now_ns()
+    def _status_changed(self) -> None:
+        self._status_dirty = True
+        if not self._frames_flowing() and self._status_due(self._now_ns()):
+            self._publish_status(self._now_ns())
+
+    def _on_status_timer(self) -> None:
+        if not self._frames_flowing() and self._status_due(self._now_ns()):
+            self._publish_status(self._now_ns())
+
+    def _publish_status(self, now_ns: int | None = None) -> None:
+        now_ns = self._now_ns() if now_ns is None else now_ns
         status = {"t": round(now_ns * 1e-9, 3), "phase": self.tracker.phase.value,
                   "camera_info": self.camera is not None, "frames_out": self.n_frames_out,
                   "rejected": self.log.as_dict(), "frame_notes": self.frame_notes.as_dict()}
@@ -257,8 +275,10 @@ class IrBeaconTrackerNode(Node):
 
     # --- output -------------------------------------------------------------------------------
     def _emit(self, results: list[FrameResult]) -> None:
+        if results:  # a frame's counts go out with its answer, not at the node clock's now
+            self._answered_at_ns = self._now_ns()
         for result in results:
-            self._answers.add(result.key, self._answer(result))
+            self._answers.add(result.key, (result.key, *self._answer(result)))
         self._release()
 
     def _answer(self, result: FrameResult) -> tuple[bool, Odometry | None]:
@@ -290,13 +310,15 @@ class IrBeaconTrackerNode(Node):
         """Publish the answers that are due (core.answers: at once on a vehicle; in lockstep when
         the simulator waits for them)."""
         self._answers.slack_s = self.node_params.lockstep_answer_slack_s
-        for visible, target in self._answers.due():
-            # The estimate before the answer on /visible: the simulator steps on once it has that
-            # Bool, so whatever it waits for must be the last of the frame's messages.
+        for key_ns, visible, target in self._answers.due():
+            # The estimate and the status before the answer on /visible: the simulator steps on
+            # once it has that Bool, so whatever it waits for must be the last of the frame's messages.
             if target is not None:
                 self.pub_odom.publish(target)
                 self._tf.send(odometry_transforms(target))  # quad_enu -> landing_target
                 self.n_frames_out += 1
+            if self._status_due(key_ns):
+                self._publish_status(key_ns)
             self.pub_visible.publish(Bool(data=visible))
             self._visible = visible
 

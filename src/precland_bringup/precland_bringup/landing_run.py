@@ -241,6 +241,11 @@ class LandingRun:
                 from precland_bringup.recorder import BagRecorder
 
                 recorder = BagRecorder(node, self.out / "bag")
+                # The planner's first state (UNCONFIGURED) in the bag before configure: else
+                # whether the bag has it depends on when its subscription matched (wall clock).
+                if not self._spin_until(lambda: recorder.counts.get(itf.PLANNER_STATE, 0) > 0, 30.0):
+                    self.log("landing_run: no landing_planner state within 30 s; configuring anyway",
+                             file=sys.stderr)
             self._activate_planner(node)
             self._start("rover_sim")
             result = self._supervise(node)
