@@ -48,6 +48,19 @@ def test_the_low_pass_step_response_and_its_delay():
     assert area == pytest.approx(tau - p.dt_s / 2, rel=0.05)
 
 
+def test_a_goal_just_beyond_one_limited_step_is_not_snapped_to():
+    """The snap to the goal came after the rate limit: a goal 5.005 deg away was taken whole by
+    a 5 deg limit (the campaign's 5.009 deg steps). Now the step stops at the limit, and the
+    goal comes one step later."""
+    p = PlannerParams(tilt_filter_tau_s=0.0, tilt_rate_max_degps=500.0)
+    limit_rad = math.radians(5.0)
+    goal = np.array([0.6, -0.8]) * (limit_rad + 0.5 * TILT_SNAP_RAD)
+    first = smooth_tilt(np.zeros(2), goal, p)
+    assert np.linalg.norm(first) == pytest.approx(limit_rad, rel=1e-12)
+    assert np.abs(first).max() <= limit_rad
+    np.testing.assert_array_equal(smooth_tilt(first, goal, p), goal)  # exactly there next step
+
+
 def test_off_and_the_first_setpoint_pass_unchanged():
     off = PlannerParams(tilt_filter_tau_s=0.0, tilt_rate_max_degps=0.0)
     np.testing.assert_array_equal(smooth_tilt(np.zeros(2), GOAL, off), GOAL)

@@ -104,23 +104,24 @@ def smooth_tilt(prev_rp_rad: np.ndarray | None, goal_rp_rad, params: PlannerPara
 
     First a first-order low-pass with time constant tilt_filter_tau_s (exact for a goal held
     over the step; 0 = off), then the step is limited to tilt_rate_max_degps * dt_s in norm
-    (0 = off), the direction kept: no single step of either angle exceeds that. Within
-    TILT_SNAP_RAD of the goal the goal itself is taken, so a level setpoint (on the gear, on the
-    ground) becomes exactly level instead of only approaching it. None (the first setpoint):
-    the goal itself.
+    (0 = off), the direction kept: no single step of either angle exceeds that. A filtered
+    value within TILT_SNAP_RAD of the goal becomes the goal before the rate limit, so a level
+    setpoint (on the gear, on the ground) becomes exactly level instead of only approaching it,
+    and the snap never adds to a limited step (snapping after the limit made 5.009 deg steps of
+    a 5 deg limit). None (the first setpoint): the goal itself.
     """
     goal = np.asarray(goal_rp_rad, dtype=float)
     if prev_rp_rad is None:
         return goal.copy()
     prev = np.asarray(prev_rp_rad, dtype=float)
-    out = goal
+    out = goal.copy()
     tau = params.tilt_filter_tau_s
     if tau > 0.0:
         out = prev + (1.0 - math.exp(-params.dt_s / tau)) * (goal - prev)
+        if float(np.linalg.norm(goal - out)) <= TILT_SNAP_RAD:
+            out = goal.copy()
     if params.tilt_rate_max_degps > 0.0:
         out = prev + saturate_norm(out - prev, math.radians(params.tilt_rate_max_degps) * params.dt_s)
-    if float(np.linalg.norm(goal - out)) <= TILT_SNAP_RAD:
-        return goal.copy()
     return np.array(out, dtype=float)
 
 
