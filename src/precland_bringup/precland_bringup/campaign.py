@@ -382,7 +382,7 @@ def print_table(summary: list[dict], stream=sys.stdout) -> None:
     print("| row | n | success [95 % CI] | failures (seeds) | mean error (cm) [95 % CI] | median (cm) "
           "| p95 (cm) | incl. failures (cm) | time to land (s) | u1 > 5 Hz RMS (N) | u1 TV (N/s) "
           "| torque > 5 Hz RMS (N m) | att. sp TV (deg/s) | att. sp peak rate (deg/s) "
-          "| att. sp max step (deg/10 ms), worst | peak tilt (deg), worst |", file=stream)
+          "| att. sp max step (deg/10 ms), mean / worst | peak tilt (deg), mean / worst |", file=stream)
     print("|---" * 16 + "|", file=stream)
     for r in summary:
         lo, hi = r["success_ci95"]
@@ -397,8 +397,9 @@ def print_table(summary: list[dict], stream=sys.stdout) -> None:
               f"| {num(r['u1_tv_n_per_s_mean'], '.0f')} | {num(r['torque_hf_rms_nm_mean'], '.3f')} "
               f"| {num(r['att_sp_tv_deg_per_s_mean'], '.0f')} "
               f"| {num(r['att_sp_peak_rate_deg_per_s_mean'], '.0f')} "
-              f"| {num(r['att_sp_max_step_deg_mean'], '.1f')}, {num(r['att_sp_max_step_deg_max'], '.1f')} "
-              f"| {num(r['peak_tilt_deg_mean'], '.1f')}, {num(r['peak_tilt_deg_max'], '.1f')} |", file=stream)
+              f"| {num(r['att_sp_max_step_deg_mean'], '.1f')} / {num(r['att_sp_max_step_deg_max'], '.1f')} "
+              f"| {num(r['peak_tilt_deg_mean'], '.1f')} / {num(r['peak_tilt_deg_max'], '.1f')} |",
+              file=stream)
 
 
 # -- replay -----------------------------------------------------------------------------------------
