@@ -20,7 +20,7 @@ import sys
 
 from nav_msgs.msg import Odometry
 from precland_common.core.frames import FrameNames
-from precland_common.core.health import CountDelta, RateMeter
+from precland_common.core.health import CountDelta, RateMeter, StatusSchedule
 from precland_common.core.stamps import age_violation
 from precland_common.ros import interfaces as itf
 from precland_common.ros.conversions import stamp_from_ns, stamp_to_ns
@@ -79,11 +79,12 @@ class IrBeaconTrackerNode(Node):
         self._held_image: Image | None = None
         self.n_frames_out = 0
         self._status_dirty = True
-        self._status_t_ns: int | None = None  # the last status's t (image stamp or node clock)
+        self._status = StatusSchedule(STATUS_PERIOD_S, STATUS_MIN_INTERVAL_S)  # image stamps or node clock
         self._answered_at_ns: int | None = None  # node clock of the last answered frame
         self._phase = self.tracker.phase
         self._visible = False  # the last answer on /landing_target/visible
-        self._answers = AnswerQueue()  # (visible, estimate) per frame, until due (_release)
+        # (image stamp, visible, estimate) per frame, until due (_release)
+        self._answers = AnswerQueue(self.node_params.lockstep_answer_slack_s)
         self._rates: dict[str, RateMeter] = {}  # input rates on the node clock, for /diagnostics
         self._rejected_delta = CountDelta()
 
@@ -115,6 +116,7 @@ class IrBeaconTrackerNode(Node):
         """A run-time change: the next frame uses it; the filter state is kept."""
         detector, mount, tracker_params, self.node_params = objects
         self.tracker.reconfigure(tracker_params, detector, mount)
+        self._answers.slack_s = self.node_params.lockstep_answer_slack_s  # held answers too
         if any(name.startswith("camera_mount.") for name in changed):  # a recalibrated mount
             self._tf.send_static(mount_transforms(self.get_clock().now().to_msg(), self.frames, mount))
 
@@ -176,20 +178,18 @@ class IrBeaconTrackerNode(Node):
     def _status_due(self, now_ns: int) -> bool:
         if self.tracker.phase is not self._phase:
             self._phase, self._status_dirty = self.tracker.phase, True
-        if self._status_t_ns is None:
-            return True
-        elapsed_ns = now_ns - self._status_t_ns
-        return elapsed_ns < 0 or elapsed_ns >= STATUS_PERIOD_S * 1e9 or (
-            self._status_dirty and elapsed_ns >= STATUS_MIN_INTERVAL_S * 1e9)
+        return self._status.due(now_ns, self._status_dirty)
 
     def _status_changed(self) -> None:
         self._status_dirty = True
-        if not self._frames_flowing() and self._status_due(self._now_ns()):
-            self._publish_status(self._now_ns())
+        self._on_status_timer()
 
     def _on_status_timer(self) -> None:
-        if not self._frames_flowing() and self._status_due(self._now_ns()):
-            self._publish_status(self._now_ns())
+        """Without answered frames the node clock carries the status (_release does otherwise)."""
+        if not self._frames_flowing():
+            now_ns = self._now_ns()
+            if self._status_due(now_ns):
+                self._publish_status(now_ns)
 
     def _publish_status(self, now_ns: int | None = None) -> None:
         now_ns = self._now_ns() if now_ns is None else now_ns
@@ -201,7 +201,8 @@ class IrBeaconTrackerNode(Node):
         td_s, td_sigma_s = self.tracker.time_offset
         status["time_offset_s"], status["time_offset_sigma_s"] = round(td_s, 4), round(td_sigma_s, 4)
         self.pub_status.publish(String(data=json.dumps(status, separators=(",", ":"))))
-        self._status_t_ns, self._status_dirty = now_ns, False
+        self._status.sent(now_ns)
+        self._status_dirty = False
 
     # --- callbacks ----------------------------------------------------------------------------
     def _on_camera_info(self, msg: CameraInfo) -> None:
@@ -309,7 +310,6 @@ class IrBeaconTrackerNode(Node):
     def _release(self) -> None:
         """Publish the answers that are due (core.answers: at once on a vehicle; in lockstep when
         the simulator waits for them)."""
-        self._answers.slack_s = self.node_params.lockstep_answer_slack_s
         for key_ns, visible, target in self._answers.due():
             # The estimate and the status before the answer on /visible: the simulator steps on
             # once it has that Bool, so whatever it waits for must be the last of the frame's messages.

@@ -41,7 +41,7 @@ from geometry_msgs.msg import PointStamped, PoseStamped
 from nav_msgs.msg import Odometry
 from precland_common.core.envelope import ENVELOPE_DOCS, Envelope
 from precland_common.core.frames import FrameNames
-from precland_common.core.health import CountDelta
+from precland_common.core.health import CountDelta, StatusSchedule
 from precland_common.core.params import Doc, ParamSpec, build_dataclass, specs
 from precland_common.core.validation import ParameterError
 from precland_common.ros import interfaces as itf
@@ -99,7 +99,7 @@ class LandingPlannerNode(LifecycleNode):
         super().__init__(NODE_NAME, **kwargs)
         self._specs = {s.name: s for s in [*parameter_specs(), *ENVELOPE_SPECS]}
         self.log = RejectionLog(self.get_logger())  # counts for the node's life (not reset by configure)
-        self._state_t_ns: int | None = None
+        self._state_schedule = StatusSchedule(STATE_PERIOD_S, STATE_MIN_INTERVAL_S)  # node clock
         self._state_dirty = False
         # Start-up errors are deferred (the node comes up unconfigured and configure reports them),
         # except autostart's and frame_prefix's, which raise ParameterError (run_node: exit 2).
@@ -373,9 +373,7 @@ class LandingPlannerNode(LifecycleNode):
         self._step(now)
         # The periodic state from the step, not a timer of its own: two timers due at one sim
         # instant run in either order, so the state would say the phase before or after the step.
-        since_ns = None if self._state_t_ns is None else now.nanoseconds - self._state_t_ns
-        if since_ns is None or not 0 <= since_ns < STATE_PERIOD_S * 1e9 \
-                or (self._state_dirty and since_ns >= STATE_MIN_INTERVAL_S * 1e9):
+        if self._state_schedule.due(now.nanoseconds, self._state_dirty):
             self._publish_state()
 
     def _step(self, now) -> None:
@@ -406,8 +404,7 @@ class LandingPlannerNode(LifecycleNode):
 
     def _state_changed(self) -> None:
         """The counts changed: publish the state now, or at the next state tick if one just went."""
-        now_ns = self._now_ns()
-        if self._state_t_ns is None or not 0 <= now_ns - self._state_t_ns < STATE_MIN_INTERVAL_S * 1e9:
+        if self._state_schedule.due(self._now_ns(), changed=True):
             self._publish_state()
         else:
             self._state_dirty = True
@@ -441,7 +438,8 @@ class LandingPlannerNode(LifecycleNode):
             data = conv.state_json(pl.phase, pl.attempt, pl.reason, self._now_s(), self.params.schedule_mode,
                                    self._lifecycle, rejected=rejected, reacquired=pl.reacquired)
         self._state_pub.publish(String(data=data))
-        self._state_t_ns, self._state_dirty = self._now_ns(), False
+        self._state_schedule.sent(self._now_ns())
+        self._state_dirty = False
 
     # --------------------------------------------------------------- services
     def _refusal(self) -> str | None:

@@ -9,6 +9,7 @@ from precland_common.core.health import (
     Expectation,
     HealthItem,
     RateMeter,
+    StatusSchedule,
     input_rates,
     rejections,
     worst,
@@ -45,6 +46,18 @@ def test_rate_meter_starts_again_when_the_clock_jumps_back():
     assert meter.read(12.0).rate_hz == 50.0
     meter.tick(0.02)  # a simulator restarted
     assert meter.read(0.5).rate_hz is None and meter.read(0.5).count == 101
+
+
+def test_status_schedule_at_least_every_period_and_on_a_change_at_most_every_interval():
+    ms = 1_000_000
+    s = StatusSchedule(period_s=1.0, min_interval_s=0.1)
+    assert s.due(0, changed=False)  # nothing sent yet
+    s.sent(500 * ms)
+    assert not s.due(599 * ms, changed=True)  # a change waits out the interval
+    assert s.due(600 * ms, changed=True)
+    assert not s.due(1499 * ms, changed=False)  # unchanged: once per period
+    assert s.due(1500 * ms, changed=False)
+    assert s.due(400 * ms, changed=False)  # a clock that went back: due at once
 
 
 def test_input_rates_say_which_input_is_missing_slow_or_silent():

@@ -141,6 +141,30 @@ def input_rates(inputs: Mapping[str, tuple[RateReading, Expectation]], name: str
     return HealthItem(name, OK, ", ".join(parts) if parts else "no inputs", values)
 
 
+# --- status topics ------------------------------------------------------------------------------
+class StatusSchedule:
+    """When a status message is due: at least every ``period_s`` and, after a change, at most
+    every ``min_interval_s``, on whatever clock the caller passes (ns; one that went back makes it
+    due). The tracker's status and the planner's state go out on this schedule from their data
+    path (image stamps, planner steps), so in lockstep every run sends the same messages."""
+
+    def __init__(self, period_s: float, min_interval_s: float):
+        self._period_ns = round(period_s * 1e9)
+        self._min_interval_ns = round(min_interval_s * 1e9)
+        self.last_ns: int | None = None  # when the last one went out
+
+    def due(self, now_ns: int, changed: bool) -> bool:
+        if self.last_ns is None:
+            return True
+        elapsed_ns = now_ns - self.last_ns
+        if elapsed_ns < 0 or elapsed_ns >= self._period_ns:
+            return True
+        return changed and elapsed_ns >= self._min_interval_ns
+
+    def sent(self, now_ns: int) -> None:
+        self.last_ns = int(now_ns)
+
+
 # --- rejection counts ---------------------------------------------------------------------------
 class CountDelta:
     """What grew in a dict of counts since the previous call (the node calls it once per report)."""
