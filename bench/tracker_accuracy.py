@@ -8,7 +8,9 @@ blob, inverse-square flux, read noise, ground distractors) when it is
 installed (``auto``, the default), else from the tracker's own renderer
 (ir_beacon_tracker.testing.synth: anti-aliased disc). Odometry is the truth with
 white attitude noise (0.005 rad per axis), velocity noise (0.03 m/s) and lidar
-noise (0.02 m); 400 Hz odometry, 100 Hz lidar, 50 Hz camera, fixed seeds.
+noise (0.02 m); the IMU is the truth's specific force with a turn-on bias (0.05
+m/s^2 per axis) and white noise (0.02 m/s^2), the simulator's figures; 400 Hz
+odometry and IMU, 100 Hz lidar, 50 Hz camera, fixed seeds.
 
 Scenarios (target = beacon on a rover; the vehicle follows it with a bounded,
 wandering offset and rolls/pitches +-5 deg):
@@ -36,8 +38,16 @@ import time
 import numpy as np
 from ir_beacon_tracker.core.detection import DetectorParams
 from ir_beacon_tracker.core.geometry import measure_relative_position, project_relative
+from ir_beacon_tracker.core.history import ImuSample
 from ir_beacon_tracker.core.tracker import BeaconTracker, TrackerParams
-from ir_beacon_tracker.testing.synth import Truth, lidar_range, render_beacon, run_scenario, to_mono8
+from ir_beacon_tracker.testing.synth import (
+    Truth,
+    ideal_imu,
+    lidar_range,
+    render_beacon,
+    run_scenario,
+    to_mono8,
+)
 from precland_common.core.camera import CameraModel, CameraMount
 from precland_common.core.rotations import quat_from_euler
 from precland_common.core.state import VehicleState
@@ -46,6 +56,7 @@ CAM = CameraModel()
 MOUNT = CameraMount()
 PARAMS = TrackerParams()  # replaced in main() when --set overrides fields
 ATT_NOISE_RAD, VEL_NOISE_MPS, RANGE_NOISE_M = 0.005, 0.03, 0.02
+ACCEL_BIAS_MPS2, ACCEL_NOISE_MPS2 = 0.05, 0.02  # rover_sim's ImuParams defaults
 PLATFORM_TOP_Z_M = 0.2
 
 
@@ -99,6 +110,14 @@ def noisy_odom(rng: np.random.Generator):
         return VehicleState(truth.t_s, truth.p_V_W_m, truth.v_V_W_mps + rng.normal(0.0, VEL_NOISE_MPS, 3),
                              q / np.linalg.norm(q), truth.w_B_radps)
     return odom
+
+
+def noisy_imu(truth_at, rng: np.random.Generator):
+    exact, bias = ideal_imu(truth_at), rng.normal(0.0, ACCEL_BIAS_MPS2, 3)
+
+    def imu(truth: Truth) -> ImuSample:
+        return ImuSample(truth.t_s, exact(truth).f_B_mps2 + bias + rng.normal(0.0, ACCEL_NOISE_MPS2, 3))
+    return imu
 
 
 def noisy_lidar(rng: np.random.Generator):
@@ -175,9 +194,9 @@ def run(kind: str, altitude_m: float, speed_mps: float, seed: int, duration_s: f
         distractors_W_m=None, hidden=lambda t: False, manoeuvre=False):
     renderer = Renderer(kind, seed, distractors_W_m, hidden)
     rng = np.random.default_rng(seed + 1000)
-    results = run_scenario(timed_tracker(times_ms), follow(altitude_m, speed_mps, manoeuvre), duration_s,
-                           renderer, CAM,
-                           lidar=noisy_lidar(rng), odom=noisy_odom(rng))
+    truth_at = follow(altitude_m, speed_mps, manoeuvre)
+    results = run_scenario(timed_tracker(times_ms), truth_at, duration_s, renderer, CAM,
+                           lidar=noisy_lidar(rng), odom=noisy_odom(rng), imu=noisy_imu(truth_at, rng))
     return results, renderer
 
 

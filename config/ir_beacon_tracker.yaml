@@ -65,6 +65,17 @@
     target_accel_sigma_vertical_mps2: 0.1
     # correlation time of the target acceleration (how long a turn lasts) [s]
     target_accel_time_constant_s: 1.0
+    # the vehicle's motion between frames: 'imu' integrates /quad/imu where it covers the interval
+    # (else the odometry's velocity, counted in the status), 'odometry' always the odometry's velocity
+    motion_input: imu
+    # std of the IMU world-axes acceleration error (accelerometer bias + attitude error x g), each axis [m/s^2]
+    imu_accel_error_sigma_mps2: 0.15
+    # correlation time of that error [s]
+    imu_accel_error_time_constant_s: 30.0
+    # accelerometer white noise density [m/s^2/sqrt(Hz)]
+    imu_accel_noise_mps2_per_sqrt_hz: 0.004
+    # an interval with a longer gap between IMU samples is predicted from the odometry [s]
+    imu_max_gap_s: 0.02
     # std of the odometry velocity error, each axis [m/s]
     vehicle_velocity_sigma_mps: 0.2
     # correlation time of the odometry velocity error [s]

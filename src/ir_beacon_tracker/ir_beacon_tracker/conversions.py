@@ -21,17 +21,20 @@ from precland_common.core.frames import PLAIN, FrameNames
 from precland_common.ros.conversions import (
     InvalidMessage,
     camera_model_from_info,
+    require_frame,
     stamp_to_s,
+    vec3,
     vehicle_state_from_odometry,
 )
 from precland_common.ros.interfaces import UNKNOWN_VARIANCE
-from sensor_msgs.msg import Image, Range
+from sensor_msgs.msg import Image, Imu, Range
 
-from ir_beacon_tracker.core.history import RangeSample
+from ir_beacon_tracker.core.history import ImuSample, RangeSample
 from ir_beacon_tracker.core.tracker import TargetEstimate
 
 __all__ = ["InvalidMessage", "camera_from_info", "camera_model_from_info", "estimate_violation",
-           "image_to_array", "vehicle_state_from_odometry", "range_sample_from_msg", "target_odom_msg"]
+           "image_to_array", "imu_sample_from_msg", "vehicle_state_from_odometry", "range_sample_from_msg",
+           "target_odom_msg"]
 
 # Bounds of a camera that can exist (the IR-LOCK: 320 x 200 px, f ~ 277 px). Beyond them a
 # CameraInfo is a broken or hostile message: a focal length of 1e-300 px puts every ray at
@@ -87,6 +90,13 @@ def range_sample_from_msg(msg: Range) -> tuple[RangeSample, float, float]:
     """(sample, min_range, max_range) of a downward lidar reading."""
     sample = RangeSample(stamp_to_s(msg.header.stamp), float(msg.range))
     return sample, float(msg.min_range), float(msg.max_range)
+
+
+def imu_sample_from_msg(msg: Imu, body_frame: str) -> ImuSample:
+    """/quad/imu -> the specific force in body FLU; InvalidMessage 'imu_frame' unless the message
+    is in ``body_frame`` (the tracker rotates it with the odometry's attitude of that frame)."""
+    require_frame(msg.header.frame_id, body_frame, "imu")
+    return ImuSample(stamp_to_s(msg.header.stamp), vec3(msg.linear_acceleration))
 
 
 def _cov6(block3: np.ndarray) -> list[float]:

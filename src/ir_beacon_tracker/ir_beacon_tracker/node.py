@@ -30,7 +30,7 @@ from precland_common.ros.node_main import run_node
 from precland_common.ros.params import NodeParameters
 from precland_common.ros.tf import TfBroadcaster, mount_transforms, odometry_transforms
 from rclpy.node import Node
-from sensor_msgs.msg import CameraInfo, Image, Range
+from sensor_msgs.msg import CameraInfo, Image, Imu, Range
 from std_msgs.msg import Bool, String
 
 from ir_beacon_tracker.conversions import (
@@ -38,6 +38,7 @@ from ir_beacon_tracker.conversions import (
     camera_from_info,
     estimate_violation,
     image_to_array,
+    imu_sample_from_msg,
     range_sample_from_msg,
     target_odom_msg,
     vehicle_state_from_odometry,
@@ -95,6 +96,7 @@ class IrBeaconTrackerNode(Node):
         # in creation order, so an image is matched against every odometry and lidar sample that
         # arrived before it, whatever the load (in lockstep the result is then the same each run).
         for msg_type, topic, callback, name, qos in (
+                (Imu, itf.QUAD_IMU, self._on_imu, "imu", itf.SENSOR_HISTORY_QOS),
                 (Odometry, itf.QUAD_ODOM, self._on_odom, "odom", itf.SENSOR_HISTORY_QOS),
                 (Range, itf.QUAD_RANGE, self._on_range, "range", itf.SENSOR_HISTORY_QOS),
                 (CameraInfo, itf.CAMERA_INFO, self._on_camera_info, "camera_info", itf.SENSOR_QOS),
@@ -200,6 +202,8 @@ class IrBeaconTrackerNode(Node):
         # off a flight to calibrate time_offset_initial_s.
         td_s, td_sigma_s = self.tracker.time_offset
         status["time_offset_s"], status["time_offset_sigma_s"] = round(td_s, 4), round(td_sigma_s, 4)
+        # Predictions that wanted the IMU (motion_input 'imu') and fell back to the odometry's velocity.
+        status["motion_from_odometry"] = self.tracker.motion_from_odometry
         self.pub_status.publish(String(data=json.dumps(status, separators=(",", ":"))))
         self._status.sent(now_ns)
         self._status_dirty = False
@@ -260,6 +264,16 @@ class IrBeaconTrackerNode(Node):
         else:
             self._answers.odometry(stamp_to_ns(msg.header.stamp))
         self._emit(results)
+
+    def _on_imu(self, msg: Imu) -> None:
+        sample = self._convert(lambda m: imu_sample_from_msg(m, self.frames.body), msg)
+        if sample is None:
+            return
+        if self._age_violation(sample.t_s) == "future":
+            self._reject("imu_future", self._ahead_text(sample.t_s))
+            return
+        if not self.tracker.add_imu(sample):
+            self._reject("imu_invalid", "NaN/inf or beyond 16 g")
 
     def _on_range(self, msg: Range) -> None:
         sample, low, high = range_sample_from_msg(msg)

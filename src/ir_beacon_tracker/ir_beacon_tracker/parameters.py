@@ -105,6 +105,17 @@ DOCS: dict[str, Doc] = {
                                              low=0.0),
     "target_accel_time_constant_s": _run("correlation time of the target acceleration (how long a turn "
                                          "lasts)", low=0.0),
+    "motion_input": Doc("the vehicle's motion between frames: 'imu' integrates /quad/imu where it covers "
+                        "the interval (else the odometry's velocity, counted in the status), 'odometry' "
+                        "always the odometry's velocity", runtime=True, unit="-",
+                        choices=("imu", "odometry")),
+    "imu_accel_error_sigma_mps2": _run("std of the IMU world-axes acceleration error (accelerometer bias + "
+                                       "attitude error x g), each axis", low=0.0),
+    "imu_accel_error_time_constant_s": _run("correlation time of that error", low=0.0),
+    "imu_accel_noise_mps2_per_sqrt_hz": _run("accelerometer white noise density", unit="m/s^2/sqrt(Hz)",
+                                             low=0.0),
+    "imu_max_gap_s": Doc("an interval with a longer gap between IMU samples is predicted from the odometry",
+                         low=0.0),
     "vehicle_velocity_sigma_mps": _run("std of the odometry velocity error, each axis", low=0.0),
     "vehicle_velocity_time_constant_s": _run("correlation time of the odometry velocity error", low=0.0),
     "initial_target_speed_sigma_mps": _run("prior sigma of the target velocity at filter start", low=0.0),

@@ -8,20 +8,23 @@ import pytest
 from ir_beacon_tracker.core import kalman
 from ir_beacon_tracker.core.detection import DetectorParams
 from ir_beacon_tracker.core.geometry import project_relative
+from ir_beacon_tracker.core.history import ImuHistory, ImuSample, OdomHistory
 from ir_beacon_tracker.core.tracker import BeaconTracker, CameraFrame, Phase, TrackerParams
 from ir_beacon_tracker.testing.synth import (
     Truth,
     blank_image,
     draw_ellipse,
+    ideal_imu,
     lidar_range,
     render_beacon,
     run_scenario,
     to_mono8,
 )
 from precland_common.core.camera import CameraModel, CameraMount
-from precland_common.core.rotations import quat_from_euler
+from precland_common.core.rotations import quat_from_euler, rotation_from_quat
 from precland_common.core.state import VehicleState
 from precland_common.core.validation import ParameterError
+from precland_common.core.vehicle import GRAVITY_MPS2
 
 CAM = CameraModel()
 MOUNT = CameraMount()
@@ -100,29 +103,70 @@ def test_joseph_update_equals_the_textbook_form():
 
 @pytest.mark.parametrize("dt", [0.0025, 0.02, 0.5])
 def test_gauss_markov_blocks_keep_their_stationary_variance(dt):
-    # Started at the stationary variance, the acceleration and odometry-error blocks stay there.
+    # Started at the stationary variance, the target-acceleration and IMU-error blocks stay there.
     F, Q = kalman.transition(dt, MODEL), kalman.process_noise(dt, MODEL)
-    for block, var in ((kalman.A_T, MODEL.sigma_a() ** 2), (kalman.B_V, np.full(3, MODEL.sigma_b_mps ** 2))):
+    for block, var in ((kalman.A_T, MODEL.sigma_a() ** 2), (kalman.B_A, np.full(3, MODEL.sigma_c_mps2 ** 2))):
         P = np.zeros((kalman.N, kalman.N))
         P[block, block] = np.diag(var)
         _, P2 = kalman.predict(np.zeros(kalman.N), P, F, Q)
         assert np.allclose(np.diag(P2[block, block]), var, rtol=1e-12)
 
 
-def test_predict_moves_the_relative_position_by_target_minus_true_vehicle_displacement():
+@pytest.mark.parametrize("imu", [True, False])
+def test_predict_moves_the_relative_state_by_target_minus_true_vehicle_motion(imu):
     dt = 0.1
     x = np.zeros(kalman.N)
     x[kalman.P_REL] = [1.0, 0.0, -3.0]
-    x[kalman.V_T] = [2.0, 0.0, 0.0]
+    x[kalman.V_REL] = [2.0, 0.0, 0.0]
     x[kalman.A_T] = [0.0, 1.0, 0.0]
-    x[kalman.B_V] = [0.0, 0.0, 0.1]  # the odometry reads 0.1 m/s too much upwards
-    d_V = np.array([0.15, 0.0, 0.0])
-    x2, _ = kalman.predict(x, np.eye(kalman.N), kalman.transition(dt, MODEL), np.zeros((kalman.N, kalman.N)),
-                           kalman.input_vector(d_V))
-    b_integral = 0.1 * MODEL.tau_b_s * (1.0 - math.exp(-dt / MODEL.tau_b_s))
-    assert np.allclose(x2[kalman.P_REL], [1.0 + 0.2 - 0.15, 0.5 * dt * dt, -3.0 + b_integral])
-    assert np.allclose(x2[kalman.V_T], [2.0, 0.1, 0.0])
+    x[kalman.B_A] = [0.0, 0.0, 0.2]  # the IMU reads 0.2 m/s^2 too much upwards
+    # The vehicle accelerated at 1.5 m/s^2 along x (as measured): dv = 0.15 m/s, dp = 0.0075 m.
+    dp_V, dv_V = np.array([0.0075, 0.0, 0.0]), np.array([0.15, 0.0, 0.0])
+    x2, _ = kalman.predict(x, np.eye(kalman.N), kalman.transition(dt, MODEL, imu),
+                           np.zeros((kalman.N, kalman.N)), kalman.input_vector(dp_V, dv_V))
+    # The true vehicle acceleration is the measured one minus b_a (an IMU input only).
+    b = 0.2 if imu else 0.0
+    assert np.allclose(x2[kalman.P_REL], [1.0 + 0.2 - 0.0075, 0.5 * dt * dt, -3.0 + 0.5 * b * dt * dt])
+    assert np.allclose(x2[kalman.V_REL], [2.0 - 0.15, 0.1, b * dt])
     assert np.allclose(x2[kalman.A_T], [0.0, math.exp(-dt / MODEL.tau_a_s), 0.0])
+    assert np.allclose(x2[kalman.B_A], [0.0, 0.0, 0.2 * math.exp(-dt / MODEL.tau_c_s)])
+
+
+@pytest.mark.parametrize("imu", [True, False])
+def test_the_motion_input_error_is_white_noise_on_relative_position_and_velocity(imu):
+    """Q of (p_rel, v_rel) per axis: q [dt^3/3, dt^2/2; dt^2/2, dt] with the accelerometer's noise
+    density (IMU), or the change of the odometry's Gauss-Markov velocity error over dt."""
+    dt = 0.02
+    Q = kalman.process_noise(dt, MODEL, imu)
+    q = MODEL.accel_noise_mps2_per_sqrt_hz ** 2 if imu else \
+        2.0 * MODEL.sigma_b_mps ** 2 * (1.0 - math.exp(-dt / MODEL.tau_b_s)) / dt
+    # var(dv) of the odometry input is that of b(t1) - b(t0): 2 sigma^2 (1 - phi).
+    assert Q[3, 3] == pytest.approx(q * dt)
+    assert Q[0, 0] == pytest.approx(q * dt ** 3 / 3.0) and Q[0, 3] == pytest.approx(q * dt ** 2 / 2.0)
+    assert Q[0, 1] == 0.0 and Q[3, 4] == 0.0
+
+
+def test_imu_motion_integrates_the_world_acceleration_held_forward():
+    """Specific force rotated with the odometry's attitude (yawed 90 deg here), plus gravity,
+    held from each sample to the next; a sample at the interval's end does not count."""
+    q = quat_from_euler(0.0, 0.0, math.pi / 2)
+    odom = OdomHistory(1.0, 0.1)
+    imu = ImuHistory(1.0, 0.02)
+    a_W = np.array([1.0, -0.5, 0.2])
+    f_B = rotation_from_quat(q).T @ (a_W + np.array([0.0, 0.0, GRAVITY_MPS2]))
+    for k in range(41):
+        t = 0.0025 * k
+        odom.add(VehicleState(t, np.zeros(3), np.zeros(3), q, np.zeros(3)))
+        imu.add(ImuSample(t, f_B))
+    dp, dv = imu.motion(0.011, 0.031, odom)
+    assert np.allclose(dv, a_W * 0.02) and np.allclose(dp, 0.5 * a_W * 0.02 ** 2)
+    imu.add(ImuSample(0.1025, f_B * 100.0))  # stamped at the end of the next interval: not used
+    dp2, dv2 = imu.motion(0.08, 0.1025, odom)  # 2.5 ms past the odometry: attitude carried forward
+    assert np.allclose(dv2, a_W * 0.0225)
+    assert imu.motion(-0.01, 0.02, odom) is None  # no sample at or before t0
+    assert imu.motion(0.05, 0.2, odom) is None  # the last sample too long before t1
+    assert not imu.add(ImuSample(0.11, np.array([math.nan, 0.0, 9.8])))
+    assert not imu.add(ImuSample(0.11, np.array([0.0, 0.0, 17.0 * GRAVITY_MPS2])))
 
 
 def test_turn_rate_is_zero_straight_and_v_cross_a_over_v_squared_in_a_turn():
@@ -149,10 +193,8 @@ def test_filter_converges_to_a_constant_target_velocity(v_T):
     assert np.sqrt(np.mean(np.sum(v_err[:, :2] ** 2, axis=1))) < 0.08
     assert np.max(np.abs(p_err)) < 0.05
     r, tr = late[-1]
-    # Published relative velocity = v_T - v_vehicle, the vehicle's velocity corrected by the
-    # filter's estimate of the odometry error (v_true = v_odom - b).
-    v_true_V = tr.v_V_W_mps - r.estimate.b_odom_W_mps
-    assert np.allclose(r.estimate.v_rel_W_mps, r.estimate.v_target_W_mps - v_true_V)
+    # The target's velocity is the relative one plus the odometry's (exact here).
+    assert np.allclose(r.estimate.v_target_W_mps, r.estimate.v_rel_W_mps + tr.v_V_W_mps)
     assert np.linalg.norm(r.estimate.v_rel_W_mps - 0.1 * np.array(v_T)) < 0.1
     # The covariance is consistent with the error (no over-confidence): NEES of position.
     nees = [e @ np.linalg.solve(r.estimate.P_p_m2, e) for e, (r, _) in zip(p_err, late)]
@@ -391,7 +433,8 @@ def test_bad_frames_and_nan_attitude_are_rejected_without_output():
 
 
 @pytest.mark.parametrize("field,value", [("gate_chi2", 0.0), ("init_detections", 0), ("reset_timeout_s", 0.2),
-                                         ("pixel_sigma_px", -1.0), ("max_pending_frames", 1.5)])
+                                         ("pixel_sigma_px", -1.0), ("max_pending_frames", 1.5),
+                                         ("motion_input", "gps"), ("imu_max_gap_s", 0.0)])
 def test_invalid_tracker_parameters_are_refused(field, value):
     with pytest.raises(ParameterError) as info:
         TrackerParams(**{field: value})
@@ -433,39 +476,53 @@ def test_a_turning_target_gives_its_acceleration_and_turn_rate_and_is_predicted_
     assert np.linalg.norm(r.estimate.p_rel_W_m[:2] - tr.p_rel_W_m[:2]) < 0.13
 
 
-def test_a_coloured_odometry_velocity_error_is_not_taken_for_target_velocity():
-    """The odometry velocity is off by a Gauss-Markov error (0.1 m/s, 0.2 s); target straight.
+def _coasting_drift_m(motion_input: str, seed: int, with_imu: bool = True) -> tuple[list[float], int]:
+    """Horizontal |p_rel error| at the end of 0.5 s dropouts (every 2 s) while the odometry's
+    velocity is off by a Gauss-Markov error of 0.2 m/s over 2 s (the reality profile's companion
+    estimate); the vehicle flies straight at constant velocity, the IMU is exact (``with_imu``).
+    Also returns the tracker's count of predictions that wanted the IMU and had none."""
+    rng = np.random.default_rng(seed)
+    state = {"b": np.zeros(3), "t": 0.0}
 
-    Over several dropouts of 0.5 s, the coasting drift of the filter that models the error is
-    smaller than that of one treating it as white (the earlier model), on the same frames. Most
-    of the drift is the odometry error itself during the dropout (~0.05 m), which no filter can
-    know; what the model removes is the part the white filter had read as target velocity.
-    """
-    def drift(tau_b_s, seed):
-        rng = np.random.default_rng(seed)
-        state = {"b": np.zeros(3), "t": 0.0}
+    def odom(tr):
+        dt = tr.t_s - state["t"]
+        phi = math.exp(-dt / 2.0)
+        state["b"] = phi * state["b"] + 0.2 * math.sqrt(1.0 - phi * phi) * rng.normal(size=3) * [1, 1, 0]
+        state["t"] = tr.t_s
+        s = tr.vehicle_sample()
+        return VehicleState(s.t_s, s.p_W_m, s.v_W_mps + state["b"], s.q_WB_xyzw, s.w_B_radps)
 
-        def odom(tr):
-            dt = tr.t_s - state["t"]
-            phi = math.exp(-dt / 0.2)
-            state["b"] = phi * state["b"] + 0.1 * math.sqrt(1.0 - phi * phi) * rng.normal(size=3) * [1, 1, 0]
-            state["t"] = tr.t_s
-            s = tr.vehicle_sample()
-            return VehicleState(s.t_s, s.p_W_m, s.v_W_mps + state["b"], s.q_WB_xyzw, s.w_B_radps)
+    truth_at = _chase(v_V=(2.0, 0.5, 0.0))
+    hidden = lambda t: (t % 2.0) > 1.5  # noqa: E731
+    tracker = _tracker(motion_input=motion_input)
+    render = _render(np.random.default_rng(seed + 100), hide=hidden)
+    results = run_scenario(tracker, truth_at, 8.0, render, CAM, lidar=_lidar, odom=odom,
+                           imu=ideal_imu(truth_at) if with_imu else None)
+    ends = [(r, tr) for r, tr in results if r.estimate is not None and abs(tr.t_s % 2.0 - 1.98) < 1e-6]
+    return [float(np.linalg.norm(r.estimate.p_rel_W_m[:2] - tr.p_rel_W_m[:2])) for r, tr in ends], \
+        tracker.motion_from_odometry
 
-        hidden = lambda t: (t % 2.0) > 1.5  # noqa: E731
-        tracker = _tracker(vehicle_velocity_sigma_mps=0.1, vehicle_velocity_time_constant_s=tau_b_s)
-        results = run_scenario(tracker, _chase(v_V=(2.0, 0.5, 0.0)), 8.0,
-                               _render(np.random.default_rng(seed + 100), hide=hidden), CAM, lidar=_lidar,
-                               odom=odom)
-        ends = [(r, tr) for r, tr in results if r.estimate is not None and abs(tr.t_s % 2.0 - 1.98) < 1e-6]
-        return [np.linalg.norm(r.estimate.p_rel_W_m[:2] - tr.p_rel_W_m[:2]) for r, tr in ends]
 
-    modelled = np.concatenate([drift(0.2, s) for s in range(3)])
-    white = np.concatenate([drift(0.003, s) for s in range(3)])
-    assert len(modelled) == len(white) >= 9
-    assert np.mean(modelled) < 0.95 * np.mean(white)
-    assert np.sum(modelled < white) >= 0.75 * len(white)
+def test_the_imu_keeps_the_coasting_prediction_off_the_odometry_velocity_error():
+    """Through dropouts the odometry-driven filter drifts with the odometry's error (it reads
+    each change of that error as the vehicle accelerating); driven by the IMU it does not, on the
+    same frames and odometry."""
+    imu_runs = [_coasting_drift_m("imu", s) for s in range(3)]
+    imu = np.concatenate([drift for drift, _ in imu_runs])
+    odometry = np.concatenate([_coasting_drift_m("odometry", s)[0] for s in range(3)])
+    assert len(imu) == len(odometry) >= 9
+    assert np.mean(imu) < 0.5 * np.mean(odometry)
+    assert np.mean(imu) < 0.02
+    assert all(fallbacks == 0 for _, fallbacks in imu_runs)  # the IMU covered every prediction
+
+
+def test_without_imu_messages_the_tracker_predicts_from_the_odometry_and_counts_it():
+    """No /quad/imu (a vehicle whose bridge does not stream it): the same estimates as
+    motion_input 'odometry', each prediction counted for the status."""
+    wanted, fallbacks = _coasting_drift_m("imu", 0, with_imu=False)
+    odometry, none_wanted = _coasting_drift_m("odometry", 0, with_imu=False)
+    assert wanted == odometry and len(wanted) >= 3
+    assert fallbacks > 100 and none_wanted == 0
 
 
 def test_reconfigure_while_tracking_keeps_the_filter_and_uses_the_new_values():

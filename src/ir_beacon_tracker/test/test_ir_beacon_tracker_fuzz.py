@@ -1,4 +1,4 @@
-"""Fuzz: the installed tracker node under hostile camera, odometry and lidar messages.
+"""Fuzz: the installed tracker node under hostile camera, odometry, IMU and lidar messages.
 
 Good traffic (a synthetic beacon 2.8 m below a hovering vehicle, so good frames give
 estimates) on every input topic, each message replaced by a hostile copy
@@ -22,8 +22,8 @@ from precland_common.core.envelope import Envelope
 from precland_common.ros import interfaces as itf
 from precland_common.ros.conversions import camera_info_from_model, image_from_array, stamp_from_ns
 from precland_common.testing.fuzz import FuzzRun, record, rounds_from_env
-from precland_common.testing.messages import hover_odometry, lidar_range
-from sensor_msgs.msg import CameraInfo, Image, Range
+from precland_common.testing.messages import hover_imu, hover_odometry, lidar_range
+from sensor_msgs.msg import CameraInfo, Image, Imu, Range
 from std_msgs.msg import Bool, String
 
 ROUNDS = rounds_from_env(800)
@@ -71,6 +71,7 @@ def test_ir_beacon_tracker_survives_hostile_input_and_recovers(start_node, rclpy
     run = FuzzRun(node, executor, spin, seed=SEED,
                   inputs={itf.CAMERA_INFO: (CameraInfo, itf.SENSOR_QOS, _camera_info),
                           itf.CAMERA_IMAGE: (Image, itf.SENSOR_QOS, _image_factory()),
+                          itf.QUAD_IMU: (Imu, itf.SENSOR_QOS, hover_imu),
                           itf.QUAD_ODOM: (Odometry, itf.SENSOR_QOS, _odom),
                           itf.QUAD_RANGE: (Range, itf.SENSOR_QOS, _range)},
                   outputs={itf.LANDING_TARGET_ODOM: (Odometry, None, _check_target),
@@ -87,7 +88,7 @@ def test_ir_beacon_tracker_survives_hostile_input_and_recovers(start_node, rclpy
     record("ir_beacon_tracker", report, proc)
     print(report)
     assert proc.poll() is None, proc.output()
-    assert report["hostile"] > ROUNDS  # about half of 4 messages a round (some cannot be serialised)
+    assert report["hostile"] > ROUNDS  # about half of 5 messages a round (some cannot be serialised)
     assert report["violations"] == [], report["violations"][:10]
     assert recovered > 0, (report, proc.output()[-3000:])
     last = run.outputs[itf.LANDING_TARGET_ODOM][-1].pose.pose.position

@@ -1,4 +1,4 @@
-"""The installed node, started as `ros2 run` would, fed synthetic camera, odometry and lidar."""
+"""The installed node, started as `ros2 run` would, fed synthetic camera, odometry, IMU and lidar."""
 
 import json
 import math
@@ -12,7 +12,8 @@ from precland_common.core.camera import CameraModel, CameraMount
 from precland_common.ros import interfaces as itf
 from precland_common.ros.conversions import camera_info_from_model, image_from_array, stamp_from_s
 from precland_common.ros.diagnostics import find_status, status_level, status_values, subscribe
-from sensor_msgs.msg import CameraInfo, Image, Range
+from precland_common.testing.messages import hover_imu
+from sensor_msgs.msg import CameraInfo, Image, Imu, Range
 from std_msgs.msg import Bool, String
 
 STATUS_TOPIC = itf.TRACKER_STATUS
@@ -55,6 +56,7 @@ class Harness:
         self.pub_info = n.create_publisher(CameraInfo, itf.CAMERA_INFO, itf.SENSOR_QOS)
         self.pub_image = n.create_publisher(Image, itf.CAMERA_IMAGE, itf.SENSOR_QOS)
         self.pub_odom = n.create_publisher(Odometry, itf.QUAD_ODOM, itf.SENSOR_QOS)
+        self.pub_imu = n.create_publisher(Imu, itf.QUAD_IMU, itf.SENSOR_QOS)
         self.pub_range = n.create_publisher(Range, itf.QUAD_RANGE, itf.SENSOR_QOS)
         self.target, self.visible, self.status = [], [], []
         n.create_subscription(Odometry, itf.LANDING_TARGET_ODOM, self.target.append, itf.COMMAND_QOS)
@@ -65,23 +67,28 @@ class Harness:
         subscribe(n, self.diagnostics)
 
     def wait_connected(self, node_proc, timeout_s=20.0):
-        pubs = (self.pub_info, self.pub_image, self.pub_odom, self.pub_range)
+        pubs = (self.pub_info, self.pub_image, self.pub_odom, self.pub_imu, self.pub_range)
         ok = self.spin(self.executor, lambda: all(p.get_subscription_count() > 0 for p in pubs)
                        and self.node.count_publishers(itf.LANDING_TARGET_ODOM) > 0
                        and self.node.count_publishers(itf.LANDING_TARGET_VISIBLE) > 0, timeout_s)
         assert ok, node_proc.output()
 
-    def send_frames(self, n_frames, image_fn, odom_q=(0.0, 0.0, 0.0, 1.0), info=True, odom_fn=None):
-        """``odom_fn(t) -> Odometry`` replaces the two odometry messages of each frame."""
+    def send_frames(self, n_frames, image_fn, odom_q=(0.0, 0.0, 0.0, 1.0), info=True, odom_fn=None,
+                    imu_fn=None):
+        """``odom_fn(t) -> Odometry`` replaces the two odometry messages of each frame, ``imu_fn(t)
+        -> Imu`` the IMU messages (default: hovering, one at each odometry stamp)."""
         stamps = []
         rng = np.random.default_rng(0)
         odom_fn = odom_fn or (lambda t: _odom(t, odom_q))
+        imu_fn = imu_fn or (lambda t: hover_imu(int(t * 1e9)))
         for _ in range(n_frames):
             t = time.time()  # stamps follow the wall clock: the node rejects stale images
             if info:
                 self.pub_info.publish(camera_info_from_model(CAM))
+            self.pub_imu.publish(imu_fn(t))
             self.pub_odom.publish(odom_fn(t))
             self.pub_range.publish(_range(t))
+            self.pub_imu.publish(imu_fn(t + 0.0025))
             self.pub_odom.publish(odom_fn(t + 0.0025))
             self.pub_image.publish(image_fn(t, rng))
             stamps.append(stamp_from_s(t))
@@ -224,6 +231,34 @@ def test_odometry_stamped_in_the_future_is_rejected_and_cannot_poison_the_histor
     harness.pub_odom.publish(_odom(time.time() + 3600.0))
     spin(harness.executor, lambda: False, 0.2)
     harness.tracks_again_and_counted(proc, "odom_future", 1)
+    assert proc.poll() is None
+
+
+def test_bad_imu_messages_are_rejected_counted_and_the_tracker_goes_on(start_node, harness, spin):
+    """NaN, beyond 16 g, the wrong frame, an hour ahead: refused by reason, never integrated."""
+    proc = start_node("ir_beacon_tracker", "ir_beacon_tracker_node", *EXPOSURE_STAMPED)
+    harness.wait_connected(proc)
+    harness.track(proc)
+
+    def bad(t):
+        msg = hover_imu(int(t * 1e9))
+        msg.linear_acceleration.x = math.nan
+        return msg
+
+    def huge(t):
+        msg = hover_imu(int(t * 1e9))
+        msg.linear_acceleration.z = 1e30
+        return msg
+
+    harness.send_frames(5, _beacon_image, imu_fn=bad)
+    harness.send_frames(5, _beacon_image, imu_fn=huge)
+    harness.send_frames(5, _beacon_image, imu_fn=lambda t: hover_imu(int(t * 1e9), frame_id="imu_link"))
+    harness.pub_imu.publish(hover_imu(int((time.time() + 3600.0) * 1e9)))
+    harness.tracks_again_and_counted(proc, "imu_invalid", 20)
+    for reason, count in (("imu_frame", 10), ("imu_future", 1)):
+        assert spin(harness.executor, lambda r=reason, c=count: harness.rejected(r) >= c, 10.0), \
+            harness.status[-1:]
+    assert all(_finite_and_near(m) for m in harness.target)
     assert proc.poll() is None
 
 

@@ -19,7 +19,8 @@ The controller gets /quad/odom (400 Hz, next to the flight controller's
 estimator); the tracker and the planner get /quad/odom_companion (the same
 estimate as a companion computer receives it: MAVLink rate, latency and EKF
 errors), as the start script remaps their /quad/odom. By default the two are
-the same stream.
+the same stream. The tracker also gets /quad/imu (its motion input between
+frames), before the odometry of the same step, as its node subscribes.
 
 ``LandingScenario.vehicle_path`` other than 'dob' puts a stock flight controller between the
 controller and the motors (precland_bringup.fcu_attitude): it gets the planner's setpoint and
@@ -37,6 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from dob_controller.core.types import state_from_vehicle
 from dob_controller.settings import build_supervisor
+from ir_beacon_tracker.core.history import ImuSample as TrackerImu
 from ir_beacon_tracker.core.history import RangeSample as TrackerRange
 from ir_beacon_tracker.core.tracker import BeaconTracker, CameraFrame
 from ir_beacon_tracker.parameters import build as build_tracker
@@ -157,6 +159,8 @@ class InProcessLanding:
             # estimate.latency_s > 0 it is older than t; stamping it t misplaced every image).
             t_est = m.estimate_stamp_ns * 1e-9
             vehicle = VehicleState(t_est, est.p_W_m, est.v_W_mps, est.q_WB_xyzw, est.w_B_radps)
+            if m.imu is not None:  # /quad/imu: the tracker's motion input between frames
+                self.tracker.add_imu(TrackerImu(m.imu_stamp_ns * 1e-9, m.imu.accel_B_mps2))
             for stamp_ns, c in m.companion:  # /quad/odom_companion: the tracker's and planner's
                 companion = VehicleState(stamp_ns * 1e-9, c.p_W_m, c.v_W_mps, c.q_WB_xyzw, c.w_B_radps)
                 self._feed(planner.update_vehicle, companion)

@@ -1,4 +1,4 @@
-"""Short histories of vehicle state and lidar range, queried at an image's stamp (no ROS).
+"""Short histories of vehicle state, IMU and lidar range, queried at an image's stamp (no ROS).
 
 The image stamp is the exposure time and the image arrives later (camera
 latency), so the vehicle attitude, position and velocity at the stamp come
@@ -6,6 +6,15 @@ from interpolating the recent /quad/odom samples that bracket it: linear for
 position and velocity, normalised linear interpolation (nlerp, within 1e-4 of
 slerp between 400 Hz samples) for the attitude. Vehicle states are the shared
 :class:`precland_common.core.state.VehicleState` (velocity in ENU axes).
+
+The IMU history integrates the vehicle's acceleration between two instants
+(:meth:`ImuHistory.motion`): each sample's specific force is rotated to world
+axes with the odometry's attitude at its stamp (the attitude every other part
+of the tracker uses; past the newest odometry, which arrives later than the
+IMU, that attitude carried forward on its body rates), gravity added, and
+held until the next sample (zero-order hold forward: only samples stamped
+before the interval's end count, so the result does not depend on whether
+the sample of that very instant has arrived).
 """
 
 from __future__ import annotations
@@ -14,8 +23,18 @@ import bisect
 from dataclasses import dataclass
 
 import numpy as np
-from precland_common.core.rotations import quat_multiply
+from precland_common.core.rotations import quat_multiply, rotation_from_quat
 from precland_common.core.state import VehicleState, vehicle_state_is_valid
+from precland_common.core.vehicle import GRAVITY_MPS2
+
+IMU_MAX_SPECIFIC_FORCE_MPS2 = 16.0 * GRAVITY_MPS2  # the usual +-16 g accelerometer range
+IMU_ATTITUDE_AHEAD_S = 0.1  # IMU samples this far past the newest odometry: its attitude carried forward
+
+
+@dataclass(frozen=True)
+class ImuSample:
+    t_s: float
+    f_B_mps2: np.ndarray  # specific force, body FLU (+g up at rest), as sensor_msgs/Imu carries it
 
 
 @dataclass(frozen=True)
@@ -96,12 +115,7 @@ class OdomHistory(_TimedBuffer):
         if self._t and self._t[-1] < t_s <= self._t[-1] + self.max_extrapolation_s:
             last = self._items[-1]
             dt = t_s - last.t_s
-            rot = last.w_B_radps * dt
-            angle = float(np.linalg.norm(rot))
-            axis = rot / angle if angle > 0.0 else np.zeros(3)
-            dq = np.array([*(axis * np.sin(0.5 * angle)), np.cos(0.5 * angle)])
-            q = quat_multiply(last.q_WB_xyzw, dq)
-            return VehicleState(t_s, last.p_W_m + last.v_W_mps * dt, last.v_W_mps, q / np.linalg.norm(q),
+            return VehicleState(t_s, last.p_W_m + last.v_W_mps * dt, last.v_W_mps, _rotated(last, dt),
                                  last.w_B_radps)
         if not self._t or t_s < self._t[0] or t_s > self._t[-1]:
             return None
@@ -118,6 +132,14 @@ class OdomHistory(_TimedBuffer):
             t_s, (1.0 - f) * a.p_W_m + f * b.p_W_m, (1.0 - f) * a.v_W_mps + f * b.v_W_mps,
             q / np.linalg.norm(q), (1.0 - f) * a.w_B_radps + f * b.w_B_radps)
 
+    def attitude_at(self, t_s: float, max_ahead_s: float) -> np.ndarray | None:
+        """q_WB at t_s: interpolated, or up to ``max_ahead_s`` past the newest sample carried
+        forward with its body rates (the IMU runs ahead of a delayed odometry); else None."""
+        if self._t and self._t[-1] < t_s <= self._t[-1] + max_ahead_s:
+            return _rotated(self._items[-1], t_s - self._t[-1])
+        state = self.at(t_s)
+        return None if state is None else state.q_WB_xyzw
+
     def displacement(self, t0_s: float, t1_s: float) -> np.ndarray | None:
         """Integral of the vehicle velocity (ENU) from t0 to t1 (trapezoid over the samples)."""
         s0, s1 = self.at(t0_s), self.at(t1_s)
@@ -130,6 +152,59 @@ class OdomHistory(_TimedBuffer):
         for a, b in zip(knots[:-1], knots[1:]):
             total += 0.5 * (a.v_W_mps + b.v_W_mps) * (b.t_s - a.t_s)
         return total
+
+
+def _rotated(state: VehicleState, dt_s: float) -> np.ndarray:
+    """The attitude of ``state`` turned on at its body rates for dt_s."""
+    rot = state.w_B_radps * dt_s
+    angle = float(np.linalg.norm(rot))
+    axis = rot / angle if angle > 0.0 else np.zeros(3)
+    dq = np.array([*(axis * np.sin(0.5 * angle)), np.cos(0.5 * angle)])
+    q = quat_multiply(state.q_WB_xyzw, dq)
+    return q / np.linalg.norm(q)
+
+
+class ImuHistory(_TimedBuffer):
+    def __init__(self, span_s: float, max_gap_s: float):
+        super().__init__(span_s)
+        self.max_gap_s = max_gap_s
+
+    def add(self, sample: ImuSample) -> bool:
+        """Store a sample; False (and not stored) if not finite or beyond an accelerometer's range."""
+        f = np.asarray(sample.f_B_mps2, dtype=float)
+        if not (np.isfinite(sample.t_s) and f.shape == (3,) and np.all(np.isfinite(f))
+                and float(np.linalg.norm(f)) <= IMU_MAX_SPECIFIC_FORCE_MPS2):
+            return False
+        self._insert(sample.t_s, f)
+        return True
+
+    def motion(self, t0_s: float, t1_s: float, odom: OdomHistory) -> tuple[np.ndarray, np.ndarray] | None:
+        """(dp_V, dv_V) over [t0, t1], ENU: the velocity change and the displacement beyond the
+        velocity at t0 (kalman.input_vector), from the samples held forward; None when a sample
+        gap exceeds max_gap_s (the first sample at or before t0, the last within max_gap_s of
+        t1) or the odometry has no attitude for a sample (:meth:`OdomHistory.attitude_at`)."""
+        dt = t1_s - t0_s
+        if dt <= 0.0:
+            return (np.zeros(3), np.zeros(3)) if dt == 0.0 else None
+        i = bisect.bisect_right(self._t, t0_s) - 1
+        if i < 0:
+            return None
+        gravity_W = np.array([0.0, 0.0, -GRAVITY_MPS2])
+        dp, dv = np.zeros(3), np.zeros(3)
+        while i < len(self._t) and self._t[i] < t1_s:
+            t_a = max(self._t[i], t0_s)
+            t_b = min(self._t[i + 1], t1_s) if i + 1 < len(self._t) else t1_s
+            if (self._t[i + 1] if i + 1 < len(self._t) else t1_s) - self._t[i] > self.max_gap_s:
+                return None
+            q_WB = odom.attitude_at(t_a, IMU_ATTITUDE_AHEAD_S)
+            if q_WB is None:
+                return None
+            a_W = rotation_from_quat(q_WB) @ self._items[i] + gravity_W
+            h = t_b - t_a
+            dp += dv * h + 0.5 * a_W * h * h
+            dv += a_W * h
+            i += 1
+        return dp, dv
 
 
 class RangeHistory(_TimedBuffer):

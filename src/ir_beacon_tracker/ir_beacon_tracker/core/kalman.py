@@ -2,30 +2,43 @@
 
 State (ENU axes, vehicle-centred), 12 numbers:
 
-    x = [p_rel (3) m, v_T (3) m/s, a_T (3) m/s^2, b_V (3) m/s]
+    x = [p_rel (3) m, v_rel (3) m/s, a_T (3) m/s^2, b_a (3) m/s^2]
 
-with p_rel = p_target - p_vehicle, v_T and a_T the target's own velocity and
-acceleration, and b_V the error of the odometry velocity (v_odom = v_true + b_V).
+with p_rel = p_target - p_vehicle, v_rel = v_target - v_vehicle (true), a_T the
+target's own acceleration and b_a the error of the vehicle acceleration the IMU
+gives in world axes (a_imu = a_true + b_a: accelerometer bias and attitude error
+times g).
 
-Process model over dt, with the vehicle displacement d_V = integral of the
-odometry velocity (a known input):
+Process model over dt. The vehicle's motion is a known input, (dp_V, dv_V): its
+velocity change dv_V and its displacement beyond constant velocity dp_V =
+p_V(t1) - p_V(t0) - v_V(t0) dt, integrated from the IMU (the specific force
+rotated to world axes plus gravity), or, where no IMU covers the interval, from
+the odometry's velocity:
 
-    p_rel' = p_rel + v_T dt + a_T dt^2 / 2 - d_V + b_V tau_b (1 - phi_b)
-    v_T'   = v_T + a_T dt
-    a_T'   = phi_a a_T + w_a,   phi_a = exp(-dt / tau_a)   (Singer manoeuvre model)
-    b_V'   = phi_b b_V + w_b,   phi_b = exp(-dt / tau_b)   (first-order Gauss-Markov)
+    p_rel' = p_rel + v_rel dt + a_T dt^2 / 2 - dp_V + [imu] b_a dt^2 / 2
+    v_rel' = v_rel + a_T dt - dv_V + [imu] b_a dt
+    a_T'   = phi_a a_T + w_a,   phi_a = exp(-dt / tau_a)    (Singer manoeuvre model)
+    b_a'   = phi_c b_a + w_c,   phi_c = exp(-dt / tau_c)    (first-order Gauss-Markov)
 
-    var(w_a) = sigma_a^2 (1 - phi_a^2),  var(w_b) = sigma_b^2 (1 - phi_b^2)  per axis.
+    var(w_a) = sigma_a^2 (1 - phi_a^2),  var(w_c) = sigma_c^2 (1 - phi_c^2)  per axis,
 
-Why the two extra blocks. a_T: a rover in a turn accelerates sideways at
-~1 m/s^2 for a second or more; a constant-velocity filter lags it and, once
-the beacon leaves the view during the final descent, predicts the turn as a
-straight line (0.5 a t^2 = 0.35 m after 0.8 s). b_V: an EKF's velocity error
-is coloured (tenths of a second). A filter without it reads that error as
-target velocity (the relative velocity it sees is v_T - v_true), and when the
-beacon is lost the frozen v_T error makes the prediction drift at 0.1-0.2 m/s
-while the odometry error itself has long moved on. With b_V modelled the
-filter attributes what comes and goes within tau_b to the odometry.
+plus the error of the input itself as white noise on (p_rel, v_rel) with density
+q per axis: the accelerometer's white noise (IMU), or, from odometry, the change
+of its correlated velocity error over dt (q = 2 sigma_b^2 (1 - phi_b) / dt);
+Q_vv = q dt, Q_pv = q dt^2 / 2, Q_pp = q dt^3 / 3.
+
+Why the IMU. The camera sees the relative position only. When the vehicle's
+velocity changes - because its controller follows an odometry velocity whose
+error (0.1-0.3 m/s, correlated over seconds) has changed, or a gust - the
+odometry says nothing happened, and a filter driven by it learns the new relative
+velocity only from the positions, a filter time constant late; and when the
+beacon is lost in the last metre it dead-reckons with an odometry error that
+keeps wandering (about 4 cm per axis after 0.5 s at 0.2 m/s and 2 s). The
+accelerometer sees every real velocity change at once, with an error that
+barely moves over a landing: PX4's landing_target_estimator and ArduPilot's
+AC_PrecLand also take the vehicle's inertial data as the input. The target's
+own velocity is not a state: v_target = v_rel + v_odom carries the odometry's
+error, and only the turn rate and the platform heading use it.
 
 Measurement: z = p_rel from the camera ray and plane height, H = [I 0 0 0],
 covariance R from :func:`ir_beacon_tracker.core.geometry.measure_relative_position`.
@@ -44,51 +57,70 @@ from dataclasses import dataclass
 import numpy as np
 
 N = 12
-P_REL, V_T, A_T, B_V = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12)
+P_REL, V_REL, A_T, B_A = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12)
 H = np.hstack((np.eye(3), np.zeros((3, N - 3))))
 
 
 @dataclass(frozen=True)
 class ProcessModel:
-    """Noise of the target's manoeuvres and of the odometry velocity (per axis)."""
+    """Noise of the target's manoeuvres and of the vehicle-motion input (per axis)."""
 
     sigma_a_horizontal_mps2: float  # std of the target acceleration (Singer)
     sigma_a_vertical_mps2: float
     tau_a_s: float  # correlation time of the target acceleration
-    sigma_b_mps: float  # std of the odometry velocity error
+    sigma_b_mps: float  # std of the odometry velocity error (input from odometry)
     tau_b_s: float  # its correlation time
+    sigma_c_mps2: float = 0.15  # std of the IMU's world-axes acceleration error b_a
+    tau_c_s: float = 30.0  # its correlation time
+    accel_noise_mps2_per_sqrt_hz: float = 0.004  # the accelerometer's white noise density
 
     def sigma_a(self) -> np.ndarray:
         h, v = self.sigma_a_horizontal_mps2, self.sigma_a_vertical_mps2
         return np.array([h, h, v])
 
+    def input_noise_density(self, dt_s: float, imu: bool) -> float:
+        """q (m^2/s^3) of the motion input's error over an interval of dt_s."""
+        if imu:
+            return self.accel_noise_mps2_per_sqrt_hz ** 2
+        phi_b = math.exp(-dt_s / self.tau_b_s)
+        return 2.0 * self.sigma_b_mps ** 2 * (1.0 - phi_b) / dt_s if dt_s > 0.0 else 0.0
 
-def transition(dt_s: float, model: ProcessModel) -> np.ndarray:
-    phi_a, phi_b = math.exp(-dt_s / model.tau_a_s), math.exp(-dt_s / model.tau_b_s)
+
+def transition(dt_s: float, model: ProcessModel, imu: bool = True) -> np.ndarray:
+    """F over dt_s; ``imu``: the motion input came from the IMU (b_a enters the relative motion)."""
+    phi_a, phi_c = math.exp(-dt_s / model.tau_a_s), math.exp(-dt_s / model.tau_c_s)
     eye = np.eye(3)
     F = np.eye(N)
-    F[P_REL, V_T] = dt_s * eye
+    F[P_REL, V_REL] = dt_s * eye
     F[P_REL, A_T] = 0.5 * dt_s * dt_s * eye
-    F[P_REL, B_V] = model.tau_b_s * (1.0 - phi_b) * eye
-    F[V_T, A_T] = dt_s * eye
+    F[V_REL, A_T] = dt_s * eye
     F[A_T, A_T] = phi_a * eye
-    F[B_V, B_V] = phi_b * eye
+    F[B_A, B_A] = phi_c * eye
+    if imu:
+        F[P_REL, B_A] = 0.5 * dt_s * dt_s * eye
+        F[V_REL, B_A] = dt_s * eye
     return F
 
 
-def process_noise(dt_s: float, model: ProcessModel) -> np.ndarray:
-    """Discrete noise: the manoeuvre and odometry-error innovations of one step."""
-    phi_a, phi_b = math.exp(-dt_s / model.tau_a_s), math.exp(-dt_s / model.tau_b_s)
+def process_noise(dt_s: float, model: ProcessModel, imu: bool = True) -> np.ndarray:
+    """Discrete noise of one step: the manoeuvre, the IMU error's innovation and the input's error."""
+    phi_a, phi_c = math.exp(-dt_s / model.tau_a_s), math.exp(-dt_s / model.tau_c_s)
     Q = np.zeros((N, N))
     Q[A_T, A_T] = np.diag(model.sigma_a() ** 2 * (1.0 - phi_a * phi_a))
-    Q[B_V, B_V] = np.eye(3) * model.sigma_b_mps ** 2 * (1.0 - phi_b * phi_b)
+    Q[B_A, B_A] = np.eye(3) * model.sigma_c_mps2 ** 2 * (1.0 - phi_c * phi_c)
+    q = model.input_noise_density(dt_s, imu)
+    eye = np.eye(3)
+    Q[P_REL, P_REL] = q * dt_s ** 3 / 3.0 * eye
+    Q[P_REL, V_REL] = Q[V_REL, P_REL] = q * dt_s ** 2 / 2.0 * eye
+    Q[V_REL, V_REL] = q * dt_s * eye
     return Q
 
 
-def input_vector(d_V_m: np.ndarray) -> np.ndarray:
-    """The odometry displacement enters the relative position only."""
+def input_vector(dp_V_m: np.ndarray, dv_V_mps: np.ndarray) -> np.ndarray:
+    """The vehicle's motion (dp_V beyond constant velocity, dv_V) enters p_rel and v_rel."""
     u = np.zeros(N)
-    u[P_REL] = -np.asarray(d_V_m, dtype=float)
+    u[P_REL] = -np.asarray(dp_V_m, dtype=float)
+    u[V_REL] = -np.asarray(dv_V_mps, dtype=float)
     return u
 
 

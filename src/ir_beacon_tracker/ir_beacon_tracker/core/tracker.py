@@ -11,8 +11,10 @@ camera time offset, estimated online, see "Time offset" below):
    answer). Frames with no vehicle state, the wrong size or
    type, or a stamp not after the previous frame are *rejected*: no output.
 2. The filter is reset when no detection has been accepted for
-   ``reset_timeout_s``; otherwise it is predicted to t with the vehicle
-   displacement since the previous frame.
+   ``reset_timeout_s``; otherwise it is predicted to t with the vehicle's
+   motion since the previous frame: integrated from the IMU (``motion_input``
+   'imu', where /quad/imu covers the interval), else from the odometry's
+   velocity (core/kalman.py says why the IMU).
 3. Each blob is back-projected with the plane height (lidar or altitude) and
    its measurement covariance. Tracking: the blob with the smallest innovation
    d^2 inside the chi-square gate is fused. Empty filter: the most confident
@@ -90,11 +92,12 @@ from ir_beacon_tracker.core.geometry import (
     plane_height_from_lidar,
     plane_point_rate,
 )
-from ir_beacon_tracker.core.history import OdomHistory, RangeHistory, RangeSample
+from ir_beacon_tracker.core.history import ImuHistory, ImuSample, OdomHistory, RangeHistory, RangeSample
 from ir_beacon_tracker.core.time_offset import Detection, TimeOffsetEstimator, TimeOffsetParams
 
 REPLAY_MIN_SHIFT_S = 0.005  # an offset correction below this is not worth rebuilding the track
 REPLAY_WINDOW_S = 0.6  # frames kept for a rebuild (inside the 1 s odometry history)
+MOTION_INPUTS = ("imu", "odometry")
 
 
 @dataclass(frozen=True)
@@ -115,6 +118,13 @@ class TrackerParams:
     target_accel_sigma_horizontal_mps2: float = 0.5  # std of the target's acceleration (tuned, README)
     target_accel_sigma_vertical_mps2: float = 0.1
     target_accel_time_constant_s: float = 1.0  # how long a manoeuvre lasts (Singer model)
+    # The vehicle's motion between frames: 'imu' integrates /quad/imu where it covers the interval
+    # (else the odometry's velocity, counted); 'odometry' always the odometry's velocity.
+    motion_input: str = "imu"
+    imu_accel_error_sigma_mps2: float = 0.15  # world-axes IMU acceleration error: bias + attitude error x g
+    imu_accel_error_time_constant_s: float = 30.0  # it drifts slowly (temperature, attitude error)
+    imu_accel_noise_mps2_per_sqrt_hz: float = 0.004  # accelerometer white noise (MPU-6000: 400 ug/sqrt(Hz))
+    imu_max_gap_s: float = 0.02  # a longer gap between IMU samples: that interval from odometry
     vehicle_velocity_sigma_mps: float = 0.2  # std of the odometry velocity error (the EKF's own figure)
     vehicle_velocity_time_constant_s: float = 2.0  # its correlation time (EKF velocity errors: seconds)
     initial_target_speed_sigma_mps: float = 3.0
@@ -149,12 +159,17 @@ class TrackerParams:
                      "initial_target_speed_sigma_mps", "target_max_accel_mps2",
                      "gate_chi2", "init_window_s", "reset_timeout_s", "odom_history_s", "odom_max_gap_s",
                      "target_accel_sigma_horizontal_mps2", "target_accel_sigma_vertical_mps2",
-                     "target_accel_time_constant_s", "vehicle_velocity_time_constant_s"):
+                     "target_accel_time_constant_s", "vehicle_velocity_time_constant_s",
+                     "imu_accel_error_time_constant_s", "imu_max_gap_s"):
             require_positive(name, getattr(self, name))
         for name in ("attitude_sigma_rad", "timestamp_sigma_s", "platform_height_m",
                      "vehicle_velocity_sigma_mps", "odom_max_extrapolation_s", "time_offset_sigma_s",
-                     "time_offset_random_walk_s_per_sqrt_s", "velocity_prior_max_age_s"):
+                     "time_offset_random_walk_s_per_sqrt_s", "velocity_prior_max_age_s",
+                     "imu_accel_error_sigma_mps2", "imu_accel_noise_mps2_per_sqrt_hz"):
             require_non_negative(name, getattr(self, name))
+        if self.motion_input not in MOTION_INPUTS:
+            raise ParameterError("motion_input", f"must be one of {', '.join(MOTION_INPUTS)}, "
+                                                 f"got {self.motion_input!r}")
         if not isinstance(self.time_offset_estimation, bool):
             raise ParameterError("time_offset_estimation",
                                  f"must be true or false, got {self.time_offset_estimation!r}")
@@ -195,11 +210,11 @@ class TargetEstimate:
     t_s: float
     p_rel_W_m: np.ndarray  # target - vehicle, ENU axes
     v_rel_W_mps: np.ndarray  # v_target - v_vehicle (true), ENU axes
-    v_target_W_mps: np.ndarray  # the target's own velocity
+    v_target_W_mps: np.ndarray  # the target's own velocity: v_rel + the odometry's (with its error)
     P_p_m2: np.ndarray  # 3x3
     P_v_rel_m2ps2: np.ndarray  # 3x3
     a_target_W_mps2: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    b_odom_W_mps: np.ndarray = field(default_factory=lambda: np.zeros(3))  # odometry velocity error
+    b_accel_W_mps2: np.ndarray = field(default_factory=lambda: np.zeros(3))  # IMU acceleration error
     turn_rate_radps: float | None = None  # (v x a)_z / |v|^2; None while the target is too slow
     turn_rate_var_rad2ps2: float = math.inf
 
@@ -232,6 +247,15 @@ class _Candidate:
     G_mps: np.ndarray  # d(measured point)/d(pairing time), ENU axes
 
 
+@dataclass(frozen=True)
+class _LostTrack:
+    """The target's own velocity and acceleration when its track timed out (a velocity prior)."""
+
+    t_s: float
+    x_va: np.ndarray  # [v_T (3), a_T (3)]
+    P_va: np.ndarray  # 6x6
+
+
 @dataclass
 class _FilterState:
     x: np.ndarray = field(default_factory=lambda: np.zeros(kalman.N))
@@ -246,7 +270,7 @@ class _FilterState:
 
 def _estimate_is_finite(e: TargetEstimate) -> bool:
     arrays = (e.p_rel_W_m, e.v_rel_W_mps, e.v_target_W_mps, e.P_p_m2, e.P_v_rel_m2ps2, e.a_target_W_mps2,
-              e.b_odom_W_mps)
+              e.b_accel_W_mps2)
     return all(bool(np.all(np.isfinite(a))) for a in arrays) and (
         e.turn_rate_radps is None or math.isfinite(e.turn_rate_radps))
 
@@ -256,11 +280,13 @@ class BeaconTracker:
 
     def __init__(self, params: TrackerParams, detector: DetectorParams, mount: CameraMount):
         self.odom = OdomHistory(params.odom_history_s, params.odom_max_gap_s, params.odom_max_extrapolation_s)
+        self.imu = ImuHistory(params.odom_history_s, params.imu_max_gap_s)
         self.ranges = RangeHistory(params.range_max_age_s * 4.0 + 0.1)
+        self.motion_from_odometry = 0  # predictions with motion_input 'imu' that had no IMU to use
         self._pending: list[CameraFrame] = []
         self._f = _FilterState()
         self._cand: _FilterState | None = None  # track of what the main filter gates out
-        self._lost: _FilterState | None = None  # the last track that timed out (velocity prior)
+        self._lost: _LostTrack | None = None  # the last track that timed out (velocity prior)
         self._t_last_frame_s = -math.inf
         # (frame, its blobs) of the last REPLAY_WINDOW_S, for a rebuild after an offset correction
         self._recent: collections.deque[tuple[CameraFrame, tuple]] = collections.deque()
@@ -271,7 +297,8 @@ class BeaconTracker:
         self.offset = TimeOffsetEstimator(self._offset_params(params), params.time_offset_estimation)
 
     # Fields that size the histories: fixed for the tracker's life (read-only parameters).
-    HISTORY_FIELDS = ("odom_history_s", "odom_max_gap_s", "odom_max_extrapolation_s", "range_max_age_s")
+    HISTORY_FIELDS = ("odom_history_s", "odom_max_gap_s", "odom_max_extrapolation_s", "range_max_age_s",
+                      "imu_max_gap_s")
 
     @staticmethod
     def _offset_params(p: TrackerParams) -> TimeOffsetParams:
@@ -283,7 +310,10 @@ class BeaconTracker:
                                     params.target_accel_sigma_vertical_mps2,
                                     params.target_accel_time_constant_s,
                                     params.vehicle_velocity_sigma_mps,
-                                    params.vehicle_velocity_time_constant_s)
+                                    params.vehicle_velocity_time_constant_s,
+                                    params.imu_accel_error_sigma_mps2,
+                                    params.imu_accel_error_time_constant_s,
+                                    params.imu_accel_noise_mps2_per_sqrt_hz)
         self.params, self.detector, self.mount, self.model = params, detector, mount, model
 
     def reconfigure(self, params: TrackerParams, detector: DetectorParams, mount: CameraMount) -> None:
@@ -306,6 +336,10 @@ class BeaconTracker:
         if not self.odom.add(sample):
             return False, []
         return True, self._drain()
+
+    def add_imu(self, sample: ImuSample) -> bool:
+        """Store an IMU sample (body FLU specific force); False if not finite or out of range."""
+        return self.imu.add(sample)
 
     def add_range(self, sample: RangeSample, min_range_m: float, max_range_m: float) -> bool:
         return self.ranges.add(sample, min_range_m, max_range_m)
@@ -434,7 +468,7 @@ class BeaconTracker:
         # Timeouts count on the stamps (frame to frame), the filter lives at the pairing instants.
         if f.phase is not Phase.EMPTY and t - f.t_last_fused_s > p.reset_timeout_s:
             if f.phase is Phase.TRACKING:
-                self._lost = f
+                self._lost = self._lost_track(f)
             self.reset()
             f = self._f
         if f.phase is Phase.INITIALISING and t - f.t_init_start_s > p.init_window_s:
@@ -464,7 +498,7 @@ class BeaconTracker:
             if f.phase is Phase.EMPTY:
                 fused = measurements[0]
                 plane = fused.plane
-                self._start(t_p, t, fused.meas)
+                self._start(t_p, t, fused.meas, vehicle)
                 visible, note = True, "started"
             else:
                 best = self._best_in_gate(f, measurements, vehicle)
@@ -520,18 +554,19 @@ class BeaconTracker:
         if rng is not None:
             plane = plane_height_from_lidar(rng.range_m, R_WB, beacon_xy, p.platform_height_m,
                                             p.platform_length_m, p.platform_width_m, p.range_sigma_m,
-                                            self._platform_heading())
+                                            self._platform_heading(vehicle.v_W_mps))
             if plane is not None:
                 return plane
         h = float(vehicle.p_W_m[2]) - p.beacon_plane_z_m
         return PlaneHeight(h, p.altitude_sigma_m, "altitude") if h > 0.0 else None
 
-    def _platform_heading(self) -> np.ndarray | None:
-        """Unit vector of the rover's direction of travel, if it is moving clearly enough."""
+    def _platform_heading(self, v_V_W_mps: np.ndarray) -> np.ndarray | None:
+        """Unit vector of the rover's direction of travel, if it is moving clearly enough
+        (its velocity: the filter's relative one plus the vehicle's, ``v_V_W_mps``)."""
         f = self._f
         if f.phase is Phase.EMPTY:
             return None
-        v_xy = f.x[3:5]
+        v_xy = f.x[3:5] + v_V_W_mps[:2]
         speed = float(np.linalg.norm(v_xy))
         sigma = math.sqrt(max(f.P[3, 3], f.P[4, 4]))
         if speed < self.params.heading_min_speed_mps or speed < 3.0 * sigma:
@@ -569,22 +604,27 @@ class BeaconTracker:
         """(z, R) of one blob against one filter, R with the timing terms (module docstring):
         the offset's sigma moves the point by G per second; per-frame jitter moves the point
         and the frame's instant, hence the predicted relative motion: h = G - v_rel."""
-        h = item.G_mps - (state.x[kalman.V_T] - vehicle.v_W_mps + state.x[kalman.B_V])
+        h = item.G_mps - state.x[kalman.V_REL]
         R = (item.meas.R_m2 + self.offset.var_s2 * np.outer(item.G_mps, item.G_mps)
              + self.params.timestamp_sigma_s ** 2 * np.outer(h, h))
         return item.meas.p_rel_W_m, R
 
-    def _new_state(self, t: float, t_stamp: float, meas: PositionMeasurement) -> _FilterState:
-        """A filter at pairing instant t started by the frame stamped t_stamp."""
+    def _new_state(self, t: float, t_stamp: float, meas: PositionMeasurement,
+                   vehicle: VehicleState) -> _FilterState:
+        """A filter at pairing instant t started by the frame stamped t_stamp: the target at rest
+        (+- initial_target_speed_sigma_mps), so v_rel = -v_vehicle with the odometry's error on top."""
         p = self.params
         P = np.zeros((kalman.N, kalman.N))
         P[kalman.P_REL, kalman.P_REL] = meas.R_m2
-        P[kalman.V_T, kalman.V_T] = np.eye(3) * p.initial_target_speed_sigma_mps ** 2
-        P[5, 5] = (p.target_accel_sigma_vertical_mps2 * p.init_window_s) ** 2 + 0.01
+        P[kalman.V_REL, kalman.V_REL] = np.eye(3) * (p.initial_target_speed_sigma_mps ** 2
+                                                     + p.vehicle_velocity_sigma_mps ** 2)
+        P[5, 5] = (p.target_accel_sigma_vertical_mps2 * p.init_window_s) ** 2 + 0.01 \
+            + p.vehicle_velocity_sigma_mps ** 2
         P[kalman.A_T, kalman.A_T] = np.diag(self.model.sigma_a() ** 2)
-        P[kalman.B_V, kalman.B_V] = np.eye(3) * p.vehicle_velocity_sigma_mps ** 2
+        P[kalman.B_A, kalman.B_A] = np.eye(3) * p.imu_accel_error_sigma_mps2 ** 2
         x = np.zeros(kalman.N)
         x[kalman.P_REL] = meas.p_rel_W_m
+        x[kalman.V_REL] = -np.asarray(vehicle.v_W_mps, dtype=float)
         state = _FilterState(x=x, P=P, t_s=t,
                              phase=Phase.INITIALISING, t_last_fused_s=t_stamp, t_init_start_s=t_stamp,
                              n_init=1, P_v_fused=P[3:6, 3:6].copy())
@@ -592,12 +632,25 @@ class BeaconTracker:
             state.phase = Phase.TRACKING
         return state
 
-    def _start(self, t: float, t_stamp: float, meas: PositionMeasurement) -> None:
-        self._f = self._new_state(t, t_stamp, meas)
+    def _start(self, t: float, t_stamp: float, meas: PositionMeasurement, vehicle: VehicleState) -> None:
+        self._f = self._new_state(t, t_stamp, meas, vehicle)
         self._cand = None
-        self._prior_from_lost_track(self._f)
+        self._prior_from_lost_track(self._f, vehicle)
 
-    def _prior_from_lost_track(self, state: _FilterState) -> None:
+    def _lost_track(self, f: _FilterState) -> _LostTrack | None:
+        """The target's own velocity and acceleration of a track that timed out (None without the
+        vehicle's velocity at its last instant). The odometry's velocity error enters v_T."""
+        vehicle = self.odom.at(f.t_s)
+        if vehicle is None:
+            return None
+        va = slice(kalman.V_REL.start, kalman.A_T.stop)
+        x_va = f.x[va].copy()
+        x_va[:3] += vehicle.v_W_mps
+        P_va = f.P[va, va].copy()
+        P_va[:3, :3] += np.eye(3) * self.params.vehicle_velocity_sigma_mps ** 2
+        return _LostTrack(f.t_s, x_va, P_va)
+
+    def _prior_from_lost_track(self, state: _FilterState, vehicle: VehicleState) -> None:
         """Start a new main track from the target velocity and acceleration of the track lost
         last (at most velocity_prior_max_age_s ago), predicted to now by the process model: the
         rover cannot change its velocity faster than the model lets it. A filter started from
@@ -608,13 +661,19 @@ class BeaconTracker:
         lost, max_age = self._lost, self.params.velocity_prior_max_age_s
         if lost is None or max_age <= 0.0 or not 0.0 <= state.t_s - lost.t_s <= max_age:
             return
-        x, P = self._propagate(lost.x, lost.P, lost.t_s, state.t_s, np.zeros(3))
-        va = slice(kalman.V_T.start, kalman.A_T.stop)
-        if np.max(np.diag(P[kalman.V_T, kalman.V_T])) >= self.params.initial_target_speed_sigma_mps ** 2:
+        # The target's (v_T, a_T) through the process model (the vehicle's motion plays no part).
+        dt = state.t_s - lost.t_s
+        va = slice(kalman.V_REL.start, kalman.A_T.stop)
+        F = kalman.transition(dt, self.model, imu=False)[va, va]
+        Q = kalman.process_noise(dt, self.model, imu=False)[va, va]
+        x_va, P_va = F @ lost.x_va, F @ lost.P_va @ F.T + Q
+        if np.max(np.diag(P_va[:3, :3])) >= self.params.initial_target_speed_sigma_mps ** 2:
             return  # the prior says no more than starting from rest
-        state.x[va] = x[va]
-        state.P[va, va] = P[va, va]
-        state.P_v_fused = state.P[kalman.V_T, kalman.V_T].copy()
+        x_va[:3] -= vehicle.v_W_mps  # relative to the vehicle now (its odometry error: again)
+        P_va[:3, :3] += np.eye(3) * self.params.vehicle_velocity_sigma_mps ** 2
+        state.x[va] = x_va
+        state.P[va, va] = 0.5 * (P_va + P_va.T)
+        state.P_v_fused = state.P[kalman.V_REL, kalman.V_REL].copy()
 
     def _best_in_gate(self, state: _FilterState, measurements: list[_Candidate],
                       vehicle: VehicleState) -> tuple[_Candidate, tuple] | None:
@@ -642,50 +701,64 @@ class BeaconTracker:
         p, c = self.params, self._cand
         best = None
         if c is not None and t_stamp - c.t_last_fused_s <= p.init_window_s:
-            c.x, c.P = self._propagate(c.x, c.P, c.t_s, t, vehicle.v_W_mps)
+            c.x, c.P = self._propagate(c.x, c.P, c.t_s, t)
             c.t_s = t
             best = self._best_in_gate(c, measurements, vehicle)
         if best is None:
-            self._cand = self._new_state(t, t_stamp, measurements[0].meas)
+            self._cand = self._new_state(t, t_stamp, measurements[0].meas, vehicle)
             return None
         self._fuse(c, t_stamp, best[1])
-        if c.n_init >= p.switch_detections and not self._implausible_stop(c, t_stamp):
+        if c.n_init >= p.switch_detections and not self._implausible_stop(c, t_stamp, vehicle.v_W_mps):
             c.phase = Phase.TRACKING
             self._f, self._cand = c, None
             return best[0]
         return None
 
-    def _implausible_stop(self, cand: _FilterState, t: float) -> bool:
+    def _implausible_stop(self, cand: _FilterState, t: float, v_V_W_mps: np.ndarray) -> bool:
         """True if switching to the candidate means the target braked harder than it can.
 
         The common distractors (sun glints, lamps, hot ground) stand still; a moving beacon that
         is hidden must not hand over to one of them. Only slowing down is tested: a faster
         candidate passes, so a first lock on a static source can still give way to the beacon.
         Bound: speed at the last fusion - target_max_accel * time since then, minus 3 sigma of
-        the two speed estimates."""
+        the two speed estimates (the vehicle's velocity is common to both and cancels)."""
         f, p = self._f, self.params
-        speed_main = float(np.linalg.norm(f.x[3:5]))
-        speed_cand = float(np.linalg.norm(cand.x[3:5]))
+        v_main, v_cand = f.x[3:5] + v_V_W_mps[:2], cand.x[3:5] + v_V_W_mps[:2]
+        speed_main = float(np.linalg.norm(v_main))
+        speed_cand = float(np.linalg.norm(v_cand))
         if speed_main <= 1e-6:
             return False
-        u = f.x[3:5] / speed_main
+        u = v_main / speed_main
         sigma = math.sqrt(float(u @ (cand.P[3:5, 3:5] + f.P_v_fused[0:2, 0:2]) @ u))
         slowest = speed_main - p.target_max_accel_mps2 * (t - f.t_last_fused_s) - 3.0 * sigma
         return speed_cand < slowest
 
-    def _propagate(self, x: np.ndarray, P: np.ndarray, t0_s: float, t1_s: float,
-                   v_fallback_W_mps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        dt = t1_s - t0_s
+    def _vehicle_motion(self, t0_s: float, t1_s: float) -> tuple[np.ndarray, np.ndarray, bool]:
+        """(dp_V, dv_V, from the IMU) over [t0, t1] (kalman.input_vector): the IMU's where it
+        covers the interval and motion_input is 'imu'; else the odometry's velocity; without
+        either, no change of the vehicle's velocity."""
+        if self.params.motion_input == "imu":
+            motion = self.imu.motion(t0_s, t1_s, self.odom)
+            if motion is not None:
+                return motion[0], motion[1], True
+            self.motion_from_odometry += 1
+        s0, s1 = self.odom.at(t0_s), self.odom.at(t1_s)
         d_V = self.odom.displacement(t0_s, t1_s)
-        if d_V is None:
-            d_V = v_fallback_W_mps * dt
-        return kalman.predict(x, P, kalman.transition(dt, self.model), kalman.process_noise(dt, self.model),
-                              kalman.input_vector(d_V))
+        if s0 is None or s1 is None or d_V is None:
+            return np.zeros(3), np.zeros(3), False
+        return d_V - s0.v_W_mps * (t1_s - t0_s), s1.v_W_mps - s0.v_W_mps, False
+
+    def _propagate(self, x: np.ndarray, P: np.ndarray, t0_s: float,
+                   t1_s: float) -> tuple[np.ndarray, np.ndarray]:
+        dt = t1_s - t0_s
+        dp_V, dv_V, imu = self._vehicle_motion(t0_s, t1_s)
+        return kalman.predict(x, P, kalman.transition(dt, self.model, imu),
+                              kalman.process_noise(dt, self.model, imu), kalman.input_vector(dp_V, dv_V))
 
     def _predict(self, t: float, vehicle: VehicleState) -> None:
         f = self._f
         if t > f.t_s:
-            f.x, f.P = self._propagate(f.x, f.P, f.t_s, t, vehicle.v_W_mps)
+            f.x, f.P = self._propagate(f.x, f.P, f.t_s, t)
             f.t_s = t
 
     def _estimate(self, t_stamp: float, t_p: float, vehicle: VehicleState) -> TargetEstimate:
@@ -697,38 +770,38 @@ class BeaconTracker:
         now = self.odom.at(t_stamp)
         v_now = vehicle.v_W_mps if now is None else now.v_W_mps
         if t_stamp > t_p:
-            x, P = self._propagate(f.x, f.P, t_p, t_stamp, v_now)
+            x, P = self._propagate(f.x, f.P, t_p, t_stamp)
         else:  # a negative offset (odometry stamped late): the mean moved back, no noise taken off
             dt = t_stamp - t_p
-            back = self.odom.displacement(t_stamp, t_p)  # vehicle motion from t_stamp to t_p
-            d_V = v_now * dt if back is None else -back
-            x, P = kalman.transition(dt, self.model) @ f.x + kalman.input_vector(d_V), f.P
+            dp_V, dv_V, imu = self._vehicle_motion(t_stamp, t_p)  # forward, from t_stamp to t_p
+            # Backwards: dv = v(t_stamp) - v(t_p), dp = p(t_stamp) - p(t_p) - v(t_p) dt.
+            x = kalman.transition(dt, self.model, imu) @ f.x + kalman.input_vector(dv_V * -dt - dp_V, -dv_V)
+            P = f.P
         return self._estimate_from(t_stamp, x, P, v_now)
 
     def _estimate_from(self, t: float, x: np.ndarray, P: np.ndarray,
                        v_odom_W_mps: np.ndarray) -> TargetEstimate:
-        v_T, a_T, b_V = x[kalman.V_T].copy(), x[kalman.A_T].copy(), x[kalman.B_V].copy()
-        # True relative velocity: v_T - (v_odom - b_V); its covariance adds the b_V block.
-        P_vb = P[kalman.V_T, kalman.B_V]
-        P_v_rel = P[kalman.V_T, kalman.V_T] + P[kalman.B_V, kalman.B_V] + P_vb + P_vb.T
+        v_rel, a_T = x[kalman.V_REL].copy(), x[kalman.A_T].copy()
+        v_T = v_rel + np.asarray(v_odom_W_mps, dtype=float)  # the odometry's error included
         omega = kalman.turn_rate_radps(v_T[:2], a_T[:2], self.params.heading_min_speed_mps)
         omega_var = math.inf
         if omega is not None:
             # Only the acceleration across the velocity turns it: var = n^T P_aa n / |v|^2.
             n = np.array([-v_T[1], v_T[0]]) / float(v_T[0] ** 2 + v_T[1] ** 2)
             omega_var = float(n @ P[6:8, 6:8] @ n)
-        return TargetEstimate(t, x[kalman.P_REL].copy(), v_T + b_V - v_odom_W_mps, v_T,
-                              P[kalman.P_REL, kalman.P_REL].copy(), P_v_rel, a_T, b_V, omega, omega_var)
+        return TargetEstimate(t, x[kalman.P_REL].copy(), v_rel, v_T, P[kalman.P_REL, kalman.P_REL].copy(),
+                              P[kalman.V_REL, kalman.V_REL].copy(), a_T, x[kalman.B_A].copy(), omega,
+                              omega_var)
 
     def extrapolate(self, estimate: TargetEstimate, t_now_s: float) -> TargetEstimate | None:
         """Latency compensation for a consumer: the estimate carried from its stamp to t_now
-        with the constant target velocity and the vehicle's own motion from odometry."""
+        with the target's acceleration and the vehicle's own motion (IMU, else odometry)."""
         now = self.odom.at(t_now_s)
         if now is None or t_now_s < estimate.t_s:
             return None
-        x = np.concatenate((estimate.p_rel_W_m, estimate.v_target_W_mps, estimate.a_target_W_mps2,
-                            estimate.b_odom_W_mps))
+        x = np.concatenate((estimate.p_rel_W_m, estimate.v_rel_W_mps, estimate.a_target_W_mps2,
+                            estimate.b_accel_W_mps2))
         P = np.zeros((kalman.N, kalman.N))
-        P[kalman.P_REL, kalman.P_REL], P[kalman.V_T, kalman.V_T] = estimate.P_p_m2, estimate.P_v_rel_m2ps2
-        x, P = self._propagate(x, P, estimate.t_s, t_now_s, now.v_W_mps)
+        P[kalman.P_REL, kalman.P_REL], P[kalman.V_REL, kalman.V_REL] = estimate.P_p_m2, estimate.P_v_rel_m2ps2
+        x, P = self._propagate(x, P, estimate.t_s, t_now_s)
         return self._estimate_from(t_now_s, x, P, now.v_W_mps)

@@ -15,9 +15,10 @@ import numpy as np
 from precland_common.core.camera import CameraModel, CameraMount
 from precland_common.core.rotations import rotation_from_quat
 from precland_common.core.state import VehicleState
+from precland_common.core.vehicle import GRAVITY_MPS2
 
 from ir_beacon_tracker.core.geometry import project_relative
-from ir_beacon_tracker.core.history import RangeSample
+from ir_beacon_tracker.core.history import ImuSample, RangeSample
 from ir_beacon_tracker.core.tracker import BeaconTracker, CameraFrame, FrameResult
 
 _SS = 4  # supersampling per axis
@@ -118,18 +119,30 @@ def lidar_range(truth: Truth, platform_length_m: float, platform_width_m: float,
     return float((truth.p_V_W_m[2] - (top_z - platform_height_m)) / -down_W[2])
 
 
+def ideal_imu(truth_at: Callable[[float], Truth], h_s: float = 1e-4) -> Callable[[Truth], ImuSample]:
+    """An exact IMU for a scenario: the specific force R_WB^T (a_W + g e_z), a_W from the
+    truth's velocity by central differences."""
+    def imu(truth: Truth) -> ImuSample:
+        a_W = (truth_at(truth.t_s + h_s).v_V_W_mps - truth_at(truth.t_s - h_s).v_V_W_mps) / (2.0 * h_s)
+        R_WB = rotation_from_quat(np.asarray(truth.q_WB_xyzw, dtype=float))
+        return ImuSample(truth.t_s, R_WB.T @ (a_W + np.array([0.0, 0.0, GRAVITY_MPS2])))
+    return imu
+
+
 def run_scenario(tracker: BeaconTracker, truth_at: Callable[[float], Truth], t_end_s: float,
                  render: Callable[[Truth], np.ndarray], camera: CameraModel,
                  camera_rate_hz: float = 50.0, odom_rate_hz: float = 400.0, range_rate_hz: float = 100.0,
                  lidar: Callable[[Truth], float | None] | None = None,
                  odom: Callable[[Truth], VehicleState] | None = None,
-                 camera_latency_s: float = 0.02) -> list[tuple[FrameResult, Truth]]:
+                 camera_latency_s: float = 0.02,
+                 imu: Callable[[Truth], ImuSample] | None = None) -> list[tuple[FrameResult, Truth]]:
     """Feed a tracker odometry, lidar and rendered frames as the simulator's lockstep loop does.
 
     Per odometry step k (time t_k): frames exposed ``camera_latency_s`` earlier are
-    delivered (stamped with their exposure), then the odometry of t_k, then the lidar.
-    Returns each processed frame's result with the truth at its stamp. ``odom`` maps
-    truth to the (possibly noisy) odometry sample; default exact.
+    delivered (stamped with their exposure), then the IMU sample of t_k (when ``imu`` is
+    given, e.g. :func:`ideal_imu`), the odometry of t_k, then the lidar. Returns each
+    processed frame's result with the truth at its stamp. ``odom`` maps truth to the
+    (possibly noisy) odometry sample; default exact.
     """
     odom = odom or (lambda tr: tr.vehicle_sample())
     n_odom = int(round(t_end_s * odom_rate_hz))
@@ -148,6 +161,8 @@ def run_scenario(tracker: BeaconTracker, truth_at: Callable[[float], Truth], t_e
         results = []
         while in_flight and in_flight[0][0] <= k:
             results += tracker.submit_frame(in_flight.pop(0)[1])
+        if imu is not None:
+            tracker.add_imu(imu(truth))
         _, more = tracker.add_odom(odom(truth))
         results += more
         if lidar is not None and k % range_every == 0:

@@ -1,4 +1,4 @@
-"""Good messages the node tests build over and over: a hovering vehicle's odometry, a lidar range.
+"""Good messages the node tests build over and over: a hovering vehicle's odometry and IMU, a lidar range.
 
 Every float goes through ``float()`` (an int in a float64 field serializes garbage).
 """
@@ -6,8 +6,9 @@ Every float goes through ``float()`` (an int in a float64 field serializes garba
 from __future__ import annotations
 
 from nav_msgs.msg import Odometry
-from sensor_msgs.msg import Range
+from sensor_msgs.msg import Imu, Range
 
+from precland_common.core.vehicle import GRAVITY_MPS2
 from precland_common.ros import interfaces as itf
 from precland_common.ros.conversions import stamp_from_ns
 
@@ -20,6 +21,16 @@ def hover_odometry(t_ns: int, altitude_m: float, v_x_mps: float = 0.0) -> Odomet
     msg.pose.pose.position.z = float(altitude_m)
     msg.pose.pose.orientation.w = 1.0
     msg.twist.twist.linear.x = float(v_x_mps)
+    return msg
+
+
+def hover_imu(t_ns: int, frame_id: str = itf.BODY_FRAME) -> Imu:
+    """A level, unaccelerated vehicle's IMU: specific force +g up, no rotation."""
+    msg = Imu()
+    msg.header.stamp = stamp_from_ns(t_ns)
+    msg.header.frame_id = frame_id
+    msg.orientation.w = 1.0
+    msg.linear_acceleration.z = float(GRAVITY_MPS2)
     return msg
 
 
