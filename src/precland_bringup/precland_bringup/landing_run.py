@@ -381,16 +381,19 @@ class LandingRun:
         start = node.create_client(Trigger, itf.START_LANDING_SRV)
         resume = node.create_client(Trigger, itf.SIM_RESUME_SRV)
         started = False
-        last_phase = None
+        last_phase, printed = "UNCONFIGURED", 0  # before configure: not a phase of the landing
         deadline = time.monotonic() + self.wall_limit_s
         while True:
             self._spin_batch()
             for hook in self.hooks:
                 hook(self, self._sim_t_s)
-            if self.states and self.states[-1]["phase"] != last_phase:
-                s = self.states[-1]
-                last_phase = s["phase"]
-                self.log(f"t = {s['t']:7.2f} s  {last_phase:15s} attempt {s['attempt']}: {s['reason']}")
+            # Every new phase, also when one spin batch brought several (START and GPS_APPROACH
+            # come 2.5 ms of sim time apart: printing only the newest lost START under load).
+            for s in self.states[printed:]:
+                if s["phase"] != last_phase:
+                    last_phase = s["phase"]
+                    self.log(f"t = {s['t']:7.2f} s  {last_phase:15s} attempt {s['attempt']}: {s['reason']}")
+            printed = len(self.states)
             dead = self._dead()
             if dead.get("rover_sim") == 0:
                 # The world may have ended by itself (finish_after_rest_s) and exited 0: not a
