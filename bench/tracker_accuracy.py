@@ -54,7 +54,11 @@ from precland_common.core.state import VehicleState
 
 CAM = CameraModel()
 MOUNT = CameraMount()
-PARAMS = TrackerParams()  # replaced in main() when --set overrides fields
+# The frames here are stamped at their exposure: the tracker configured as for such a camera
+# (its defaults are for a Pixy stamped on arrival, 40 ms later; the tests do the same). With the
+# defaults' 40 ms prior against these 0 ms the figures are 2-10x worse (README).
+EXPOSURE_STAMPED = {"time_offset_estimation": False, "time_offset_initial_s": 0.0, "timestamp_sigma_s": 0.002}
+PARAMS = TrackerParams(**EXPOSURE_STAMPED)  # replaced in main() when --set overrides fields
 ATT_NOISE_RAD, VEL_NOISE_MPS, RANGE_NOISE_M = 0.005, 0.03, 0.02
 ACCEL_BIAS_MPS2, ACCEL_NOISE_MPS2 = 0.05, 0.02  # rover_sim's ImuParams defaults
 PLATFORM_TOP_Z_M = 0.2
@@ -285,8 +289,15 @@ def main(argv=None) -> int:
     for item in args.set:
         name, value = item.split("=", 1)
         default = getattr(TrackerParams(), name)
-        overrides[name] = type(default)(float(value)) if not isinstance(default, int) else int(value)
-    PARAMS = TrackerParams(**overrides)
+        if isinstance(default, bool):  # before int: bool is an int
+            if value.lower() not in ("true", "false", "1", "0"):
+                parser.error(f"--set {name}: true or false, got {value!r}")
+            overrides[name] = value.lower() in ("true", "1")
+        elif isinstance(default, str):
+            overrides[name] = value
+        else:
+            overrides[name] = int(value) if isinstance(default, int) else float(value)
+    PARAMS = TrackerParams(**{**EXPOSURE_STAMPED, **overrides})
     times_ms: list[float] = []
     altitudes = [altitude_case(args.renderer, h, times_ms) for h in (1.0, 2.0, 5.0, 10.0, 15.0)]
     velocities = [velocity_case(args.renderer, v, times_ms) for v in (2.0, 5.0)]
