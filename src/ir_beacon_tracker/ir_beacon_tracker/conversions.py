@@ -93,10 +93,13 @@ def range_sample_from_msg(msg: Range) -> tuple[RangeSample, float, float]:
 
 
 def imu_sample_from_msg(msg: Imu, body_frame: str) -> ImuSample:
-    """/quad/imu -> the specific force in body FLU; InvalidMessage 'imu_frame' unless the message
-    is in ``body_frame`` (the tracker rotates it with the odometry's attitude of that frame)."""
+    """/quad/imu -> the specific force in body FLU and the attitude it carries (None when
+    ``orientation_covariance[0]`` is -1, REP 145: not given); InvalidMessage 'imu_frame' unless
+    the message is in ``body_frame``. A non-unit quaternion is refused by the IMU history."""
     require_frame(msg.header.frame_id, body_frame, "imu")
-    return ImuSample(stamp_to_s(msg.header.stamp), vec3(msg.linear_acceleration))
+    o = msg.orientation
+    q = None if msg.orientation_covariance[0] == -1.0 else np.array([o.x, o.y, o.z, o.w], dtype=float)
+    return ImuSample(stamp_to_s(msg.header.stamp), vec3(msg.linear_acceleration), q)
 
 
 def _cov6(block3: np.ndarray) -> list[float]:

@@ -272,8 +272,10 @@ class IrBeaconTrackerNode(Node):
         if self._age_violation(sample.t_s) == "future":
             self._reject("imu_future", self._ahead_text(sample.t_s))
             return
-        if not self.tracker.add_imu(sample):
+        accepted, results = self.tracker.add_imu(sample)
+        if not accepted:
             self._reject("imu_invalid", "NaN/inf or beyond 16 g")
+        self._emit(results)
 
     def _on_range(self, msg: Range) -> None:
         sample, low, high = range_sample_from_msg(msg)

@@ -169,6 +169,35 @@ def test_imu_motion_integrates_the_world_acceleration_held_forward():
     assert not imu.add(ImuSample(0.11, np.array([0.0, 0.0, 17.0 * GRAVITY_MPS2])))
 
 
+def test_a_frame_waits_for_the_imu_while_it_is_alive_so_arrival_order_never_matters():
+    """Lockstep exactness: the odometry covering a frame is not enough while /quad/imu flows; the
+    frame is processed once the IMU samples before its stamp are in, so IMU delivered in bursts
+    after the odometry gives the same results as IMU delivered first. A dead IMU is not waited for."""
+    def feed(burst: int, imu_until_s: float = 1.0):
+        tracker, out, queue = _tracker(), [], []
+        for k in range(200):
+            t = 0.0025 * k
+            if k % 8 == 0 and k > 0:
+                out += tracker.submit_frame(_frame(t))
+            if t <= imu_until_s:  # the IMU says 0.5 m/s^2 along x: its motion is not the odometry's
+                queue.append(ImuSample(t, np.array([0.5, 0.0, GRAVITY_MPS2])))
+            if burst == 1:
+                for sample in queue:
+                    out += tracker.add_imu(sample)[1]
+                queue.clear()
+            out += tracker.add_odom(_level(t))[1]
+            if burst > 1 and k % burst == burst - 1:
+                for sample in queue:
+                    out += tracker.add_imu(sample)[1]
+                queue.clear()
+        return [(r.t_s, r.visible, None if r.estimate is None else tuple(r.estimate.p_rel_W_m)) for r in out]
+
+    first, bursts = feed(1), feed(4)
+    assert len(first) == 24 and first[-1][2] is not None and bursts == first
+    assert feed(1, imu_until_s=0.0) != first  # the IMU changes the estimates (else this test shows nothing)
+    assert len(feed(4, imu_until_s=0.05)) == 24  # it stops at 50 ms: later frames go on the odometry
+
+
 def test_turn_rate_is_zero_straight_and_v_cross_a_over_v_squared_in_a_turn():
     assert kalman.turn_rate_radps(np.array([2.0, 0.0]), np.array([0.5, 0.0]), 0.3) == pytest.approx(0.0)
     assert kalman.turn_rate_radps(np.array([2.0, 0.0]), np.array([0.0, 1.2]), 0.3) == pytest.approx(0.6)

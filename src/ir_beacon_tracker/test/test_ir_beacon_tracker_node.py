@@ -402,6 +402,8 @@ def test_in_lockstep_a_frames_answer_waits_for_the_odometry_at_its_stamp(start_n
     harness.track(proc)  # each frame's odometry reaches past its stamp: answered at once
     rng = np.random.default_rng(1)
     t = time.time()
+    # The IMU with the odometry: while /quad/imu flows a frame also waits for it (arrival order).
+    harness.pub_imu.publish(hover_imu(int((t - 0.0045) * 1e9)))
     harness.pub_odom.publish(_odom(t - 0.0045))
     harness.pub_range.publish(_range(t - 0.0045))
     spin(harness.executor, lambda: False, 0.2)  # the odometry in before the image
@@ -409,6 +411,7 @@ def test_in_lockstep_a_frames_answer_waits_for_the_odometry_at_its_stamp(start_n
     harness.pub_image.publish(_beacon_image(t, rng))
     # Held: nothing for this frame while the odometry stays 4.5 ms short (0.5 s of waiting).
     assert not spin(harness.executor, lambda: len(harness.visible) > n_visible, 0.5), proc.output()
+    harness.pub_imu.publish(hover_imu(int((t - 0.003) * 1e9)))
     harness.pub_odom.publish(_odom(t - 0.003))
     assert spin(harness.executor, lambda: len(harness.visible) > n_visible
                 and len(harness.target) > n_target, 10.0), proc.output()

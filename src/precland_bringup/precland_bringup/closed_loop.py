@@ -160,7 +160,9 @@ class InProcessLanding:
             t_est = m.estimate_stamp_ns * 1e-9
             vehicle = VehicleState(t_est, est.p_W_m, est.v_W_mps, est.q_WB_xyzw, est.w_B_radps)
             if m.imu is not None:  # /quad/imu: the tracker's motion input between frames
-                self.tracker.add_imu(TrackerImu(m.imu_stamp_ns * 1e-9, m.imu.accel_B_mps2))
+                _, results = self.tracker.add_imu(TrackerImu(m.imu_stamp_ns * 1e-9, m.imu.accel_B_mps2,
+                                                                m.imu.q_WB_xyzw))
+                self._to_planner(t, results)
             for stamp_ns, c in m.companion:  # /quad/odom_companion: the tracker's and planner's
                 companion = VehicleState(stamp_ns * 1e-9, c.p_W_m, c.v_W_mps, c.q_WB_xyzw, c.w_B_radps)
                 self._feed(planner.update_vehicle, companion)

@@ -9,12 +9,13 @@ slerp between 400 Hz samples) for the attitude. Vehicle states are the shared
 
 The IMU history integrates the vehicle's acceleration between two instants
 (:meth:`ImuHistory.motion`): each sample's specific force is rotated to world
-axes with the odometry's attitude at its stamp (the attitude every other part
-of the tracker uses; past the newest odometry, which arrives later than the
-IMU, that attitude carried forward on its body rates), gravity added, and
-held until the next sample (zero-order hold forward: only samples stamped
+axes with the attitude the IMU message carries (the flight controller's
+estimate at the sample's stamp; without one, the odometry's attitude there,
+carried forward on its body rates past the newest odometry), gravity added,
+and held until the next sample (zero-order hold forward: only samples stamped
 before the interval's end count, so the result does not depend on whether
-the sample of that very instant has arrived).
+the sample of that very instant has arrived). The message's own attitude
+keeps the result independent of how much odometry has arrived.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ import bisect
 from dataclasses import dataclass
 
 import numpy as np
-from precland_common.core.rotations import quat_multiply, rotation_from_quat
+from precland_common.core.rotations import QUATERNION_NORM_TOLERANCE, quat_multiply, rotation_from_quat
 from precland_common.core.state import VehicleState, vehicle_state_is_valid
 from precland_common.core.vehicle import GRAVITY_MPS2
 
@@ -35,6 +36,7 @@ IMU_ATTITUDE_AHEAD_S = 0.1  # IMU samples this far past the newest odometry: its
 class ImuSample:
     t_s: float
     f_B_mps2: np.ndarray  # specific force, body FLU (+g up at rest), as sensor_msgs/Imu carries it
+    q_WB_xyzw: np.ndarray | None = None  # the attitude the message carries (None: not given)
 
 
 @dataclass(frozen=True)
@@ -175,8 +177,25 @@ class ImuHistory(_TimedBuffer):
         if not (np.isfinite(sample.t_s) and f.shape == (3,) and np.all(np.isfinite(f))
                 and float(np.linalg.norm(f)) <= IMU_MAX_SPECIFIC_FORCE_MPS2):
             return False
-        self._insert(sample.t_s, f)
+        q = sample.q_WB_xyzw
+        if q is not None:
+            q = np.asarray(q, dtype=float)
+            norm = float(np.linalg.norm(q)) if q.shape == (4,) and np.all(np.isfinite(q)) else 0.0
+            if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
+                return False
+            q = q / norm
+        self._insert(sample.t_s, (f, q))
         return True
+
+    def covers(self, t_s: float, newest_odom_t_s: float | None) -> bool:
+        """True if every sample :meth:`motion` up to t_s would use has arrived, or none is coming:
+        the newest sample is within one sample period of t_s (samples arrive in order, so the
+        ones before it are here), or the IMU is not alive (its newest sample more than max_gap_s
+        behind the newest odometry, or none yet): then the odometry serves instead."""
+        if len(self._t) < 2 or newest_odom_t_s is None or self._t[-1] < newest_odom_t_s - self.max_gap_s:
+            return True
+        period = self._t[-1] - self._t[-2]
+        return self._t[-1] >= t_s - 1.5 * period
 
     def motion(self, t0_s: float, t1_s: float, odom: OdomHistory) -> tuple[np.ndarray, np.ndarray] | None:
         """(dp_V, dv_V) over [t0, t1], ENU: the velocity change and the displacement beyond the
@@ -196,10 +215,12 @@ class ImuHistory(_TimedBuffer):
             t_b = min(self._t[i + 1], t1_s) if i + 1 < len(self._t) else t1_s
             if (self._t[i + 1] if i + 1 < len(self._t) else t1_s) - self._t[i] > self.max_gap_s:
                 return None
-            q_WB = odom.attitude_at(t_a, IMU_ATTITUDE_AHEAD_S)
+            f_B, q_WB = self._items[i]
             if q_WB is None:
-                return None
-            a_W = rotation_from_quat(q_WB) @ self._items[i] + gravity_W
+                q_WB = odom.attitude_at(t_a, IMU_ATTITUDE_AHEAD_S)
+                if q_WB is None:
+                    return None
+            a_W = rotation_from_quat(q_WB) @ f_B + gravity_W
             h = t_b - t_a
             dp += dv * h + 0.5 * a_W * h * h
             dv += a_W * h

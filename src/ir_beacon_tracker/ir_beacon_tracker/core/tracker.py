@@ -337,9 +337,12 @@ class BeaconTracker:
             return False, []
         return True, self._drain()
 
-    def add_imu(self, sample: ImuSample) -> bool:
-        """Store an IMU sample (body FLU specific force); False if not finite or out of range."""
-        return self.imu.add(sample)
+    def add_imu(self, sample: ImuSample) -> tuple[bool, list[FrameResult]]:
+        """Store an IMU sample (body FLU specific force); returns (accepted: False if not finite or
+        out of range, results of frames it made processable)."""
+        if not self.imu.add(sample):
+            return False, []
+        return True, self._drain()
 
     def add_range(self, sample: RangeSample, min_range_m: float, max_range_m: float) -> bool:
         return self.ranges.add(sample, min_range_m, max_range_m)
@@ -391,9 +394,18 @@ class BeaconTracker:
             return "bad_stamp"
         return None
 
+    def _processable(self, frame: CameraFrame) -> bool:
+        """The odometry covers the frame's pairing instant and (motion_input 'imu', the IMU alive)
+        the IMU every instant its processing integrates to, so the result never depends on which
+        of the two streams arrived first (lockstep stays exact)."""
+        t_p = frame.t_s - self._offset_s()
+        if not self.odom.covers(t_p):
+            return False
+        return self.params.motion_input != "imu" or self.imu.covers(max(t_p, frame.t_s), self.odom.latest_t_s)
+
     def _drain(self) -> list[FrameResult]:
         results = []
-        while self._pending and self.odom.covers(self._pending[0].t_s - self._offset_s()):
+        while self._pending and self._processable(self._pending[0]):
             results.append(self.process_frame(self._pending.pop(0)))
         return results
 

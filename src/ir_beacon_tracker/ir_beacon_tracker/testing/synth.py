@@ -125,7 +125,7 @@ def ideal_imu(truth_at: Callable[[float], Truth], h_s: float = 1e-4) -> Callable
     def imu(truth: Truth) -> ImuSample:
         a_W = (truth_at(truth.t_s + h_s).v_V_W_mps - truth_at(truth.t_s - h_s).v_V_W_mps) / (2.0 * h_s)
         R_WB = rotation_from_quat(np.asarray(truth.q_WB_xyzw, dtype=float))
-        return ImuSample(truth.t_s, R_WB.T @ (a_W + np.array([0.0, 0.0, GRAVITY_MPS2])))
+        return ImuSample(truth.t_s, R_WB.T @ (a_W + np.array([0.0, 0.0, GRAVITY_MPS2])), truth.q_WB_xyzw)
     return imu
 
 
@@ -162,7 +162,7 @@ def run_scenario(tracker: BeaconTracker, truth_at: Callable[[float], Truth], t_e
         while in_flight and in_flight[0][0] <= k:
             results += tracker.submit_frame(in_flight.pop(0)[1])
         if imu is not None:
-            tracker.add_imu(imu(truth))
+            results += tracker.add_imu(imu(truth))[1]
         _, more = tracker.add_odom(odom(truth))
         results += more
         if lidar is not None and k % range_every == 0:
