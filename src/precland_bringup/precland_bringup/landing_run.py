@@ -241,11 +241,14 @@ class LandingRun:
                 from precland_bringup.recorder import BagRecorder
 
                 recorder = BagRecorder(node, self.out / "bag")
-                # The planner's first state (UNCONFIGURED) in the bag before configure: else
-                # whether the bag has it depends on when its subscription matched (wall clock).
-                if not self._spin_until(lambda: recorder.counts.get(itf.PLANNER_STATE, 0) > 0, 30.0):
-                    self.log("landing_run: no landing_planner state within 30 s; configuring anyway",
-                             file=sys.stderr)
+                # The planner's first state (UNCONFIGURED) and the tracker's first status (sent at
+                # its start) in the bag before the world moves: both are transient local with
+                # depth 1, so a recorder matched after the next one was sent (the tracker's, at its
+                # first frame) would miss it, by the wall clock (a clean clone's .ci/run under load).
+                first = (itf.PLANNER_STATE, itf.TRACKER_STATUS)
+                if not self._spin_until(lambda: all(recorder.counts.get(t, 0) > 0 for t in first), 30.0):
+                    self.log("landing_run: no landing_planner state or ir_beacon_tracker status within 30 s; "
+                             "configuring anyway", file=sys.stderr)
             self._activate_planner(node)
             self._start("rover_sim")
             result = self._supervise(node)
