@@ -74,8 +74,8 @@
     imu_accel_error_time_constant_s: 30.0
     # accelerometer white noise density [m/s^2/sqrt(Hz)]
     imu_accel_noise_mps2_per_sqrt_hz: 0.004
-    # an interval with a longer gap between IMU samples is predicted from the odometry [s]
-    imu_max_gap_s: 0.02
+    # an interval with a longer gap between IMU samples (or from the last one to its end) is predicted from the odometry [s]
+    imu_max_gap_s: 0.05
     # std of the odometry velocity error, each axis [m/s]
     vehicle_velocity_sigma_mps: 0.2
     # correlation time of the odometry velocity error [s]

@@ -71,7 +71,9 @@ class IrBeaconTrackerNode(Node):
         # Raises ParameterError naming the parameter: run_node reports it and exits non-zero.
         self.parameters = NodeParameters(self, parameter_specs(), build, apply=self._apply)
         detector, mount, tracker_params, self.node_params = self.parameters.objects
-        self.tracker = BeaconTracker(tracker_params, detector, mount)
+        # In lockstep (the start script sets the slack) a frame also waits for its IMU samples.
+        self.tracker = BeaconTracker(tracker_params, detector, mount,
+                                     wait_for_imu=self.node_params.lockstep_answer_slack_s >= 0.0)
         self.frames = FrameNames.from_parameter(self.node_params.frame_prefix)
         self.camera = None
         self.log = RejectionLog(self.get_logger())

@@ -114,8 +114,8 @@ DOCS: dict[str, Doc] = {
     "imu_accel_error_time_constant_s": _run("correlation time of that error", low=0.0),
     "imu_accel_noise_mps2_per_sqrt_hz": _run("accelerometer white noise density", unit="m/s^2/sqrt(Hz)",
                                              low=0.0),
-    "imu_max_gap_s": Doc("an interval with a longer gap between IMU samples is predicted from the odometry",
-                         low=0.0),
+    "imu_max_gap_s": Doc("an interval with a longer gap between IMU samples (or from the last one to its "
+                         "end) is predicted from the odometry", low=0.0),
     "vehicle_velocity_sigma_mps": _run("std of the odometry velocity error, each axis", low=0.0),
     "vehicle_velocity_time_constant_s": _run("correlation time of the odometry velocity error", low=0.0),
     "initial_target_speed_sigma_mps": _run("prior sigma of the target velocity at filter start", low=0.0),

@@ -170,17 +170,19 @@ def test_imu_motion_integrates_the_world_acceleration_held_forward():
 
 
 def test_a_frame_waits_for_the_imu_while_it_is_alive_so_arrival_order_never_matters():
-    """Lockstep exactness: the odometry covering a frame is not enough while /quad/imu flows; the
-    frame is processed once the IMU samples before its stamp are in, so IMU delivered in bursts
-    after the odometry gives the same results as IMU delivered first. A dead IMU is not waited for."""
-    def feed(burst: int, imu_until_s: float = 1.0):
+    """Lockstep exactness (wait_for_imu, as the node sets it in lockstep): the odometry covering a
+    frame is not enough while /quad/imu flows; the frame is processed once the IMU samples before
+    its stamp are in, so IMU delivered in bursts after the odometry gives the same results as IMU
+    delivered first. A dead IMU is not waited for; on a vehicle (no wait) the bursts differ."""
+    def feed(burst: int, imu_until_s: float = 1.0, wait: bool = True):
         tracker, out, queue = _tracker(), [], []
+        tracker.wait_for_imu = wait
         for k in range(200):
             t = 0.0025 * k
             if k % 8 == 0 and k > 0:
                 out += tracker.submit_frame(_frame(t))
-            if t <= imu_until_s:  # the IMU says 0.5 m/s^2 along x: its motion is not the odometry's
-                queue.append(ImuSample(t, np.array([0.5, 0.0, GRAVITY_MPS2])))
+            if t <= imu_until_s:  # a ramp of acceleration along x: not the odometry's motion
+                queue.append(ImuSample(t, np.array([0.01 * k, 0.0, GRAVITY_MPS2])))
             if burst == 1:
                 for sample in queue:
                     out += tracker.add_imu(sample)[1]
@@ -192,10 +194,11 @@ def test_a_frame_waits_for_the_imu_while_it_is_alive_so_arrival_order_never_matt
                 queue.clear()
         return [(r.t_s, r.visible, None if r.estimate is None else tuple(r.estimate.p_rel_W_m)) for r in out]
 
-    first, bursts = feed(1), feed(4)
+    first, bursts = feed(1), feed(3)
     assert len(first) == 24 and first[-1][2] is not None and bursts == first
     assert feed(1, imu_until_s=0.0) != first  # the IMU changes the estimates (else this test shows nothing)
-    assert len(feed(4, imu_until_s=0.05)) == 24  # it stops at 50 ms: later frames go on the odometry
+    assert len(feed(3, imu_until_s=0.05)) == 24  # it stops at 50 ms: later frames go on the odometry
+    assert feed(3, wait=False) != first  # processed at once, with the IMU that had arrived
 
 
 def test_turn_rate_is_zero_straight_and_v_cross_a_over_v_squared_in_a_turn():

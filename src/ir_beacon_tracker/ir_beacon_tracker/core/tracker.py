@@ -124,7 +124,9 @@ class TrackerParams:
     imu_accel_error_sigma_mps2: float = 0.15  # world-axes IMU acceleration error: bias + attitude error x g
     imu_accel_error_time_constant_s: float = 30.0  # it drifts slowly (temperature, attitude error)
     imu_accel_noise_mps2_per_sqrt_hz: float = 0.004  # accelerometer white noise (MPU-6000: 400 ug/sqrt(Hz))
-    imu_max_gap_s: float = 0.02  # a longer gap between IMU samples: that interval from odometry
+    # A longer gap between IMU samples (or from the last to the interval's end: a MAVLink IMU arrives
+    # 10-30 ms late, the last sample is held) and the interval's motion comes from the odometry.
+    imu_max_gap_s: float = 0.05
     vehicle_velocity_sigma_mps: float = 0.2  # std of the odometry velocity error (the EKF's own figure)
     vehicle_velocity_time_constant_s: float = 2.0  # its correlation time (EKF velocity errors: seconds)
     initial_target_speed_sigma_mps: float = 3.0
@@ -278,11 +280,16 @@ def _estimate_is_finite(e: TargetEstimate) -> bool:
 class BeaconTracker:
     """Owns the odometry/range histories, pending frames, the filter state and the time offset."""
 
-    def __init__(self, params: TrackerParams, detector: DetectorParams, mount: CameraMount):
+    def __init__(self, params: TrackerParams, detector: DetectorParams, mount: CameraMount,
+                 wait_for_imu: bool = False):
         self.odom = OdomHistory(params.odom_history_s, params.odom_max_gap_s, params.odom_max_extrapolation_s)
         self.imu = ImuHistory(params.odom_history_s, params.imu_max_gap_s)
         self.ranges = RangeHistory(params.range_max_age_s * 4.0 + 0.1)
         self.motion_from_odometry = 0  # predictions with motion_input 'imu' that had no IMU to use
+        # Lockstep simulation (the node's lockstep_answer_slack_s >= 0): a frame also waits for the
+        # IMU (_processable), so the result never depends on which stream arrived first. Not on a
+        # vehicle: the IMU comes over MAVLink 10-30 ms late, and the estimate would wait for it.
+        self.wait_for_imu = wait_for_imu
         self._pending: list[CameraFrame] = []
         self._f = _FilterState()
         self._cand: _FilterState | None = None  # track of what the main filter gates out
@@ -395,13 +402,15 @@ class BeaconTracker:
         return None
 
     def _processable(self, frame: CameraFrame) -> bool:
-        """The odometry covers the frame's pairing instant and (motion_input 'imu', the IMU alive)
-        the IMU every instant its processing integrates to, so the result never depends on which
-        of the two streams arrived first (lockstep stays exact)."""
+        """The odometry covers the frame's pairing instant and (wait_for_imu, motion_input 'imu',
+        the IMU alive) the IMU every instant its processing integrates to, so the result never
+        depends on which of the two streams arrived first (lockstep stays exact)."""
         t_p = frame.t_s - self._offset_s()
         if not self.odom.covers(t_p):
             return False
-        return self.params.motion_input != "imu" or self.imu.covers(max(t_p, frame.t_s), self.odom.latest_t_s)
+        if not self.wait_for_imu or self.params.motion_input != "imu":
+            return True
+        return self.imu.covers(max(t_p, frame.t_s), self.odom.latest_t_s)
 
     def _drain(self) -> list[FrameResult]:
         results = []
