@@ -256,28 +256,29 @@ class IrBeaconTrackerNode(Node):
         sample = self._convert(lambda m: vehicle_state_from_odometry(m, envelope, world, body), msg)
         if sample is None:
             return
-        if self._age_violation(sample.t_s) == "future":
-            # As the newest sample it would push every real one out of the history.
-            self._reject("odom_future", self._ahead_text(sample.t_s))
-            return
-        accepted, results = self.tracker.add_odom(sample)
-        if not accepted:
-            self._reject("odom_invalid", "sample not accepted by the odometry history")
-        else:
+        accepted, results = self._into_history("odom", sample, self.tracker.add_odom,
+                                               "sample not accepted by the odometry history")
+        if accepted:
             self._answers.odometry(stamp_to_ns(msg.header.stamp))
         self._emit(results)
 
     def _on_imu(self, msg: Imu) -> None:
         sample = self._convert(lambda m: imu_sample_from_msg(m, self.frames.body), msg)
-        if sample is None:
-            return
+        if sample is not None:
+            self._emit(self._into_history("imu", sample, self.tracker.add_imu,
+                                          "NaN/inf, beyond 16 g or a non-unit attitude")[1])
+
+    def _into_history(self, kind: str, sample, add, invalid_text: str) -> tuple[bool, list[FrameResult]]:
+        """An odometry or IMU sample into its history: (accepted, the frames it made processable).
+        Refused as '<kind>_future' when stamped ahead of the node clock (as the newest sample it
+        would push every real one out of the history), '<kind>_invalid' when the history refuses it."""
         if self._age_violation(sample.t_s) == "future":
-            self._reject("imu_future", self._ahead_text(sample.t_s))
-            return
-        accepted, results = self.tracker.add_imu(sample)
+            self._reject(f"{kind}_future", self._ahead_text(sample.t_s))
+            return False, []
+        accepted, results = add(sample)
         if not accepted:
-            self._reject("imu_invalid", "NaN/inf or beyond 16 g")
-        self._emit(results)
+            self._reject(f"{kind}_invalid", invalid_text)
+        return accepted, results
 
     def _on_range(self, msg: Range) -> None:
         sample, low, high = range_sample_from_msg(msg)

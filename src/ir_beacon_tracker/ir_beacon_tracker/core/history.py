@@ -24,7 +24,7 @@ import bisect
 from dataclasses import dataclass
 
 import numpy as np
-from precland_common.core.rotations import QUATERNION_NORM_TOLERANCE, quat_multiply, rotation_from_quat
+from precland_common.core.rotations import quat_multiply, rotation_from_quat, unit_quaternion
 from precland_common.core.state import VehicleState, vehicle_state_is_valid
 from precland_common.core.vehicle import GRAVITY_MPS2
 
@@ -142,18 +142,20 @@ class OdomHistory(_TimedBuffer):
         state = self.at(t_s)
         return None if state is None else state.q_WB_xyzw
 
-    def displacement(self, t0_s: float, t1_s: float) -> np.ndarray | None:
-        """Integral of the vehicle velocity (ENU) from t0 to t1 (trapezoid over the samples)."""
+    def motion(self, t0_s: float, t1_s: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """(dp_V, dv_V) over [t0, t1], ENU, as :meth:`ImuHistory.motion` gives them, from the
+        odometry's velocity: dv_V = v(t1) - v(t0), dp_V = its trapezoid integral over the samples
+        minus v(t0) (t1 - t0). None outside the history or across a gap."""
         s0, s1 = self.at(t0_s), self.at(t1_s)
         if s0 is None or s1 is None:
             return None
         i0 = bisect.bisect_right(self._t, t0_s)
         i1 = bisect.bisect_left(self._t, t1_s)
         knots = [s0, *self._items[i0:i1], s1]
-        total = np.zeros(3)
+        displacement = np.zeros(3)
         for a, b in zip(knots[:-1], knots[1:]):
-            total += 0.5 * (a.v_W_mps + b.v_W_mps) * (b.t_s - a.t_s)
-        return total
+            displacement += 0.5 * (a.v_W_mps + b.v_W_mps) * (b.t_s - a.t_s)
+        return displacement - s0.v_W_mps * (t1_s - t0_s), s1.v_W_mps - s0.v_W_mps
 
 
 def _rotated(state: VehicleState, dt_s: float) -> np.ndarray:
@@ -166,25 +168,31 @@ def _rotated(state: VehicleState, dt_s: float) -> np.ndarray:
     return q / np.linalg.norm(q)
 
 
+def _world_acceleration(q_WB_xyzw: np.ndarray, f_B_mps2: np.ndarray) -> np.ndarray:
+    """a_W = R_WB f_B + g_W: the specific force rotated to ENU, gravity added."""
+    return rotation_from_quat(q_WB_xyzw) @ f_B_mps2 + np.array([0.0, 0.0, -GRAVITY_MPS2])
+
+
 class ImuHistory(_TimedBuffer):
     def __init__(self, span_s: float, max_gap_s: float):
         super().__init__(span_s)
         self.max_gap_s = max_gap_s
 
     def add(self, sample: ImuSample) -> bool:
-        """Store a sample; False (and not stored) if not finite or beyond an accelerometer's range."""
+        """Store a sample; False (and not stored) if not finite, beyond an accelerometer's range or
+        with a non-unit attitude. With its attitude it is stored as the world acceleration, rotated
+        once here (every interval that holds it reuses it); without, as the specific force."""
         f = np.asarray(sample.f_B_mps2, dtype=float)
         if not (np.isfinite(sample.t_s) and f.shape == (3,) and np.all(np.isfinite(f))
                 and float(np.linalg.norm(f)) <= IMU_MAX_SPECIFIC_FORCE_MPS2):
             return False
-        q = sample.q_WB_xyzw
-        if q is not None:
-            q = np.asarray(q, dtype=float)
-            norm = float(np.linalg.norm(q)) if q.shape == (4,) and np.all(np.isfinite(q)) else 0.0
-            if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
-                return False
-            q = q / norm
-        self._insert(sample.t_s, (f, q))
+        if sample.q_WB_xyzw is None:
+            self._insert(sample.t_s, (None, f))
+            return True
+        q = unit_quaternion(sample.q_WB_xyzw)
+        if q is None:
+            return False
+        self._insert(sample.t_s, (_world_acceleration(q, f), f))
         return True
 
     def covers(self, t_s: float, newest_odom_t_s: float | None) -> bool:
@@ -208,19 +216,18 @@ class ImuHistory(_TimedBuffer):
         i = bisect.bisect_right(self._t, t0_s) - 1
         if i < 0:
             return None
-        gravity_W = np.array([0.0, 0.0, -GRAVITY_MPS2])
         dp, dv = np.zeros(3), np.zeros(3)
         while i < len(self._t) and self._t[i] < t1_s:
-            t_a = max(self._t[i], t0_s)
-            t_b = min(self._t[i + 1], t1_s) if i + 1 < len(self._t) else t1_s
-            if (self._t[i + 1] if i + 1 < len(self._t) else t1_s) - self._t[i] > self.max_gap_s:
+            t_next = self._t[i + 1] if i + 1 < len(self._t) else t1_s
+            if t_next - self._t[i] > self.max_gap_s:
                 return None
-            f_B, q_WB = self._items[i]
-            if q_WB is None:
+            t_a, t_b = max(self._t[i], t0_s), min(t_next, t1_s)
+            a_W, f_B = self._items[i]
+            if a_W is None:
                 q_WB = odom.attitude_at(t_a, IMU_ATTITUDE_AHEAD_S)
                 if q_WB is None:
                     return None
-            a_W = rotation_from_quat(q_WB) @ f_B + gravity_W
+                a_W = _world_acceleration(q_WB, f_B)
             h = t_b - t_a
             dp += dv * h + 0.5 * a_W * h * h
             dv += a_W * h

@@ -763,11 +763,10 @@ class BeaconTracker:
             if motion is not None:
                 return motion[0], motion[1], True
             self.motion_from_odometry += 1
-        s0, s1 = self.odom.at(t0_s), self.odom.at(t1_s)
-        d_V = self.odom.displacement(t0_s, t1_s)
-        if s0 is None or s1 is None or d_V is None:
+        motion = self.odom.motion(t0_s, t1_s)
+        if motion is None:
             return np.zeros(3), np.zeros(3), False
-        return d_V - s0.v_W_mps * (t1_s - t0_s), s1.v_W_mps - s0.v_W_mps, False
+        return motion[0], motion[1], False
 
     def _propagate(self, x: np.ndarray, P: np.ndarray, t0_s: float,
                    t1_s: float) -> tuple[np.ndarray, np.ndarray]:
