@@ -16,6 +16,8 @@
     companion_estimate.vertical_correction_time_constant_s: 1.0
     companion_estimate.attitude_error_std_deg: 0.0
     companion_estimate.attitude_error_time_constant_s: 5.0
+    imu.rate_hz: 400.0
+    imu.latency_s: 0.0
     lidar.latency_s: 0.0
     lidar.outlier_probability: 0.0
     lidar.short_range_m: 1.0

@@ -30,6 +30,12 @@
     # Assumed (no published figure): a slowly varying tilt/heading error of half a degree.
     companion_estimate.attitude_error_std_deg: 0.5
     companion_estimate.attitude_error_time_constant_s: 5.0
+    # /quad/imu as the tracker gets it on a vehicle: the bridge requests HIGHRES_IMU at 100 Hz
+    # (config/mavros_bridge.yaml stream_rate_imu_hz), over the same MAVLink link as the EKF output
+    # above, so as late. Each sample is the IMU at that instant (no averaging over the 10 ms:
+    # conservative, the per-sample noise stays that of a 400 Hz sample).
+    imu.rate_hz: 100.0
+    imu.latency_s: 0.02
     # LidarLite v3 (Garmin, "Operation Manual and Technical Specifications"): ~4 ms per acquisition
     # (270 Hz typical), then the flight controller's MAVLink path to the companion as above.
     lidar.latency_s: 0.02

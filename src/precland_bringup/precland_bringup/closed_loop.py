@@ -20,7 +20,8 @@ estimator); the tracker and the planner get /quad/odom_companion (the same
 estimate as a companion computer receives it: MAVLink rate, latency and EKF
 errors), as the start script remaps their /quad/odom. By default the two are
 the same stream. The tracker also gets /quad/imu (its motion input between
-frames), before the odometry of the same step, as its node subscribes.
+frames; the reality profile delivers it as the companion does, at the bridge's
+100 Hz and late), before the odometry of the same step, as its node subscribes.
 
 ``LandingScenario.vehicle_path`` other than 'dob' puts a stock flight controller between the
 controller and the motors (precland_bringup.fcu_attitude): it gets the planner's setpoint and
@@ -94,7 +95,9 @@ class InProcessLanding:
         self.scn = scn
         self.sim = build_simulation(scn)
         detector, mount, tracker_params, _ = build_tracker(scn.node_values("ir_beacon_tracker"))
-        self.tracker = BeaconTracker(tracker_params, detector, mount)
+        # wait_for_imu: as the node in lockstep (landing_run), a frame waits for the IMU samples it
+        # integrates; with a delayed /quad/imu the answer comes that much later.
+        self.tracker = BeaconTracker(tracker_params, detector, mount, wait_for_imu=True)
         # What the tracker node learns from /camera/camera_info: the simulator's own camera.
         self.tracker_camera = self.sim.params.camera.pinhole()
         planner_fields = {f.name for f in dataclasses.fields(PlannerParams)}
@@ -199,7 +202,7 @@ class InProcessLanding:
             sp_xi, sp_t = self._setpoint if self._setpoint is not None else (None, None)
             u = self.supervisor.step(state, t_est, sp_xi, sp_t).u  # the node: the odometry's stamp
             if self.vehicle_path is not None:  # the bridge and a stock FCU's own loops fly it
-                accel_z = 0.0 if m.imu is None else vertical_accel_W(m.imu.q_WB_xyzw, m.imu.accel_B_mps2)
+                accel_z = vertical_accel_W(m.fcu_imu.q_WB_xyzw, m.fcu_imu.accel_B_mps2)  # its own IMU
                 u = self.vehicle_path.step(u, sp_xi, est.q_WB_xyzw, est.w_B_radps, est.p_W_m, est.v_W_mps,
                                            accel_z)
             if started:

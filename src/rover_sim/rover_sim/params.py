@@ -119,7 +119,7 @@ DOCS = {
     "plant.motor_time_constant_s": "first-order rotor force lag",
     "plant.linear_drag_per_s": "linear drag coefficient: a = -k (v - v_wind)",
     "plant.physics_rate_hz": "RK4 rate; a whole multiple of plant.control_rate_hz",
-    "plant.control_rate_hz": "control/step rate: one wrench per step, /quad/odom and /quad/imu rate",
+    "plant.control_rate_hz": "control/step rate: one wrench per step, /quad/odom rate",
     "plant.crash_speed_mps": "touchdown vertical speed above which the landing gear fails (crash)",
     "plant.tip_over_tilt_deg": "touchdown tilt above which the vehicle tips over (crash)",
     "plant.crash_slip_speed_mps": "touchdown horizontal speed relative to the surface that tips it over",
@@ -194,7 +194,8 @@ DOCS = {
     "paper_disturbance.noise_std_z_mps2": "std of eq. (28)'s white noise on the altitude channel",
     "paper_disturbance.noise_std_att_radps2": "std of eq. (28)'s white noise on each attitude channel",
     # sensors
-    "imu.rate_hz": "IMU rate (must equal plant.control_rate_hz)",
+    "imu.rate_hz": "/quad/imu rate (divides plant.control_rate_hz; the flight controller's own IMU "
+                   "runs at the control rate)",
     "imu.accel_noise_std_mps2": "accelerometer white noise per sample",
     "imu.accel_bias_std_mps2": "accelerometer turn-on bias std (drawn once per run)",
     "imu.gyro_noise_std_radps": "gyro white noise per sample",

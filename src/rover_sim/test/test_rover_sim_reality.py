@@ -115,6 +115,27 @@ def test_companion_rate_and_latency_with_the_estimates_own_stamp():
     assert all(est is odom[stamp] for _, stamp, est in got)
 
 
+def test_a_slower_later_imu_delivers_its_own_samples_and_changes_nothing_else():
+    """/quad/imu at 100 Hz, 20 ms late (the reality profile): every 4th step's sample, delivered
+    8 steps later with its own stamp; the flight controller's IMU, the odometry and the lidar
+    stay those of the 400 Hz IMU."""
+    base = SimParams(initial_z_m=2.0)
+    fast = hover(base, 400)
+    slow_imu = dataclasses.replace(base.imu, rate_hz=100.0, latency_s=0.02)
+    slow = hover(dataclasses.replace(base, imu=slow_imu), 400)
+    got = [(m.stamp_ns, m.imu_stamp_ns, m.imu) for m in slow if m.imu is not None]
+    assert [stamp for _, stamp, _ in got] == [k * 10_000_000 for k in range(len(got))]
+    assert len(got) == 98  # 1 s of 100 Hz, the last 20 ms still in flight
+    assert all(delivered - stamp == 20_000_000 for delivered, stamp, _ in got)
+    by_stamp = {m.stamp_ns: m.fcu_imu for m in fast}
+    assert all(np.array_equal(imu.accel_B_mps2, by_stamp[stamp].accel_B_mps2) for _, stamp, imu in got)
+    assert all(m.imu_stamp_ns is None for m in slow if m.imu is None)
+    for a, b in zip(fast, slow):
+        assert a.imu is a.fcu_imu  # 400 Hz, no latency: /quad/imu is the flight controller's IMU
+        assert np.array_equal(a.fcu_imu.accel_B_mps2, b.fcu_imu.accel_B_mps2)
+        assert np.array_equal(a.estimate.p_W_m, b.estimate.p_W_m) and a.range_m == b.range_m
+
+
 def test_companion_errors_come_from_their_own_generator():
     """Turning the companion's errors on leaves /quad/odom (and every other draw) unchanged."""
     base = SimParams(initial_z_m=2.0)

@@ -99,8 +99,6 @@ class SimParams:
             raise ParameterError("platform.vibration_hz",
                                  f"{self.platform.vibration_hz} Hz: the {rate} Hz steps must sample it at "
                                  "least 4 times a period")
-        if abs(self.imu.rate_hz - rate) > 1e-9:
-            raise ParameterError("imu.rate_hz", f"the IMU runs at the control rate ({rate} Hz)")
         latencies = (("camera.latency_s", self.camera.latency_s), ("lidar.latency_s", self.lidar.latency_s),
                      ("rover_gps.latency_s", self.rover_gps.latency_s), ("imu.latency_s", self.imu.latency_s),
                      ("estimate.latency_s", self.estimate.latency_s),
@@ -154,7 +152,11 @@ class Measurements:
 
     ``estimate`` / ``imu`` are the samples delivered now, taken at
     ``estimate_stamp_ns`` / ``imu_stamp_ns`` (= stamp_ns without latency;
-    None during the first latency after the start). ``companion``: the
+    None during the first latency after the start, and ``imu`` None between
+    the samples of an IMU slower than the control rate). ``fcu_imu``: the
+    flight controller's own IMU sample of this step (every step, no latency:
+    what its attitude and climb-rate loops use, the in-process stock-FCU path
+    of precland_bringup). ``companion``: the
     companion's estimates delivered now (/quad/odom_companion), each with its
     estimate's stamp; by default the same (stamp, sample) as ``estimate``.
     """
@@ -169,6 +171,7 @@ class Measurements:
     estimate_stamp_ns: int | None = None
     imu_stamp_ns: int | None = None
     companion: list[tuple[int, StateEstimate]] = field(default_factory=list)
+    fcu_imu: ImuSample | None = None
 
 
 def _latest(delivered: list) -> tuple:
@@ -214,6 +217,7 @@ class Simulation:
         companion_latency_s = params.estimate.latency_s + params.companion_estimate.latency_s
         self._companion_delay = DelayLine(round(companion_latency_s * 1e9))
         self._every_companion = params.every(params.companion_estimate.rate_hz)
+        self._every_imu = params.every(params.imu.rate_hz)
         self._every_camera = params.every(params.camera.rate_hz)
         self._every_lidar = params.every(params.lidar.rate_hz)
         self._every_gps = params.every(params.rover_gps.rate_hz)
@@ -263,13 +267,19 @@ class Simulation:
         k, t = self.k, self.t_ns
         s = self.plant.state
         est = self.estimator.sample(s)
-        imu = self.imu.sample(s, self.plant.last_accel_W_mps2, est.q_WB_xyzw)
+        # Drawn every step whatever the delivered rate, so a slower /quad/imu leaves every other
+        # random stream (and the flight controller's own IMU) as it was.
+        fcu_imu = self.imu.sample(s, self.plant.last_accel_W_mps2, est.q_WB_xyzw)
+        imu = fcu_imu if k % self._every_imu == 0 else None
         est_stamp = imu_stamp = t
+        if imu is None:
+            imu_stamp = None
         if self._estimate_delay.latency_ns:
             self._estimate_delay.push(t, est)
             est_stamp, est = _latest(self._estimate_delay.pop_due(t))
         if self._imu_delay.latency_ns:
-            self._imu_delay.push(t, imu)
+            if imu is not None:
+                self._imu_delay.push(t, imu)
             imu_stamp, imu = _latest(self._imu_delay.pop_due(t))
         if est is not None and (est_stamp // self.params.dt_ns) % self._every_companion == 0:
             self._companion_delay.push(est_stamp, self.companion.sample(est))
@@ -282,7 +292,7 @@ class Simulation:
             self._gps_delay.push(t, self.rover_gps.sample(self.rover.platform_center_W_m()))
         return Measurements(t, est, imu, self._lidar_delay.pop_due(t), self._camera_delay.pop_due(t),
                             self._gps_delay.pop_due(t), k % self._every_truth == 0, est_stamp, imu_stamp,
-                            self._companion_delay.pop_due(t))
+                            self._companion_delay.pop_due(t), fcu_imu)
 
     def _render(self, s: QuadState, t_s: float) -> Frame:
         """The camera frame of instant t_s (the middle of its exposure), with the motion that blurs
