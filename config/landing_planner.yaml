@@ -6,12 +6,13 @@
     schedule_mode: "improved"  # altitude scheduling: 'paper' (eq. (26)-(27), bare 0.3 m threshold) or 'improved'
     odom_timeout_s: 0.1  # no setpoint is published when /quad/odom is older than this (s)
     vehicle_prediction_max_s: 0.1  # the odometry's horizontal position and velocity are predicted to the planner step (with the acceleration of its attitude) for at most this long, 0 = off (s)
+    odom_position_filter_tau_s: 1.0  # the odometry's horizontal position is its velocity integrated, pulled to the measured position with this time constant (0 = as measured) (s)
     range_timeout_s: 0.2  # a /quad/range sample older than this is ignored (s)
     height_median_window_s: 0.05  # the height above the target is the median of the lidar ranges of this window (0 = the last range) (s)
     gps_timeout_s: 2.0  # a /rover/gps fix older than this counts as no GPS (s)
     target_stale_s: 0.3  # a target estimate older than this (stamp vs now) counts as not visible (s)
     target_lost_timeout_s: 1.0  # target not visible this long -> target lost (s)
-    target_velocity_filter_tau_s: 0.2  # low-pass time constant of the target's world velocity, 0 = off (s)
+    target_velocity_filter_tau_s: 0.2  # low-pass time constant of the target's world velocity in the decisions (predicted touchdown miss, heading, acceleration; the position loop takes it unfiltered), 0 = off (s)
     target_accel_feedforward: true  # estimate the target's horizontal acceleration (turns), feed it forward
     target_accel_filter_tau_s: 0.3  # low-pass time constant of the target acceleration estimate (s)
     target_accel_max_mps2: 8.0  # limit of the target acceleration estimate (m/s^2)
@@ -44,6 +45,8 @@
     turn_hold_height_m: 1.2  # improved mode: below this height the descent stops while the target turns ... (m)
     turn_hold_accel_mps2: 0.3  # ... i.e. its horizontal acceleration exceeds this, 0 = off (m/s^2)
     turn_hold_max_s: 3.0  # ... for at most this long per descent (a rover that keeps turning is landed on) (s)
+    descent_blind_stop_s: 0.1  # improved mode: the target unseen this long in DESCEND stops the descent where the vehicle is (0 = off: the setpoint only holds) (s)
+    descent_blind_stop_min_height_m: 0.45  # ... at this height above the target or higher (lower, the final approach goes on) (m)
     final_descent_rate_mps: 1.0  # descent rate of the final approach (m/s)
     edge_jump_m: 0.12  # final approach: a range rise of this much means the vehicle left the platform (m)
     setpoint_lead_max_m: 0.5  # the altitude setpoint never runs further than this below the vehicle (m)

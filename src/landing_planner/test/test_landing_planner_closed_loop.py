@@ -5,6 +5,8 @@ seeded generators. The platform is Table 4's 0.95 x 0.75 m: a landing counts
 when the vehicle touches down on it.
 """
 
+import math
+
 import numpy as np
 import pytest
 from landing_planner.core.params import PlannerParams
@@ -65,13 +67,19 @@ def test_velocity_filter_keeps_noisy_velocity_from_blocking_the_descent():
 
 
 def test_target_acceleration_feedforward_lands_on_a_turning_rover():
-    """Rover at 2 m/s turning at 0.5 rad/s (1 m/s^2 lateral) after 2 s."""
+    """Rover at 2 m/s turning at 0.5 rad/s (1 m/s^2 lateral) after 2 s, four noise seeds."""
     turning = SimConfig(rover_speed_mps=2.0, rover_turn_rate_radps=0.5, rover_turn_after_s=2.0, **NOISY)
-    # The softer position loop of the first tuning, where the lag in a turn is a/(k_p k_v) = 0.28 m:
-    # the stiffer defaults hide most of what the feedforward removes.
+    # The softer position loop of the first tuning, where the acceleration not fed forward lags the
+    # velocity loop by a / k_v = 0.33 m/s: the stiffer defaults hide most of what it removes. The
+    # target's velocity, fed forward unfiltered, already turns with the rover.
     soft = dict(position_gain_per_s=1.2, velocity_gain_per_s=3.0)
-    with_ff = run(LandingPlanner(PlannerParams(**soft)), turning, np.random.default_rng(0))
-    assert with_ff.on_platform and with_ff.touchdown_error_m < 0.25
-    without = run(LandingPlanner(PlannerParams(target_accel_feedforward=False, **soft)), turning,
-                  np.random.default_rng(0))
-    assert without.touchdown_error_m is None or without.touchdown_error_m > 0.3  # lags in the turn
+
+    def errors_m(**overrides):
+        runs = [run(LandingPlanner(PlannerParams(**soft, **overrides)), turning, np.random.default_rng(seed))
+                for seed in range(4)]
+        return [r.touchdown_error_m if r.on_platform else math.inf for r in runs]
+
+    with_ff = errors_m()
+    assert max(with_ff) < 0.15
+    without = errors_m(target_accel_feedforward=False)
+    assert np.mean(without) > 1.8 * np.mean(with_ff)  # 22 vs 9.5 cm: it lags in the turn

@@ -236,6 +236,31 @@ def test_lost_in_descent_below_final_height_goes_final_approach(sink_after_s):
     assert Phase.SEARCH not in [c[1] for c in b.changes]
 
 
+@pytest.mark.parametrize(("blind_stop_s", "height_m", "stops"), [(0.0, 1.5, False), (0.1, 1.5, True),
+                                                             (0.1, 0.44, False)])
+def test_a_blind_descent_stops_where_the_vehicle_is(blind_stop_s, height_m, stops):
+    """Improved mode: the beacon out of view for descent_blind_stop_s in DESCEND, at least
+    descent_blind_stop_min_height_m (0.45 m) up, the altitude setpoint comes up to the vehicle
+    (the ramp had it up to setpoint_lead_max_m lower); seen again, the descent goes on from
+    there. Off (0), or lower: the setpoint only holds."""
+    b = descend_bench(descent_blind_stop_s=blind_stop_s)
+    b.p = np.array([0.0, 0.0, PLATFORM_M + height_m])
+    b.rel = [0.0, 0.0, -height_m]
+    b.run_for(1.5)
+    z_vehicle = float(b.p[2])
+    assert b.z_sp < z_vehicle - 0.1  # the ramp runs ahead of a vehicle that does not move here
+    z_ramp = b.z_sp
+    b.rel = None
+    b.run_for(0.09)
+    assert b.z_sp == z_ramp  # within the grace: held
+    b.run_for(0.03)
+    assert b.z_sp == (z_vehicle if stops else z_ramp)
+    assert b.phase is Phase.DESCEND
+    b.rel = [0.0, 0.0, -height_m]
+    b.tick(2)
+    assert b.z_sp < z_vehicle if stops else b.z_sp == z_ramp  # down again / still at the ramp's limit
+
+
 def test_final_approach_continues_without_target_and_lands():
     b = descend_bench()
     b.p = np.array([0.0, 0.0, PLATFORM_M + 0.25])
@@ -485,7 +510,11 @@ def test_target_velocity_is_low_passed():
     planner.update_vehicle(VehicleState(0.0, np.zeros(3), np.zeros(3), q, np.zeros(3)))
     planner.update_target(TargetEstimate(0.0, np.zeros(3), np.zeros(3)))
     planner.update_target(TargetEstimate(0.02, np.zeros(3), np.array([1.0, 0.0, 0.0])))  # a velocity step
-    assert planner.inputs.target.v_T_W_mps[0] == pytest.approx(0.02 / (0.2 + 0.02))
+    track = planner.inputs.target
+    assert track.v_T_filtered_W_mps[0] == pytest.approx(0.02 / (0.2 + 0.02))  # the decisions'
+    assert track.v_T_W_mps[0] == 1.0  # the position loop's: as estimated
+    _, v_rel = planner.inputs.relative_target(0.02, planner.inputs.fresh_vehicle(0.02))
+    assert v_rel[0] == pytest.approx(0.02 / (0.2 + 0.02))  # the predicted miss uses the filtered one
 
 
 def test_yaw_turns_towards_the_target_heading_at_the_rate_limit():
@@ -534,8 +563,9 @@ def test_target_acceleration_is_estimated_and_used_in_the_prediction():
         planner.update_target(TargetEstimate(t, np.array([0.0, 0.5 * t * t, 0.0]), np.array([0.0, t, 0.0])))
     track = planner.inputs.target
     assert track.a_T_W_mps2 == pytest.approx([0.0, 1.0, 0.0], abs=0.02)
-    # The velocity low-pass lags a ramp by tau: v = a (t - tau).
-    assert track.v_T_W_mps[1] == pytest.approx(1.0 * (3.0 - 0.2), abs=0.03)
+    # The velocity low-pass lags a ramp by tau: v = a (t - tau); the loop's velocity does not lag.
+    assert track.v_T_filtered_W_mps[1] == pytest.approx(1.0 * (3.0 - 0.2), abs=0.03)
+    assert track.v_T_W_mps[1] == pytest.approx(3.0)
     # Prediction: the acceleration acts for the horizon (0.5 s), then constant velocity.
     dt = 1.0
     expected = track.p_T_W_m[1] + track.v_T_W_mps[1] * dt + track.a_T_W_mps2[1] * (0.5 * dt - 0.125)
@@ -622,7 +652,10 @@ def test_a_given_turn_rate_sets_the_target_acceleration_to_w_cross_v():
 
 def turning_descent(turn_rate_radps, **overrides):
     """In DESCEND 1 m above the platform, aligned, flying with the target at 2 m/s while it turns."""
-    b = descend_bench(setpoint_lead_max_m=0.5, target_velocity_filter_tau_s=0.0, **overrides)
+    # odom_position_filter_tau_s 0: the bench holds p while it reports v = 2 m/s, an odometry
+    # whose position and velocity disagree, which the complementary filter would integrate.
+    b = descend_bench(setpoint_lead_max_m=0.5, target_velocity_filter_tau_s=0.0,
+                      odom_position_filter_tau_s=0.0, **overrides)
     b.p = np.array([0.0, 0.0, PLATFORM_M + 1.0])
     b.v = np.array([2.0, 0.0, 0.0])
     b.rel, b.v_rel, b.turn_rate = [0.0, 0.0, -1.0], np.zeros(3), turn_rate_radps

@@ -1,12 +1,19 @@
-"""Smooth setpoints (issue 14): the tilt setpoint's low-pass and rate limit (control.smooth_tilt) and
-the horizontal prediction of the odometry to the planner step (inputs.predict_horizontal)."""
+"""Smooth setpoints (issue 14): the tilt setpoint's low-pass and rate limit (control.smooth_tilt), the
+horizontal prediction of the odometry to the planner step (inputs.predict_horizontal) and the
+odometry's position filter (inputs.smooth_position)."""
 
 import math
 
 import numpy as np
 import pytest
 from landing_planner.core.control import TILT_SNAP_RAD, smooth_tilt
-from landing_planner.core.inputs import predict_horizontal, tilt_acceleration_W
+from landing_planner.core.inputs import (
+    POSITION_RESET_M,
+    PlannerInputs,
+    predict_horizontal,
+    smooth_position,
+    tilt_acceleration_W,
+)
 from landing_planner.core.params import PlannerParams
 from landing_planner.core.planner import LandingPlanner
 from landing_planner.core.types import VehicleState
@@ -121,7 +128,60 @@ def test_the_prediction_is_capped_and_off_at_zero():
     assert predict_horizontal(s, 0.99, 0.1) is s  # an odometry stamped after the step: as it came
 
 
+def _odometry_with_white_position_noise(tau_s, n=400, rate_hz=40.0, noise_m=0.02):
+    """n samples of a vehicle turning at constant speed (consistent p and v), white noise on p;
+    returns (true positions, the planner's stored positions)."""
+    inputs = PlannerInputs(PlannerParams(odom_position_filter_tau_s=tau_s))
+    rng = np.random.default_rng(7)
+    truth, stored = [], []
+    for k in range(n):
+        t = k / rate_hz
+        p = np.array([3.0 * math.sin(0.5 * t), 3.0 * (1.0 - math.cos(0.5 * t)), 2.0])
+        v = np.array([1.5 * math.cos(0.5 * t), 1.5 * math.sin(0.5 * t), 0.0])
+        noisy = p + np.array([*(noise_m * rng.normal(size=2)), 0.0])
+        inputs.update_vehicle(VehicleState(t, noisy, v, np.array([0.0, 0.0, 0.0, 1.0]), np.zeros(3)))
+        truth.append(p)
+        stored.append(inputs.fresh_vehicle(t).p_W_m.copy())
+    return np.array(truth), np.array(stored)
+
+
+def test_the_odometry_position_filter_removes_white_noise_without_lag():
+    """A 2 cm white position noise (the simulator's EKF) is cut by 1 / sqrt(2 tau / dt) (0.11 at
+    40 Hz, tau 1 s); on a turning vehicle the filtered position has no lag (the velocity carries
+    it), and the altitude is untouched."""
+    truth, raw = _odometry_with_white_position_noise(0.0, n=1200)
+    _, filtered = _odometry_with_white_position_noise(1.0, n=1200)
+    settled = slice(200, None)  # after 5 time constants
+    raw_rms = float(np.sqrt(np.mean(np.sum((raw[settled, :2] - truth[settled, :2]) ** 2, axis=1))))
+    err = filtered[settled, :2] - truth[settled, :2]
+    assert 0.02 < raw_rms < 0.035
+    assert float(np.sqrt(np.mean(np.sum(err ** 2, axis=1)))) < 0.2 * raw_rms
+    assert np.all(np.abs(err.mean(axis=0)) < 0.002)  # the trapezoid on a 3 m turn: no bias
+    np.testing.assert_array_equal(filtered[:, 2], truth[:, 2])
+
+
+def test_the_odometry_position_filter_steps_and_restarts():
+    prev = _state(1.0, v=(2.0, 0.0, 0.0))
+    meas = VehicleState(1.025, np.array([1.06, 2.01, 3.2]), np.array([2.0, 0.0, 0.0]), prev.q_WB_xyzw,
+                        np.zeros(3))
+    out = smooth_position(prev, meas, 1.0)
+    carried = np.array([1.0 + 2.0 * 0.025, 2.0])
+    np.testing.assert_allclose(out.p_W_m[:2], carried + (1.0 - math.exp(-0.025)) * (meas.p_W_m[:2] - carried))
+    assert out.p_W_m[2] == 3.2 and out.v_W_mps is meas.v_W_mps and out.t_s == meas.t_s
+    assert smooth_position(prev, meas, 0.0) is meas
+    reset = VehicleState(1.025, np.array([1.05 + POSITION_RESET_M + 0.01, 2.0, 3.0]), meas.v_W_mps,
+                         prev.q_WB_xyzw, np.zeros(3))
+    assert smooth_position(prev, reset, 1.0) is reset  # an estimator reset: taken as measured
+    inputs = PlannerInputs(PlannerParams(odom_position_filter_tau_s=1.0))
+    inputs.update_vehicle(prev)
+    late = VehicleState(1.5, np.array([9.0, 9.0, 3.0]), meas.v_W_mps, prev.q_WB_xyzw, np.zeros(3))
+    inputs.update_vehicle(late)  # beyond odom_timeout_s: the filter restarts at the measurement
+    np.testing.assert_array_equal(inputs.fresh_vehicle(1.5).p_W_m, late.p_W_m)
+
+
 @pytest.mark.parametrize(("overrides", "name"), [
+    (dict(odom_position_filter_tau_s=-1.0), "odom_position_filter_tau_s"),
+    (dict(odom_position_filter_tau_s=math.nan), "odom_position_filter_tau_s"),
     (dict(tilt_rate_max_degps=-1.0), "tilt_rate_max_degps"),
     (dict(tilt_rate_max_degps=math.inf), "tilt_rate_max_degps"),
     (dict(tilt_filter_tau_s=-0.01), "tilt_filter_tau_s"),

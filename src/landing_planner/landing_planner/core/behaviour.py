@@ -60,7 +60,7 @@ class Observation:
     vehicle: VehicleState  # the fresh odometry
     visible: bool
     rel_W_m: np.ndarray | None  # target - vehicle, target predicted to t_s; None without a target
-    v_rel_W_mps: np.ndarray | None
+    v_rel_W_mps: np.ndarray | None  # with the filtered target velocity (inputs.relative_target)
     miss_m: float  # horizontal miss predicted at touchdown (inf without a target)
     height_m: float | None  # above the target: lidar range, else the target estimate
     range_m: float | None  # fresh lidar range
@@ -118,7 +118,7 @@ class _TracksTarget(PhaseBehaviour):
 
     def update_yaw(self, obs, m, inputs, p):
         if obs.rel_W_m is not None:
-            _turn_to_heading(m, inputs.target.v_T_W_mps, p)
+            _turn_to_heading(m, inputs.target.v_T_filtered_W_mps, p)
 
 
 def _turn_to_heading(m: MissionState, v_W_mps, p: PlannerParams) -> None:
@@ -215,9 +215,15 @@ class Descend(_TracksTarget):
         d.turn_hold.reset()
 
     def update_altitude(self, obs, aim, m, d, inputs, p):
+        z_now = float(obs.vehicle.p_W_m[2])
+        if inputs.descent_blind(obs.t_s, obs.height_m):
+            # Stop where the vehicle is, not where the ramp had got to (up to setpoint_lead_max_m
+            # lower): a tilt that put the beacon out of view must not carry the vehicle on down
+            # blind; levelled, the camera sees it again.
+            m.z_sp_m = max(m.z_sp_m, z_now)
+            return 0.0
         if not obs.visible:
             return 0.0  # a stale target holds the altitude
-        z_now = float(obs.vehicle.p_W_m[2])
         floor = inputs.surface_z_m(obs.t_s, obs.vehicle)
         if p.schedule_mode == "paper":
             distance = float(np.linalg.norm(obs.rel_W_m[:2]))

@@ -5,9 +5,13 @@ seconds on the node clock (the stamps of the messages, ``t_s``).
 
 The target is kept in the world frame: an estimate stamped at exposure time
 t_m gives p_T(t_m) = p_V(t_m) + p_rel (p_V(t_m) interpolated from the
-odometry history) and v_T = v_V(t_m) + v_rel (low-passed with
-target_velocity_filter_tau_s: the rover's velocity changes slowly, the
-tracker's velocity estimate is the noisiest thing we get). It is predicted to
+odometry history) and v_T = v_V(t_m) + v_rel. The position loop takes v_T as
+it is: the odometry's velocity error inside v_V(t_m) is the one in the
+vehicle's own velocity that the loop compares it with, and cancels only if
+neither is filtered (a 0.2 s low-pass left 2.4 cm of the reality profile's
+6.7 cm). The decisions (the predicted touchdown miss, the target's heading
+and acceleration) take v_T low-passed with target_velocity_filter_tau_s: a
+tracker's velocity noise would make them flicker. It is predicted to
 the present with its acceleration (for at most
 target_prediction_accel_horizon_s, then at constant velocity), which
 compensates the tracker's 20-60 ms latency and carries the vehicle through
@@ -25,6 +29,7 @@ it (nothing here changes the mission); ``reset()`` of the planner keeps it.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -45,6 +50,7 @@ from landing_planner.core.types import (
     all_finite,
 )
 
+POSITION_RESET_M = 0.5  # smooth_position: a larger jump of the odometry is a reset, not noise
 HISTORY_S = 1.0  # odometry kept for latency compensation (the tracker is 20-60 ms late)
 GPS_VELOCITY_WINDOW_S = 1.5  # fixes used for the GPS velocity fit
 # An estimate is ignored once /landing_target/visible has said false this long: the flag and
@@ -63,9 +69,10 @@ class TargetTrack:
 
     t_s: float
     p_T_W_m: np.ndarray
-    v_T_W_mps: np.ndarray
+    v_T_W_mps: np.ndarray  # as estimated: the position loop's feedforward and the prediction
     a_T_W_mps2: np.ndarray  # horizontal only (the platform stays at its height)
     horizon_s: float
+    v_T_filtered_W_mps: np.ndarray  # low-passed (target_velocity_filter_tau_s): the decisions
 
     def position_at(self, t_s: float) -> np.ndarray:
         dt = t_s - self.t_s
@@ -73,7 +80,13 @@ class TargetTrack:
         return self.p_T_W_m + self.v_T_W_mps * dt + self.a_T_W_mps2 * (h * dt - 0.5 * h * h)
 
     def velocity_at(self, t_s: float) -> np.ndarray:
-        return self.v_T_W_mps + self.a_T_W_mps2 * min(max(t_s - self.t_s, 0.0), self.horizon_s)
+        return self.v_T_W_mps + self._accelerated_s(t_s) * self.a_T_W_mps2
+
+    def filtered_velocity_at(self, t_s: float) -> np.ndarray:
+        return self.v_T_filtered_W_mps + self._accelerated_s(t_s) * self.a_T_W_mps2
+
+    def _accelerated_s(self, t_s: float) -> float:
+        return min(max(t_s - self.t_s, 0.0), self.horizon_s)
 
 
 def tilt_acceleration_W(q_WB_xyzw) -> np.ndarray:
@@ -106,6 +119,33 @@ def predict_horizontal(vehicle: VehicleState, t_s: float, max_s: float) -> Vehic
     v = v0 + a * dt
     p[2], v[2] = vehicle.p_W_m[2], vehicle.v_W_mps[2]
     return VehicleState(vehicle.t_s + dt, p, v, vehicle.q_WB_xyzw, vehicle.w_B_radps)
+
+
+def smooth_position(prev: VehicleState, state: VehicleState, tau_s: float) -> VehicleState:
+    """``state`` with its horizontal position complementary-filtered against ``prev`` (the previous
+    output): prev's position carried on by the mean of the two velocities, then pulled towards the
+    measured position by 1 - exp(-dt / tau_s).
+
+    Why: the planner only ever uses the position in differences over tens of milliseconds (the
+    target anchored at its exposure, p_T = p_V(t_m) + p_rel, against the vehicle now), and an
+    EKF's output position carries fast noise (GPS-update steps; the simulator's 2 cm white) that
+    two samples do not share: it went straight into the position error, 2-3 cm of it. Integrated
+    velocity carries no such noise, and the pull keeps the absolute position within
+    tau_s * (velocity error) of the measured one (what the GPS approach and the holds use).
+    A measured position more than POSITION_RESET_M from the carried one is an estimator reset
+    (or a jump in a test): taken as measured. Altitude and everything else are left as measured;
+    tau_s 0 returns ``state``.
+    """
+    dt = state.t_s - prev.t_s
+    if tau_s <= 0.0 or dt <= 0.0:
+        return state
+    p = np.asarray(state.p_W_m, dtype=float).copy()
+    carried = np.asarray(prev.p_W_m, dtype=float)[:2] + 0.5 * dt * (
+        np.asarray(prev.v_W_mps, dtype=float)[:2] + np.asarray(state.v_W_mps, dtype=float)[:2])
+    if not float(np.linalg.norm(p[:2] - carried)) <= POSITION_RESET_M:
+        return state
+    p[:2] = carried + (1.0 - math.exp(-dt / tau_s)) * (p[:2] - carried)
+    return dataclasses.replace(state, p_W_m=p)
 
 
 class PlannerInputs:
@@ -151,6 +191,9 @@ class PlannerInputs:
             raise InputRejected("odom_nonfinite", "odometry has NaN/inf")
         if self._odom and state.t_s < self._odom[-1].t_s:
             raise InputRejected("odom_out_of_order", "odometry older than the previous one")
+        prev = self._odom[-1] if self._odom else None
+        if prev is not None and state.t_s - prev.t_s <= self.params.odom_timeout_s:  # else restart
+            state = smooth_position(prev, state, self.params.odom_position_filter_tau_s)
         self._odom.append(state)
         while self._odom and self._odom[0].t_s < state.t_s - HISTORY_S:
             self._odom.popleft()
@@ -187,7 +230,7 @@ class PlannerInputs:
             raise InputRejected("target_nan", "target estimate has NaN/inf")
         if not self._odom:
             raise InputRejected("target_without_odom", "target estimate before any odometry")
-        if self.params.ignore_blind_estimates and self._blind_for_s() >= BLIND_GRACE_S:
+        if self.params.ignore_blind_estimates and self.blind_for_s() >= BLIND_GRACE_S:
             return False
         prev = self.target
         if prev is not None and est.t_s <= prev.t_s:
@@ -195,25 +238,26 @@ class PlannerInputs:
         p = self.params
         p_V, v_V = self._vehicle_at(est.t_s)
         v_T = v_V + np.asarray(est.v_rel_W_mps, dtype=float)
+        v_f = v_T
         a_T = np.zeros(3)
         if prev is not None and est.t_s - prev.t_s <= p.target_lost_timeout_s:
             dt = est.t_s - prev.t_s
             tau = p.target_velocity_filter_tau_s
             if tau > 0.0:
-                v_T = prev.v_T_W_mps + dt / (tau + dt) * (v_T - prev.v_T_W_mps)
+                v_f = prev.v_T_filtered_W_mps + dt / (tau + dt) * (v_T - prev.v_T_filtered_W_mps)
             if p.target_accel_feedforward and est.turn_rate_radps is not None:
                 # The tracker's turn rate: a = w z x v_T (a turn; the tracker filters it already).
                 w = float(est.turn_rate_radps)
-                a_T = saturate_norm(np.array([-w * v_T[1], w * v_T[0], 0.0]), p.target_accel_max_mps2)
+                a_T = saturate_norm(np.array([-w * v_f[1], w * v_f[0], 0.0]), p.target_accel_max_mps2)
             elif p.target_accel_feedforward:
                 # No turn rate given: differentiate the filtered velocity.
-                a_new = (v_T - prev.v_T_W_mps) / dt
+                a_new = (v_f - prev.v_T_filtered_W_mps) / dt
                 a_new[2] = 0.0
                 tau_a = p.target_accel_filter_tau_s
                 a_T = prev.a_T_W_mps2 + dt / (tau_a + dt) * (a_new - prev.a_T_W_mps2)
                 a_T = saturate_norm(a_T, p.target_accel_max_mps2)
         self.target = TargetTrack(est.t_s, p_V + np.asarray(est.p_rel_W_m, dtype=float), v_T, a_T,
-                                  p.target_prediction_accel_horizon_s)
+                                  p.target_prediction_accel_horizon_s, v_f)
         return True
 
     def update_visibility(self, t_s: float, visible: bool) -> None:
@@ -223,7 +267,7 @@ class PlannerInputs:
             self._blind_since_t_s = float(t_s)
         self._visible_flag = (float(t_s), bool(visible))
 
-    def _blind_for_s(self) -> float:
+    def blind_for_s(self) -> float:
         """How long /landing_target/visible has said false (0 when it says true or never came)."""
         if self._blind_since_t_s is None or self._visible_flag is None:
             return 0.0
@@ -273,6 +317,17 @@ class PlannerInputs:
         v = np.array([np.interp(t_s, times, vs[:, i]) for i in range(3)])
         return p, v
 
+    def descent_blind(self, t_s: float, height_m: float | None) -> bool:
+        """Improved mode, descent_blind_stop_s > 0, at least descent_blind_stop_min_height_m above
+        the target (``height_m``; None: unknown, counts as high): the target not visible (module
+        docstring) for descent_blind_stop_s by the visibility flag, or without a fresh estimate."""
+        p = self.params
+        if (p.schedule_mode != "improved" or p.descent_blind_stop_s <= 0.0 or self.target_visible(t_s)
+                or (height_m is not None and height_m < p.descent_blind_stop_min_height_m)):
+            return False
+        stale = self.target is None or t_s - self.target.t_s > p.target_stale_s
+        return stale or self.blind_for_s() >= p.descent_blind_stop_s
+
     def target_visible(self, t_s: float) -> bool:
         """Visible as defined in the module docstring."""
         p = self.params
@@ -282,11 +337,13 @@ class PlannerInputs:
         return flag and t_s - flag_t <= p.target_stale_s and t_s - self.target.t_s <= p.target_stale_s
 
     def relative_target(self, t_s: float, vehicle: VehicleState):
-        """(p_T - p_V, v_T - v_V), map axes, the target predicted to ``t_s``; (None, None) without one."""
+        """(p_T - p_V, v_T - v_V), map axes, the target predicted to ``t_s``, v_T the filtered one
+        (the decisions' relative velocity; the position loop feeds v_T forward as estimated);
+        (None, None) without one."""
         if self.target is None:
             return None, None
         rel = self.target.position_at(t_s) - vehicle.p_W_m
-        return rel, self.target.velocity_at(t_s) - vehicle.v_W_mps
+        return rel, self.target.filtered_velocity_at(t_s) - vehicle.v_W_mps
 
     def fresh_range_m(self, t_s: float) -> float | None:
         """The last lidar range, or None if it is more than range_timeout_s old at ``t_s``."""

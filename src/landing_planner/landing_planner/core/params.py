@@ -36,6 +36,9 @@ class PlannerParams:
     # The horizontal vehicle state is predicted from its stamp to the planner step for at most
     # this long (0 = the last odometry as it came; inputs.predict_horizontal).
     vehicle_prediction_max_s: float = 0.1
+    # The odometry's horizontal position, complementary-filtered: its velocity integrated, pulled to
+    # the measured position with this time constant (0 = as measured; inputs.smooth_position).
+    odom_position_filter_tau_s: float = 1.0
     range_timeout_s: float = 0.2
     # Height above the target: the median of the lidar ranges of this window (0 = the last range).
     # One spurious near return must not commit the vehicle to its blind final approach.
@@ -82,6 +85,12 @@ class PlannerParams:
     turn_hold_height_m: float = 1.2  # improved mode: below this height the descent waits out a turn ...
     turn_hold_accel_mps2: float = 0.3  # ... while the target's horizontal acceleration exceeds this (0 = off)
     turn_hold_max_s: float = 3.0  # ... for at most this long per descent
+    # Improved mode: the target unseen this long in DESCEND stops the descent where the vehicle is
+    # (0 = off: the setpoint only holds, up to setpoint_lead_max_m below the vehicle) ...
+    descent_blind_stop_s: float = 0.1
+    # ... at this height above the target or higher (lower, stopping would take the vehicle to the
+    # final-approach height anyway, and starting again lengthen the blind part).
+    descent_blind_stop_min_height_m: float = 0.45
     final_descent_rate_mps: float = 1.0  # short blind phase (PX4 MPC_LAND_SPEED is 0.7)
     edge_jump_m: float = 0.12  # 0 = off; the platform is 0.2 m high, the lidar noise 0.02 m
     setpoint_lead_max_m: float = 0.5  # altitude setpoint never runs further below the vehicle
@@ -148,10 +157,12 @@ class PlannerParams:
         for name in ("range_min_m", "horizontal_close_hold_s", "target_velocity_filter_tau_s",
                      "velocity_integral_gain_per_s2", "touchdown_lookahead_max_s", "heading_min_speed_mps",
                      "done_delay_s", "target_prediction_accel_horizon_s", "edge_jump_m",
-                     "vehicle_prediction_max_s", "tilt_filter_tau_s", "tilt_rate_max_degps",
+                     "vehicle_prediction_max_s", "odom_position_filter_tau_s",
+                     "tilt_filter_tau_s", "tilt_rate_max_degps",
                      "ground_contact_range_m",
                      "height_median_window_s",
-                     "turn_hold_height_m", "turn_hold_accel_mps2", "turn_hold_max_s"):
+                     "turn_hold_height_m", "turn_hold_accel_mps2", "turn_hold_max_s",
+                     "descent_blind_stop_s", "descent_blind_stop_min_height_m"):
             require_non_negative(name, getattr(self, name))
         for name in ("fallback_x_m", "fallback_y_m"):
             require_finite(name, getattr(self, name))
@@ -235,6 +246,9 @@ DOCS = {
     "vehicle_prediction_max_s": Doc("the odometry's horizontal position and velocity are predicted to the "
                                     "planner step (with the acceleration of its attitude) for at most this "
                                     "long, 0 = off", low=0.0, runtime=True),
+    "odom_position_filter_tau_s": Doc("the odometry's horizontal position is its velocity integrated, pulled "
+                                      "to the measured position with this time constant (0 = as measured)",
+                                      low=0.0, runtime=True),
     "range_timeout_s": Doc("a /quad/range sample older than this is ignored", low=0.0, runtime=True),
     "height_median_window_s": Doc("the height above the target is the median of the lidar ranges of this "
                                   "window (0 = the last range)", low=0.0, runtime=True),
@@ -242,8 +256,9 @@ DOCS = {
     "target_stale_s": Doc("a target estimate older than this (stamp vs now) counts as not visible",
                           low=0.0, runtime=True),
     "target_lost_timeout_s": Doc("target not visible this long -> target lost", low=0.0, runtime=True),
-    "target_velocity_filter_tau_s": Doc("low-pass time constant of the target's world velocity, 0 = off",
-                                        low=0.0, runtime=True),
+    "target_velocity_filter_tau_s": Doc("low-pass time constant of the target's world velocity in the "
+                                        "decisions (predicted touchdown miss, heading, acceleration; the "
+                                        "position loop takes it unfiltered), 0 = off", low=0.0, runtime=True),
     "target_accel_feedforward": Doc("estimate the target's horizontal acceleration (turns), feed it forward",
                                     runtime=True),
     "target_accel_filter_tau_s": Doc("low-pass time constant of the target acceleration estimate",
@@ -299,6 +314,11 @@ DOCS = {
                                 low=0.0, runtime=True),
     "turn_hold_max_s": Doc("... for at most this long per descent (a rover that keeps turning is landed on)",
                            low=0.0, runtime=True),
+    "descent_blind_stop_s": Doc("improved mode: the target unseen this long in DESCEND stops the descent "
+                                "where the vehicle is (0 = off: the setpoint only holds)", low=0.0,
+                                runtime=True),
+    "descent_blind_stop_min_height_m": Doc("... at this height above the target or higher (lower, the final "
+                                           "approach goes on)", low=0.0, runtime=True),
     "final_descent_rate_mps": Doc("descent rate of the final approach", low=0.0, runtime=True),
     "edge_jump_m": Doc("final approach: a range rise of this much means the vehicle left the platform",
                        low=0.0, runtime=True),

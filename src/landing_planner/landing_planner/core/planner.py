@@ -198,7 +198,7 @@ class LandingPlanner:
         state = [m.integral_W_mps2, *(v for v in (m.z_sp_m, m.yaw_sp_rad, m.hold_W_m, m.approach_z_m,
                                                     m.touchdown_z_m) if v is not None)]
         if target is not None:
-            state += [target.p_T_W_m, target.v_T_W_mps, target.a_T_W_mps2]
+            state += [target.p_T_W_m, target.v_T_W_mps, target.a_T_W_mps2, target.v_T_filtered_W_mps]
         if not all_finite(*state):
             return "state_nonfinite"
         if not all_finite(setpoint.z_sp_m, setpoint.roll_rad, setpoint.pitch_rad, setpoint.yaw_rad,
