@@ -173,6 +173,11 @@ class RoverSimNode(Node):
         self._odom_msg = self._imu_msg = self._companion_msg = None
         self._newest_odom_stamp_ns: int | None = None
         self._newest_companion_stamp_ns: int | None = None
+        self._newest_imu_stamp_ns: int | None = None
+        # A tracker that integrates /quad/imu waits for the sample within 1.5 periods of the image
+        # (ir_beacon_tracker ImuHistory.covers): an IMU later than the companion stream defers the
+        # image's barrier until that sample is out, as the odometry does below.
+        self._imu_answer_slack_ns = int(round(1.5e9 / self.sim_params.imu.rate_hz))
         self._unanswered_images: deque[int] = deque()  # stamps of images lockstep has not yet waited for
         self.rejections = RejectionLog(self.get_logger())
         self.lockstep_timeouts: dict[str, int] = {b: 0 for b in ("visible", "setpoint", "wrench")}
@@ -327,8 +332,9 @@ class RoverSimNode(Node):
         p = self.sim_params
         # Refilled in place (publish serialises immediately): a fresh message per step costs
         # more than the physics.
-        if m.imu is not None:
-            self._imu_msg = conv.imu_msg(self._stamp(m.imu_stamp_ns), m.imu, p.estimate,
+        if m.imu is not None:  # published below, in either branch
+            self._newest_imu_stamp_ns = self._stamp(m.imu_stamp_ns)
+            self._imu_msg = conv.imu_msg(self._newest_imu_stamp_ns, m.imu, p.estimate,
                                          p.imu.accel_noise_std_mps2, p.imu.gyro_noise_std_radps,
                                          self._imu_msg, self.frames)
         if m.estimate is None:
@@ -450,9 +456,10 @@ class RoverSimNode(Node):
         dead-node limit for an answer the tracker cannot give yet. A tracker whose offset is
         above zero can answer sooner; the start script makes it hold the answer until this
         moment (its lockstep_answer_slack_s), else the run would not be bit-repeatable."""
-        newest = self._newest_companion_stamp_ns
+        newest, imu = self._newest_companion_stamp_ns, self._newest_imu_stamp_ns
         while self._unanswered_images and newest is not None \
-                and self._unanswered_images[0] <= newest + IMAGE_ANSWER_SLACK_NS:
+                and self._unanswered_images[0] <= newest + IMAGE_ANSWER_SLACK_NS \
+                and (imu is None or self._unanswered_images[0] <= imu + self._imu_answer_slack_ns):
             self._wait(executor, "visible", self._unanswered_images.popleft())
 
     def _hold(self, executor) -> None:

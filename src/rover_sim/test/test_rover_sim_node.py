@@ -270,13 +270,17 @@ def test_odometry_latency_keeps_the_lockstep_contract(start_node, rclpy_context,
 class StandInTracker:
     """Answers each image with one /landing_target/visible once it has odometry on ``topic``
     stamped at least the image's stamp minus 5 ms, as the tracker pairs images (offset 0), in
-    float seconds as it does."""
+    float seconds as it does; with ``imu_period_s``, also an /quad/imu sample within 1.5
+    periods of the image (the tracker's wait_for_imu, ImuHistory.covers)."""
 
-    def __init__(self, node, topic):
+    def __init__(self, node, topic, imu_period_s=None):
         self.pub = node.create_publisher(Bool, itf.LANDING_TARGET_VISIBLE, itf.COMMAND_QOS)
-        self.odom, self.pending, self.answered = [], [], []
+        self.odom, self.pending, self.answered, self.imu = [], [], [], []
+        self.imu_period_s = imu_period_s
         node.create_subscription(Image, itf.CAMERA_IMAGE, self._on_image, itf.SENSOR_QOS)
         node.create_subscription(Odometry, topic, self._on_odom, itf.SENSOR_HISTORY_QOS)
+        if imu_period_s is not None:
+            node.create_subscription(Imu, itf.QUAD_IMU, self._on_imu, itf.SENSOR_HISTORY_QOS)
 
     def _on_image(self, msg):
         self.pending.append(stamp_to_ns(msg.header.stamp))
@@ -286,9 +290,19 @@ class StandInTracker:
         self.odom.append(msg)
         self._answer()
 
+    def _on_imu(self, msg):
+        self.imu.append(stamp_to_ns(msg.header.stamp))
+        self._answer()
+
+    def _covered(self, image_ns):
+        if self.imu_period_s is None:
+            return True
+        return bool(self.imu) and self.imu[-1] * 1e-9 >= image_ns * 1e-9 - 1.5 * self.imu_period_s
+
     def _answer(self):
         newest = stamp_to_ns(self.odom[-1].header.stamp) if self.odom else None
-        while self.pending and newest is not None and self.pending[0] * 1e-9 <= newest * 1e-9 + 0.005:
+        while self.pending and newest is not None and self.pending[0] * 1e-9 <= newest * 1e-9 + 0.005 \
+                and self._covered(self.pending[0]):
             self.answered.append(self.pending.pop(0))
             self.pub.publish(Bool(data=False))
 
@@ -315,10 +329,11 @@ class StandInPlanner:
             self.pub.publish(sp)
 
 
-def run_with_tracker(start_node, rclpy_context, executor, spin, args):
+def run_with_tracker(start_node, rclpy_context, executor, spin, args, imu_period_s=None):
     node = __import__("rclpy").create_node("rover_sim_test_tracker", context=rclpy_context)
     executor.add_node(node)
-    responder, tracker = Responder(node, idle), StandInTracker(node, itf.QUAD_ODOM_COMPANION)
+    responder = Responder(node, idle)
+    tracker = StandInTracker(node, itf.QUAD_ODOM_COMPANION, imu_period_s)
     StandInPlanner(node, itf.QUAD_ODOM_COMPANION)
     rec = Recorder(node)
     proc = start_node("rover_sim", "rover_sim_node", "--ros-args", "-p", "lockstep_timeout_s:=2.0",
@@ -358,6 +373,21 @@ def test_a_slow_late_companion_stream_defers_the_image_barrier(start_node, rclpy
     v = [(m.twist.twist.linear.x - odom[stamp_to_ns(m.header.stamp)].twist.twist.linear.x)
          for m in tracker.odom]
     assert min(abs(x) for x in v) > 0.0  # the companion's own velocity error
+
+
+def test_an_imu_later_than_the_companion_stream_defers_the_image_barrier(start_node, rclpy_context, executor,
+                                                                         spin):
+    """/quad/imu at 100 Hz, 50 ms late, the companion stream 20 ms: a tracker that waits for the
+    IMU (as in lockstep) can answer an image only once the sample near it is out; the simulator
+    waits for each answer from then on, never the dead-node limit."""
+    _, tracker, ev = run_with_tracker(start_node, rclpy_context, executor, spin, (
+        "-p", "duration_s:=1.25", "-p", "companion_estimate.rate_hz:=40.0",
+        "-p", "companion_estimate.latency_s:=0.02", "-p", "imu.rate_hz:=100.0", "-p", "imu.latency_s:=0.05",
+        "-p", "camera.stamp_on_arrival:=true", "-p", "camera.latency_s:=0.04"), imu_period_s=0.01)
+    assert ev["lockstep_timeouts"] == 0, ev
+    imu = tracker.imu
+    assert imu == [k * 10_000_000 for k in range(len(imu))] and len(imu) == 120  # 100 Hz, 50 ms late
+    assert len(tracker.answered) >= 58  # images of 40-1240 ms: all but the last one or two
 
 
 def land(start_node, rclpy_context, executor, spin):
