@@ -1,5 +1,6 @@
 """Messages <-> core types: frames, rotation of the body-frame twist, rejection of bad messages."""
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -130,6 +131,7 @@ def test_shipped_config_is_valid_and_matches_the_defaults():
     assert values.pop("autostart") is False
     assert values.pop("frame_prefix") == ""
     envelope = {k.removeprefix("envelope."): values.pop(k) for k in list(values) if k.startswith("envelope.")}
+    assert set(values) == {f.name for f in dataclasses.fields(PlannerParams)}  # none left to its default
     assert PlannerParams(**values) == PlannerParams()
     assert Envelope(**envelope) == Envelope() and set(envelope) == set(ENVELOPE_DOCS)
 

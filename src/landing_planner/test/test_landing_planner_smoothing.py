@@ -174,9 +174,17 @@ def test_the_odometry_position_filter_steps_and_restarts():
     assert smooth_position(prev, reset, 1.0) is reset  # an estimator reset: taken as measured
     inputs = PlannerInputs(PlannerParams(odom_position_filter_tau_s=1.0))
     inputs.update_vehicle(prev)
-    late = VehicleState(1.5, np.array([9.0, 9.0, 3.0]), meas.v_W_mps, prev.q_WB_xyzw, np.zeros(3))
-    inputs.update_vehicle(late)  # beyond odom_timeout_s: the filter restarts at the measurement
+    # 0.5 s later (beyond odom_timeout_s), 0.1 m from where prev's velocity carries it (within
+    # POSITION_RESET_M): the filter restarts at the measurement, not pulled towards it.
+    late = VehicleState(1.5, np.array([2.1, 2.0, 3.0]), meas.v_W_mps, prev.q_WB_xyzw, np.zeros(3))
+    assert not np.array_equal(smooth_position(prev, late, 1.0).p_W_m, late.p_W_m)
+    inputs.update_vehicle(late)
     np.testing.assert_array_equal(inputs.fresh_vehicle(1.5).p_W_m, late.p_W_m)
+    # The same stamp again (a duplicate): the filtered position is kept, not replaced by the raw.
+    dup = VehicleState(1.5, np.array([2.12, 2.0, 3.0]), meas.v_W_mps, prev.q_WB_xyzw, np.zeros(3))
+    out = smooth_position(inputs.fresh_vehicle(1.5), dup, 1.0)
+    np.testing.assert_array_equal(out.p_W_m[:2], late.p_W_m[:2])
+    assert out.p_W_m[2] == dup.p_W_m[2]
 
 
 @pytest.mark.parametrize(("overrides", "name"), [

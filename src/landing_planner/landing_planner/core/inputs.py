@@ -9,9 +9,11 @@ odometry history) and v_T = v_V(t_m) + v_rel. The position loop takes v_T as
 it is: the odometry's velocity error inside v_V(t_m) is the one in the
 vehicle's own velocity that the loop compares it with, and cancels only if
 neither is filtered (a 0.2 s low-pass left 2.4 cm of the reality profile's
-6.7 cm). The decisions (the predicted touchdown miss, the target's heading
-and acceleration) take v_T low-passed with target_velocity_filter_tau_s: a
-tracker's velocity noise would make them flicker. It is predicted to
+6.7 cm), and the prediction of p_T to now uses it too. The decisions'
+velocities (the relative velocity in the predicted touchdown miss, the
+target's heading and acceleration) take v_T low-passed with
+target_velocity_filter_tau_s: a tracker's velocity noise would make them
+flicker. It is predicted to
 the present with its acceleration (for at most
 target_prediction_accel_horizon_s, then at constant velocity), which
 compensates the tracker's 20-60 ms latency and carries the vehicle through
@@ -133,13 +135,16 @@ def smooth_position(prev: VehicleState, state: VehicleState, tau_s: float) -> Ve
     velocity carries no such noise, and the pull keeps the absolute position within
     tau_s * (velocity error) of the measured one (what the GPS approach and the holds use).
     A measured position more than POSITION_RESET_M from the carried one is an estimator reset
-    (or a jump in a test): taken as measured. Altitude and everything else are left as measured;
-    tau_s 0 returns ``state``.
+    (or a jump in a test): taken as measured. A sample with prev's stamp keeps prev's filtered
+    position. Altitude and everything else are left as measured; tau_s 0 returns ``state``.
     """
     dt = state.t_s - prev.t_s
-    if tau_s <= 0.0 or dt <= 0.0:
+    if tau_s <= 0.0 or dt < 0.0:
         return state
     p = np.asarray(state.p_W_m, dtype=float).copy()
+    if dt == 0.0:
+        p[:2] = np.asarray(prev.p_W_m, dtype=float)[:2]
+        return dataclasses.replace(state, p_W_m=p)
     carried = np.asarray(prev.p_W_m, dtype=float)[:2] + 0.5 * dt * (
         np.asarray(prev.v_W_mps, dtype=float)[:2] + np.asarray(state.v_W_mps, dtype=float)[:2])
     if not float(np.linalg.norm(p[:2] - carried)) <= POSITION_RESET_M:
@@ -320,7 +325,9 @@ class PlannerInputs:
     def descent_blind(self, t_s: float, height_m: float | None) -> bool:
         """Improved mode, descent_blind_stop_s > 0, at least descent_blind_stop_min_height_m above
         the target (``height_m``; None: unknown, counts as high): the target not visible (module
-        docstring) for descent_blind_stop_s by the visibility flag, or without a fresh estimate."""
+        docstring), and either the visibility flag has said false for descent_blind_stop_s or
+        there is no fresh estimate (none newer than target_stale_s: then at once, whatever
+        descent_blind_stop_s says)."""
         p = self.params
         if (p.schedule_mode != "improved" or p.descent_blind_stop_s <= 0.0 or self.target_visible(t_s)
                 or (height_m is not None and height_m < p.descent_blind_stop_min_height_m)):
