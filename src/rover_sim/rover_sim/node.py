@@ -18,7 +18,7 @@ from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from precland_common.core.frames import FrameNames
 from precland_common.core.health import CountDelta, RateMeter
-from precland_common.core.stamps import FUTURE_TOLERANCE_S, NS_PER_S
+from precland_common.core.stamps import FUTURE_TOLERANCE_S, IMU_COVER_PERIODS, NS_PER_S
 from precland_common.ros import interfaces as itf
 from precland_common.ros.conversions import stamp_from_ns, stamp_to_ns
 from precland_common.ros.diagnostics import Diagnostics
@@ -174,10 +174,10 @@ class RoverSimNode(Node):
         self._newest_odom_stamp_ns: int | None = None
         self._newest_companion_stamp_ns: int | None = None
         self._newest_imu_stamp_ns: int | None = None
-        # A tracker that integrates /quad/imu waits for the sample within 1.5 periods of the image
-        # (ir_beacon_tracker ImuHistory.covers): an IMU later than the companion stream defers the
-        # image's barrier until that sample is out, as the odometry does below.
-        self._imu_answer_slack_ns = int(round(1.5e9 / self.sim_params.imu.rate_hz))
+        # A tracker that integrates /quad/imu waits for the sample within IMU_COVER_PERIODS of the
+        # image (ir_beacon_tracker ImuHistory.covers): an IMU later than the companion stream defers
+        # the image's barrier until that sample is out, as the odometry does below.
+        self._imu_answer_slack_ns = int(round(IMU_COVER_PERIODS * 1e9 / self.sim_params.imu.rate_hz))
         self._unanswered_images: deque[int] = deque()  # stamps of images lockstep has not yet waited for
         self.rejections = RejectionLog(self.get_logger())
         self.lockstep_timeouts: dict[str, int] = {b: 0 for b in ("visible", "setpoint", "wrench")}

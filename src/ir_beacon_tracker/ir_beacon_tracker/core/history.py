@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from precland_common.core.rotations import quat_multiply, rotation_from_quat, unit_quaternion
+from precland_common.core.stamps import IMU_COVER_PERIODS
 from precland_common.core.state import VehicleState, vehicle_state_is_valid
 from precland_common.core.vehicle import GRAVITY_MPS2
 
@@ -197,13 +198,13 @@ class ImuHistory(_TimedBuffer):
 
     def covers(self, t_s: float, newest_odom_t_s: float | None) -> bool:
         """True if every sample :meth:`motion` up to t_s would use has arrived, or none is coming:
-        the newest sample is within one sample period of t_s (samples arrive in order, so the
+        the newest sample is within IMU_COVER_PERIODS sample periods of t_s (samples arrive in order, so the
         ones before it are here), or the IMU is not alive (its newest sample more than max_gap_s
         behind the newest odometry, or none yet): then the odometry serves instead."""
         if len(self._t) < 2 or newest_odom_t_s is None or self._t[-1] < newest_odom_t_s - self.max_gap_s:
             return True
         period = self._t[-1] - self._t[-2]
-        return self._t[-1] >= t_s - 1.5 * period
+        return self._t[-1] >= t_s - IMU_COVER_PERIODS * period
 
     def motion(self, t0_s: float, t1_s: float, odom: OdomHistory) -> tuple[np.ndarray, np.ndarray] | None:
         """(dp_V, dv_V) over [t0, t1], ENU: the velocity change and the displacement beyond the

@@ -204,6 +204,17 @@ class VisionApproach(_TracksTarget):
             m.z_sp_m = m.approach_z_m  # Fig. 13a: back to the approach altitude
 
 
+def _blind_stop(obs: Observation, inputs: PlannerInputs, p: PlannerParams) -> bool:
+    """descent_blind_stop_s > 0, at least descent_blind_stop_min_height_m above the target (height
+    unknown counts as high), the target not visible, and either the visibility flag has said
+    false for descent_blind_stop_s or no estimate is fresh (then at once)."""
+    if p.descent_blind_stop_s <= 0.0 or obs.visible:
+        return False
+    if obs.height_m is not None and obs.height_m < p.descent_blind_stop_min_height_m:
+        return False
+    return inputs.target_stale(obs.t_s) or inputs.blind_for_s() >= p.descent_blind_stop_s
+
+
 class Descend(_TracksTarget):
     """Steps 4-5: track the target and lower the altitude setpoint while it is visible."""
 
@@ -216,7 +227,7 @@ class Descend(_TracksTarget):
 
     def update_altitude(self, obs, aim, m, d, inputs, p):
         z_now = float(obs.vehicle.p_W_m[2])
-        if inputs.descent_blind(obs.t_s, obs.height_m):
+        if p.schedule_mode == "improved" and _blind_stop(obs, inputs, p):
             # Stop where the vehicle is, not where the ramp had got to (up to setpoint_lead_max_m
             # lower): a tilt that put the beacon out of view must not carry the vehicle on down
             # blind; levelled, the camera sees it again.

@@ -322,18 +322,9 @@ class PlannerInputs:
         v = np.array([np.interp(t_s, times, vs[:, i]) for i in range(3)])
         return p, v
 
-    def descent_blind(self, t_s: float, height_m: float | None) -> bool:
-        """Improved mode, descent_blind_stop_s > 0, at least descent_blind_stop_min_height_m above
-        the target (``height_m``; None: unknown, counts as high): the target not visible (module
-        docstring), and either the visibility flag has said false for descent_blind_stop_s or
-        there is no fresh estimate (none newer than target_stale_s: then at once, whatever
-        descent_blind_stop_s says)."""
-        p = self.params
-        if (p.schedule_mode != "improved" or p.descent_blind_stop_s <= 0.0 or self.target_visible(t_s)
-                or (height_m is not None and height_m < p.descent_blind_stop_min_height_m)):
-            return False
-        stale = self.target is None or t_s - self.target.t_s > p.target_stale_s
-        return stale or self.blind_for_s() >= p.descent_blind_stop_s
+    def target_stale(self, t_s: float) -> bool:
+        """No target estimate, or none newer than target_stale_s at ``t_s``."""
+        return self.target is None or t_s - self.target.t_s > self.params.target_stale_s
 
     def target_visible(self, t_s: float) -> bool:
         """Visible as defined in the module docstring."""
@@ -341,7 +332,7 @@ class PlannerInputs:
         if self._visible_flag is None or self.target is None:
             return False
         flag_t, flag = self._visible_flag
-        return flag and t_s - flag_t <= p.target_stale_s and t_s - self.target.t_s <= p.target_stale_s
+        return flag and t_s - flag_t <= p.target_stale_s and not self.target_stale(t_s)
 
     def relative_target(self, t_s: float, vehicle: VehicleState):
         """(p_T - p_V, v_T - v_V), map axes, the target predicted to ``t_s``, v_T the filtered one

@@ -7,6 +7,10 @@ never drift. Seconds (float) are what the cores compute with.
 from __future__ import annotations
 
 NS_PER_S = 1_000_000_000
+# An IMU stream covers an instant once its newest sample is at most this many sample periods
+# before it (the tracker's ImuHistory.covers); the lockstep simulator waits for an image's answer
+# only then (rover_sim node). One constant: if the two disagreed, lockstep would stall.
+IMU_COVER_PERIODS = 1.5
 
 
 def ns_from_sec_nanosec(sec: int, nanosec: int) -> int:

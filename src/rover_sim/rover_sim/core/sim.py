@@ -271,9 +271,7 @@ class Simulation:
         # random stream (and the flight controller's own IMU) as it was.
         fcu_imu = self.imu.sample(s, self.plant.last_accel_W_mps2, est.q_WB_xyzw)
         imu = fcu_imu if k % self._every_imu == 0 else None
-        est_stamp = imu_stamp = t
-        if imu is None:
-            imu_stamp = None
+        est_stamp, imu_stamp = t, (t if imu is not None else None)
         if self._estimate_delay.latency_ns:
             self._estimate_delay.push(t, est)
             est_stamp, est = _latest(self._estimate_delay.pop_due(t))
