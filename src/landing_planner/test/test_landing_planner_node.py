@@ -490,7 +490,11 @@ def test_every_rejection_reason_is_counted_on_the_state_topic_and_logged_once(st
     for reason in expected:
         if reason != "range_no_return":
             assert f"rejected ({reason})" in out, reason  # the first of each kind at once
-    assert "range_no_return" not in out and "range_nan" in out  # a no-return range is not warned
+    # A no-return range is counted, never warned (the OK health line may list it among the counts
+    # since the start: CI's slower machine logged one).
+    warnings = [line for line in out.splitlines() if line.startswith("[WARN]") or line.startswith("[ERROR]")]
+    assert not [line for line in warnings if "range_no_return" in line], warnings
+    assert "rejected (range_nan)" in out
     assert proc.poll() is None
 
 
