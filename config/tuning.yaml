@@ -24,8 +24,11 @@ space:
 #   half-diagonal with no touchdown)
 #   + u1_weight_m_per_n   * max(0, mean u1 RMS above 5 Hz - u1_hf_rms_target_n)
 #   + step_weight_m_per_deg * max(0, mean largest attitude-setpoint step per 10 ms - step_target_deg)
+#   + touchdown_speed_weight_m_per_mps * max(0, mean first-contact vertical speed - touchdown_speed_target_mps)
 score:
   u1_hf_rms_target_n: 1.5
   u1_weight_m_per_n: 0.05
   step_target_deg: 5.0
   step_weight_m_per_deg: 0.01
+  touchdown_speed_target_mps: 0.7
+  touchdown_speed_weight_m_per_mps: 0.1

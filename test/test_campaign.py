@@ -167,7 +167,8 @@ def test_bootstrap_interval_brackets_the_statistic_and_collapses_on_a_constant()
 def test_row_summary_counts_every_landing():
     def rec(seed, ok, err, reason="landed", u1=1.0):
         return {"seed": seed, "success": ok, "planar_error_m": err, "reason": reason,
-                "time_to_land_s": 10.0 if ok else None, **{k: u1 for k in EFFORT_KEYS}}
+                "time_to_land_s": 10.0 if ok else None, **{k: u1 for k in EFFORT_KEYS},
+                "touchdown_speed_mps": None if err is None else 0.5 + err}
 
     records = [rec(1, True, 0.02), rec(2, True, 0.04), rec(3, True, 0.12),
                rec(4, False, 0.9, "touched down on the ground", u1=4.0),
@@ -184,6 +185,9 @@ def test_row_summary_counts_every_landing():
                                "touched down on the ground": [4]}
     assert row["u1_hf_rms_n_mean"] == pytest.approx(1.6) and row["u1_hf_rms_n_max"] == pytest.approx(4.0)
     assert row["mean_time_to_land_s"] == pytest.approx(10.0)
+    # Over the four touchdowns (the landing with none has no contact speed): 0.52, 0.54, 0.62, 1.4.
+    assert row["touchdown_speed_mps_mean"] == pytest.approx(0.77)
+    assert row["touchdown_speed_mps_max"] == pytest.approx(1.4)
     lo, hi = row["mean_error_m"]["ci95"]
     assert lo <= row["mean_error_m"]["value"] <= hi
     empty = stats.summarise([rec(9, False, None, "crash: tipped over")], half_diagonal_m=0.6)

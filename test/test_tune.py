@@ -18,13 +18,27 @@ def space_file(tmp_path, body: str):
     return path
 
 
-def test_the_shipped_space_names_real_parameters():
-    dims, score = tune.load_space(tune.default_space_file())
+@pytest.mark.parametrize("name", ["tuning.yaml", "tuning_final_approach.yaml"])
+def test_the_shipped_space_names_real_parameters(name):
+    dims, score = tune.load_space(tune.default_space_file().with_name(name))
     assert dims and {d.node for d in dims} <= {"landing_planner", "ir_beacon_tracker", "dob_controller"}
     defaults = tune.default_values(dims)
     for d in dims:  # the defaults are inside the space, or trial 0 would be refused by Optuna
         assert d.low <= defaults[d.key] <= d.high, d.key
     assert score.u1_hf_rms_target_n == pytest.approx(1.5)
+
+
+def test_the_score_adds_each_penalty_only_above_its_target():
+    score = tune.Score()  # targets 1.5 N, 5 deg, 0.7 m/s
+
+    def row(err, u1, step, vz):
+        return {"mean_error_including_failures_m": {"value": err}, "u1_hf_rms_n_mean": u1,
+                "att_sp_max_step_deg_mean": step, "touchdown_speed_mps_mean": vz}
+
+    assert score(row(0.05, 1.0, 4.0, 0.6)) == pytest.approx(0.05)  # all within: the error alone
+    # 0.05 + 0.05 * (2.5 - 1.5) + 0.01 * (7 - 5) + 0.1 * (1.2 - 0.7)
+    assert score(row(0.05, 2.5, 7.0, 1.2)) == pytest.approx(0.05 + 0.05 + 0.02 + 0.05)
+    assert score(row(0.05, None, None, None)) == pytest.approx(0.05)  # no landing measured them
 
 
 @pytest.mark.parametrize("body, words", [

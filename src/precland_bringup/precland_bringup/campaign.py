@@ -68,7 +68,7 @@ DEFAULT_SPEEDS = (2.0, 5.0)
 # What a replay must reproduce exactly (everything of a record but its wall time and provenance).
 OUTCOME_KEYS = ("success", "reason", "planar_error_m", "x_error_m", "y_error_m", "time_to_land_s",
                 "touchdown_surface", "crashed", "final_phase", "t_end_s", "rover_turning_at_touchdown",
-                *EFFORT_KEYS)
+                "touchdown_speed_mps", "contacts", *EFFORT_KEYS)
 
 
 def randomized(seed: int, speed_mps: float, planner_mode: str, controller: str,
@@ -382,8 +382,9 @@ def print_table(summary: list[dict], stream=sys.stdout) -> None:
     print("| row | n | success [95 % CI] | failures (seeds) | mean error (cm) [95 % CI] | median (cm) "
           "| p95 (cm) | incl. failures (cm) | time to land (s) | u1 > 5 Hz RMS (N) | u1 TV (N/s) "
           "| torque > 5 Hz RMS (N m) | att. sp TV (deg/s) | att. sp peak rate (deg/s) "
-          "| att. sp max step (deg/10 ms), mean / worst | peak tilt (deg), mean / worst |", file=stream)
-    print("|---" * 16 + "|", file=stream)
+          "| att. sp max step (deg/10 ms), mean / worst | peak tilt (deg), mean / worst "
+          "| touchdown speed (m/s), mean / worst |", file=stream)
+    print("|---" * 17 + "|", file=stream)
     for r in summary:
         lo, hi = r["success_ci95"]
         rate = ("-" if r["success_rate"] is None
@@ -398,7 +399,8 @@ def print_table(summary: list[dict], stream=sys.stdout) -> None:
               f"| {num(r['att_sp_tv_deg_per_s_mean'], '.0f')} "
               f"| {num(r['att_sp_peak_rate_deg_per_s_mean'], '.0f')} "
               f"| {num(r['att_sp_max_step_deg_mean'], '.1f')} / {num(r['att_sp_max_step_deg_max'], '.1f')} "
-              f"| {num(r['peak_tilt_deg_mean'], '.1f')} / {num(r['peak_tilt_deg_max'], '.1f')} |",
+              f"| {num(r['peak_tilt_deg_mean'], '.1f')} / {num(r['peak_tilt_deg_max'], '.1f')} "
+              f"| {num(r['touchdown_speed_mps_mean'])} / {num(r['touchdown_speed_mps_max'])} |",
               file=stream)
 
 

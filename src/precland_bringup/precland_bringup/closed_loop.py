@@ -75,6 +75,10 @@ class LandingOutcome:
     reason: str = ""
     phases: list = field(default_factory=list)  # (t_s, phase, attempt, reason)
     rover_turning_at_touchdown: bool | None = None  # |yaw rate| > TURNING_RADPS at the first contact
+    # How hard it came down: |vertical speed| relative to the surface at the first contact (the
+    # gear's load; a bounce's later contacts are slower), and the contacts up to the run's end.
+    touchdown_speed_mps: float | None = None
+    contacts: int = 0
     # Command quality from start_landing to the scored touchdown (or the run's end):
     # precland_bringup.quality.command_effort, keys quality.EFFORT_KEYS.
     effort: dict = field(default_factory=dict)
@@ -240,7 +244,9 @@ class InProcessLanding:
             touchdown_surface=None if td is None else td.surface,
             crashed=crash is not None or bool(td is not None and td.crashed),
             final_phase=final, t_end_s=sim.t_s, wall_time_s=wall_s, reason=reason, phases=phases,
-            rover_turning_at_touchdown=self._turning_at_touchdown, effort=self._effort(td))
+            rover_turning_at_touchdown=self._turning_at_touchdown,
+            touchdown_speed_mps=abs(sim.touchdowns[0].vertical_speed_mps) if sim.touchdowns else None,
+            contacts=len(sim.touchdowns), effort=self._effort(td))
 
     def _effort(self, td) -> dict:
         t1 = td.t_s if td is not None else math.inf  # the scored touchdown (the last one)

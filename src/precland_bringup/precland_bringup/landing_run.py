@@ -578,7 +578,10 @@ def main(argv=None) -> int:
         print(f"landing: {'SUCCESS' if result.success else 'FAILED'} on the {row['surface']}, "
               f"planar error {100 * row['planar_error_m']:.1f} cm "
               f"(x {100 * row['x_error_m']:.1f} cm, y {100 * row['y_error_m']:.1f} cm in platform axes), "
-              f"{row['time_to_land_s'] or float('nan'):.1f} s from descent start to touchdown")
+              f"{row['time_to_land_s'] or float('nan'):.1f} s from descent start to touchdown"
+              + ("" if row.get("touchdown_speed_mps") is None else
+                 f", first contact at {row['touchdown_speed_mps']:.2f} m/s "
+                 f"({row.get('contacts', 0)} contacts)"))
     else:
         print(f"landing: FAILED ({result.outcome}); no touchdown")
     effort = row.get("effort") or {}

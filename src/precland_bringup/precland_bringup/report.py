@@ -89,6 +89,7 @@ def landing_row(run: dict, success_radius_m: float | None = None) -> dict:
     """Table 5 row: x, y and planar error at touchdown, time from descent start, success."""
     final = run["events"][-1] if run["events"] else {}
     td = final.get("touchdown")
+    contacts = final.get("touchdowns") or []
     descent_t = next((p["t"] for p in run["planner"] if p["phase"] in DESCENT_PHASES), None)
     row = {"touchdown": td is not None, "surface": td["surface"] if td else None,
            "x_error_m": td["x_platform_m"] if td else None,
@@ -97,6 +98,9 @@ def landing_row(run: dict, success_radius_m: float | None = None) -> dict:
            "descent_start_t_s": descent_t,
            "time_to_land_s": (td["t_s"] - descent_t) if td and descent_t is not None else None,
            "crash": final.get("crash"),
+           # The first contact's |vertical speed| (the gear's load; as the campaign's record).
+           "touchdown_speed_mps": abs(contacts[0]["vertical_speed_mps"]) if contacts else None,
+           "contacts": len(contacts),
            "lockstep_timeouts": final.get("lockstep_timeouts"),
            "final_phase": run["planner"][-1]["phase"] if run["planner"] else None}
     row["success"] = bool(td and td["surface"] == "platform" and not td["crashed"]
@@ -249,12 +253,15 @@ def table_markdown(rows: list[dict]) -> str:
     def cm(v):
         return "-" if v is None else f"{100 * v:.1f}"
 
-    lines = ["| run | x error (cm) | y error (cm) | planar error (cm) | descent -> touchdown (s) | success |",
-             "|---|---|---|---|---|---|"]
+    lines = ["| run | x error (cm) | y error (cm) | planar error (cm) | descent -> touchdown (s) "
+             "| first contact (m/s), contacts | success |",
+             "|---|---|---|---|---|---|---|"]
     for i, row in enumerate(rows, 1):
         t = "-" if row["time_to_land_s"] is None else f"{row['time_to_land_s']:.1f}"
+        vz = row.get("touchdown_speed_mps")
+        contact = "-" if vz is None else f"{vz:.2f}, {row.get('contacts', 0)}"
         lines.append(f"| {i} | {cm(row['x_error_m'])} | {cm(row['y_error_m'])} | "
-                     f"{cm(row['planar_error_m'])} | {t} | {'yes' if row['success'] else 'no'} |")
+                     f"{cm(row['planar_error_m'])} | {t} | {contact} | {'yes' if row['success'] else 'no'} |")
     effort = [row.get("effort") or {} for row in rows]
     if any(e.get("u1_hf_rms_n") is not None for e in effort):
         lines += ["", "Command quality, start_landing to touchdown (precland_bringup.quality):", "",

@@ -11,7 +11,8 @@ Every figure comes with its uncertainty and counts every landing:
 * the "error including failures": every landing counts, a failed one as its touchdown distance
   or, with no touchdown at all, as the platform's half-diagonal (the least a miss can be);
 * failures by kind, with the seeds, so each one can be replayed;
-* the command-quality columns (precland_bringup.quality.EFFORT_KEYS): mean and worst landing.
+* the command-quality columns (precland_bringup.quality.EFFORT_KEYS) and the first contact's
+  vertical speed (``touchdown_speed_mps``): mean and worst landing.
 """
 
 from __future__ import annotations
@@ -97,7 +98,7 @@ def summarise(records: list[dict], half_diagonal_m: float) -> dict:
         "half_diagonal_m": float(half_diagonal_m),
         "mean_time_to_land_s": float(times.mean()) if len(times) else None,
     }
-    for key in EFFORT_KEYS:
+    for key in (*EFFORT_KEYS, "touchdown_speed_mps"):
         v = np.array([r[key] for r in records if r.get(key) is not None], dtype=float)
         v = v[np.isfinite(v)]
         row[f"{key}_mean"] = float(v.mean()) if len(v) else None

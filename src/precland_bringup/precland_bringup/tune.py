@@ -64,14 +64,20 @@ class Score:
     u1_weight_m_per_n: float = 0.05
     step_target_deg: float = 5.0
     step_weight_m_per_deg: float = 0.01
+    # A landing bought by dropping onto the platform is no better landing: PX4's MPC_LAND_SPEED
+    # and ArduPilot's LAND_SPEED default to 0.7 and 0.5 m/s.
+    touchdown_speed_target_mps: float = 0.7
+    touchdown_speed_weight_m_per_mps: float = 0.1
 
     def __call__(self, row: dict) -> float:
         """Lower is better; ``row``: stats.summarise of the trial's landings."""
         err = row["mean_error_including_failures_m"]["value"]
         u1 = row["u1_hf_rms_n_mean"] or 0.0
         step = row["att_sp_max_step_deg_mean"] or 0.0
+        vz = row.get("touchdown_speed_mps_mean") or 0.0
         return float(err + self.u1_weight_m_per_n * max(0.0, u1 - self.u1_hf_rms_target_n)
-                     + self.step_weight_m_per_deg * max(0.0, step - self.step_target_deg))
+                     + self.step_weight_m_per_deg * max(0.0, step - self.step_target_deg)
+                     + self.touchdown_speed_weight_m_per_mps * max(0.0, vz - self.touchdown_speed_target_mps))
 
 
 def load_space(path: Path) -> tuple[list[Dimension], Score]:
@@ -213,9 +219,12 @@ def main(argv=None) -> int:
                 trial.set_user_attr(key, summary[key]["value"])
             trial.set_user_attr("u1_hf_rms_n_mean", summary["u1_hf_rms_n_mean"])
             trial.set_user_attr("att_sp_max_step_deg_mean", summary["att_sp_max_step_deg_mean"])
+            trial.set_user_attr("touchdown_speed_mps_mean", summary["touchdown_speed_mps_mean"])
+            vz = summary["touchdown_speed_mps_mean"]
             print(f"trial {trial.number}: score {value:.4f}, {summary['successes']}/{summary['n']} landed, "
                   f"incl. failures {100 * summary['mean_error_including_failures_m']['value']:.1f} cm, "
-                  f"u1 > 5 Hz {summary['u1_hf_rms_n_mean']:.2f} N", file=sys.stderr)
+                  f"u1 > 5 Hz {summary['u1_hf_rms_n_mean']:.2f} N, touchdown "
+                  f"{'-' if vz is None else f'{vz:.2f}'} m/s", file=sys.stderr)
             return value
 
         if todo > 0:

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from precland_bringup.report import landing_effort, table_markdown
+from precland_bringup.report import landing_effort, landing_row, table_markdown
 
 
 def test_effort_of_a_recorded_landing_is_taken_between_start_and_touchdown():
@@ -27,3 +27,20 @@ def test_effort_of_a_recorded_landing_is_taken_between_start_and_touchdown():
     assert "| 1 | 0.00 |" in table_markdown([{"x_error_m": 0.01, "y_error_m": 0.0, "planar_error_m": 0.01,
                                                "time_to_land_s": 5.0, "success": True, "effort": e}])
     assert landing_effort({"planner": run["planner"]}, 8.0)["u1_hf_rms_n"] is None  # --no-record
+
+
+def test_the_landing_row_reports_the_first_contact_speed_and_the_contacts():
+    def contact(t_s, vz, error_m):
+        return {"t_s": t_s, "surface": "platform", "x_platform_m": error_m, "y_platform_m": 0.0,
+                "error_m": error_m, "vertical_speed_mps": vz, "relative_speed_mps": 0.1,
+                "tilt_deg": 1.0, "crashed": False, "reason": ""}
+
+    bounce = [contact(9.0, -0.62, 0.03), contact(9.2, -0.15, 0.04)]  # a bounce: scored on the last
+    run = {"planner": [{"t": 1.0, "phase": "START"}, {"t": 5.0, "phase": "DESCEND"}],
+           "events": [{"touchdown": bounce[-1], "touchdowns": bounce, "crash": None}]}
+    row = landing_row(run)
+    assert row["planar_error_m"] == pytest.approx(0.04) and row["time_to_land_s"] == pytest.approx(4.2)
+    assert row["touchdown_speed_mps"] == pytest.approx(0.62) and row["contacts"] == 2
+    assert "| 0.62, 2 | yes |" in table_markdown([row])
+    none = landing_row({"planner": run["planner"], "events": [{"touchdown": None, "touchdowns": []}]})
+    assert none["touchdown_speed_mps"] is None and none["contacts"] == 0

@@ -1,0 +1,1 @@
+../../../config/tuning_final_approach.yaml
