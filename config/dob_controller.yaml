@@ -33,7 +33,7 @@
       rate_d: [0.0, 0.3, 0.3, 0.0]
       integrator_limit: [3.0, 5.0, 5.0, 3.0]
     reference:
-      bandwidth_radps: [4.0, 40.0, 40.0, 20.0]
+      bandwidth_radps: [4.8, 40.0, 40.0, 20.0]  # z tuned with the planner's descent (README, tuning)
     envelope:                  # inputs outside these bounds are rejected (a broken sensor, not flight)
       max_abs_position_m: 10000.0
       max_speed_mps: 60.0

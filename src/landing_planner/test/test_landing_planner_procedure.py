@@ -118,7 +118,9 @@ def test_fallback_to_alternative_spot_descends_only_there():
     assert b.last.setpoint.pitch_rad > 0.0  # +pitch accelerates towards +x at yaw 0
     b.p = np.array([10.2, -5.1, 2.2])
     b.run_for(1.0)
-    assert b.z_sp == pytest.approx(2.2 - 0.5, abs=0.011)
+    # 1 s at fallback_descent_rate_mps, no further than setpoint_lead_max_m below the (held) vehicle
+    lowered = min(1.0 * b.params.fallback_descent_rate_mps, b.params.setpoint_lead_max_m)
+    assert lowered > 0.4 and b.z_sp == pytest.approx(2.2 - lowered, abs=0.011)
 
 
 @pytest.mark.parametrize(("max_reacquisitions", "attempt_after"), [(10, 0), (0, 1)])
@@ -246,7 +248,7 @@ def test_a_blind_descent_stops_where_the_vehicle_is(blind_stop_s, height_m, stop
     b = descend_bench(descent_blind_stop_s=blind_stop_s)
     b.p = np.array([0.0, 0.0, PLATFORM_M + height_m])
     b.rel = [0.0, 0.0, -height_m]
-    b.run_for(1.5)
+    b.run_for(3.0)  # long enough for the ramp to reach its limit (the lead, or the surface)
     z_vehicle = float(b.p[2])
     assert b.z_sp < z_vehicle - 0.1  # the ramp runs ahead of a vehicle that does not move here
     z_ramp = b.z_sp
@@ -270,7 +272,9 @@ def test_final_approach_continues_without_target_and_lands():
     z0 = b.z_sp
     b.run_for(0.4)
     assert b.phase is Phase.FINAL_APPROACH
-    assert z0 - b.z_sp == pytest.approx(0.4 * b.params.final_descent_rate_mps, abs=0.011)
+    # 0.4 s of the final ramp, no further than setpoint_lead_max_m below the (held) vehicle
+    z_expected = max(z0 - 0.4 * b.params.final_descent_rate_mps, float(b.p[2]) - b.params.setpoint_lead_max_m)
+    assert z0 - z_expected > 0.3 and b.z_sp == pytest.approx(z_expected, abs=0.011)
     # Touchdown: range small and steady, no vertical speed.
     b.p = np.array([0.0, 0.0, PLATFORM_M + 0.05])
     t_down = b.t
@@ -673,7 +677,7 @@ def test_the_descent_waits_out_a_turn_below_the_hold_height():
     c = turning_descent(0.0, turn_hold_height_m=1.2, turn_hold_accel_mps2=0.3, turn_hold_max_s=3.0)
     z0 = c.z_sp
     c.run_for(0.5)
-    assert c.z_sp < z0 - 0.3
+    assert c.z_sp < z0 - 0.2
 
 
 def test_the_turn_hold_gives_up_after_its_time_limit():
@@ -692,9 +696,10 @@ def test_set_params_in_flight_keeps_the_mission_and_takes_effect_at_the_next_ste
     b = descend_bench()
     b.run_for(0.3)
     z_before = b.z_sp
-    dz_old = z_before - b.tick().setpoint.z_sp_m  # one step at descent_rate_max_mps = 1.5
+    dz_old = z_before - b.tick().setpoint.z_sp_m  # one step at descent_rate_max_mps
     phase, attempt, z_sp = b.phase, b.planner.attempt, b.z_sp
-    faster = dataclasses.replace(b.params, descent_rate_max_mps=3.0, landed_hold_s=0.2)
+    faster = dataclasses.replace(b.params, descent_rate_max_mps=2.0 * b.params.descent_rate_max_mps,
+                                 landed_hold_s=0.2)
     b.planner.set_params(faster)
     assert (b.phase, b.planner.attempt) == (phase, attempt)
     dz_fast = z_sp - b.tick().setpoint.z_sp_m

@@ -37,7 +37,8 @@ def expm(a: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class ReferenceFilterParams:
-    bandwidth_radps: tuple = (4.0, 40.0, 40.0, 20.0)  # [z, roll, pitch, yaw]
+    # [z, roll, pitch, yaw]; z tuned with the planner's descent (4.0 before: 0.75 s of lag on a ramp)
+    bandwidth_radps: tuple = (4.8, 40.0, 40.0, 20.0)
     rate_hz: float = 400.0
 
     def __post_init__(self):

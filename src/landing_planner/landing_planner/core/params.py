@@ -59,7 +59,7 @@ class PlannerParams:
     horizontal_close_radius_m: float = 0.3  # the paper's 0.3 m (Section IV-C)
     horizontal_close_exit_radius_m: float = 0.6  # improved: hysteresis band
     horizontal_close_hold_s: float = 0.3  # improved: time hysteresis before descending
-    final_approach_height_m: float = 0.3
+    final_approach_height_m: float = 0.35  # tuned (tune, config/tuning_final_approach.yaml; README)
     search_altitude_m: float = 4.0
     search_timeout_s: float = 10.0
     gps_arrival_radius_m: float = 3.0  # GPS approach: this close to the GPS position ...
@@ -79,7 +79,7 @@ class PlannerParams:
     step_distance_min_m: float = 0.1  # floor of Delta d_i: eq. (26) never descends when aligned
 
     # Improved mode.
-    descent_rate_max_mps: float = 1.5  # PX4 MPC_Z_VEL_MAX_DN
+    descent_rate_max_mps: float = 1.2  # tuned; PX4 MPC_Z_VEL_MAX_DN is 1.5
     descent_stop_error_m: float = 0.5  # descent rate falls linearly to 0 at this miss distance
     touchdown_lookahead_max_s: float = 1.0
     turn_hold_height_m: float = 1.2  # improved mode: below this height the descent waits out a turn ...
@@ -91,9 +91,9 @@ class PlannerParams:
     # ... at this height above the target or higher (lower, stopping would take the vehicle to the
     # final-approach height anyway, and starting again lengthen the blind part).
     descent_blind_stop_min_height_m: float = 0.45
-    final_descent_rate_mps: float = 1.0  # short blind phase (PX4 MPC_LAND_SPEED is 0.7)
+    final_descent_rate_mps: float = 1.2  # tuned: a short blind phase (PX4 MPC_LAND_SPEED is 0.7)
     edge_jump_m: float = 0.12  # 0 = off; the platform is 0.2 m high, the lidar noise 0.02 m
-    setpoint_lead_max_m: float = 0.5  # altitude setpoint never runs further below the vehicle
+    setpoint_lead_max_m: float = 0.45  # altitude setpoint never runs further below the vehicle (tuned)
 
     # Horizontal position control.
     position_gain_per_s: float = 2.5  # campaign sweep, see README
