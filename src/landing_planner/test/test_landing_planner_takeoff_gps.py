@@ -1,6 +1,7 @@
 """Take-off from the ground, idle motors on the ground, and a GPS approach that finds nothing."""
 
 import numpy as np
+import pytest
 from landing_planner.core.params import PlannerParams
 from landing_planner.core.phases import Conditions, Phase, SearchBudget, transition
 from landing_planner.core.planner import LandingPlanner
@@ -13,14 +14,14 @@ class Bench:
 
     def __init__(self, **overrides):
         self.planner = LandingPlanner(PlannerParams(**overrides))
-        self.t, self.p = 0.0, np.array([0.0, 0.0, 2.2])
+        self.t, self.p, self.v = 0.0, np.array([0.0, 0.0, 2.2]), np.zeros(3)
         self.range_override, self.gps, self.last = None, None, None
 
     def tick(self, n=1):
         pl = self.planner
         for _ in range(n):
             self.t = round(self.t + 0.01, 9)
-            pl.update_vehicle(VehicleState(self.t, self.p.copy(), np.zeros(3), quat_from_euler(0, 0, 0),
+            pl.update_vehicle(VehicleState(self.t, self.p.copy(), self.v.copy(), quat_from_euler(0, 0, 0),
                                            np.zeros(3)))
             pl.update_range(RangeSample(self.t, self.range_override if self.range_override is not None
                                         else float(self.p[2])))
@@ -78,3 +79,27 @@ def test_gps_approach_times_out_near_the_gps_position():
     b.tick(80)
     assert b.last.phase is Phase.SEARCH and b.last.attempt == 1
     assert "GPS position reached" in b.last.reason
+
+
+def test_one_near_lidar_return_in_a_hover_does_not_idle_the_motors():
+    """The main job (reality profile): at 3 m up in IDLE one lidar outlier of 0.05 m made the
+    planner command motors idle for a step (a 1 m drop of the altitude setpoint)."""
+    b = Bench(height_median_window_s=0.05)  # the shipped window
+    b.p = np.array([0.0, 0.0, 3.0])
+    b.tick(10)
+    z_hold = b.last.setpoint.z_sp_m
+    assert b.last.phase is Phase.IDLE and z_hold == pytest.approx(3.0)
+    b.range_override = 0.05  # one near return
+    b.tick()
+    assert b.last.setpoint.z_sp_m == pytest.approx(z_hold)  # outvoted by the median: still holding
+    b.range_override = None
+    b.tick(5)
+    assert b.last.setpoint.z_sp_m == pytest.approx(z_hold)
+    # Near a surface but still coming down (1 m/s): not standing on it yet, so no idle either.
+    b.p, b.v = np.array([0.0, 0.0, 0.1]), np.array([0.0, 0.0, -1.0])
+    b.range_override = 0.05
+    b.tick(10)
+    assert b.last.setpoint.z_sp_m == pytest.approx(z_hold)
+    b.v = np.zeros(3)  # at rest on it: motors idle
+    b.tick()
+    assert b.last.setpoint.z_sp_m == pytest.approx(0.1 - b.planner.params.landed_push_down_m)

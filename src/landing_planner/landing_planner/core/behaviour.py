@@ -158,8 +158,13 @@ class Idle(PhaseBehaviour):
     phase = Phase.IDLE
 
     def setpoint(self, obs, m, d, inputs, p):
-        if obs.range_m is not None and obs.range_m <= p.landed_range_max_m:
-            # Standing on a surface, no landing asked for: motors idle (as after touchdown).
+        # Standing on a surface, no landing asked for: motors idle (as after touchdown). On the
+        # median height of a fresh lidar (height_median_window_s), not the last range, and not
+        # while moving vertically: one near return in a hover (dust, the gear; the reality
+        # profile's outliers) idled the motors for a step (the main job: a 1 m drop of the
+        # altitude setpoint at 3 m up, in IDLE).
+        if (obs.range_m is not None and obs.height_m is not None and obs.height_m <= p.landed_range_max_m
+                and abs(float(obs.vehicle.v_W_mps[2])) <= p.landed_vz_max_mps):
             z_now = float(obs.vehicle.p_W_m[2])
             return Setpoint(obs.t_s, z_now - p.landed_push_down_m, 0.0, 0.0, m.yaw_sp_rad,
                             obs.vehicle.p_W_m[:2].copy())
