@@ -61,9 +61,16 @@ class Peer:
                             attempts=6 if idempotent else 1)
 
     def transition(self, transition_id):
+        """A lifecycle transition; sent again while the node's state shows it was not carried out
+        (DDS may lose the answer, and a loaded CI machine lost one: configure got no answer in
+        10 s). A failing transition leaves the state as it was, so it is resent and answered."""
+        before = self.state_id()
         request = ChangeState.Request()
         request.transition.id = transition_id
-        return self.call(self.change, request).success
+        response = call_service(self.change, request, lambda done, t_s: self.spin(self.executor, done, t_s),
+                                ready_timeout_s=TIMEOUT_S, answer_timeout_s=TIMEOUT_S, attempts=3,
+                                took_effect=lambda: self.state_id() != before)
+        return True if response is None else response.success  # None: carried out, answer lost
 
     def state_id(self):
         return self.call(self.get, GetState.Request(), idempotent=True).current_state.id

@@ -564,7 +564,10 @@ def test_lockstep_waits_for_late_setpoints_and_tracker_answers(start_node, rclpy
         "-p", "duration_s:=0.4", "-p", "lockstep_wait_for:=['wrench', 'setpoint', 'visible']"))
     ev = rec.events[-1]
     assert ev["lockstep_timeouts"] == 0
-    assert len(peers.sent_setpoints) == 40 and peers.images == 19
+    # Setpoints t = 0 .. 0.39 s were all needed; the one for the last /clock (0.40 s) may or may
+    # not go out before the run ends (the peer's own timing: a loaded CI machine sent it).
+    grid_ns = [k * 10_000_000 for k in range(41)]
+    assert set(grid_ns[:40]) <= peers.sent_setpoints <= set(grid_ns) and peers.images == 19
     assert peers.odom_before_setpoint == 0  # every odom t_k on the 100 Hz grid came after setpoint t_k
 
 
