@@ -15,11 +15,6 @@ space:
     setpoint_lead_max_m: {low: 0.3, high: 1.2}
   dob_controller:
     reference.bandwidth_radps[0]: {low: 3.0, high: 12.0}
-# the score of config/tuning.yaml; the touchdown-speed term keeps a faster final descent honest
-score:
-  u1_hf_rms_target_n: 1.5
-  u1_weight_m_per_n: 0.05
-  step_target_deg: 5.0
-  step_weight_m_per_deg: 0.01
-  touchdown_speed_target_mps: 0.7
-  touchdown_speed_weight_m_per_mps: 0.1
+# No score section: precland_bringup.tune.Score's defaults, the same as config/tuning.yaml's
+# (error including failures, plus the u1, setpoint-step and first-contact-speed penalties; the
+# touchdown-speed term keeps a faster final descent honest).

@@ -26,6 +26,7 @@ def test_the_shipped_space_names_real_parameters(name):
     for d in dims:  # the defaults are inside the space, or trial 0 would be refused by Optuna
         assert d.low <= defaults[d.key] <= d.high, d.key
     assert score.u1_hf_rms_target_n == pytest.approx(1.5)
+    assert score == tune.Score()  # both shipped files score as the defaults (the README's study)
 
 
 def test_the_score_adds_each_penalty_only_above_its_target():

@@ -217,9 +217,8 @@ def main(argv=None) -> int:
                 trial.set_user_attr(key, summary[key])
             for key in ("mean_error_m", "mean_error_including_failures_m"):
                 trial.set_user_attr(key, summary[key]["value"])
-            trial.set_user_attr("u1_hf_rms_n_mean", summary["u1_hf_rms_n_mean"])
-            trial.set_user_attr("att_sp_max_step_deg_mean", summary["att_sp_max_step_deg_mean"])
-            trial.set_user_attr("touchdown_speed_mps_mean", summary["touchdown_speed_mps_mean"])
+            for key in ("u1_hf_rms_n_mean", "att_sp_max_step_deg_mean", "touchdown_speed_mps_mean"):
+                trial.set_user_attr(key, summary[key])  # the score's terms
             vz = summary["touchdown_speed_mps_mean"]
             print(f"trial {trial.number}: score {value:.4f}, {summary['successes']}/{summary['n']} landed, "
                   f"incl. failures {100 * summary['mean_error_including_failures_m']['value']:.1f} cm, "
