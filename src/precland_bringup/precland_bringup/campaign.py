@@ -51,7 +51,15 @@ import numpy as np
 from precland_bringup import stats
 from precland_bringup.closed_loop import fly
 from precland_bringup.quality import EFFORT_KEYS
-from precland_bringup.scenario import NODES, PROFILES, LandingScenario, load_overlay, workspace_config_dir
+from precland_bringup.scenario import (
+    NODES,
+    PROFILES,
+    LandingScenario,
+    add_condition_arguments,
+    conditions_from_args,
+    load_overlay,
+    workspace_config_dir,
+)
 
 # Seed split, [first, last + 1): decided once (issue 14). Everything tuned before the split was
 # tuned on seeds below 5000 (the planner on 0-199, the tracker on 0-147, the profile's models on
@@ -89,6 +97,10 @@ def randomized(seed: int, speed_mps: float, planner_mode: str, controller: str,
     )
 
 
+# Row fields that are LandingScenario fields of the same name: issue 17's harder conditions.
+CONDITIONS = ("gust_peak_mps", "gust_rate_per_s", "camera_latency_s", "state_latency_s")
+
+
 @dataclass(frozen=True)
 class Row:
     """One configuration of a campaign table: what is compared; the seeds are the campaign's."""
@@ -101,11 +113,34 @@ class Row:
     overlay: tuple = ()
     label: str = ""  # names the overlay in the table ("tuned", "trial 12")
     time_limit_s: float = 90.0
+    # CONDITIONS (None: config/rover_sim.yaml and the profile), the same for every seed.
+    gust_peak_mps: float | None = None
+    gust_rate_per_s: float | None = None
+    camera_latency_s: float | None = None
+    state_latency_s: float | None = None
 
     @property
     def name(self) -> str:
         label = f" {self.label}" if self.label else ""
-        return f"{self.speed_mps:g} m/s {self.planner_mode}/{self.controller}/{self.profile}{label}"
+        return (f"{self.speed_mps:g} m/s {self.planner_mode}/{self.controller}/{self.profile}"
+                f"{self.conditions_name}{label}")
+
+    @property
+    def conditions_name(self) -> str:
+        """' gusts 8 m/s at 0.2/s, camera 60 ms, state 20 ms' (the set conditions), else ''."""
+        parts = []
+        if self.gust_peak_mps is not None or self.gust_rate_per_s is not None:
+            peak = "" if self.gust_peak_mps is None else f" {self.gust_peak_mps:g} m/s"
+            rate = "" if self.gust_rate_per_s is None else f" at {self.gust_rate_per_s:g}/s"
+            parts.append(f"gusts{peak}{rate}")
+        if self.camera_latency_s is not None:
+            parts.append(f"camera {1000 * self.camera_latency_s:g} ms")
+        if self.state_latency_s is not None:
+            parts.append(f"state {1000 * self.state_latency_s:g} ms")
+        return (" " + ", ".join(parts)) if parts else ""
+
+    def conditions(self) -> dict:
+        return {name: getattr(self, name) for name in CONDITIONS}
 
     def extra(self) -> dict:
         out: dict = {}
@@ -115,7 +150,8 @@ class Row:
 
     def scenario(self, seed: int) -> LandingScenario:
         scn = randomized(seed, self.speed_mps, self.planner_mode, self.controller, self.profile)
-        return dataclasses.replace(scn, extra=self.extra(), time_limit_s=self.time_limit_s)
+        return dataclasses.replace(scn, extra=self.extra(), time_limit_s=self.time_limit_s,
+                                   **self.conditions())
 
     def as_dict(self) -> dict:
         return {**dataclasses.asdict(self), "overlay": [list(item) for item in self.overlay]}
@@ -144,10 +180,10 @@ def overlay_from_file(path: Path) -> tuple:
 
 def params_hash(row: Row) -> str:
     """Hash of every parameter a row's landings fly with, before the per-landing draws: config/*.yaml,
-    the profile, planner mode, controller, speed and overlay. Changes with any of them."""
+    the profile, planner mode, controller, speed, conditions and overlay. Changes with any of them."""
     base = LandingScenario(rover_speed_mps=row.speed_mps, planner_mode=row.planner_mode,
                            controller=row.controller, profile=row.profile, extra=row.extra(),
-                           time_limit_s=row.time_limit_s)
+                           time_limit_s=row.time_limit_s, **row.conditions())
     values = {node: base.node_values(node) for node in NODES}
     return hashlib.sha256(json.dumps(values, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
@@ -458,12 +494,15 @@ def add_cluster_arguments(p: argparse.ArgumentParser) -> None:
 def build_rows(args) -> list[Row]:
     overlay = overlay_from_file(args.params_file) if args.params_file else ()
     label = args.label if args.label is not None else (args.params_file.stem if args.params_file else "")
+    common = {"time_limit_s": args.time_limit, **conditions_from_args(args)}
     rows = []
     for speed in args.speeds:
         for spec in args.rows:
             if args.params_file and args.with_baseline:
-                rows.append(Row.parse(spec, speed, time_limit_s=args.time_limit))
-            rows.append(Row.parse(spec, speed, overlay=overlay, label=label, time_limit_s=args.time_limit))
+                rows.append(Row.parse(spec, speed, **common))
+            rows.append(Row.parse(spec, speed, overlay=overlay, label=label, **common))
+    for row in rows:
+        row.scenario(0)  # a condition or speed out of range: refused here, not in every landing
     return rows
 
 
@@ -487,6 +526,7 @@ def main(argv=None) -> int:
                    help="with --params-file: every row also without the overlay, on the same seeds")
     p.add_argument("--label", default=None, help="the overlay's name in the table (default: the file's stem)")
     p.add_argument("--time-limit", type=float, default=90.0, help="sim seconds per landing")
+    add_condition_arguments(p, "every row: ")
     p.add_argument("--replay", default=None, metavar="FILE:INDEX",
                    help="fly one record of a landings file again and compare")
     p.add_argument("--multi-process", action="store_true",

@@ -40,11 +40,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from precland_common.core.frames import prefix_for_namespace
+from precland_common.core.validation import ParameterError
 from precland_common.ros import interfaces as itf
 from precland_common.ros.domains import lease_domain
 from precland_common.ros.processes import NodeProcess
 from precland_common.ros.services import call_service
 
+from precland_bringup import scenario as scenario_mod
 from precland_bringup.scenario import NODES, PROFILES, LandingScenario, load_overlay, params_file
 
 EXECUTABLES = {
@@ -523,6 +525,7 @@ def parse_args(argv=None):
     p.add_argument("--start", type=float, nargs=3, metavar=("X", "Y", "Z"),
                    default=(d.initial_x_m, d.initial_y_m, d.initial_z_m), help="vehicle start in map (m)")
     p.add_argument("--time-limit", type=float, default=d.time_limit_s, help="sim seconds")
+    scenario_mod.add_condition_arguments(p)
     p.add_argument("--occlude", type=float, nargs=2, default=None, metavar=("T0", "SECONDS"),
                    help="hide the beacon from sim time T0 for SECONDS")
     p.add_argument("--no-beacon", action="store_true", help="the camera never sees the beacon")
@@ -538,6 +541,12 @@ def parse_args(argv=None):
     return p.parse_args(argv)
 
 
+# LandingScenario's validated fields -> the option that sets them (for the error message)
+OPTION_OF = {"rover_speed_mps": "--speed", "noise_scale": "--noise-scale", "gust_peak_mps": "--gust-peak",
+             "gust_rate_per_s": "--gust-rate", "camera_latency_s": "--camera-latency",
+             "state_latency_s": "--state-latency", "profile": "--profile"}
+
+
 def scenario_from_args(a) -> LandingScenario:
     return LandingScenario(
         rover_speed_mps=a.speed, straight_only=a.straight, wind=not a.no_wind, wind_mean_mps=a.wind_speed,
@@ -545,13 +554,16 @@ def scenario_from_args(a) -> LandingScenario:
         initial_x_m=a.start[0], initial_y_m=a.start[1], initial_z_m=a.start[2],
         planner_mode=a.planner_mode, controller=a.controller, time_limit_s=a.time_limit,
         beacon_visible=not a.no_beacon, occlusion_s=tuple(a.occlude or ()), profile=a.profile,
-        extra=load_overlay(a.params_file) if a.params_file else {})
+        extra=load_overlay(a.params_file) if a.params_file else {}, **scenario_mod.conditions_from_args(a))
 
 
 def main(argv=None) -> int:
     args = parse_args(argv)
     try:
         scn = scenario_from_args(args)
+    except ParameterError as exc:  # a speed or condition out of range
+        print(f"landing_run: {OPTION_OF.get(exc.name, exc.name)}: {exc.message}", file=sys.stderr)
+        return 2
     except (OSError, ValueError) as exc:  # an unreadable or empty --params-file
         print(f"landing_run: --params-file: {exc}", file=sys.stderr)
         return 2

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from precland_common.core.params import load_params_file
-from precland_common.core.validation import ParameterError
+from precland_common.core.validation import ParameterError, require_in_range
 
 VEHICLE_PATHS = ("dob", "fcu_normalized", "fcu_climb_rate")  # LandingScenario.vehicle_path
 NODES = ("rover_sim", "ir_beacon_tracker", "landing_planner", "dob_controller")
@@ -27,6 +27,44 @@ PROFILES = ("ideal", "reality")  # rover_sim's config/profiles/<name>.yaml
 # The start request goes out at this sim time: every sensor has reported by then (the rover
 # GPS runs at 5 Hz), and the vehicle hovers where the scenario put it.
 START_LANDING_AT_S = 1.0
+# LandingScenario.noise_scale multiplies these standard deviations of rover_sim (after the profile:
+# the reality profile's companion-estimate errors are the noise the planner and tracker see).
+# Noise only: biases, drifts and calibration spreads stay what the files say.
+NOISE_PARAMS = ("estimate.horizontal_noise_std_m", "estimate.vertical_noise_std_m",
+                "estimate.velocity_noise_std_mps", "estimate.attitude_noise_std_deg",
+                "companion_estimate.velocity_error_std_mps",
+                "companion_estimate.vertical_velocity_error_std_mps",
+                "companion_estimate.attitude_error_std_deg",
+                "imu.accel_noise_std_mps2", "imu.gyro_noise_std_radps",
+                "lidar.noise_std_m", "lidar.short_range_noise_std_m",
+                "camera.noise_std_dn", "rover_gps.noise_std_m")
+# LandingScenario.state_latency_s sets these: the EKF output, the IMU and the lidar reach the
+# companion over one MAVLink link (config/profiles/reality.yaml), so they are equally late.
+STATE_LATENCY_PARAMS = ("companion_estimate.latency_s", "imu.latency_s", "lidar.latency_s")
+# The scenario range of issue 17 (what the campaign and the start script accept).
+ROVER_SPEED_MAX_MPS = 12.0
+GUST_PEAK_MAX_MPS = 12.0
+LATENCY_MAX_S = 0.2
+NOISE_SCALE_RANGE = (0.0, 4.0)
+
+
+def add_condition_arguments(parser, prefix: str = "") -> None:
+    """--gust-peak, --gust-rate, --camera-latency, --state-latency (LandingScenario's conditions)."""
+    parser.add_argument("--gust-peak", type=float, default=None, metavar="MPS",
+                        help=f"{prefix}peak of the (1 - cos) gusts, m/s (default: config/rover_sim.yaml)")
+    parser.add_argument("--gust-rate", type=float, default=None, metavar="PER_S",
+                        help=f"{prefix}gusts per second, Poisson (default: config/rover_sim.yaml)")
+    parser.add_argument("--camera-latency", type=float, default=None, metavar="S",
+                        help=f"{prefix}camera exposure-to-delivery latency, s (default: the profile's)")
+    parser.add_argument("--state-latency", type=float, default=None, metavar="S",
+                        help=f"{prefix}latency of the EKF output, IMU and lidar at the companion, s "
+                             "(default: the profile's)")
+
+
+def conditions_from_args(args) -> dict:
+    """The LandingScenario fields add_condition_arguments' options set."""
+    return {"gust_peak_mps": args.gust_peak, "gust_rate_per_s": args.gust_rate,
+            "camera_latency_s": args.camera_latency, "state_latency_s": args.state_latency}
 
 
 def workspace_config_dir() -> Path | None:
@@ -77,7 +115,7 @@ class LandingScenario:
     wind: bool = True
     wind_mean_mps: float = 2.0
     wind_direction_deg: float = 45.0
-    noise_scale: float = 1.0  # multiplies the state-estimate and camera noise
+    noise_scale: float = 1.0  # multiplies every sensor noise of NOISE_PARAMS (the profile's too)
     seed: int = 1
     initial_x_m: float = -6.0  # vehicle start, map; hovering at initial_z_m
     initial_y_m: float = 0.0
@@ -95,6 +133,13 @@ class LandingScenario:
     # 'fcu_normalized' / 'fcu_climb_rate' (a stock FCU's attitude loop on the bridge's setpoints;
     # precland_bringup.fcu_attitude). In-process loop only: the start script flies 'dob'.
     vehicle_path: str = "dob"
+    # Issue 17's harder conditions; None keeps config/rover_sim.yaml and the profile. Gusts: the
+    # discrete (1 - cos) gusts of rover_sim's wind model (core/disturbances.py WindParams) with this
+    # peak (m/s) and Poisson rate (1/s), on top of the mean wind and turbulence.
+    gust_peak_mps: float | None = None
+    gust_rate_per_s: float | None = None
+    camera_latency_s: float | None = None  # exposure to delivery, the mean (camera.latency_s)
+    state_latency_s: float | None = None  # the companion's EKF output, IMU, lidar (STATE_LATENCY_PARAMS)
     extra: dict = field(default_factory=dict)  # {node: {param: value}} for anything else
 
     def __post_init__(self):
@@ -103,6 +148,12 @@ class LandingScenario:
         if self.vehicle_path not in VEHICLE_PATHS:
             raise ParameterError("vehicle_path",
                                  f"must be one of {list(VEHICLE_PATHS)}, got {self.vehicle_path!r}")
+        require_in_range("rover_speed_mps", self.rover_speed_mps, 0.0, ROVER_SPEED_MAX_MPS)
+        require_in_range("noise_scale", self.noise_scale, *NOISE_SCALE_RANGE)
+        for name, high in (("gust_peak_mps", GUST_PEAK_MAX_MPS), ("gust_rate_per_s", 10.0),
+                           ("camera_latency_s", LATENCY_MAX_S), ("state_latency_s", LATENCY_MAX_S)):
+            if getattr(self, name) is not None:
+                require_in_range(name, getattr(self, name), 0.0, high)
 
     def overrides(self) -> dict:
         """Per-node ROS parameter overrides (flat names) this scenario implies."""
@@ -123,14 +174,22 @@ class LandingScenario:
         if self.occlusion_s:
             sim["camera.occlusion_start_s"] = float(self.occlusion_s[0])
             sim["camera.occlusion_duration_s"] = float(self.occlusion_s[1])
+        profile = load_params_file(params_file("rover_sim", self.profile), "rover_sim")
+        sim.update(profile)
         if self.noise_scale != 1.0:
-            base = load_params_file(params_file("rover_sim"), "rover_sim")
-            for name in ("estimate.horizontal_noise_std_m", "estimate.vertical_noise_std_m",
-                         "estimate.velocity_noise_std_mps", "estimate.attitude_noise_std_deg",
-                         "camera.noise_std_dn"):
+            base = {**load_params_file(params_file("rover_sim"), "rover_sim"), **profile}
+            for name in NOISE_PARAMS:
                 if name in base:
                     sim[name] = float(base[name]) * self.noise_scale
-        sim.update(load_params_file(params_file("rover_sim", self.profile), "rover_sim"))
+        if self.gust_peak_mps is not None:
+            sim["wind.gust_peak_mps"] = float(self.gust_peak_mps)
+        if self.gust_rate_per_s is not None:
+            sim["wind.gust_rate_per_s"] = float(self.gust_rate_per_s)
+        if self.camera_latency_s is not None:
+            sim["camera.latency_s"] = float(self.camera_latency_s)
+        if self.state_latency_s is not None:
+            for name in STATE_LATENCY_PARAMS:
+                sim[name] = float(self.state_latency_s)
         out = {
             "rover_sim": sim,
             "ir_beacon_tracker": {},
