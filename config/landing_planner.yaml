@@ -56,7 +56,7 @@
     velocity_integral_max_mps2: 2.0  # limit of the velocity-loop integral (m/s^2)
     velocity_integral_zone_m: 0.5  # the integral only runs within this distance of the aim point (m)
     approach_speed_max_mps: 3.0  # limit of the closing speed k_p e relative to the target (m/s)
-    horizontal_speed_max_mps: 8.0  # limit of the horizontal velocity setpoint (m/s)
+    horizontal_speed_max_mps: 15.0  # limit of the horizontal velocity setpoint: the airframe's (a 12 m/s rover plus approach_speed_max_mps) (m/s)
     accel_max_mps2: 5.0  # limit of the horizontal acceleration setpoint (m/s^2)
     tilt_max_deg: 30.0  # limit of the total tilt of the attitude setpoint (deg)
     tilt_filter_tau_s: 0.0  # time constant of the first-order low-pass on the roll/pitch setpoint (its delay at low frequency), 0 = off (s)

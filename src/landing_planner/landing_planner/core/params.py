@@ -102,7 +102,9 @@ class PlannerParams:
     velocity_integral_max_mps2: float = 2.0
     velocity_integral_zone_m: float = 0.5
     approach_speed_max_mps: float = 3.0
-    horizontal_speed_max_mps: float = 8.0
+    # The vehicle's limit (PX4 MPC_XY_VEL_MAX is 12 m/s): a rover at the scenario range's 12 m/s plus
+    # approach_speed_max_mps. 8 m/s (before issue 17) could never catch a 10 m/s rover.
+    horizontal_speed_max_mps: float = 15.0
     accel_max_mps2: float = 5.0
     tilt_max_deg: float = 30.0
     # Smoothing of the published roll/pitch setpoint (control.smooth_tilt): a low-pass, then a rate limit.
