@@ -62,10 +62,10 @@
     tilt_filter_tau_s: 0.0  # time constant of the first-order low-pass on the roll/pitch setpoint (its delay at low frequency), 0 = off (s)
     tilt_rate_max_degps: 500.0  # rate limit of the roll/pitch setpoint: at most 5 deg per 100 Hz step, 0 = off (deg/s)
     target_velocity_feedforward: true  # feed the target's (or GPS) velocity forward into the position loop
-    yaw_mode: "hold"  # 'hold' (yaw at start) or 'target_heading' (align with the target's velocity)
+    yaw_mode: "target_heading"  # 'hold' (yaw at start) or 'target_heading' (align with the target's velocity)
     yaw_rate_max_degps: 45.0  # rate limit of the yaw setpoint (deg/s)
-    heading_min_speed_mps: 0.5  # target_heading: target speed below which the yaw is held (m/s)
-    heading_yaw_offset_deg: 0.0  # target_heading: yaw setpoint = target course + this (90: the Pixy's 60 deg axis along the track) (deg)
+    heading_min_speed_mps: 4.0  # target_heading: target speed below which the yaw is held (slow: the tilts are small along either camera axis) (m/s)
+    heading_yaw_offset_deg: 90.0  # target_heading: yaw setpoint = target course + this (90: the Pixy's 60 deg axis along the track) (deg)
     landed_range_max_m: 0.25  # landed: range at most this (m)
     landed_range_std_max_m: 0.04  # landed: standard deviation of the range during the hold at most this (m)
     landed_vz_max_mps: 0.2  # landed: |vertical speed| at most this (m/s)

@@ -522,7 +522,8 @@ def test_target_velocity_is_low_passed():
 
 
 def test_yaw_turns_towards_the_target_heading_at_the_rate_limit():
-    b = Bench(yaw_mode="target_heading", yaw_rate_max_degps=45.0, heading_min_speed_mps=0.5)
+    b = Bench(yaw_mode="target_heading", yaw_rate_max_degps=45.0, heading_min_speed_mps=0.5,
+              heading_yaw_offset_deg=0.0)
     b.rel = [1.0, 0.0, -2.0]
     b.v_rel = np.array([0.0, 2.0, 0.0])  # rover driving north (+y), vehicle at rest
     b.start().tick()
@@ -531,7 +532,7 @@ def test_yaw_turns_towards_the_target_heading_at_the_rate_limit():
     assert math.degrees(b.last.setpoint.yaw_rad - yaw0) == pytest.approx(45.0, abs=0.5)
     b.run_for(2.0)
     assert math.degrees(b.last.setpoint.yaw_rad) == pytest.approx(90.0, abs=0.5)
-    slow = Bench(yaw_mode="target_heading", heading_min_speed_mps=0.5)
+    slow = Bench(yaw_mode="target_heading", heading_min_speed_mps=0.5, heading_yaw_offset_deg=0.0)
     slow.rel, slow.v_rel = [1.0, 0.0, -2.0], np.array([0.0, 0.3, 0.0])
     slow.start().run_for(1.0)
     assert slow.last.setpoint.yaw_rad == 0.0  # too slow to have a heading: held
@@ -541,6 +542,7 @@ def test_the_heading_offset_and_the_gps_course_set_the_yaw():
     """heading_yaw_offset_deg turns the camera's wide axis along the track; in the GPS approach
     the yaw already follows the GPS course (target_heading), and 'hold' never turns."""
     def gps_approach(yaw_mode="target_heading", **overrides):
+        overrides.setdefault("heading_min_speed_mps", 0.5)
         b = Bench(yaw_mode=yaw_mode, yaw_rate_max_degps=90.0, **overrides)
         b.gps = [10.0, 0.0, 0.0]
         b.start()
@@ -550,10 +552,12 @@ def test_the_heading_offset_and_the_gps_course_set_the_yaw():
         assert b.phase is Phase.GPS_APPROACH
         return math.degrees(b.last.setpoint.yaw_rad)
 
-    assert gps_approach() == pytest.approx(90.0, abs=0.5)  # nose north, along the course
-    assert abs(gps_approach(heading_yaw_offset_deg=90.0)) == pytest.approx(180.0, abs=0.5)
+    assert gps_approach(heading_yaw_offset_deg=0.0) == pytest.approx(90.0, abs=0.5)  # nose north, on course
+    assert abs(gps_approach()) == pytest.approx(180.0, abs=0.5)  # the default offset, 90 deg
     assert gps_approach(heading_yaw_offset_deg=-90.0) == pytest.approx(0.0, abs=0.5)
     assert gps_approach(yaw_mode="hold", heading_yaw_offset_deg=90.0) == 0.0
+    # the default threshold, 4 m/s: a 2 m/s course leaves the yaw where it was
+    assert gps_approach(heading_min_speed_mps=PlannerParams().heading_min_speed_mps) == 0.0
 
 
 def test_target_acceleration_is_estimated_and_used_in_the_prediction():

@@ -111,10 +111,15 @@ class PlannerParams:
     tilt_filter_tau_s: float = 0.0
     tilt_rate_max_degps: float = 500.0  # 5 deg per 100 Hz step
     target_velocity_feedforward: bool = True
-    yaw_mode: str = "hold"
+    # Above 4 m/s the camera's 60 deg axis turns along the target's course (issue 17): the largest
+    # tilts (drag, the rover's speed changes) and relative motions are then along the track, and
+    # with the 35 deg axis there a 10 m/s rover left the view (no blob) for most of each turn.
+    # Slower, the tilts are small either way and the yaw is held (a turn of the vehicle in a
+    # 2 m/s rover's sharp turn during the final approach cost a landing 14 cm).
+    yaw_mode: str = "target_heading"
     yaw_rate_max_degps: float = 45.0
-    heading_min_speed_mps: float = 0.5
-    heading_yaw_offset_deg: float = 0.0
+    heading_min_speed_mps: float = 4.0
+    heading_yaw_offset_deg: float = 90.0
 
     # Landed detection (the vehicle's own sensing only).
     landed_range_max_m: float = 0.25
