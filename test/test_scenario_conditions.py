@@ -82,3 +82,11 @@ def test_the_command_lines_refuse_a_condition_out_of_range_naming_the_option(tmp
     assert landing_run.main(["--camera-latency", "0.5", "--out", str(tmp_path / "land")]) == 2
     assert "--camera-latency" in capsys.readouterr().err
     assert not (tmp_path / "land").exists()
+
+
+def test_gusts_without_wind_are_refused_not_silently_dropped(tmp_path, capsys):
+    with pytest.raises(ParameterError) as err:
+        LandingScenario(wind=False, gust_peak_mps=8.0)
+    assert err.value.name == "gust_peak_mps"
+    assert landing_run.main(["--no-wind", "--gust-rate", "0.2", "--out", str(tmp_path / "land")]) == 2
+    assert "--gust-rate" in capsys.readouterr().err

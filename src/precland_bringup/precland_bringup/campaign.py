@@ -47,11 +47,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from precland_common.core.validation import ParameterError
 
 from precland_bringup import stats
 from precland_bringup.closed_loop import fly
 from precland_bringup.quality import EFFORT_KEYS
 from precland_bringup.scenario import (
+    CONDITION_OPTIONS,
     NODES,
     PROFILES,
     LandingScenario,
@@ -98,7 +100,7 @@ def randomized(seed: int, speed_mps: float, planner_mode: str, controller: str,
 
 
 # Row fields that are LandingScenario fields of the same name: issue 17's harder conditions.
-CONDITIONS = ("gust_peak_mps", "gust_rate_per_s", "camera_latency_s", "state_latency_s")
+CONDITIONS = tuple(CONDITION_OPTIONS)
 
 
 @dataclass(frozen=True)
@@ -562,6 +564,10 @@ def main(argv=None) -> int:
     args.speeds = args.speeds or ((2.0,) if args.quick else DEFAULT_SPEEDS)
     try:
         rows = build_rows(args)
+    except ParameterError as exc:  # a speed or condition out of range
+        print(f"campaign: {CONDITION_OPTIONS.get(exc.name, exc.name)} ({exc.name}): {exc.message}",
+              file=sys.stderr)
+        return 2
     except (ValueError, OSError) as exc:
         print(f"campaign: {exc}", file=sys.stderr)
         return 2

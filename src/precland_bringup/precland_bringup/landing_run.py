@@ -542,9 +542,8 @@ def parse_args(argv=None):
 
 
 # LandingScenario's validated fields -> the option that sets them (for the error message)
-OPTION_OF = {"rover_speed_mps": "--speed", "noise_scale": "--noise-scale", "gust_peak_mps": "--gust-peak",
-             "gust_rate_per_s": "--gust-rate", "camera_latency_s": "--camera-latency",
-             "state_latency_s": "--state-latency", "profile": "--profile"}
+OPTION_OF = {"rover_speed_mps": "--speed", "noise_scale": "--noise-scale", "profile": "--profile",
+             **scenario_mod.CONDITION_OPTIONS}
 
 
 def scenario_from_args(a) -> LandingScenario:

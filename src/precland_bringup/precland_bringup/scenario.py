@@ -48,23 +48,27 @@ LATENCY_MAX_S = 0.2
 NOISE_SCALE_RANGE = (0.0, 4.0)
 
 
+# Issue 17's conditions: LandingScenario field -> the option that sets it (start script, campaign).
+CONDITION_OPTIONS = {"gust_peak_mps": "--gust-peak", "gust_rate_per_s": "--gust-rate",
+                     "camera_latency_s": "--camera-latency", "state_latency_s": "--state-latency"}
+
+
 def add_condition_arguments(parser, prefix: str = "") -> None:
-    """--gust-peak, --gust-rate, --camera-latency, --state-latency (LandingScenario's conditions)."""
-    parser.add_argument("--gust-peak", type=float, default=None, metavar="MPS",
-                        help=f"{prefix}peak of the (1 - cos) gusts, m/s (default: config/rover_sim.yaml)")
-    parser.add_argument("--gust-rate", type=float, default=None, metavar="PER_S",
-                        help=f"{prefix}gusts per second, Poisson (default: config/rover_sim.yaml)")
-    parser.add_argument("--camera-latency", type=float, default=None, metavar="S",
-                        help=f"{prefix}camera exposure-to-delivery latency, s (default: the profile's)")
-    parser.add_argument("--state-latency", type=float, default=None, metavar="S",
-                        help=f"{prefix}latency of the EKF output, IMU and lidar at the companion, s "
-                             "(default: the profile's)")
+    """The CONDITION_OPTIONS options; each one's value lands in the LandingScenario field it names."""
+    helps = {"gust_peak_mps": ("MPS", "peak of the (1 - cos) gusts, m/s (default: config/rover_sim.yaml)"),
+             "gust_rate_per_s": ("PER_S", "gusts per second, Poisson (default: config/rover_sim.yaml)"),
+             "camera_latency_s": ("S", "camera exposure-to-delivery latency, s (default: the profile's)"),
+             "state_latency_s": ("S", "latency of the EKF output, IMU and lidar at the companion, s "
+                                      "(default: the profile's)")}
+    for field_name, option in CONDITION_OPTIONS.items():
+        metavar, text = helps[field_name]
+        parser.add_argument(option, dest=field_name, type=float, default=None, metavar=metavar,
+                            help=prefix + text)
 
 
 def conditions_from_args(args) -> dict:
     """The LandingScenario fields add_condition_arguments' options set."""
-    return {"gust_peak_mps": args.gust_peak, "gust_rate_per_s": args.gust_rate,
-            "camera_latency_s": args.camera_latency, "state_latency_s": args.state_latency}
+    return {name: getattr(args, name) for name in CONDITION_OPTIONS}
 
 
 def workspace_config_dir() -> Path | None:
@@ -154,6 +158,10 @@ class LandingScenario:
                            ("camera_latency_s", LATENCY_MAX_S), ("state_latency_s", LATENCY_MAX_S)):
             if getattr(self, name) is not None:
                 require_in_range(name, getattr(self, name), 0.0, high)
+        if not self.wind and (self.gust_peak_mps is not None or self.gust_rate_per_s is not None):
+            # the gusts are part of the wind model: refused rather than silently not flown
+            raise ParameterError("gust_peak_mps" if self.gust_peak_mps is not None else "gust_rate_per_s",
+                                 "gusts need the wind (wind is off)")
 
     def overrides(self) -> dict:
         """Per-node ROS parameter overrides (flat names) this scenario implies."""
