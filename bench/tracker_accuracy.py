@@ -18,6 +18,11 @@ wandering offset and rolls/pitches +-5 deg):
     horizontal) of the filter and of the single-frame measurement, fraction of frames visible;
   * target 2 and 5 m/s at 3 m altitude, 10 s: target_vel_rmse_mps after 2 s; also a
     manoeuvring target (2 m/s +- 25 % at 0.2 Hz, turning at 0.2 rad/s);
+  * a fast rover in a steady turn (10 m/s, 0.15 rad/s: 1.5 m/s^2 across, the rover's turn
+    limit) at 3 m altitude, 10 s, the beacon hidden 0.5 s in every 2 s (it leaves the view
+    in turns): target_vel_rmse_mps after 2 s, the turn rate read in view (mean, against
+    0.15) and rel_pos_error_m at the end of each dropout (mean, worst), for issue 17's turn
+    model (``--set target_turn_time_constant_s=0`` gives the Singer model's figures);
   * 3 m altitude, 2 m/s, 12 beacon-like IR sources on the ground around the path and
     the beacon hidden 0.8 s in every 3 s: detection_rate (frames with the beacon in
     view in which the fused blob is the beacon, within 3 px) and false_detection_rate
@@ -64,15 +69,19 @@ ACCEL_BIAS_MPS2, ACCEL_NOISE_MPS2 = 0.05, 0.02  # rover_sim's ImuParams defaults
 PLATFORM_TOP_Z_M = 0.2
 
 
-def target_path(speed_mps: float, manoeuvre: bool, duration_s: float = 15.0):
+def target_path(speed_mps: float, manoeuvre: bool, duration_s: float = 15.0, turn_radps: float = 0.0):
     """p_T(t), v_T(t): straight at 20 deg heading, or (manoeuvre) speed 2 +- 25 % at 0.2 Hz
-    while turning at 0.2 rad/s (peak accelerations ~0.6 m/s^2 along, ~0.4 m/s^2 across)."""
-    if not manoeuvre:
+    while turning at 0.2 rad/s (peak accelerations ~0.6 m/s^2 along, ~0.4 m/s^2 across), or
+    (turn_radps) a steady turn at constant speed."""
+    if not manoeuvre and turn_radps == 0.0:
         v = speed_mps * np.array([math.cos(math.radians(20.0)), math.sin(math.radians(20.0)), 0.0])
         return lambda t: (np.array([0.0, 0.0, PLATFORM_TOP_Z_M]) + v * t, v)
     ts = np.linspace(0.0, duration_s, int(duration_s * 1000) + 1)
-    speed = speed_mps * (1.0 + 0.25 * np.sin(2 * math.pi * 0.2 * ts))
-    heading = math.radians(20.0) + 0.2 * ts
+    if manoeuvre:
+        speed = speed_mps * (1.0 + 0.25 * np.sin(2 * math.pi * 0.2 * ts))
+        heading = math.radians(20.0) + 0.2 * ts
+    else:
+        speed, heading = np.full_like(ts, speed_mps), math.radians(20.0) + turn_radps * ts
     vs = np.column_stack((speed * np.cos(heading), speed * np.sin(heading), np.zeros_like(ts)))
     ps = np.vstack((np.zeros(3), np.cumsum(0.5 * (vs[1:] + vs[:-1]) * np.diff(ts)[:, None], axis=0)))
     ps[:, 2] = PLATFORM_TOP_Z_M
@@ -83,9 +92,9 @@ def target_path(speed_mps: float, manoeuvre: bool, duration_s: float = 15.0):
     return at
 
 
-def follow(altitude_m: float, speed_mps: float, manoeuvre: bool = False):
+def follow(altitude_m: float, speed_mps: float, manoeuvre: bool = False, turn_radps: float = 0.0):
     """Target on ``target_path``; the vehicle follows it with a wandering offset."""
-    path = target_path(speed_mps, manoeuvre)
+    path = target_path(speed_mps, manoeuvre, turn_radps=turn_radps)
     amp = 0.15 * (altitude_m - PLATFORM_TOP_Z_M)
 
     def truth_at(t: float) -> Truth:
@@ -195,10 +204,10 @@ def rmse(errors: np.ndarray) -> float:
 
 
 def run(kind: str, altitude_m: float, speed_mps: float, seed: int, duration_s: float, times_ms: list,
-        distractors_W_m=None, hidden=lambda t: False, manoeuvre=False):
+        distractors_W_m=None, hidden=lambda t: False, manoeuvre=False, turn_radps=0.0):
     renderer = Renderer(kind, seed, distractors_W_m, hidden)
     rng = np.random.default_rng(seed + 1000)
-    truth_at = follow(altitude_m, speed_mps, manoeuvre)
+    truth_at = follow(altitude_m, speed_mps, manoeuvre, turn_radps)
     results = run_scenario(timed_tracker(times_ms), truth_at, duration_s, renderer, CAM,
                            lidar=noisy_lidar(rng), odom=noisy_odom(rng), imu=noisy_imu(truth_at, rng))
     return results, renderer
@@ -235,6 +244,28 @@ def velocity_case(kind, speed_mps, times_ms, manoeuvre=False):
     return {"target_speed_mps": speed_mps, "manoeuvre": manoeuvre, "target_vel_rmse_mps": rmse(err),
             "target_vel_horizontal_rmse_mps": rmse(err[:, :2]) if len(err) else math.nan,
             "frames_scored": len(late), "renderer": renderer.kind}
+
+
+FAST_TURN = (10.0, 0.15)  # m/s, rad/s
+
+
+def fast_turn_case(kind, times_ms):
+    """The steady fast turn with 0.5 s dropouts every 2 s (module docstring)."""
+    speed_mps, turn_radps = FAST_TURN
+    hidden = lambda t: (t % 2.0) >= 1.5  # noqa: E731
+    results, renderer = run(kind, 3.0, speed_mps, 1015, 10.0, times_ms, hidden=hidden, turn_radps=turn_radps)
+    late = [(r, tr) for r, tr in results if r.estimate is not None and tr.t_s >= 2.0]
+    in_view = [(r, tr) for r, tr in late if not hidden(tr.t_s)]
+    v_err = np.array([r.estimate.v_target_W_mps - tr.v_T_W_mps for r, tr in in_view])
+    omega = [r.estimate.turn_rate_radps for r, _ in in_view if r.estimate.turn_rate_radps is not None]
+    # The last frame of each dropout (t mod 2 just under 2 s).
+    ends = [float(np.linalg.norm(r.estimate.p_rel_W_m[:2] - tr.p_rel_W_m[:2])) for r, tr in late
+            if hidden(tr.t_s) and not hidden(tr.t_s + 0.021)]
+    return {"target_speed_mps": speed_mps, "turn_radps": turn_radps, "target_vel_rmse_mps": rmse(v_err),
+            "turn_rate_mean_radps": float(np.mean(omega)) if omega else math.nan,
+            "dropout_end_rel_pos_error_m_mean": float(np.mean(ends)) if ends else math.nan,
+            "dropout_end_rel_pos_error_m_max": float(np.max(ends)) if ends else math.nan,
+            "dropouts": len(ends), "renderer": renderer.kind}
 
 
 def distractor_case(kind, times_ms):
@@ -302,6 +333,7 @@ def main(argv=None) -> int:
     altitudes = [altitude_case(args.renderer, h, times_ms) for h in (1.0, 2.0, 5.0, 10.0, 15.0)]
     velocities = [velocity_case(args.renderer, v, times_ms) for v in (2.0, 5.0)]
     manoeuvring = velocity_case(args.renderer, 2.0, times_ms, manoeuvre=True)
+    fast_turn = fast_turn_case(args.renderer, times_ms)
     distract = distractor_case(args.renderer, times_ms)
     t = np.array(times_ms)
     intrinsic = frame_time_case(args.renderer)
@@ -316,6 +348,7 @@ def main(argv=None) -> int:
         "frame_time_ms_all_runs_as_measured": {"mean": float(t.mean()), "median": float(np.median(t)),
                                                "p99": float(np.percentile(t, 99)), "frames": len(t)},
         "target_vel_rmse_mps_manoeuvring_2mps": manoeuvring["target_vel_rmse_mps"],
+        "fast_turn": fast_turn,
         "details": {"altitude": altitudes, "velocity": velocities + [manoeuvring], "distractors": distract},
     }
     with open(args.json, "w") as fh:
@@ -332,6 +365,12 @@ def main(argv=None) -> int:
               f"(horizontal {v['target_vel_horizontal_rmse_mps']:.4f})")
     print(f"manoeuvring target 2 m/s +- 25 %, turning 0.2 rad/s: target_vel_rmse_mps "
           f"{manoeuvring['target_vel_rmse_mps']:.4f}")
+    ft_ = fast_turn
+    print(f"fast turn {ft_['target_speed_mps']:g} m/s at {ft_['turn_radps']:g} rad/s, 0.5 s dropouts: "
+          f"target_vel_rmse_mps {ft_['target_vel_rmse_mps']:.4f}, "
+          f"turn rate {ft_['turn_rate_mean_radps']:.3f} rad/s, rel_pos_error_m after a dropout mean "
+          f"{ft_['dropout_end_rel_pos_error_m_mean']:.3f} / "
+          f"worst {ft_['dropout_end_rel_pos_error_m_max']:.3f} ({ft_['dropouts']} dropouts)")
     print(f"detection_rate {distract['detection_rate']:.4f}, false_detection_rate "
           f"{distract['false_detection_rate']:.4f} ({distract['frames_with_several_blobs']} of "
           f"{distract['frames']} frames with several blobs)")

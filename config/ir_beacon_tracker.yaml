@@ -63,8 +63,13 @@
     target_accel_sigma_horizontal_mps2: 0.5
     # std of the target acceleration (Singer model), vertical [m/s^2]
     target_accel_sigma_vertical_mps2: 0.1
-    # correlation time of the target acceleration (how long a turn lasts) [s]
+    # correlation time of the target acceleration (along its track with the turn model) [s]
     target_accel_time_constant_s: 1.0
+    # std of the target acceleration across its track (a turn's centripetal acceleration) [m/s^2]
+    target_turn_accel_sigma_mps2: 1.0
+    # correlation time of the acceleration across the track (how long a turn lasts), 0 = the Singer
+    # model on every axis [s]
+    target_turn_time_constant_s: 8.0
     # the vehicle's motion between frames: 'imu' integrates /quad/imu where it covers the interval
     # (else the odometry's velocity, counted in the status), 'odometry' always the odometry's velocity
     motion_input: imu

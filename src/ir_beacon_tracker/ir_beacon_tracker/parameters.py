@@ -103,8 +103,12 @@ DOCS: dict[str, Doc] = {
                                                low=0.0),
     "target_accel_sigma_vertical_mps2": _run("std of the target acceleration (Singer model), vertical",
                                              low=0.0),
-    "target_accel_time_constant_s": _run("correlation time of the target acceleration (how long a turn "
-                                         "lasts)", low=0.0),
+    "target_accel_time_constant_s": _run("correlation time of the target acceleration (along its track "
+                                         "with the turn model)", low=0.0),
+    "target_turn_accel_sigma_mps2": _run("std of the target acceleration across its track (a turn's "
+                                         "centripetal acceleration)", low=0.0),
+    "target_turn_time_constant_s": _run("correlation time of the acceleration across the track (how long "
+                                        "a turn lasts), 0 = the Singer model on every axis", low=0.0),
     "motion_input": Doc("the vehicle's motion between frames: 'imu' integrates /quad/imu where it covers "
                         "the interval (else the odometry's velocity, counted in the status), 'odometry' "
                         "always the odometry's velocity", runtime=True, unit="-",

@@ -112,6 +112,39 @@ def test_gauss_markov_blocks_keep_their_stationary_variance(dt):
         assert np.allclose(np.diag(P2[block, block]), var, rtol=1e-12)
 
 
+TURN_MODEL = kalman.ProcessModel(0.5, 0.1, 1.0, 0.05, 0.2, turn_accel_sigma_mps2=1.5,
+                                 turn_time_constant_s=4.0)
+
+
+@pytest.mark.parametrize("dt", [0.02, 0.5])
+def test_the_turn_model_holds_the_acceleration_across_the_track_and_damps_it_along(dt):
+    v_T = np.array([6.0, 8.0, 0.0])  # 10 m/s, heading 53 deg
+    u, n = v_T[:2] / 10.0, np.array([-0.8, 0.6])
+    F = kalman.transition(dt, TURN_MODEL, v_T_W_mps=v_T)
+    Q = kalman.process_noise(dt, TURN_MODEL, v_T_W_mps=v_T)
+    a = np.zeros(kalman.N)
+    a[6:8] = 1.5 * n + 0.4 * u
+    a_next = (F @ a)[6:8]
+    assert a_next @ n == pytest.approx(1.5 * math.exp(-dt / 4.0))  # the turn persists (tau_n)
+    assert a_next @ u == pytest.approx(0.4 * math.exp(-dt / 1.0))  # a speed change does not (tau_a)
+    # Started at the stationary covariance of the velocity frame, it stays there.
+    P = np.zeros((kalman.N, kalman.N))
+    U = np.column_stack((u, n))
+    P[6:8, 6:8] = U @ np.diag([0.5 ** 2, 1.5 ** 2]) @ U.T
+    P[8, 8] = 0.1 ** 2
+    _, P2 = kalman.predict(np.zeros(kalman.N), P, F, Q)
+    assert np.allclose(P2[6:9, 6:9], P[6:9, 6:9], atol=1e-12)
+
+
+def test_the_turn_model_is_singer_when_off_slow_or_without_a_velocity():
+    singer = kalman.transition(0.02, MODEL)
+    off = kalman.ProcessModel(1.0, 0.1, 1.0, 0.05, 0.2, turn_accel_sigma_mps2=1.5, turn_time_constant_s=0.0)
+    for model, v_T in ((off, np.array([5.0, 0.0, 0.0])), (TURN_MODEL, np.array([0.2, 0.1, 0.0])),
+                       (TURN_MODEL, None)):
+        F = kalman.transition(0.02, model, v_T_W_mps=v_T)
+        assert np.allclose(F[6:9, 6:9], singer[6:9, 6:9])
+
+
 @pytest.mark.parametrize("imu", [True, False])
 def test_predict_moves_the_relative_state_by_target_minus_true_vehicle_motion(imu):
     dt = 0.1
@@ -466,7 +499,9 @@ def test_bad_frames_and_nan_attitude_are_rejected_without_output():
 
 @pytest.mark.parametrize("field,value", [("gate_chi2", 0.0), ("init_detections", 0), ("reset_timeout_s", 0.2),
                                          ("pixel_sigma_px", -1.0), ("max_pending_frames", 1.5),
-                                         ("motion_input", "gps"), ("imu_max_gap_s", 0.0)])
+                                         ("motion_input", "gps"), ("imu_max_gap_s", 0.0),
+                                         ("target_turn_time_constant_s", -1.0),
+                                         ("target_turn_accel_sigma_mps2", math.nan)])
 def test_invalid_tracker_parameters_are_refused(field, value):
     with pytest.raises(ParameterError) as info:
         TrackerParams(**{field: value})
@@ -487,25 +522,31 @@ def _turning(v_mps=2.0, w_radps=0.6, offset=(0.05, -0.03), altitude_m=2.0):
     return truth_at
 
 
-def test_a_turning_target_gives_its_acceleration_and_turn_rate_and_is_predicted_through_a_dropout():
-    # Centripetal acceleration v w = 1.2 m/s^2; the beacon is hidden for the last 0.6 s.
+def _turn_and_dropout(**overrides) -> tuple[float, float, float]:
+    """(largest |a_T error| and mean turn rate over the last 10 estimates in view, p_rel error after
+    a 0.6 s dropout) for a target in a steady turn: centripetal v w = 1.2 m/s^2 at 2 m/s."""
     hide_after = 3.0
     render = _render(np.random.default_rng(8), hide=lambda t: t > hide_after)
-    # The Singer sigma of 1 m/s^2 (the default is 0.5, tuned for landings under the reality profile,
-    # where it reads a turn lower still: issue 17's coordinated-turn model is the real answer).
-    results = run_scenario(_tracker(target_accel_sigma_horizontal_mps2=1.0), _turning(), hide_after + 0.6,
-                           render, CAM, lidar=_lidar)
-    seen = [(r, tr) for r, tr in results if r.estimate is not None and 2.0 < tr.t_s <= hide_after]
-    for r, tr in seen[-10:]:
-        a_true = 0.6 * np.array([-tr.v_T_W_mps[1], tr.v_T_W_mps[0]])
-        # The Singer model pulls the acceleration towards zero: a steady turn reads ~20 % low.
-        assert np.linalg.norm(r.estimate.a_target_W_mps2[:2] - a_true) < 0.4
-        assert r.estimate.turn_rate_radps == pytest.approx(0.6, abs=0.2)
+    results = run_scenario(_tracker(**overrides), _turning(), hide_after + 0.6, render, CAM, lidar=_lidar)
+    seen = [(r, tr) for r, tr in results if r.estimate is not None and 2.0 < tr.t_s <= hide_after][-10:]
+    a_true = [0.6 * np.array([-tr.v_T_W_mps[1], tr.v_T_W_mps[0]]) for _, tr in seen]
+    a_err = max(float(np.linalg.norm(r.estimate.a_target_W_mps2[:2] - a)) for (r, _), a in zip(seen, a_true))
+    omega = float(np.mean([r.estimate.turn_rate_radps for r, _ in seen]))
     r, tr = results[-1]
     assert not r.visible
-    # Straight-line coasting would be 0.5 a t^2 = 0.22 m off after 0.6 s; with the (low, and
-    # decaying with tau = 1 s) acceleration estimate about half of that remains.
-    assert np.linalg.norm(r.estimate.p_rel_W_m[:2] - tr.p_rel_W_m[:2]) < 0.13
+    return a_err, omega, float(np.linalg.norm(r.estimate.p_rel_W_m[:2] - tr.p_rel_W_m[:2]))
+
+
+def test_a_turning_target_gives_its_acceleration_and_turn_rate_and_is_predicted_through_a_dropout():
+    a_err, omega, drop_m = _turn_and_dropout()
+    assert a_err < 0.2 and omega == pytest.approx(0.6, abs=0.08)
+    # Straight-line coasting would be 0.5 a t^2 = 0.22 m off after 0.6 s; the turn model holds
+    # the centripetal acceleration and turns it with the velocity.
+    assert drop_m < 0.06
+    # The Singer model alone (the model up to issue 17) pulls the acceleration towards zero: the
+    # steady turn reads low (~40 % at the default sigma) and the dropout costs several times more.
+    a_singer, omega_singer, drop_singer = _turn_and_dropout(target_turn_time_constant_s=0.0)
+    assert a_singer > 2.0 * a_err and omega_singer < 0.45 and drop_singer > 2.0 * drop_m
 
 
 def _coasting_drift_m(motion_input: str, seed: int, with_imu: bool = True) -> tuple[list[float], int]:

@@ -17,15 +17,32 @@ the odometry's velocity:
 
     p_rel' = p_rel + v_rel dt + a_T dt^2 / 2 - dp_V + [imu] b_a dt^2 / 2
     v_rel' = v_rel + a_T dt - dv_V + [imu] b_a dt
-    a_T'   = phi_a a_T + w_a,   phi_a = exp(-dt / tau_a)    (Singer manoeuvre model)
+    a_T'   = Phi_a a_T + w_a                                 (manoeuvre model, below)
     b_a'   = phi_c b_a + w_c,   phi_c = exp(-dt / tau_c)    (first-order Gauss-Markov)
 
-    var(w_a) = sigma_a^2 (1 - phi_a^2),  var(w_c) = sigma_c^2 (1 - phi_c^2)  per axis,
+    var(w_c) = sigma_c^2 (1 - phi_c^2)  per axis,
 
 plus the error of the input itself as white noise on (p_rel, v_rel) with density
 q per axis: the accelerometer's white noise (IMU), or, from odometry, the change
 of its correlated velocity error over dt (q = 2 sigma_b^2 (1 - phi_b) / dt);
 Q_vv = q dt, Q_pv = q dt^2 / 2, Q_pp = q dt^3 / 3.
+
+The manoeuvre model. Singer (the paper's rover and every target up to issue 17):
+each axis of a_T decays to zero with phi_a = exp(-dt / tau_a), var(w_a) = sigma_a^2
+(1 - phi_a^2). A car's acceleration is not isotropic: along its track it brakes or
+speeds up for a second, across it holds the centripetal v omega for the whole turn
+(3-6 s at 10 m/s). Singer pulls that turn acceleration back to zero between frames,
+so a steady turn reads low and a blind second loses ~40 % of it; at 10 m/s the vehicle
+fell behind the turn, tilted hard to catch up and looked out of the turn, off the beacon.
+With ``turn_time_constant_s`` > 0 and the target faster than ``turn_min_speed_mps``, the
+horizontal a_T is split in the frame of the target's velocity v_T (u along, n = z x u
+across): along, Singer with (sigma_a, tau_a); across, Singer with (sigma_n, tau_n), so
+the centripetal part persists like a turn does, and turns with the velocity: rotated
+by omega dt, omega = (u x a_T)_z / |v_T|, a coordinated turn of slowly changing rate.
+Linear in the state for a given (v_T, a_T), taken from the prior estimate as an extended
+Kalman filter takes its linearisation point (the rotation's own Jacobian is left out: at
+omega dt <= 0.02 rad per frame it is second order). Slower targets,
+and the vertical axis, keep Singer.
 
 Why the IMU. The camera sees the relative position only. When the vehicle's
 velocity changes - because its controller follows an odometry velocity whose
@@ -73,10 +90,43 @@ class ProcessModel:
     sigma_c_mps2: float = 0.15  # std of the IMU's world-axes acceleration error b_a
     tau_c_s: float = 30.0  # its correlation time
     accel_noise_mps2_per_sqrt_hz: float = 0.004  # the accelerometer's white noise density
+    # Across the target's velocity (a turn's centripetal acceleration), module docstring; 0 = off.
+    turn_accel_sigma_mps2: float = 0.0
+    turn_time_constant_s: float = 0.0
+    turn_min_speed_mps: float = 0.3
 
     def sigma_a(self) -> np.ndarray:
+        """Initial std of a_T per axis: the larger of the along- and across-track figures
+        horizontally (the target's direction is not known yet)."""
         h, v = self.sigma_a_horizontal_mps2, self.sigma_a_vertical_mps2
+        if self.turn_time_constant_s > 0.0:
+            h = max(h, self.turn_accel_sigma_mps2)
         return np.array([h, h, v])
+
+    def manoeuvre(self, dt_s: float, v_T_W_mps: np.ndarray | None,
+                  a_T_W_mps2: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(Phi_a, Q_aa), 3x3, of a_T over dt_s for a target moving at v_T with acceleration a_T
+        (module docstring; a_T None: no rotation)."""
+        h, v = self.sigma_a_horizontal_mps2, self.sigma_a_vertical_mps2
+        phi = math.exp(-dt_s / self.tau_a_s)
+        Phi = np.eye(3) * phi
+        Q = np.diag(np.array([h, h, v]) ** 2 * (1.0 - phi * phi))
+        if self.turn_time_constant_s <= 0.0 or v_T_W_mps is None:
+            return Phi, Q
+        speed = math.hypot(float(v_T_W_mps[0]), float(v_T_W_mps[1]))
+        if speed < self.turn_min_speed_mps:
+            return Phi, Q
+        u = np.array([v_T_W_mps[0], v_T_W_mps[1]], dtype=float) / speed
+        U = np.array([[u[0], -u[1]], [u[1], u[0]]])  # columns: along, across
+        phi_n = math.exp(-dt_s / self.turn_time_constant_s)
+        Phi[:2, :2] = U @ np.diag([phi, phi_n]) @ U.T
+        if a_T_W_mps2 is not None:  # the held turn acceleration turns with the velocity: rotate by omega dt
+            omega = float(u[0] * a_T_W_mps2[1] - u[1] * a_T_W_mps2[0]) / speed
+            c, s = math.cos(omega * dt_s), math.sin(omega * dt_s)
+            Phi[:2, :2] = np.array([[c, -s], [s, c]]) @ Phi[:2, :2]
+        Q[:2, :2] = U @ np.diag([h * h * (1.0 - phi * phi),
+                                 self.turn_accel_sigma_mps2 ** 2 * (1.0 - phi_n * phi_n)]) @ U.T
+        return Phi, Q
 
     def input_noise_density(self, dt_s: float, imu: bool) -> float:
         """q (m^2/s^3) of the motion input's error over an interval of dt_s."""
@@ -86,15 +136,18 @@ class ProcessModel:
         return 2.0 * self.sigma_b_mps ** 2 * (1.0 - phi_b) / dt_s if dt_s > 0.0 else 0.0
 
 
-def transition(dt_s: float, model: ProcessModel, imu: bool = True) -> np.ndarray:
-    """F over dt_s; ``imu``: the motion input came from the IMU (b_a enters the relative motion)."""
-    phi_a, phi_c = math.exp(-dt_s / model.tau_a_s), math.exp(-dt_s / model.tau_c_s)
+def transition(dt_s: float, model: ProcessModel, imu: bool = True,
+               v_T_W_mps: np.ndarray | None = None, a_T_W_mps2: np.ndarray | None = None) -> np.ndarray:
+    """F over dt_s; ``imu``: the motion input came from the IMU (b_a enters the relative motion);
+    ``v_T_W_mps``, ``a_T_W_mps2``: the target's velocity and acceleration at the start (the turn
+    model's frame and rate; None: Singer)."""
+    phi_c = math.exp(-dt_s / model.tau_c_s)
     eye = np.eye(3)
     F = np.eye(N)
     F[P_REL, V_REL] = dt_s * eye
     F[P_REL, A_T] = 0.5 * dt_s * dt_s * eye
     F[V_REL, A_T] = dt_s * eye
-    F[A_T, A_T] = phi_a * eye
+    F[A_T, A_T] = model.manoeuvre(dt_s, v_T_W_mps, a_T_W_mps2)[0]
     F[B_A, B_A] = phi_c * eye
     if imu:
         F[P_REL, B_A] = 0.5 * dt_s * dt_s * eye
@@ -102,11 +155,12 @@ def transition(dt_s: float, model: ProcessModel, imu: bool = True) -> np.ndarray
     return F
 
 
-def process_noise(dt_s: float, model: ProcessModel, imu: bool = True) -> np.ndarray:
+def process_noise(dt_s: float, model: ProcessModel, imu: bool = True,
+                  v_T_W_mps: np.ndarray | None = None) -> np.ndarray:
     """Discrete noise of one step: the manoeuvre, the IMU error's innovation and the input's error."""
-    phi_a, phi_c = math.exp(-dt_s / model.tau_a_s), math.exp(-dt_s / model.tau_c_s)
+    phi_c = math.exp(-dt_s / model.tau_c_s)
     Q = np.zeros((N, N))
-    Q[A_T, A_T] = np.diag(model.sigma_a() ** 2 * (1.0 - phi_a * phi_a))
+    Q[A_T, A_T] = model.manoeuvre(dt_s, v_T_W_mps)[1]
     Q[B_A, B_A] = np.eye(3) * model.sigma_c_mps2 ** 2 * (1.0 - phi_c * phi_c)
     q = model.input_noise_density(dt_s, imu)
     eye = np.eye(3)

@@ -118,6 +118,10 @@ class TrackerParams:
     target_accel_sigma_horizontal_mps2: float = 0.5  # std of the target's acceleration (tuned, README)
     target_accel_sigma_vertical_mps2: float = 0.1
     target_accel_time_constant_s: float = 1.0  # how long a manoeuvre lasts (Singer model)
+    # Across the target's track (a turn's centripetal acceleration, core/kalman.py): its std and
+    # how long a turn lasts; 0 s = Singer on every axis (the model up to issue 17).
+    target_turn_accel_sigma_mps2: float = 1.0
+    target_turn_time_constant_s: float = 8.0
     # The vehicle's motion between frames: 'imu' integrates /quad/imu where it covers the interval
     # (else the odometry's velocity, counted); 'odometry' always the odometry's velocity.
     motion_input: str = "imu"
@@ -167,6 +171,7 @@ class TrackerParams:
         for name in ("attitude_sigma_rad", "timestamp_sigma_s", "platform_height_m",
                      "vehicle_velocity_sigma_mps", "odom_max_extrapolation_s", "time_offset_sigma_s",
                      "time_offset_random_walk_s_per_sqrt_s", "velocity_prior_max_age_s",
+                     "target_turn_accel_sigma_mps2", "target_turn_time_constant_s",
                      "imu_accel_error_sigma_mps2", "imu_accel_noise_mps2_per_sqrt_hz"):
             require_non_negative(name, getattr(self, name))
         if self.motion_input not in MOTION_INPUTS:
@@ -320,7 +325,10 @@ class BeaconTracker:
                                     params.vehicle_velocity_time_constant_s,
                                     params.imu_accel_error_sigma_mps2,
                                     params.imu_accel_error_time_constant_s,
-                                    params.imu_accel_noise_mps2_per_sqrt_hz)
+                                    params.imu_accel_noise_mps2_per_sqrt_hz,
+                                    params.target_turn_accel_sigma_mps2,
+                                    params.target_turn_time_constant_s,
+                                    params.heading_min_speed_mps)
         self.params, self.detector, self.mount, self.model = params, detector, mount, model
 
     def reconfigure(self, params: TrackerParams, detector: DetectorParams, mount: CameraMount) -> None:
@@ -685,8 +693,9 @@ class BeaconTracker:
         # The target's (v_T, a_T) through the process model (the vehicle's motion plays no part).
         dt = state.t_s - lost.t_s
         va = slice(kalman.V_REL.start, kalman.A_T.stop)
-        F = kalman.transition(dt, self.model, imu=False)[va, va]
-        Q = kalman.process_noise(dt, self.model, imu=False)[va, va]
+        v_T, a_T = lost.x_va[:3], lost.x_va[3:]
+        F = kalman.transition(dt, self.model, imu=False, v_T_W_mps=v_T, a_T_W_mps2=a_T)[va, va]
+        Q = kalman.process_noise(dt, self.model, imu=False, v_T_W_mps=v_T)[va, va]
         x_va, P_va = F @ lost.x_va, F @ lost.P_va @ F.T + Q
         if np.max(np.diag(P_va[:3, :3])) >= self.params.initial_target_speed_sigma_mps ** 2:
             return  # the prior says no more than starting from rest
@@ -768,12 +777,22 @@ class BeaconTracker:
             return np.zeros(3), np.zeros(3), False
         return motion[0], motion[1], False
 
+    def _turn_frame(self, x: np.ndarray, t_s: float) -> dict:
+        """The turn model's (v_T, a_T) of state x at t_s (kalman.transition's keywords): v_T = v_rel +
+        the odometry's velocity at t_s; none without it (Singer)."""
+        vehicle = self.odom.at(t_s)
+        if vehicle is None:
+            return {}
+        return {"v_T_W_mps": x[kalman.V_REL] + vehicle.v_W_mps, "a_T_W_mps2": x[kalman.A_T]}
+
     def _propagate(self, x: np.ndarray, P: np.ndarray, t0_s: float,
                    t1_s: float) -> tuple[np.ndarray, np.ndarray]:
         dt = t1_s - t0_s
         dp_V, dv_V, imu = self._vehicle_motion(t0_s, t1_s)
-        return kalman.predict(x, P, kalman.transition(dt, self.model, imu),
-                              kalman.process_noise(dt, self.model, imu), kalman.input_vector(dp_V, dv_V))
+        turn = self._turn_frame(x, t0_s)
+        return kalman.predict(x, P, kalman.transition(dt, self.model, imu, **turn),
+                              kalman.process_noise(dt, self.model, imu, turn.get("v_T_W_mps")),
+                              kalman.input_vector(dp_V, dv_V))
 
     def _predict(self, t: float, vehicle: VehicleState) -> None:
         f = self._f
@@ -795,7 +814,8 @@ class BeaconTracker:
             dt = t_stamp - t_p
             dp_V, dv_V, imu = self._vehicle_motion(t_stamp, t_p)  # forward, from t_stamp to t_p
             # Backwards: dv = v(t_stamp) - v(t_p), dp = p(t_stamp) - p(t_p) - v(t_p) dt.
-            x = kalman.transition(dt, self.model, imu) @ f.x + kalman.input_vector(dv_V * -dt - dp_V, -dv_V)
+            F = kalman.transition(dt, self.model, imu, **self._turn_frame(f.x, t_p))
+            x = F @ f.x + kalman.input_vector(dv_V * -dt - dp_V, -dv_V)
             P = f.P
         return self._estimate_from(t_stamp, x, P, v_now)
 
