@@ -69,7 +69,7 @@
     target_turn_accel_sigma_mps2: 1.0
     # correlation time of the acceleration across the track (how long a turn lasts), 0 = the Singer
     # model on every axis [s]
-    target_turn_time_constant_s: 8.0
+    target_turn_time_constant_s: 0.0
     # the vehicle's motion between frames: 'imu' integrates /quad/imu where it covers the interval
     # (else the odometry's velocity, counted in the status), 'odometry' always the odometry's velocity
     motion_input: imu

@@ -538,14 +538,14 @@ def _turn_and_dropout(**overrides) -> tuple[float, float, float]:
 
 
 def test_a_turning_target_gives_its_acceleration_and_turn_rate_and_is_predicted_through_a_dropout():
-    a_err, omega, drop_m = _turn_and_dropout()
+    a_err, omega, drop_m = _turn_and_dropout(target_turn_time_constant_s=8.0)  # the turn model on
     assert a_err < 0.2 and omega == pytest.approx(0.6, abs=0.08)
     # Straight-line coasting would be 0.5 a t^2 = 0.22 m off after 0.6 s; the turn model holds
     # the centripetal acceleration and turns it with the velocity.
     assert drop_m < 0.06
-    # The Singer model alone (the model up to issue 17) pulls the acceleration towards zero: the
-    # steady turn reads low (~40 % at the default sigma) and the dropout costs several times more.
-    a_singer, omega_singer, drop_singer = _turn_and_dropout(target_turn_time_constant_s=0.0)
+    # The Singer model alone (the default) pulls the acceleration towards zero: the steady turn
+    # reads low (~40 % at the default sigma) and the dropout costs several times more.
+    a_singer, omega_singer, drop_singer = _turn_and_dropout()
     assert a_singer > 2.0 * a_err and omega_singer < 0.45 and drop_singer > 2.0 * drop_m
 
 

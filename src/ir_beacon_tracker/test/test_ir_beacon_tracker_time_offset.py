@@ -165,10 +165,10 @@ def test_a_track_built_on_a_wrong_prior_is_rebuilt_once_the_offset_is_known(rebu
     the rebuild the wrong track is kept until it times out (t = 1.5 s)."""
     if not rebuild:
         monkeypatch.setattr(tracker_module, "REPLAY_MIN_SHIFT_S", math.inf)
-    # The Singer model: with the turn model the filter happens not to lock on before the first
-    # segment has moved the offset (first estimate at 0.88 s), so there would be no wrong track to
-    # rebuild; the rebuild itself does not depend on the motion model.
-    tracker = _tracker(attitude_sigma_rad=0.003, target_turn_time_constant_s=0.0)
+    # The Singer model (the default; with the turn model the filter happens not to lock on before
+    # the first segment has moved the offset, first estimate at 0.88 s, so there is no wrong track
+    # to rebuild; the rebuild itself does not depend on the motion model).
+    tracker = _tracker(attitude_sigma_rad=0.003)
     results = _fly(tracker, 0.0, 2.0, truth_fn=_rocking_hard)
     assert tracker.time_offset[0] == pytest.approx(0.0, abs=0.003)
 

@@ -119,9 +119,11 @@ class TrackerParams:
     target_accel_sigma_vertical_mps2: float = 0.1
     target_accel_time_constant_s: float = 1.0  # how long a manoeuvre lasts (Singer model)
     # Across the target's track (a turn's centripetal acceleration, core/kalman.py): its std and
-    # how long a turn lasts; 0 s = Singer on every axis (the model up to issue 17).
+    # how long a turn lasts; 0 s = Singer on every axis, the default: the turn model (8 s) tracks
+    # turns better but landed fewer 10 m/s landings in the closed loop (14/50 against 22/50 on
+    # evaluation seeds, README issue 17), 2 m/s alike (3.9 against 4.4 cm).
     target_turn_accel_sigma_mps2: float = 1.0
-    target_turn_time_constant_s: float = 8.0
+    target_turn_time_constant_s: float = 0.0
     # The vehicle's motion between frames: 'imu' integrates /quad/imu where it covers the interval
     # (else the odometry's velocity, counted); 'odometry' always the odometry's velocity.
     motion_input: str = "imu"
