@@ -121,8 +121,14 @@ def test_recording_reads_back_with_counts_and_types(landed):
     assert len(set(odom_stamps)) == len(odom_stamps)
     assert all(s % 2_500_000 == 0 for s in odom_stamps)
     report = result.report_dir
-    for name in ("fig12_approach.png", "fig13_altitude.png", "fig14_control.png", "fig15_attitude.png"):
+    for name in ("fig12_approach.png", "fig13_altitude.png", "fig14_control.png", "fig15_attitude.png",
+                 "fig16_top_view.png"):
         assert os.path.getsize(os.path.join(report, name)) > 10_000
+    # The top view's footprints come from the recorded camera_info and the mount on /tf_static.
+    from precland_bringup.report import _footprints, load_run
+
+    prints = _footprints(load_run(result.bag))
+    assert len(prints) >= 10 and sum(poly is not None for *_, poly in prints) >= 10
     table = open(os.path.join(report, "landing_table.md")).read()
     assert f"{100 * result.row['planar_error_m']:.1f}" in table and "| yes |" in table
 

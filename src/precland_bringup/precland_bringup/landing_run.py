@@ -611,7 +611,7 @@ def main(argv=None) -> int:
         if result.bag_error:
             print(f"bag: {result.bag_error}; no report", file=sys.stderr)
         else:
-            print(f"report: {result.report_dir}/  (landing_table.md, fig12-15 PNGs)")
+            print(f"report: {result.report_dir}/  (landing_table.md, fig12-16 PNGs)")
     print(f"logs: {args.out / 'logs'}")
     return 0 if result.success else 1
 

@@ -8,12 +8,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from precland_common.core.rotations import euler_from_quat
+from precland_common.core.rotations import euler_from_quat, rotation_from_quat
 from precland_common.ros import interfaces as itf
 
 from precland_bringup.quality import EFFORT_KEYS, command_effort, tilt_from_quat
@@ -48,7 +49,17 @@ def load_run(bag: Path) -> dict:
     s = {k: Series() for k in ("quad", "rover", "odom_euler", "odom_z", "rel_est", "rel_vel_est",
                                "visible", "sp_z", "sp_euler", "wrench", "range")}
     planner, events = [], []
+    camera: dict = {}  # the first camera_info and the base_link -> camera_optical transform
     for topic, _, t_ns, msg in read_bag(bag):
+        if topic == itf.CAMERA_INFO and "K" not in camera:
+            camera.update(width_px=int(msg.width), height_px=int(msg.height),
+                          K=np.asarray(msg.k, dtype=float).reshape(3, 3))
+        elif topic == itf.TF_STATIC:
+            for tf in msg.transforms:
+                if tf.child_frame_id.endswith("camera_optical") and tf.header.frame_id.endswith("base_link"):
+                    r = tf.transform.rotation
+                    camera.update(R_BC=rotation_from_quat(np.array([r.x, r.y, r.z, r.w])),
+                                  p_BC_B=np.array(_xyz(tf.transform.translation)))
         if topic == itf.SIM_QUAD_TRUTH:
             s["quad"].add(_t(msg), _xyz(msg.pose.pose.position) + _quat(msg))
         elif topic == itf.SIM_ROVER_TRUTH:
@@ -77,6 +88,7 @@ def load_run(bag: Path) -> dict:
     run = {k: v.arrays() for k, v in s.items()}
     run["planner"] = planner
     run["events"] = events
+    run["camera"] = camera
     return run
 
 
@@ -147,6 +159,87 @@ def _relative_truth(run):
     dt = np.gradient(tq) if len(tq) > 1 else np.ones(1)
     rel_vel = np.gradient(rel, axis=0) / dt[:, None]
     return tq, rel, rel_vel
+
+
+def camera_footprint_W(p_W_m, q_WB_xyzw, camera: dict, plane_z_m: float) -> np.ndarray | None:
+    """(4, 2) map x, y where the image corners' rays meet the plane z = plane_z_m (the pinhole
+    of ``camera``: width_px, height_px, K, R_BC, p_BC_B; distortion left out); None when a
+    corner's ray does not come down to the plane (the view reaches the horizon)."""
+    R_WB = rotation_from_quat(np.asarray(q_WB_xyzw, dtype=float))
+    K, w, h = camera["K"], camera["width_px"], camera["height_px"]
+    origin = np.asarray(p_W_m, dtype=float) + R_WB @ camera["p_BC_B"]
+    out = []
+    for u, v in ((-0.5, -0.5), (w - 0.5, -0.5), (w - 0.5, h - 0.5), (-0.5, h - 0.5)):
+        ray = R_WB @ camera["R_BC"] @ np.array([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], 1.0])
+        s = (plane_z_m - origin[2]) / ray[2] if ray[2] < 0.0 else -1.0
+        if s <= 0.0:
+            return None
+        out.append(origin[:2] + s * ray[:2])
+    return np.array(out)
+
+
+def _inside(poly: np.ndarray, point) -> bool:
+    """Point in a convex quadrilateral (corners in order, either winding)."""
+    p = np.asarray(point, dtype=float)
+    sides = []
+    for i in range(4):
+        edge, to_p = poly[(i + 1) % 4] - poly[i], p - poly[i]
+        sides.append(float(edge[0] * to_p[1] - edge[1] * to_p[0]))  # z of edge x (point - corner)
+    return all(c >= 0.0 for c in sides) or all(c <= 0.0 for c in sides)
+
+
+def _footprints(run: dict) -> list[tuple]:
+    """(vehicle x, y, target x, y, target yaw, footprint (4, 2) or None) at each whole second from
+    the planner's start, map frame; [] without the camera's calibration in the recording."""
+    tq, q = run["quad"]
+    tr, r = run["rover"]
+    camera = run.get("camera", {})
+    if not (len(tq) and len(tr) and {"K", "R_BC"} <= set(camera)):
+        return []
+    start = next((p["t"] for p in run["planner"] if p["phase"] not in ("IDLE", "UNCONFIGURED")), tq[0])
+    out = []
+    for t in np.arange(np.ceil(max(start, tq[0], tr[0])), min(tq[-1], tr[-1]) + 1e-9, 1.0):
+        i, j = min(int(np.searchsorted(tq, t)), len(tq) - 1), min(int(np.searchsorted(tr, t)), len(tr) - 1)
+        yaw = float(euler_from_quat(r[j, 3:7])[2])
+        out.append((q[i, :2], r[j, :2], yaw, camera_footprint_W(q[i, :3], q[i, 3:7], camera, float(r[j, 2]))))
+    return out
+
+
+def plot_top_view(ax_map, ax_target, run: dict) -> None:
+    """Both paths from above with the camera's footprint on the target's plane at each whole
+    second (green: the target inside it, red: outside), in the map (``ax_map``) and in the
+    target's frame (``ax_target``: x along its heading, y to its left, the platform drawn)."""
+    tq, q = run["quad"]
+    tr, r = run["rover"]
+    if len(tq):
+        ax_map.plot(q[:, 0], q[:, 1], lw=1.0, label="quadcopter (truth)")
+    if len(tr):
+        ax_map.plot(r[:, 0], r[:, 1], lw=1.0, label="landing target (truth)")
+    for p_V, p_T, yaw, poly in _footprints(run):
+        c, s = math.cos(yaw), math.sin(yaw)
+        to_target = np.array([[c, s], [-s, c]])  # map -> target frame (rotate by -yaw)
+        ax_target.plot(*(to_target @ (p_V - p_T)), "k.", ms=3)
+        if poly is None:
+            continue
+        colour = "g" if _inside(poly, p_T) else "r"
+        ax_map.fill(poly[:, 0], poly[:, 1], color=colour, alpha=0.2, lw=0.6, edgecolor=colour)
+        rel = (poly - p_T) @ to_target.T
+        ax_target.fill(rel[:, 0], rel[:, 1], fill=False, lw=0.5, edgecolor=colour, alpha=0.6)
+        ax_map.plot(*p_V, "k.", ms=2)
+        ax_map.plot(*p_T, "kx", ms=3)
+    half_l, half_w = 0.95 / 2, 0.75 / 2  # the platform (rover_sim's default)
+    ax_target.plot([-half_l, half_l, half_l, -half_l, -half_l], [-half_w, -half_w, half_w, half_w, -half_w],
+                   "b-", lw=1.5, label="platform")
+    ax_target.plot(0.0, 0.0, "bx")
+    ax_target.set_xlabel("along the target's heading [m]")
+    ax_target.set_ylabel("to its left [m]")
+    ax_target.set_title("in the target's frame: footprints and the vehicle (.)", fontsize=9)
+    for ax in (ax_map, ax_target):
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    ax_map.set_xlabel("x in map [m]")
+    ax_map.set_ylabel("y in map [m]")
 
 
 def plot_report(run: dict, out: Path, title: str = "") -> list[Path]:
@@ -246,6 +339,12 @@ def plot_report(run: dict, out: Path, title: str = "") -> list[Path]:
     ax[-1].set_xlabel("t [s]")
     fig.suptitle(f"Fig. 15: attitude {title}")
     save(fig, "fig15_attitude.png")
+
+    fig, ax = plt.subplots(1, 2, figsize=(15, 7.5))
+    plot_top_view(ax[0], ax[1], run)
+    fig.suptitle(f"Top view: the camera's footprint on the target's plane each second (green: the target "
+                 f"in it, red: not; x: target, .: vehicle) {title}", fontsize=10)
+    save(fig, "fig16_top_view.png")
     return paths
 
 
