@@ -14,8 +14,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from ir_beacon_tracker.core.geometry import intersect_plane
+from precland_common.core.camera import CameraMount
 from precland_common.core.rotations import euler_from_quat, rotation_from_quat
 from precland_common.ros import interfaces as itf
+from precland_common.ros.conversions import camera_model_from_info
 
 from precland_bringup.quality import EFFORT_KEYS, command_effort, tilt_from_quat
 from precland_bringup.recorder import read_bag
@@ -49,18 +52,17 @@ def load_run(bag: Path) -> dict:
     s = {k: Series() for k in ("quad", "rover", "odom_euler", "odom_z", "rel_est", "rel_vel_est",
                                "visible", "sp_z", "sp_euler", "wrench", "range")}
     planner, events = [], []
-    camera: dict = {}  # the first camera_info and the base_link -> camera_optical transform
+    camera: dict = {}  # "model": the first camera_info; "mount": base_link -> camera_optical
     for topic, _, t_ns, msg in read_bag(bag):
-        if topic == itf.CAMERA_INFO and "K" not in camera:
-            camera.update(width_px=int(msg.width), height_px=int(msg.height),
-                          K=np.asarray(msg.k, dtype=float).reshape(3, 3))
+        if topic == itf.CAMERA_INFO and "model" not in camera:
+            camera["model"] = camera_model_from_info(msg)
         elif topic == itf.TF_STATIC:
             for tf in msg.transforms:
                 if tf.child_frame_id.endswith("camera_optical") and tf.header.frame_id.endswith("base_link"):
                     r = tf.transform.rotation
-                    camera.update(R_BC=rotation_from_quat(np.array([r.x, r.y, r.z, r.w])),
-                                  p_BC_B=np.array(_xyz(tf.transform.translation)))
-        if topic == itf.SIM_QUAD_TRUTH:
+                    R_BC = rotation_from_quat(np.array([r.x, r.y, r.z, r.w]))
+                    camera["mount"] = CameraMount(tuple(R_BC.ravel()), tuple(_xyz(tf.transform.translation)))
+        elif topic == itf.SIM_QUAD_TRUTH:
             s["quad"].add(_t(msg), _xyz(msg.pose.pose.position) + _quat(msg))
         elif topic == itf.SIM_ROVER_TRUTH:
             s["rover"].add(_t(msg), _xyz(msg.pose.pose.position) + _quat(msg))
@@ -162,19 +164,22 @@ def _relative_truth(run):
 
 
 def camera_footprint_W(p_W_m, q_WB_xyzw, camera: dict, plane_z_m: float) -> np.ndarray | None:
-    """(4, 2) map x, y where the image corners' rays meet the plane z = plane_z_m (the pinhole
-    of ``camera``: width_px, height_px, K, R_BC, p_BC_B; distortion left out); None when a
-    corner's ray does not come down to the plane (the view reaches the horizon)."""
+    """(4, 2) map x, y where the image corners' rays meet the plane z = plane_z_m: the tracker's
+    own back-projection (CameraModel.pixels_to_normalised, distortion included, then
+    geometry.intersect_plane) of ``camera`` ("model", "mount"); None when a corner's ray does not
+    come down to the plane (the view reaches the horizon)."""
+    model, mount = camera["model"], camera["mount"]
+    w, h = model.width_px, model.height_px
+    corners = model.pixels_to_normalised(np.array([(-0.5, -0.5), (w - 0.5, -0.5), (w - 0.5, h - 0.5),
+                                                   (-0.5, h - 0.5)]))
     R_WB = rotation_from_quat(np.asarray(q_WB_xyzw, dtype=float))
-    K, w, h = camera["K"], camera["width_px"], camera["height_px"]
-    origin = np.asarray(p_W_m, dtype=float) + R_WB @ camera["p_BC_B"]
+    height_m = float(p_W_m[2]) - plane_z_m
     out = []
-    for u, v in ((-0.5, -0.5), (w - 0.5, -0.5), (w - 0.5, h - 0.5), (-0.5, h - 0.5)):
-        ray = R_WB @ camera["R_BC"] @ np.array([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], 1.0])
-        s = (plane_z_m - origin[2]) / ray[2] if ray[2] < 0.0 else -1.0
-        if s <= 0.0:
+    for n_C in corners:
+        rel = intersect_plane(n_C, R_WB, mount, height_m)
+        if rel is None:
             return None
-        out.append(origin[:2] + s * ray[:2])
+        out.append(np.asarray(p_W_m, dtype=float)[:2] + rel[:2])
     return np.array(out)
 
 
@@ -189,12 +194,12 @@ def _inside(poly: np.ndarray, point) -> bool:
 
 
 def _footprints(run: dict) -> list[tuple]:
-    """(vehicle x, y, target x, y, target yaw, footprint (4, 2) or None) at each whole second from
+    """(vehicle x-y, target x-y, target yaw, footprint (4, 2) or None) at each whole second from
     the planner's start, map frame; [] without the camera's calibration in the recording."""
     tq, q = run["quad"]
     tr, r = run["rover"]
     camera = run.get("camera", {})
-    if not (len(tq) and len(tr) and {"K", "R_BC"} <= set(camera)):
+    if not (len(tq) and len(tr) and {"model", "mount"} <= set(camera)):
         return []
     start = next((p["t"] for p in run["planner"] if p["phase"] not in ("IDLE", "UNCONFIGURED")), tq[0])
     out = []

@@ -9,8 +9,7 @@ from precland_common.core.camera import CameraModel, CameraMount
 from precland_common.core.rotations import quat_from_euler
 
 CAM, MOUNT = CameraModel(), CameraMount()
-CAMERA = {"width_px": CAM.width_px, "height_px": CAM.height_px, "K": CAM.K, "R_BC": MOUNT.R_BC,
-          "p_BC_B": MOUNT.p_BC_B}
+CAMERA = {"model": CAM, "mount": MOUNT}
 
 
 def test_a_level_nadir_camera_sees_the_rectangle_its_field_of_view_spans():

@@ -781,7 +781,10 @@ class BeaconTracker:
 
     def _turn_frame(self, x: np.ndarray, t_s: float) -> dict:
         """The turn model's (v_T, a_T) of state x at t_s (kalman.transition's keywords): v_T = v_rel +
-        the odometry's velocity at t_s; none without it (Singer)."""
+        the odometry's velocity at t_s; none with the turn model off or without it (Singer). Off
+        (the default), no odometry lookup: this runs on every prediction of every frame."""
+        if self.model.turn_time_constant_s <= 0.0:
+            return {}
         vehicle = self.odom.at(t_s)
         if vehicle is None:
             return {}
