@@ -4,7 +4,10 @@ The layering rules (DESIGN.md, README "Packages"):
 
 * precland_common is at the bottom: it imports no other package of the workspace;
 * the five algorithm packages (controller, tracker, planner, simulator, bridge) import
-  precland_common only, never each other, neither in their code nor in their tests;
+  precland_common (and the message package precland_interfaces) only, never each other,
+  neither in their code nor in their tests;
+* precland_interfaces is messages only (ament_cmake + rosidl, no code of its own): every
+  package its .msg files use is a dependency;
 * only precland_bringup imports more than one algorithm package;
 * cores (``<pkg>/core/``) never import ROS (rclpy, message packages, precland_common.ros);
 * no module imports a node module (``<pkg>.node``): nodes are entry points only;
@@ -25,6 +28,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = sorted(p.parent.name for p in (ROOT / "src").glob("*/package.xml"))
 COMMON = "precland_common"
+INTERFACES = "precland_interfaces"  # the workspace's message types: the one CMake package
+PYTHON_PACKAGES = [p for p in PACKAGES if p != INTERFACES]
 BRINGUP = "precland_bringup"
 ALGORITHMS = ("dob_controller", "ir_beacon_tracker", "landing_planner", "mavros_bridge", "rover_sim")
 
@@ -42,9 +47,13 @@ ROS_PYTHON_PACKAGES = {
 ROS_MODULES = ROS_PYTHON_PACKAGES | {f"{COMMON}.ros"}
 # Run-time dependencies no module imports by name, each with the reason.
 INDIRECT = {"mavros_bridge": {"python3-serial"},  # pymavlink opens serial: links with pyserial
-            "precland_bringup": {"python3-distributed-pip"}}  # dask.distributed is the 'distributed' package
+            # dask.distributed is the 'distributed' package; the recorder imports the message
+            # types it records by name (recorder._python_type) and reads their .msg files
+            "precland_bringup": {"python3-distributed-pip", INTERFACES}}
 KNOWN_KEYS = (set(THIRD_PARTY_KEYS.values()) | ROS_PYTHON_PACKAGES | set(PACKAGES)
               | set().union(*INDIRECT.values()))
+# What a message package's manifest names: the build tools and the generated code's runtime.
+INTERFACE_KEYS = {"ament_cmake", "rosidl_default_generators", "rosidl_default_runtime"}
 
 
 def _imports(path: Path) -> set[str]:
@@ -91,7 +100,7 @@ def _workspace_deps(modules: set[str], own: str) -> set[str]:
 
 def _core_modules():
     """(path, module name) of every core module."""
-    for pkg in PACKAGES:
+    for pkg in PYTHON_PACKAGES:
         for path in sorted((ROOT / "src" / pkg / pkg / "core").glob("*.py")):
             yield path, f"{pkg}.core" if path.stem == "__init__" else f"{pkg}.core.{path.stem}"
 
@@ -112,7 +121,7 @@ def test_cores_never_import_ros():
     assert result.returncode == 0, result.stderr
 
 
-@pytest.mark.parametrize("pkg", PACKAGES)
+@pytest.mark.parametrize("pkg", PYTHON_PACKAGES)
 def test_manifest_declares_exactly_what_the_package_imports(pkg):
     code, tests = _package_imports(pkg)
     run_keys = ({k for k in map(_key, code) if k} - {pkg}) | INDIRECT.get(pkg, set())
@@ -129,15 +138,15 @@ def test_manifest_declares_exactly_what_the_package_imports(pkg):
 
 def test_layering_common_at_the_bottom_algorithms_independent_bringup_on_top():
     graph = {}
-    for pkg in PACKAGES:
+    for pkg in PYTHON_PACKAGES:
         code, tests = _package_imports(pkg)
         graph[pkg] = _workspace_deps(code | tests, pkg)
-    assert set(ALGORITHMS) | {COMMON, BRINGUP} == set(PACKAGES)
+    assert set(ALGORITHMS) | {COMMON, BRINGUP, INTERFACES} == set(PACKAGES)
     assert graph[COMMON] == set()
     for pkg in ALGORITHMS:
-        assert graph[pkg] == {COMMON}, f"{pkg} imports {sorted(graph[pkg])}"
+        assert graph[pkg] - {INTERFACES} == {COMMON}, f"{pkg} imports {sorted(graph[pkg])}"
     assert graph[BRINGUP] >= {COMMON}
-    several = [p for p in PACKAGES if len(graph[p] & set(ALGORITHMS)) > 1]
+    several = [p for p in PYTHON_PACKAGES if len(graph[p] & set(ALGORITHMS)) > 1]
     assert several == [BRINGUP]
 
 
@@ -152,14 +161,14 @@ def test_declared_dependencies_have_no_cycle():
         assert ready, f"cycle among {sorted(set(PACKAGES) - done)}"
         done.update(ready)
         order += ready
-    assert order[0] == COMMON and order[-1] == BRINGUP
+    assert deps[COMMON] == deps[INTERFACES] == set() and order[-1] == BRINGUP
 
 
 def test_no_module_imports_a_node_module():
     """Nodes are entry points: no library code or benchmark builds on one (a package's own tests may
     spin its node in-process)."""
-    nodes = {f"{pkg}.node" for pkg in PACKAGES}
-    paths = [p for pkg in PACKAGES for p in sorted((ROOT / "src" / pkg / pkg).rglob("*.py"))]
+    nodes = {f"{pkg}.node" for pkg in PYTHON_PACKAGES}
+    paths = [p for pkg in PYTHON_PACKAGES for p in sorted((ROOT / "src" / pkg / pkg).rglob("*.py"))]
     paths += sorted((ROOT / "bench").glob("*.py"))
     offenders = [(str(p.relative_to(ROOT)), m) for p in paths for m in _imports(p) if m in nodes]
     assert offenders == []
@@ -170,10 +179,10 @@ def test_package_xml_is_format3_with_known_rosdep_keys(pkg):
     root = ET.parse(ROOT / "src" / pkg / "package.xml").getroot()
     assert root.get("format") == "3"
     assert root.findtext("name") == pkg
-    assert root.find("export/build_type").text == "ament_python"
-    deps = [e.text for tag in ("depend", "exec_depend", "build_depend", "test_depend")
+    assert root.find("export/build_type").text == ("ament_cmake" if pkg == INTERFACES else "ament_python")
+    deps = [e.text for tag in ("depend", "exec_depend", "build_depend", "buildtool_depend", "test_depend")
             for e in root.findall(tag)]
-    unknown = sorted(set(deps) - KNOWN_KEYS)
+    unknown = sorted(set(deps) - KNOWN_KEYS - (INTERFACE_KEYS if pkg == INTERFACES else set()))
     assert not unknown, f"{pkg}: not rosdep keys we know: {unknown}"
 
 
@@ -189,7 +198,29 @@ def _console_scripts(pkg) -> dict[str, str]:
     return {}
 
 
-@pytest.mark.parametrize("pkg", PACKAGES)
+def test_interface_package_declares_what_its_messages_use_and_is_installed():
+    from ament_index_python.packages import get_package_share_directory
+
+    base = ROOT / "src" / INTERFACES
+    msgs = sorted((base / "msg").glob("*.msg"))
+    assert msgs
+    used = set()
+    for path in msgs:
+        for line in path.read_text().splitlines():
+            field = line.split("#")[0].split()
+            if field and "/" in field[0]:
+                used.add(field[0].split("/")[0])
+    root = ET.parse(base / "package.xml").getroot()
+    assert used <= {e.text for e in root.findall("depend")}
+    assert root.find("member_of_group").text == "rosidl_interface_packages"
+    cmake = (base / "CMakeLists.txt").read_text()
+    share = Path(get_package_share_directory(INTERFACES))
+    for path in msgs:
+        assert f'"msg/{path.name}"' in cmake  # generated, and installed as it is here
+        assert (share / "msg" / path.name).read_text() == path.read_text()
+
+
+@pytest.mark.parametrize("pkg", PYTHON_PACKAGES)
 def test_executables_resolve_like_ros2_run(pkg):
     from ament_index_python.packages import get_package_share_directory
     from precland_common.ros.processes import find_executable

@@ -14,6 +14,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>precland_common</exec_depend>
+  <exec_depend>precland_interfaces</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>

@@ -13,6 +13,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>precland_common</exec_depend>
+  <exec_depend>precland_interfaces</exec_depend>
   <exec_depend>dob_controller</exec_depend>
   <exec_depend>ir_beacon_tracker</exec_depend>
   <exec_depend>landing_planner</exec_depend>

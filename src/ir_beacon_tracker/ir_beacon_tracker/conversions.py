@@ -31,10 +31,11 @@ from sensor_msgs.msg import Image, Imu, Range
 
 from ir_beacon_tracker.core.history import ImuSample, RangeSample
 from ir_beacon_tracker.core.tracker import TargetEstimate
+from precland_interfaces.msg import TargetVisibility
 
 __all__ = ["InvalidMessage", "camera_from_info", "camera_model_from_info", "estimate_violation",
            "image_to_array", "imu_sample_from_msg", "vehicle_state_from_odometry", "range_sample_from_msg",
-           "target_odom_msg"]
+           "target_odom_msg", "visibility_msg"]
 
 # Bounds of a camera that can exist (the IR-LOCK: 320 x 200 px, f ~ 277 px). Beyond them a
 # CameraInfo is a broken or hostile message: a focal length of 1e-300 px puts every ray at
@@ -126,4 +127,12 @@ def target_odom_msg(estimate: TargetEstimate, stamp: Time, frames: FrameNames = 
     if estimate.turn_rate_radps is not None and math.isfinite(estimate.turn_rate_var_rad2ps2):
         msg.twist.twist.angular.z = float(estimate.turn_rate_radps)
         msg.twist.covariance[35] = min(float(estimate.turn_rate_var_rad2ps2), 0.5 * UNKNOWN_VARIANCE)
+    return msg
+
+
+def visibility_msg(stamp: Time, visible: bool, frames: FrameNames = PLAIN) -> TargetVisibility:
+    """/landing_target/visible: the answer to the image stamped ``stamp`` (its optical frame)."""
+    msg = TargetVisibility(visible=bool(visible))
+    msg.header.stamp = stamp
+    msg.header.frame_id = frames.camera_optical
     return msg

@@ -31,7 +31,7 @@ from precland_common.ros.params import NodeParameters
 from precland_common.ros.tf import TfBroadcaster, mount_transforms, odometry_transforms
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image, Imu, Range
-from std_msgs.msg import Bool, String
+from std_msgs.msg import String
 
 from ir_beacon_tracker.conversions import (
     InvalidMessage,
@@ -42,11 +42,13 @@ from ir_beacon_tracker.conversions import (
     range_sample_from_msg,
     target_odom_msg,
     vehicle_state_from_odometry,
+    visibility_msg,
 )
 from ir_beacon_tracker.core.answers import AnswerQueue
 from ir_beacon_tracker.core.health import tracker_health
 from ir_beacon_tracker.core.tracker import BeaconTracker, CameraFrame, FrameResult
 from ir_beacon_tracker.parameters import build, parameter_specs
+from precland_interfaces.msg import TargetVisibility
 
 NODE_NAME = "ir_beacon_tracker"
 # std_msgs/String JSON, STATE_QOS. Not (yet) in precland_common.ros.interfaces.
@@ -92,7 +94,8 @@ class IrBeaconTrackerNode(Node):
         self._rejected_delta = CountDelta()
 
         self.pub_odom = self.create_publisher(Odometry, itf.LANDING_TARGET_ODOM, itf.COMMAND_QOS)
-        self.pub_visible = self.create_publisher(Bool, itf.LANDING_TARGET_VISIBLE, itf.COMMAND_QOS)
+        self.pub_visible = self.create_publisher(TargetVisibility, itf.LANDING_TARGET_VISIBLE,
+                                                 itf.COMMAND_QOS)
         self.pub_status = self.create_publisher(String, STATUS_TOPIC, itf.STATE_QOS)
         # Histories first, with deep queues: rclpy's executor takes messages that wait together
         # in creation order, so an image is matched against every odometry and lidar sample that
@@ -331,14 +334,14 @@ class IrBeaconTrackerNode(Node):
         the simulator waits for them)."""
         for key_ns, visible, target in self._answers.due():
             # The estimate and the status before the answer on /visible: the simulator steps on
-            # once it has that Bool, so whatever it waits for must be the last of the frame's messages.
+            # once it has that answer, so whatever it waits for must be the last of the frame's messages.
             if target is not None:
                 self.pub_odom.publish(target)
                 self._tf.send(odometry_transforms(target))  # quad_enu -> landing_target
                 self.n_frames_out += 1
             if self._status_due(key_ns):
                 self._publish_status(key_ns)
-            self.pub_visible.publish(Bool(data=visible))
+            self.pub_visible.publish(visibility_msg(stamp_from_ns(key_ns), visible, self.frames))
             self._visible = visible
 
 def main(args=None) -> int:

@@ -24,7 +24,9 @@ from precland_common.ros.conversions import camera_info_from_model, image_from_a
 from precland_common.testing.fuzz import FuzzRun, record, rounds_from_env
 from precland_common.testing.messages import hover_imu, hover_odometry, lidar_range
 from sensor_msgs.msg import CameraInfo, Image, Imu, Range
-from std_msgs.msg import Bool, String
+from std_msgs.msg import String
+
+from precland_interfaces.msg import TargetVisibility
 
 ROUNDS = rounds_from_env(800)
 RECOVER_ROUNDS = 400  # > reset_timeout_s of frames: a filter left on a wrong source resets
@@ -75,7 +77,7 @@ def test_ir_beacon_tracker_survives_hostile_input_and_recovers(start_node, rclpy
                           itf.QUAD_ODOM: (Odometry, itf.SENSOR_QOS, _odom),
                           itf.QUAD_RANGE: (Range, itf.SENSOR_QOS, _range)},
                   outputs={itf.LANDING_TARGET_ODOM: (Odometry, None, _check_target),
-                           itf.LANDING_TARGET_VISIBLE: (Bool, None, None)})
+                           itf.LANDING_TARGET_VISIBLE: (TargetVisibility, None, None)})
     assert run.wait_matched(), proc.output()
     # Tracking before the attack, so that "it tracks again afterwards" means something.
     assert any(run.recover(20, itf.LANDING_TARGET_ODOM) > 0 for _ in range(30)), proc.output()

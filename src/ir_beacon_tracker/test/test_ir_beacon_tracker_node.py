@@ -9,12 +9,15 @@ import pytest
 from ir_beacon_tracker.testing.synth import render_beacon, to_mono8
 from nav_msgs.msg import Odometry
 from precland_common.core.camera import CameraModel, CameraMount
+from precland_common.core.frames import PLAIN
 from precland_common.ros import interfaces as itf
 from precland_common.ros.conversions import camera_info_from_model, image_from_array, stamp_from_s
 from precland_common.ros.diagnostics import find_status, status_level, status_values, subscribe
 from precland_common.testing.messages import hover_imu
 from sensor_msgs.msg import CameraInfo, Image, Imu, Range
-from std_msgs.msg import Bool, String
+from std_msgs.msg import String
+
+from precland_interfaces.msg import TargetVisibility
 
 STATUS_TOPIC = itf.TRACKER_STATUS
 CAM = CameraModel()
@@ -60,7 +63,8 @@ class Harness:
         self.pub_range = n.create_publisher(Range, itf.QUAD_RANGE, itf.SENSOR_QOS)
         self.target, self.visible, self.status = [], [], []
         n.create_subscription(Odometry, itf.LANDING_TARGET_ODOM, self.target.append, itf.COMMAND_QOS)
-        n.create_subscription(Bool, itf.LANDING_TARGET_VISIBLE, self.visible.append, itf.COMMAND_QOS)
+        n.create_subscription(TargetVisibility, itf.LANDING_TARGET_VISIBLE, self.visible.append,
+                              itf.COMMAND_QOS)
         n.create_subscription(String, STATUS_TOPIC, lambda m: self.status.append(json.loads(m.data)),
                               itf.STATE_QOS)
         self.diagnostics = []
@@ -159,8 +163,12 @@ def test_node_publishes_the_estimate_stamped_with_the_image(start_node, harness,
     assert last.pose.pose.orientation.w == 1.0
     # Every frame is answered (true once fused; a frame refused, e.g. odometry that came too late
     # on a busy machine, is answered false and counted), and the newest is visible.
-    answers = [b.data for b in harness.visible]
+    answers = [b.visible for b in harness.visible]
     assert True in answers and answers[-1], answers
+    # Each answer carries the stamp of the image it answers, in the image's frame.
+    for b in harness.visible:
+        assert (b.header.stamp.sec, b.header.stamp.nanosec) in sent
+        assert b.header.frame_id == PLAIN.camera_optical
     late_false = answers[answers.index(True):].count(False)
 
     def counted():  # the status may come up to 1 s after the answers
@@ -184,7 +192,7 @@ def test_node_rejects_bad_input_with_a_warning_and_no_output(start_node, harness
     # (a simulator may publish an image before its CameraInfo); the frames whose odometry was
     # NaN (not stored) are answered 'not visible' (one answer per frame the tracker takes, for
     # the lockstep barrier); nothing else gave output.
-    answers = [b.data for b in harness.visible]
+    answers = [b.visible for b in harness.visible]
     assert harness.target == [] and answers[0] is True and len(answers) > 1 and not any(answers[1:])
     assert proc.poll() is None
     out = proc.output()
@@ -395,7 +403,7 @@ def test_frame_prefix_frames_and_the_sensor_mounts_on_tf_static(start_node, harn
 def test_in_lockstep_a_frames_answer_waits_for_the_odometry_at_its_stamp(start_node, harness, spin):
     """lockstep_answer_slack_s (the start script's 4 ms): a frame the tracker can already process
     (its odometry 4.5 ms short of the stamp, within odom_max_extrapolation_s) is answered only
-    once odometry within 4 ms of its stamp has come, estimate and Bool together, nothing lost."""
+    once odometry within 4 ms of its stamp has come, estimate and visibility together, nothing lost."""
     proc = start_node("ir_beacon_tracker", "ir_beacon_tracker_node", *EXPOSURE_STAMPED,
                       "-p", "lockstep_answer_slack_s:=0.004")
     harness.wait_connected(proc)
@@ -415,7 +423,7 @@ def test_in_lockstep_a_frames_answer_waits_for_the_odometry_at_its_stamp(start_n
     harness.pub_odom.publish(_odom(t - 0.003))
     assert spin(harness.executor, lambda: len(harness.visible) > n_visible
                 and len(harness.target) > n_target, 10.0), proc.output()
-    assert harness.visible[-1].data
+    assert harness.visible[-1].visible
     stamp = harness.target[-1].header.stamp
     assert (stamp.sec, stamp.nanosec) == (stamp_from_s(t).sec, stamp_from_s(t).nanosec)
     assert proc.poll() is None

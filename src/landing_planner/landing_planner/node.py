@@ -45,6 +45,7 @@ from precland_common.core.health import CountDelta, StatusSchedule
 from precland_common.core.params import Doc, ParamSpec, build_dataclass, specs
 from precland_common.core.validation import ParameterError
 from precland_common.ros import interfaces as itf
+from precland_common.ros.conversions import stamp_to_s
 from precland_common.ros.diagnostics import Diagnostics
 from precland_common.ros.guard import RejectionLog, guarded, guarded_service
 from precland_common.ros.node_main import run_node, spin_until_shutdown
@@ -55,7 +56,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Range
-from std_msgs.msg import Bool, String
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from landing_planner import conversions as conv
@@ -63,6 +64,7 @@ from landing_planner.core.health import planner_health
 from landing_planner.core.params import PlannerParams, make_params, parameter_specs
 from landing_planner.core.planner import LandingPlanner
 from landing_planner.core.types import InputRejected
+from precland_interfaces.msg import TargetVisibility
 
 NODE_NAME = "landing_planner"
 AUTOSTART = ParamSpec("autostart", False,
@@ -199,7 +201,8 @@ class LandingPlannerNode(LifecycleNode):
                 (Range, itf.QUAD_RANGE, self._on_range, "range", itf.SENSOR_QOS),
                 (PointStamped, itf.ROVER_GPS, self._on_gps, "gps", itf.SENSOR_QOS),
                 (Odometry, itf.LANDING_TARGET_ODOM, self._on_target, "target", itf.COMMAND_QUEUE_QOS),
-                (Bool, itf.LANDING_TARGET_VISIBLE, self._on_visible, "visible", itf.COMMAND_QUEUE_QOS)):
+                (TargetVisibility, itf.LANDING_TARGET_VISIBLE, self._on_visible, "visible",
+                 itf.COMMAND_QUEUE_QOS)):
             sub = self.create_subscription(msg_type, topic, guarded(callback, self.log, name), qos)
             self._subs.append(sub)
             self._topics[name] = sub.topic_name
@@ -310,15 +313,15 @@ class LandingPlannerNode(LifecycleNode):
         self._feed("update_gps", lambda m: conv.gps_from_msg(m, self.envelope, self.frames), msg, "gps")
 
     # The tracker's answers are taken at the start of the next step, in the order they came: the
-    # planner places a target estimate with the odometry at its stamp, and times a Bool with the
+    # planner places a target estimate with the odometry at its stamp, and times a visibility with the
     # newest odometry, so taken on arrival they depended on whether the simulator's odometry or
     # the tracker's answer to it came first; at the step, every odometry published before it is in.
     def _on_target(self, msg: Odometry) -> None:
         self._defer("target", lambda: self._feed(
             "update_target", lambda m: conv.target_from_odom(m, self.envelope, self.frames), msg, "target"))
 
-    def _on_visible(self, msg: Bool) -> None:
-        self._defer("visible", lambda: self._take_visible(msg.data))
+    def _on_visible(self, msg: TargetVisibility) -> None:
+        self._defer("visible", lambda: self._take_visible(msg))
 
     def _defer(self, name: str, take) -> None:
         take = guarded(take, self.log, name)  # one that fails is counted, the step still runs
@@ -329,8 +332,8 @@ class LandingPlannerNode(LifecycleNode):
         take()
 
     def _take_deferred(self) -> None:
-        # The tracker publishes a frame's estimate before its Bool (the Bool is the simulator's
-        # barrier, so it goes last); the planner takes the Bool first, as the tracker means it:
+        # The tracker publishes a frame's estimate before its visibility (the simulator's barrier,
+        # so it goes last); the planner takes the visibility first, as the tracker means it:
         # an estimate of a frame that saw the beacon again must not be judged blind.
         queue = self._deferred
         while queue:
@@ -339,12 +342,19 @@ class LandingPlannerNode(LifecycleNode):
                 queue.popleft()[1]()
             take()
 
-    def _take_visible(self, visible: bool) -> None:
-        # std_msgs/Bool has no stamp: it is timed with the newest vehicle state, not the node
-        # clock (which would put it where the scheduler happened to run us).
-        if self.planner is not None:
-            t_s = self.planner.inputs.newest_vehicle_t_s
-            self.planner.update_visibility(self._now_s() if t_s is None else t_s, visible)
+    def _take_visible(self, msg: TargetVisibility) -> None:
+        # The stamp (the image it answers) is checked as every input's is; the flag is timed with
+        # the newest vehicle state, when the answer is taken, as the in-process loop times it
+        # (not the node clock, which would put it where the scheduler happened to run us).
+        if self.planner is None:
+            return
+        try:
+            self.planner.check_age("visible", stamp_to_s(msg.header.stamp), self._now_s())
+        except InputRejected as err:
+            self._reject(err.reason, str(err))
+            return
+        t_s = self.planner.inputs.newest_vehicle_t_s
+        self.planner.update_visibility(self._now_s() if t_s is None else t_s, bool(msg.visible))
 
     # ------------------------------------------------------------------- step
     def _on_timer(self) -> None:

@@ -24,8 +24,10 @@ from precland_common.ros.conversions import stamp_from_ns
 from precland_common.testing.fuzz import FuzzRun, record, rounds_from_env
 from precland_common.testing.messages import hover_odometry, lidar_range
 from sensor_msgs.msg import Range
-from std_msgs.msg import Bool, String
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
+
+from precland_interfaces.msg import TargetVisibility
 
 ROUNDS = rounds_from_env(2000)
 SEED = 16
@@ -47,6 +49,12 @@ def _gps(t_ns):
     msg.header.stamp = stamp_from_ns(t_ns)
     msg.header.frame_id = itf.WORLD_FRAME
     msg.point.x, msg.point.y, msg.point.z = 0.5, 0.2, 0.2
+    return msg
+
+
+def _visible(t_ns):
+    msg = TargetVisibility(visible=True)
+    msg.header.stamp = stamp_from_ns(t_ns - 20_000_000)  # the frame of _target's estimate
     return msg
 
 
@@ -81,7 +89,7 @@ def test_landing_planner_survives_hostile_input_and_recovers(start_node, rclpy_c
                           itf.QUAD_RANGE: (Range, itf.SENSOR_QOS, _range),
                           itf.ROVER_GPS: (PointStamped, itf.SENSOR_QOS, _gps),
                           itf.LANDING_TARGET_ODOM: (Odometry, itf.COMMAND_QOS, _target),
-                          itf.LANDING_TARGET_VISIBLE: (Bool, itf.COMMAND_QOS, lambda t_ns: Bool(data=True))},
+                          itf.LANDING_TARGET_VISIBLE: (TargetVisibility, itf.COMMAND_QOS, _visible)},
                   outputs={itf.SETPOINT_ATT_ALT: (PoseStamped, None, _check_setpoint),
                            itf.PLANNER_STATE: (String, itf.STATE_QOS, None)})
     assert run.wait_matched(), proc.output()  # autostart: configured and active, subscriptions up

@@ -17,8 +17,10 @@ from precland_common.ros.conversions import stamp_to_ns
 from precland_common.ros.diagnostics import find_status, status_level, status_values, subscribe
 from precland_common.ros.services import call_service
 from sensor_msgs.msg import Range
-from std_msgs.msg import Bool, String
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
+
+from precland_interfaces.msg import TargetVisibility
 
 TIMEOUT_S = 10.0
 
@@ -38,7 +40,7 @@ class Peer:
         self.odom_pub = n.create_publisher(Odometry, itf.QUAD_ODOM, itf.SENSOR_QOS)
         self.range_pub = n.create_publisher(Range, itf.QUAD_RANGE, itf.SENSOR_QOS)
         self.target_pub = n.create_publisher(Odometry, itf.LANDING_TARGET_ODOM, itf.COMMAND_QOS)
-        self.visible_pub = n.create_publisher(Bool, itf.LANDING_TARGET_VISIBLE, itf.COMMAND_QOS)
+        self.visible_pub = n.create_publisher(TargetVisibility, itf.LANDING_TARGET_VISIBLE, itf.COMMAND_QOS)
         self.gps_pub = n.create_publisher(PointStamped, itf.ROVER_GPS, itf.SENSOR_QOS)
         self.setpoints, self.states = [], []
         n.create_subscription(PoseStamped, itf.SETPOINT_ATT_ALT, self.setpoints.append, itf.COMMAND_QOS)
@@ -126,7 +128,9 @@ class Peer:
             if self.target_nan:
                 est.twist.twist.linear.x = math.nan
             self.target_pub.publish(est)
-        self.visible_pub.publish(Bool(data=self.target is not None))
+        visible = TargetVisibility(visible=self.target is not None)
+        visible.header.stamp = est.header.stamp if self.target is not None else now.to_msg()
+        self.visible_pub.publish(visible)
 
     def wait_setpoints(self, count):
         start = len(self.setpoints)
@@ -491,6 +495,10 @@ def test_every_rejection_reason_is_counted_on_the_state_topic_and_logged_once(st
     target = Odometry()
     target.header.stamp, target.header.frame_id = stamp(3600.0), itf.TARGET_RELATIVE_FRAME
     send(peer.target_pub, target, "target_future")
+    for offset_s, reason in ((3600.0, "visible_future"), (-3600.0, "visible_stale")):
+        visible = TargetVisibility(visible=True)
+        visible.header.stamp = stamp(offset_s)
+        send(peer.visible_pub, visible, reason)
     for reason, count in expected.items():
         peer.wait_rejected(reason, count)
     out = proc.output()

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from precland_common.ros import interfaces as itf
 
-from precland_bringup.recorder import read_bag
+from precland_bringup.recorder import bag_typestore, read_bag
 
 WALL_CLOCK_TOPICS = frozenset({itf.DIAGNOSTICS})
 WALL_CLOCK_EVENT_KEYS = ("wall_time_s", "realtime_factor")
@@ -42,9 +42,7 @@ class TopicDifference:
 
 
 def _decode(ros_type: str, data: bytes):
-    from rosbags.typesys import Stores, get_typestore
-
-    return get_typestore(Stores.ROS2_JAZZY).deserialize_cdr(data, ros_type)
+    return bag_typestore().deserialize_cdr(data, ros_type)
 
 
 def load(bag: Path) -> dict[str, list[tuple[str, bytes]]]:

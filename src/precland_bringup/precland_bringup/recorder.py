@@ -9,6 +9,7 @@ node's clock (sim time under lockstep, like `ros2 bag record --use-sim-time`).
 
 from __future__ import annotations
 
+import functools
 import threading
 from pathlib import Path
 
@@ -17,7 +18,7 @@ from precland_common.ros.tf import TF_QOS, TF_STATIC_QOS
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.typesys import Stores, get_typestore
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 NAMESPACE_KEY = "precland.namespace"  # the bag's custom_data entry: the recording node's namespace
 
@@ -37,7 +38,7 @@ RECORDED_TOPICS = (
     (itf.SIM_ROVER_TRUTH, "nav_msgs/msg/Odometry", itf.SENSOR_QOS),
     (itf.CLOCK, "rosgraph_msgs/msg/Clock", itf.SENSOR_QOS),
     (itf.LANDING_TARGET_ODOM, "nav_msgs/msg/Odometry", itf.COMMAND_QOS),
-    (itf.LANDING_TARGET_VISIBLE, "std_msgs/msg/Bool", itf.COMMAND_QOS),
+    (itf.LANDING_TARGET_VISIBLE, "precland_interfaces/msg/TargetVisibility", itf.COMMAND_QOS),
     (itf.SETPOINT_ATT_ALT, "geometry_msgs/msg/PoseStamped", itf.COMMAND_QOS),
     (itf.WRENCH_CMD, "geometry_msgs/msg/WrenchStamped", itf.COMMAND_QOS),
     (itf.DISTURBANCE_ESTIMATE, "geometry_msgs/msg/AccelStamped", itf.COMMAND_QOS),
@@ -50,6 +51,26 @@ RECORDED_TOPICS = (
     (itf.TF, "tf2_msgs/msg/TFMessage", TF_QOS),
     (itf.TF_STATIC, "tf2_msgs/msg/TFMessage", TF_STATIC_QOS),
 )
+
+
+# The workspace's own message types (src/precland_interfaces): rosbags knows the standard ones only.
+OWN_TYPES = ("precland_interfaces/msg/TargetVisibility",)
+
+
+@functools.cache
+def bag_typestore():
+    """The Jazzy type store with OWN_TYPES added from their installed .msg files, to write their
+    definitions into a bag and to decode them (one store per process: read-only once built)."""
+    from ament_index_python.packages import get_package_share_directory
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    types = {}
+    for name in OWN_TYPES:
+        pkg, _, leaf = name.split("/")
+        text = (Path(get_package_share_directory(pkg)) / "msg" / f"{leaf}.msg").read_text()
+        types.update(get_types_from_msg(text, name))
+    store.register(types)
+    return store
 
 
 def _python_type(ros_type: str):
@@ -89,7 +110,7 @@ class BagRecorder:
         self.path = Path(path)
         self._node = node
         self._lock = threading.Lock()
-        self._typestore = get_typestore(Stores.ROS2_JAZZY)
+        self._typestore = bag_typestore()
         self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
         self._writer.open()
         self._closed = False
@@ -168,7 +189,7 @@ def read_bag(path: Path, topics=None, raw: bool = False):
     """
     from rosbags.rosbag2 import Reader
 
-    typestore = get_typestore(Stores.ROS2_JAZZY)
+    typestore = bag_typestore()
     namespace = bag_namespace(path)
     with Reader(Path(path)) as reader:
         names = {c.id: itf.relative_to(c.topic, namespace) for c in reader.connections}

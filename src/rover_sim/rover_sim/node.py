@@ -32,9 +32,10 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import CameraInfo, Image, Imu, Range
-from std_msgs.msg import Bool, String
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
+from precland_interfaces.msg import TargetVisibility
 from rover_sim import conversions as conv
 from rover_sim.core.health import BarrierState, sim_health
 from rover_sim.core.sim import SimParams, Simulation
@@ -92,10 +93,10 @@ class _SubscriptionWaiter:
 class _Barrier:
     """What lockstep has received on one topic it waits for.
 
-    'wrench' and 'setpoint' are stamped: the barrier for step k holds once a
-    message stamped >= t_k has arrived. /landing_target/visible is a
-    std_msgs/Bool without a header, so its barrier counts: one Bool per
-    published image. Lockstep waits for as long as it takes: a slow process
+    Each is stamped: the barrier for an output stamped t holds once a message
+    stamped >= t has arrived (the wrench answers the odometry of step k, the
+    setpoint opens step k, /landing_target/visible answers an image by its
+    stamp). Lockstep waits for as long as it takes: a slow process
     never changes the flight. A peer is declared dead when it leaves the graph
     or stays silent for lockstep_timeout_s (the dead-node limit, wall clock):
     counted as a timeout. A 'visible'/'setpoint' barrier is then *stalled*,
@@ -111,25 +112,22 @@ class _Barrier:
         self.can_stall = can_stall
         self.stamp_ns = -1
         self.count = 0
-        self.expected = 0  # 'visible': images published that await an answer
         self.stalled_at: int | None = None  # count when it stalled
         self.sub = None
 
     def present(self) -> bool:
         return self.sub is not None and self.sub.get_publisher_count() > 0
 
-    def received(self, stamp_ns: int | None) -> None:
+    def received(self, stamp_ns: int) -> None:
         self.count += 1
-        if stamp_ns is not None and stamp_ns > self.stamp_ns:
-            self.stamp_ns = stamp_ns
+        self.stamp_ns = max(self.stamp_ns, stamp_ns)
 
     def active(self) -> bool:
-        """False while stalled; un-stalls (re-syncing the image count) once messages flow again."""
+        """False while stalled; un-stalls once messages flow again."""
         if self.stalled_at is None:
             return True
         if self.count > self.stalled_at:
             self.stalled_at = None
-            self.expected = self.count
             return True
         return False
 
@@ -174,6 +172,7 @@ class RoverSimNode(Node):
         self._newest_odom_stamp_ns: int | None = None
         self._newest_companion_stamp_ns: int | None = None
         self._newest_imu_stamp_ns: int | None = None
+        self._newest_image_stamp_ns = -1  # of the newest /camera/image_raw published
         # A tracker that integrates /quad/imu waits for the sample within IMU_COVER_PERIODS of the
         # image (ir_beacon_tracker ImuHistory.covers): an IMU later than the companion stream defers
         # the image's barrier until that sample is out, as the odometry does below.
@@ -190,9 +189,9 @@ class RoverSimNode(Node):
         if self._lockstep:
             active = self.node_params.lockstep_barriers
             if "visible" in active:
+                on_visible = guarded(self._on_visible, self.rejections, "visible")
                 self._barriers["visible"].sub = self.create_subscription(
-                    Bool, itf.LANDING_TARGET_VISIBLE, guarded(self._on_visible, self.rejections, "visible"),
-                    itf.COMMAND_QUEUE_QOS)
+                    TargetVisibility, itf.LANDING_TARGET_VISIBLE, on_visible, itf.COMMAND_QUEUE_QOS)
             if "setpoint" in active:
                 on_setpoint = guarded(self._on_setpoint, self.rejections, "setpoint")
                 self._barriers["setpoint"].sub = self.create_subscription(
@@ -265,8 +264,14 @@ class RoverSimNode(Node):
             return
         self._barriers["setpoint"].received(stamp)
 
-    def _on_visible(self, _msg: Bool) -> None:
-        self._barriers["visible"].received(None)
+    def _on_visible(self, msg: TargetVisibility) -> None:
+        # Only its stamp matters here: the image it answers. One stamped after the newest image
+        # would satisfy the barrier of images not yet taken.
+        stamp = stamp_to_ns(msg.header.stamp)
+        if stamp > self._newest_image_stamp_ns:
+            self._reject("visible_future", f"stamped {stamp * 1e-9:.4f} s, after the newest image")
+            return
+        self._barriers["visible"].received(stamp)
 
     # -- outputs ------------------------------------------------------------------------
     def _stamp(self, t_ns: int) -> int:
@@ -325,6 +330,7 @@ class RoverSimNode(Node):
             self._pub_info.publish(self._info)
             self._pub_image.publish(conv.image_msg(s, frame.image, self.frames))
             stamps.append(s)
+            self._newest_image_stamp_ns = s
         return stamps
 
     def _publish_state(self, m) -> int | None:
@@ -413,14 +419,8 @@ class RoverSimNode(Node):
         barrier = self._barriers[name]
         if name not in self.node_params.lockstep_barriers or not barrier.present() or not barrier.active():
             return
-        if name == "visible":
-            barrier.expected += 1
-
-            def held() -> bool:
-                return barrier.count >= barrier.expected
-        else:
-            def held() -> bool:
-                return barrier.stamp_ns >= stamp_ns
+        def held() -> bool:
+            return barrier.stamp_ns >= stamp_ns
         deadline = time.monotonic() + self.node_params.lockstep_timeout_s
         silent = False  # woken once already without the barrier holding
         while not held():

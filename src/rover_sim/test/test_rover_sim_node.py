@@ -12,7 +12,7 @@ from precland_common.core.rotations import euler_from_quat, quat_from_euler, rot
 from precland_common.core.validation import ParameterError
 from precland_common.core.vehicle import GRAVITY_MPS2, VehicleParams
 from precland_common.ros import interfaces as itf
-from precland_common.ros.conversions import stamp_to_ns
+from precland_common.ros.conversions import stamp_from_ns, stamp_to_ns
 from precland_common.ros.diagnostics import find_status, status_level, status_values, subscribe
 from rosgraph_msgs.msg import Clock
 from rover_sim.core.camera import CameraParams
@@ -20,8 +20,9 @@ from rover_sim.core.sensors import StateEstimate, StateEstimateParams
 from rover_sim.core.sim import SimParams
 from rover_sim.params import DOCS, NodeParams, build, defaults
 from sensor_msgs.msg import CameraInfo, Image, Imu, Range
-from std_msgs.msg import Bool, String
+from std_msgs.msg import String
 
+from precland_interfaces.msg import TargetVisibility
 from rover_sim import conversions as conv
 
 VEH = VehicleParams()
@@ -267,16 +268,26 @@ def test_odometry_latency_keeps_the_lockstep_contract(start_node, rclpy_context,
     assert stamps == [k * 2_500_000 for k in range(100 - 4)]  # 10 ms = 4 steps behind the clock
 
 
+def answer(image_stamp_ns: int, visible: bool = False) -> TargetVisibility:
+    """The tracker's answer to the image stamped ``image_stamp_ns``."""
+    msg = TargetVisibility(visible=visible)
+    msg.header.stamp = stamp_from_ns(image_stamp_ns)
+    return msg
+
+
 class StandInTracker:
     """Answers each image with one /landing_target/visible once it has odometry on ``topic``
     stamped at least the image's stamp minus 5 ms, as the tracker pairs images (offset 0), in
     float seconds as it does; with ``imu_period_s``, also an /quad/imu sample within 1.5
     periods of the image (the tracker's wait_for_imu, ImuHistory.covers)."""
 
-    def __init__(self, node, topic, imu_period_s=None):
-        self.pub = node.create_publisher(Bool, itf.LANDING_TARGET_VISIBLE, itf.COMMAND_QOS)
+    def __init__(self, node, topic, imu_period_s=None, future_copies=()):
+        """``future_copies``: after the answers with these indices, the same answer stamped an
+        hour ahead (a tracker with a broken clock)."""
+        self.pub = node.create_publisher(TargetVisibility, itf.LANDING_TARGET_VISIBLE, itf.COMMAND_QOS)
         self.odom, self.pending, self.answered, self.imu = [], [], [], []
         self.imu_period_s = imu_period_s
+        self.future_copies = set(future_copies)
         node.create_subscription(Image, itf.CAMERA_IMAGE, self._on_image, itf.SENSOR_QOS)
         node.create_subscription(Odometry, topic, self._on_odom, itf.SENSOR_HISTORY_QOS)
         if imu_period_s is not None:
@@ -304,7 +315,9 @@ class StandInTracker:
         while self.pending and newest is not None and self.pending[0] * 1e-9 <= newest * 1e-9 + 0.005 \
                 and self._covered(self.pending[0]):
             self.answered.append(self.pending.pop(0))
-            self.pub.publish(Bool(data=False))
+            self.pub.publish(answer(self.answered[-1]))
+            if len(self.answered) - 1 in self.future_copies:
+                self.pub.publish(answer(self.answered[-1] + 3600 * 1_000_000_000))
 
 
 class StandInPlanner:
@@ -329,17 +342,30 @@ class StandInPlanner:
             self.pub.publish(sp)
 
 
-def run_with_tracker(start_node, rclpy_context, executor, spin, args, imu_period_s=None):
+def run_with_tracker(start_node, rclpy_context, executor, spin, args, imu_period_s=None, future_copies=()):
     node = __import__("rclpy").create_node("rover_sim_test_tracker", context=rclpy_context)
     executor.add_node(node)
     responder = Responder(node, idle)
-    tracker = StandInTracker(node, itf.QUAD_ODOM_COMPANION, imu_period_s)
+    tracker = StandInTracker(node, itf.QUAD_ODOM_COMPANION, imu_period_s, future_copies)
     StandInPlanner(node, itf.QUAD_ODOM_COMPANION)
     rec = Recorder(node)
     proc = start_node("rover_sim", "rover_sim_node", "--ros-args", "-p", "lockstep_timeout_s:=2.0",
                       "-p", "lockstep_wait_for:=[wrench, visible, setpoint]", *args)
     assert spin(executor, lambda: rec.finished() or proc.poll() is not None, 60.0), proc.output()[-2000:]
     return responder, tracker, rec.events[-1]
+
+
+def test_future_stamped_tracker_answers_are_rejected_and_never_fake_the_barrier(start_node, rclpy_context,
+                                                                               executor, spin):
+    """/landing_target/visible is stamped with the image it answers: one stamped after the newest
+    image would hold the barrier of every image to come. Each is rejected and counted; every
+    image is still answered (and waited for) by its own stamp."""
+    _, tracker, ev = run_with_tracker(start_node, rclpy_context, executor, spin,
+                                      ("-p", "duration_s:=0.25"), future_copies=(2, 5, 8))
+    assert ev["lockstep_timeouts"] == 0
+    assert ev["rejected_inputs"].get("visible_future") == 3, ev["rejected_inputs"]
+    # 50 Hz frames over 0.25 s, each answered once, in order
+    assert len(tracker.answered) >= 10 and tracker.answered == sorted(set(tracker.answered))
 
 
 def test_companion_stream_is_the_odometry_by_default(start_node, rclpy_context, executor, spin):
@@ -417,8 +443,10 @@ def test_bad_wrench_is_rejected_counted_and_survived(start_node, rclpy_context, 
     def nan_sometimes(msg):
         return [math.nan, 0, 0, 0] if stamp_to_ns(msg.header.stamp) % 100_000_000 == 0 else [0, 0, 0, 0]
 
+    # The dead-node limit (wall clock) 1 s: at 0.3 s the test failed once beside another test
+    # worker (a good answer that a loaded machine delays past the limit is a timeout too).
     _, rec, proc = run_sim(start_node, rclpy_context, executor, spin, nan_sometimes, (
-        "-p", "duration_s:=0.5", "-p", "lockstep_timeout_s:=0.3"))
+        "-p", "duration_s:=0.5", "-p", "lockstep_timeout_s:=1.0"))
     ev = rec.events[-1]
     assert ev["rejected_inputs"]["wrench_nonfinite"] == 5  # t = 0, 0.1, 0.2, 0.3, 0.4 s
     assert ev["lockstep_timeouts"] == 5  # a rejected command does not satisfy the barrier
@@ -503,21 +531,20 @@ class SlowPeers:
     """Stand-in planner and tracker that answer late (wall clock), and optionally fall silent.
 
     Planner: a PoseStamped stamped t_k for every /clock t_k on the 100 Hz grid.
-    Tracker: one Bool per image. Both answer ``delay_s`` after the trigger, so
+    Tracker: one answer per image (stamped with it). Both answer ``delay_s`` after the trigger, so
     a simulator that did not wait would publish the odometry first.
     """
 
     def __init__(self, node, delay_s=0.005, planner_until_s=math.inf, tracker_skip=()):
         from geometry_msgs.msg import PoseStamped
-        from std_msgs.msg import Bool
 
         self.pending = []
         self.delay_s, self.planner_until_s, self.tracker_skip = delay_s, planner_until_s, set(tracker_skip)
         self.sent_setpoints, self.images = set(), 0
         self.odom_before_setpoint = 0
         self.sp_pub = node.create_publisher(PoseStamped, itf.SETPOINT_ATT_ALT, itf.COMMAND_QOS)
-        self.vis_pub = node.create_publisher(Bool, itf.LANDING_TARGET_VISIBLE, itf.COMMAND_QOS)
-        self._pose, self._bool = PoseStamped, Bool
+        self.vis_pub = node.create_publisher(TargetVisibility, itf.LANDING_TARGET_VISIBLE, itf.COMMAND_QOS)
+        self._pose = PoseStamped
         node.create_subscription(Clock, itf.CLOCK, self._on_clock, itf.SENSOR_QOS)
         node.create_subscription(Image, itf.CAMERA_IMAGE, self._on_image, itf.SENSOR_QOS)
         node.create_subscription(Odometry, itf.QUAD_ODOM, self._on_odom, itf.SENSOR_QOS)
@@ -536,10 +563,11 @@ class SlowPeers:
             sp.pose.orientation.w = 1.0
             self.pending.append((self._now() + self.delay_s, self.sp_pub, sp, t))
 
-    def _on_image(self, _msg):
+    def _on_image(self, msg):
         self.images += 1
         if self.images not in self.tracker_skip:
-            self.pending.append((self._now() + self.delay_s, self.vis_pub, self._bool(data=False), None))
+            vis = answer(stamp_to_ns(msg.header.stamp))
+            self.pending.append((self._now() + self.delay_s, self.vis_pub, vis, None))
 
     def _on_odom(self, msg):
         t = stamp_to_ns(msg.header.stamp)

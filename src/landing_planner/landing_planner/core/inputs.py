@@ -176,13 +176,14 @@ class PlannerInputs:
     def check_age(self, kind: str, t_s: float, t_now_s: float) -> None:
         """Reject an input stamped too long ago (or in the future) for its use, at arrival.
 
-        kind is 'odom', 'range', 'gps' or 'target'; the limits are odom_timeout_s,
-        range_timeout_s, gps_timeout_s and target_stale_s. A stamp more than
-        FUTURE_TOLERANCE_S ahead of now means unsynchronised clocks: it would look fresh forever.
+        kind is 'odom', 'range', 'gps', 'target' or 'visible'; the limits are odom_timeout_s,
+        range_timeout_s, gps_timeout_s and target_stale_s (the estimate's and the visibility's).
+        A stamp more than FUTURE_TOLERANCE_S ahead of now means unsynchronised clocks: it would look
+        fresh forever.
         """
         p = self.params
         max_age_s = {"odom": p.odom_timeout_s, "range": p.range_timeout_s, "gps": p.gps_timeout_s,
-                     "target": p.target_stale_s}[kind]
+                     "target": p.target_stale_s, "visible": p.target_stale_s}[kind]
         why = stamps.age_violation(t_s, t_now_s, max_age_s, FUTURE_TOLERANCE_S)
         age_s = t_now_s - t_s
         if why == "stale":

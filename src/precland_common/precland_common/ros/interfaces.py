@@ -80,7 +80,7 @@ CLOCK_IN_NAMESPACE = "clock"  # where a namespaced world's /clock is remapped to
 
 # Computed by our nodes, COMMAND_QOS.
 LANDING_TARGET_ODOM = "landing_target/odom"  # nav_msgs/Odometry, target relative to vehicle
-LANDING_TARGET_VISIBLE = "landing_target/visible"  # std_msgs/Bool
+LANDING_TARGET_VISIBLE = "landing_target/visible"  # precland_interfaces/TargetVisibility (stamped)
 SETPOINT_ATT_ALT = "setpoint/attitude_altitude"  # geometry_msgs/PoseStamped: z + orientation
 WRENCH_CMD = "quad/wrench_cmd"  # geometry_msgs/WrenchStamped: force.z = u1, torque = u2..u4
 DISTURBANCE_ESTIMATE = "dob/disturbance_estimate"  # geometry_msgs/AccelStamped
