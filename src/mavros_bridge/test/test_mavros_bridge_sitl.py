@@ -560,7 +560,9 @@ def test_attitude_setpoint_moves_the_vehicle_the_tilted_way(ekf_origin, bridge, 
     psi, z_hold = yaw(odom), position(odom)[2]
     v0 = velocity_W(odom)[:2]
     expected = direction(psi)
-    t0 = time.monotonic()
+    # Timed on the FCU's clock (the odometry's stamps: FCU time mapped to ROS time at rate 1),
+    # not the wall clock: a loaded machine slows SITL, not the vehicle's response.
+    t0_fcu_s = stamp_s(odom)
     h.setpoint = (quat_from_euler(roll, pitch, psi), z_hold)  # the altitude as it is: climb rate 0
     z_seen = []
 
@@ -568,14 +570,16 @@ def test_attitude_setpoint_moves_the_vehicle_the_tilted_way(ekf_origin, bridge, 
         z_seen.append(position(h.odom[-1])[2])
         return float((velocity_W(h.odom[-1])[:2] - v0) @ expected) > 1.0
 
-    ok = h.until(moved, 15.0)
+    ok = h.until(moved, 60.0)  # wall clock: only a stopped SITL takes this long
     dv = velocity_W(h.odom[-1])[:2] - v0
+    took_fcu_s = stamp_s(h.odom[-1]) - t0_fcu_s
     h.hold_level()
     angle = math.degrees(math.acos(np.clip(dv @ expected / max(np.linalg.norm(dv), 1e-9), -1, 1)))
-    print(f"\n[e] {name}: dv ENU {np.round(dv, 2)} after {time.monotonic() - t0:.1f} s, {angle:.0f} deg off "
+    print(f"\n[e] {name}: dv ENU {np.round(dv, 2)} after {took_fcu_s:.1f} s of FCU time, {angle:.0f} deg off "
           f"the expected {np.round(expected, 2)} (yaw ENU {math.degrees(psi):.0f} deg), "
           f"altitude {min(z_seen):.2f}..{max(z_seen):.2f} m")
-    assert ok, f"{name}: no 1 m/s towards {expected} within 15 s: dv {dv}; {h.status}"
+    assert ok and took_fcu_s <= 15.0, \
+        f"{name}: no 1 m/s towards {expected} in 15 s of FCU time ({took_fcu_s:.1f} s): dv {dv}; {h.status}"
     assert angle < 30.0, (name, dv, expected)
     assert max(abs(z - z_hold) for z in z_seen) < 1.5, (z_hold, min(z_seen), max(z_seen))
     assert h.status.get("mode") == "GUIDED", h.status
