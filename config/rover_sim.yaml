@@ -12,6 +12,7 @@
     lockstep_startup_settle_s: 0.5
     lockstep_wait_for_clock_readers: 0
     setpoint_rate_hz: 100.0
+    clock_rate_hz: 0.0
     duration_s: 0.0
     finish_after_rest_s: -1.0
     publish_ground_truth: true

@@ -200,7 +200,9 @@ class DobControllerNode(Node):
             if step.output.allocation.saturated:
                 self.counts["saturated_steps"] += 1
         self._pub_wrench.publish(conversions.wrench_message(stamp_msg, step.u, self.frames))
-        if step.output is not None:
+        # Built only for a reader (the recorder, a plot): building and publishing it was about a
+        # fifth of this callback's time under cProfile, 400 times a second, with nobody taking it.
+        if step.output is not None and self._pub_dist.get_subscription_count() > 0:
             self._pub_dist.publish(conversions.disturbance_message(stamp_msg, step.disturbance_estimate,
                                                                    self.frames))
         second = stamp.nanoseconds // 1_000_000_000

@@ -62,6 +62,7 @@ EXECUTABLES = {
 COMPANION_NODES = ("ir_beacon_tracker", "landing_planner")
 BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 FINISH_AFTER_REST_S = 5.0  # the simulator's finish_after_rest_s: the world ends this long after rest
+CLOCK_RATE_HZ = 100.0  # the simulator's clock_rate_hz: the planner's rate_hz
 # (the planner's DONE comes 1.5-2 s after rest: landed_hold_s 0.5 + done_delay_s 1 + detection)
 FINISH_WAIT_WALL_S = 60.0  # after DONE, wait at most this long (wall) for that end
 
@@ -188,6 +189,10 @@ class LandingRun:
             # its touchdown detection) the world stops FINISH_AFTER_REST_S after the vehicle came
             # to rest, not when this script gets round to stopping it, so two runs end alike.
             overrides["finish_after_rest_s"] = FINISH_AFTER_REST_S
+            # /clock at the planner's rate (the simulator's setpoint_rate_hz, 100 Hz), not every
+            # 400 Hz step: the planner steps on each tick and nothing else needs a finer node clock
+            # (every message keeps its exact stamp); five readers take a quarter of the messages.
+            overrides["clock_rate_hz"] = CLOCK_RATE_HZ
         if node == "ir_beacon_tracker":
             # Answer each image when the simulator waits for the answer, not earlier (issue 12).
             overrides["lockstep_answer_slack_s"] = itf.LOCKSTEP_IMAGE_ANSWER_SLACK_NS * 1e-9

@@ -39,7 +39,7 @@ from precland_interfaces.msg import TargetVisibility
 from rover_sim import conversions as conv
 from rover_sim.core.health import BarrierState, sim_health
 from rover_sim.core.sim import SimParams, Simulation
-from rover_sim.params import NodeParams, build_all, parameter_specs
+from rover_sim.params import NodeParams, build_all, clock_period_steps, parameter_specs
 
 SIM_EVENTS = itf.SIM_EVENTS  # std_msgs/String, JSON, STATE_QOS
 _NO_EVENTS = PublisherEventCallbacks(use_default_callbacks=False)
@@ -147,6 +147,7 @@ class RoverSimNode(Node):
         self._lockstep = self.node_params.mode == "lockstep"
         self._every_setpoint = max(1, round(self.sim_params.plant.control_rate_hz
                                             / self.node_params.setpoint_rate_hz))
+        self._every_clock = clock_period_steps(self.node_params, self.sim_params)
 
         # Publishers without QoS-event handlers: each handler is one more waitable the
         # executor rebuilds its wait set from on every spin_once (measured: it doubled
@@ -535,7 +536,8 @@ class RoverSimNode(Node):
         pause_at = self.node_params.lockstep_pause_at_s
         if pause_at >= 0.0 and not self._resumed and next_ns >= round(pause_at * 1e9):
             self._hold(executor)  # the peers' clocks stand at t_k until /sim/resume
-        self._pub_clock.publish(conv.clock_msg(next_ns))
+        if (self.sim.k + 1) % self._every_clock == 0:  # clock_rate_hz: the peers' clocks in its steps
+            self._pub_clock.publish(conv.clock_msg(next_ns))
         self._clock_sent_k = self.sim.k + 1
         self._advance()
         self._publish_events(force=False)

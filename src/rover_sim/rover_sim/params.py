@@ -39,6 +39,7 @@ class NodeParams:
     lockstep_startup_settle_s: float = 0.5
     lockstep_wait_for_clock_readers: int = 0
     setpoint_rate_hz: float = 100.0
+    clock_rate_hz: float = 0.0  # 0: every step
     duration_s: float = 0.0
     finish_after_rest_s: float = -1.0  # < 0: run to duration_s
     publish_ground_truth: bool = True
@@ -59,6 +60,7 @@ class NodeParams:
         require_non_negative("lockstep_startup_settle_s", self.lockstep_startup_settle_s)
         require_non_negative("lockstep_wait_for_clock_readers", self.lockstep_wait_for_clock_readers)
         require_positive("setpoint_rate_hz", self.setpoint_rate_hz)
+        require_non_negative("clock_rate_hz", self.clock_rate_hz)
         require_non_negative("duration_s", self.duration_s)
         require_finite("finish_after_rest_s", self.finish_after_rest_s)
         require_positive("realtime_max_catchup_steps", self.realtime_max_catchup_steps)
@@ -88,6 +90,11 @@ DOCS = {
                                        "(the start script counts its nodes and its recorder, so the bag "
                                        "starts at t = 0); 0: none",
     "setpoint_rate_hz": "rate of the planner's /setpoint/attitude_altitude the 'setpoint' barrier expects",
+    "clock_rate_hz": "lockstep /clock rate: one at each multiple of 1 / clock_rate_hz of sim time, which "
+                     "must divide the control rate (plant.control_rate_hz / clock_rate_hz a whole "
+                     "number); 0: every step. Nodes on sim time see their clock in these increments "
+                     "(message stamps stay exact); keep it at or above the planner's rate_hz, which "
+                     "steps on the clock. The start script uses 100 Hz: a quarter of the messages",
     "duration_s": "stop after this much simulated time and exit 0 (0 = run until Ctrl-C)",
     "finish_after_rest_s": "finish (as at duration_s) once the vehicle has stayed on a surface this long "
                            "of sim time after its last touchdown: the landing is then scored and cannot "
@@ -321,7 +328,21 @@ def parameter_specs() -> list[ParamSpec]:
 
 def build_all(values: dict) -> tuple[NodeParams, SimParams]:
     """(NodeParams, SimParams) from flat ROS values; ParameterError names the parameter."""
-    return build(NodeParams(), values), build(SimParams(), values)
+    node, sim = build(NodeParams(), values), build(SimParams(), values)
+    clock_period_steps(node, sim)
+    return node, sim
+
+
+def clock_period_steps(node: NodeParams, sim: SimParams) -> int:
+    """Control steps per /clock message (clock_rate_hz 0: 1); ParameterError unless whole."""
+    if node.clock_rate_hz == 0.0:
+        return 1
+    steps = sim.plant.control_rate_hz / node.clock_rate_hz
+    if steps < 1.0 - 1e-9 or abs(steps - round(steps)) > 1e-9:
+        raise ParameterError("clock_rate_hz", f"must divide the control rate "
+                                              f"{sim.plant.control_rate_hz:g} Hz by a whole number, "
+                                              f"got {node.clock_rate_hz:g} Hz")
+    return round(steps)
 
 
 def defaults() -> dict:

@@ -18,7 +18,7 @@ from rosgraph_msgs.msg import Clock
 from rover_sim.core.camera import CameraParams
 from rover_sim.core.sensors import StateEstimate, StateEstimateParams
 from rover_sim.core.sim import SimParams
-from rover_sim.params import DOCS, NodeParams, build, defaults
+from rover_sim.params import DOCS, NodeParams, build, build_all, clock_period_steps, defaults
 from sensor_msgs.msg import CameraInfo, Image, Imu, Range
 from std_msgs.msg import String
 
@@ -97,6 +97,12 @@ def test_building_parameters_names_the_dotted_parameter():
         with pytest.raises(ParameterError) as e:  # refused, not a ZeroDivisionError at start-up
             build(SimParams(), {name: value})
         assert e.value.name.startswith(name)
+    for value in (-1.0, 150.0, 800.0, float("nan")):  # not a whole divisor of the 400 Hz steps
+        with pytest.raises(ParameterError) as e:
+            build_all({"clock_rate_hz": value})
+        assert e.value.name == "clock_rate_hz"
+    assert clock_period_steps(*build_all({"clock_rate_hz": 100.0})) == 4
+    assert clock_period_steps(*build_all({})) == 1  # 0: every step
     s = build(SimParams(), {"rover.speed_mps": 8, "camera.mount_offset_B_m": [0.1, 0.0, -0.05]})
     assert s.rover.speed_mps == 8.0 and s.camera.mount_offset_B_m == (0.1, 0.0, -0.05)
 
@@ -182,6 +188,18 @@ def run_sim(start_node, rclpy_context, executor, spin, law, args=(), skip_every=
     ok = spin(executor, lambda: rec.finished() or proc.poll() is not None, timeout_s)
     assert ok and rec.finished(), proc.output()[-3000:]
     return responder, rec, proc
+
+
+def test_clock_rate_hz_thins_the_clock_not_the_steps(start_node, rclpy_context, executor, spin):
+    """clock_rate_hz 100: /clock at each 10 ms of sim time only; every 400 Hz step still flies and
+    is answered (odometry and wrench per step), with its exact stamp."""
+    responder, rec, _ = run_sim(start_node, rclpy_context, executor, spin, idle,
+                                ("-p", "duration_s:=0.5", "-p", "clock_rate_hz:=100.0"))
+    assert rec.events[-1]["lockstep_timeouts"] == 0
+    assert [stamp_to_ns(m.header.stamp) for m in responder.odom] == [k * 2_500_000 for k in range(200)]
+    clocks = [stamp_to_ns(m.clock) for m in rec.msgs[itf.CLOCK]]
+    # best effort: a starved reader may miss one, never sees one between the 10 ms ticks
+    assert clocks == sorted(clocks) and len(clocks) >= 45 and all(t % 10_000_000 == 0 for t in clocks)
 
 
 def test_lockstep_publishes_every_topic_in_step_with_the_clock(start_node, rclpy_context, executor, spin):
