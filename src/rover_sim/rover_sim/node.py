@@ -378,14 +378,21 @@ class RoverSimNode(Node):
         t = self._stamp(m.stamp_ns)
         # /tf at the ground-truth rate: the vehicle where its /quad/odom says (the state this
         # node provides, as an EKF's publisher would), the rover's platform where it truly is.
-        transforms = ([] if self._odom_msg is None
+        # Each built only for a reader (a recorder, RViz): the lockstep loop's nodes read none.
+        tf_wanted = self._tf.wanted()
+        transforms = ([] if self._odom_msg is None or not tf_wanted
                       else odometry_transforms(self._odom_msg, self.frames.target_relative))
         if self.node_params.publish_ground_truth:
-            rover = conv.rover_truth_msg(t, self.sim.rover_state, self.sim.rover.platform_pose(), self.frames)
-            self._pub_truth.publish(conv.truth_odometry_msg(t, self.sim.truth, self.frames))
-            self._pub_rover.publish(rover)
-            transforms += odometry_transforms(rover)
-        self._tf.send(transforms)
+            if self._pub_truth.get_subscription_count() > 0:
+                self._pub_truth.publish(conv.truth_odometry_msg(t, self.sim.truth, self.frames))
+            if tf_wanted or self._pub_rover.get_subscription_count() > 0:
+                rover = conv.rover_truth_msg(t, self.sim.rover_state, self.sim.rover.platform_pose(),
+                                             self.frames)
+                self._pub_rover.publish(rover)
+                if tf_wanted:
+                    transforms += odometry_transforms(rover)
+        if tf_wanted:
+            self._tf.send(transforms)
 
     def _advance(self) -> None:
         was_crashed = self.sim.crash is not None

@@ -84,6 +84,10 @@ class TfBroadcaster:
     def available(self) -> bool:
         return self._type is not None
 
+    def wanted(self) -> bool:
+        """Someone reads /tf now: a per-step caller builds its transforms only then."""
+        return self._pub is not None and self._pub.get_subscription_count() > 0
+
     def send(self, transforms: list[TransformStamped]) -> None:
         if self._pub is not None:
             self._pub.publish(self._type(transforms=list(transforms)))
