@@ -114,6 +114,7 @@ class LandingPlannerNode(LifecycleNode):
         objects = self.parameters.objects
         self.envelope: Envelope = objects[1] if objects is not None else Envelope()
         self.planner: LandingPlanner | None = None
+        self._visible_stamp_s: float | None = None  # of the last visibility taken
         self._active = False
         self._lifecycle = "unconfigured"
         self._configure_error = ""
@@ -196,6 +197,7 @@ class LandingPlannerNode(LifecycleNode):
             return TransitionCallbackReturn.FAILURE
         self._configure_error = ""
         self.planner = LandingPlanner(self.params)
+        self._visible_stamp_s = None
         for msg_type, topic, callback, name, qos in (
                 (Odometry, itf.QUAD_ODOM, self._on_odom, "odom", itf.SENSOR_QOS),
                 (Range, itf.QUAD_RANGE, self._on_range, "range", itf.SENSOR_QOS),
@@ -348,11 +350,17 @@ class LandingPlannerNode(LifecycleNode):
         # (not the node clock, which would put it where the scheduler happened to run us).
         if self.planner is None:
             return
+        stamp_s = stamp_to_s(msg.header.stamp)
         try:
-            self.planner.check_age("visible", stamp_to_s(msg.header.stamp), self._now_s())
+            self.planner.check_age("visible", stamp_s, self._now_s())
         except InputRejected as err:
             self._reject(err.reason, str(err))
             return
+        if self._visible_stamp_s is not None and stamp_s < self._visible_stamp_s:
+            self._reject("visible_out_of_order", f"visibility of an image stamped {stamp_s:.3f} s "
+                                                 f"after one of {self._visible_stamp_s:.3f} s")
+            return
+        self._visible_stamp_s = stamp_s
         t_s = self.planner.inputs.newest_vehicle_t_s
         self.planner.update_visibility(self._now_s() if t_s is None else t_s, bool(msg.visible))
 

@@ -499,6 +499,16 @@ def test_every_rejection_reason_is_counted_on_the_state_topic_and_logged_once(st
         visible = TargetVisibility(visible=True)
         visible.header.stamp = stamp(offset_s)
         send(peer.visible_pub, visible, reason)
+    # An answer older than one already taken: a publisher of its own with a deep queue, so the
+    # peer's own visibility messages (keep-last-1) cannot overwrite either before it is sent.
+    queue_pub = peer.node.create_publisher(TargetVisibility, itf.LANDING_TARGET_VISIBLE,
+                                           itf.COMMAND_QUEUE_QOS)
+    assert peer.spin(peer.executor, lambda: queue_pub.get_subscription_count() > 0, TIMEOUT_S)
+    newer, older = TargetVisibility(visible=True), TargetVisibility(visible=True)
+    newer.header.stamp, older.header.stamp = stamp(0.1), stamp(-0.1)
+    expected["visible_out_of_order"] = peer.rejected().get("visible_out_of_order", 0) + 1
+    queue_pub.publish(newer)
+    queue_pub.publish(older)
     for reason, count in expected.items():
         peer.wait_rejected(reason, count)
     out = proc.output()

@@ -62,7 +62,6 @@ EXECUTABLES = {
 COMPANION_NODES = ("ir_beacon_tracker", "landing_planner")
 BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 FINISH_AFTER_REST_S = 5.0  # the simulator's finish_after_rest_s: the world ends this long after rest
-CLOCK_RATE_HZ = 100.0  # the simulator's clock_rate_hz: the planner's rate_hz
 # (the planner's DONE comes 1.5-2 s after rest: landed_hold_s 0.5 + done_delay_s 1 + detection)
 FINISH_WAIT_WALL_S = 60.0  # after DONE, wait at most this long (wall) for that end
 
@@ -192,7 +191,7 @@ class LandingRun:
             # /clock at the planner's rate (the simulator's setpoint_rate_hz, 100 Hz), not every
             # 400 Hz step: the planner steps on each tick and nothing else needs a finer node clock
             # (every message keeps its exact stamp); five readers take a quarter of the messages.
-            overrides["clock_rate_hz"] = CLOCK_RATE_HZ
+            overrides["clock_rate_hz"] = self._clock_rate_hz()
         if node == "ir_beacon_tracker":
             # Answer each image when the simulator waits for the answer, not earlier (issue 12).
             overrides["lockstep_answer_slack_s"] = itf.LOCKSTEP_IMAGE_ANSWER_SLACK_NS * 1e-9
@@ -469,12 +468,25 @@ class LandingRun:
     def _planner_started(self) -> bool:
         return bool(self.states) and self.states[-1]["phase"] != "IDLE"
 
+    def _sim_overrides(self) -> dict:
+        return {**self.scn.overrides()["rover_sim"], **self.extra_overrides.get("rover_sim", {})}
+
     def _sim_param(self, name: str):
         """A simulator node parameter as this run sets it (its default where the run does not)."""
         from rover_sim.params import NodeParams
 
-        overrides = {**self.scn.overrides()["rover_sim"], **self.extra_overrides.get("rover_sim", {})}
-        return overrides.get(name, getattr(NodeParams(), name))
+        return self._sim_overrides().get(name, getattr(NodeParams(), name))
+
+    def _clock_rate_hz(self) -> float:
+        """The simulator's setpoint_rate_hz when it divides the control rate, else every step (0),
+        as this run sets both (an overlay may change either)."""
+        from rover_sim.params import SimParams
+
+        default_hz = SimParams().plant.control_rate_hz
+        control_hz = float(self._sim_overrides().get("plant.control_rate_hz", default_hz))
+        setpoint_hz = float(self._sim_param("setpoint_rate_hz"))
+        steps = control_hz / setpoint_hz
+        return setpoint_hz if steps >= 1.0 and abs(steps - round(steps)) < 1e-9 else 0.0
 
     def _spin_batch(self, max_callbacks: int = 500) -> None:
         """Wait up to 20 ms for work, then run what is ready, until nothing is (the recorder sees

@@ -60,17 +60,30 @@ OWN_TYPES = ("precland_interfaces/msg/TargetVisibility",)
 @functools.cache
 def bag_typestore():
     """The Jazzy type store with OWN_TYPES added from their installed .msg files, to write their
-    definitions into a bag and to decode them (one store per process: read-only once built)."""
-    from ament_index_python.packages import get_package_share_directory
+    definitions into a bag and to decode them (one store per process). A type whose package is
+    not installed here is left out: read_bag then takes it from the bag's own definition."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
 
     store = get_typestore(Stores.ROS2_JAZZY)
     types = {}
     for name in OWN_TYPES:
         pkg, _, leaf = name.split("/")
-        text = (Path(get_package_share_directory(pkg)) / "msg" / f"{leaf}.msg").read_text()
+        try:
+            text = (Path(get_package_share_directory(pkg)) / "msg" / f"{leaf}.msg").read_text()
+        except (PackageNotFoundError, OSError):
+            continue
         types.update(get_types_from_msg(text, name))
     store.register(types)
     return store
+
+
+def _register_from_bag(typestore, conn) -> None:
+    """A type the store lacks, from the definition the bag carries (rosbag2's concatenated .msg
+    text: the type's own part comes before the first line of '=')."""
+    if conn.msgtype in typestore.fielddefs or conn.msgdef is None:
+        return
+    own = conn.msgdef.data.split("\n" + "=" * 80)[0]
+    typestore.register(get_types_from_msg(own, conn.msgtype))
 
 
 def _python_type(ros_type: str):
@@ -194,6 +207,9 @@ def read_bag(path: Path, topics=None, raw: bool = False):
     with Reader(Path(path)) as reader:
         names = {c.id: itf.relative_to(c.topic, namespace) for c in reader.connections}
         conns = [c for c in reader.connections if topics is None or names[c.id] in topics]
+        if not raw:
+            for conn in conns:
+                _register_from_bag(typestore, conn)
         for conn, t_ns, data in reader.messages(connections=conns):
             message = data if raw else typestore.deserialize_cdr(data, conn.msgtype)
             yield names[conn.id], conn.msgtype, t_ns, message

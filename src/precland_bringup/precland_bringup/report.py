@@ -53,7 +53,7 @@ def load_run(bag: Path) -> dict:
                                "visible", "sp_z", "sp_euler", "wrench", "range")}
     planner, events = [], []
     camera: dict = {}  # "model": the first camera_info; "mount": base_link -> camera_optical
-    for topic, _, _t_ns, msg in read_bag(bag):
+    for topic, ros_type, t_ns, msg in read_bag(bag):
         if topic == itf.CAMERA_INFO and "model" not in camera:
             camera["model"] = camera_model_from_info(msg)
         elif topic == itf.TF_STATIC:
@@ -73,7 +73,10 @@ def load_run(bag: Path) -> dict:
             s["rel_est"].add(_t(msg), _xyz(msg.pose.pose.position))
             s["rel_vel_est"].add(_t(msg), _xyz(msg.twist.twist.linear))
         elif topic == itf.LANDING_TARGET_VISIBLE:
-            s["visible"].add(_t(msg), float(msg.visible))
+            if ros_type == "std_msgs/msg/Bool":  # a bag from before the stamped type: its receive time
+                s["visible"].add(t_ns * 1e-9, float(msg.data))
+            else:
+                s["visible"].add(_t(msg), float(msg.visible))
         elif topic == itf.SETPOINT_ATT_ALT:
             s["sp_z"].add(_t(msg), msg.pose.position.z)
             o = msg.pose.orientation

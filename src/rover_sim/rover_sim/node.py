@@ -542,7 +542,7 @@ class RoverSimNode(Node):
         next_ns = self.sim.t_ns + self._dt_ns
         pause_at = self.node_params.lockstep_pause_at_s
         if pause_at >= 0.0 and not self._resumed and next_ns >= round(pause_at * 1e9):
-            self._hold(executor)  # the peers' clocks stand at t_k until /sim/resume
+            self._hold(executor)  # the peers' clocks stand (at clock_rate_hz's last tick) till /sim/resume
         if (self.sim.k + 1) % self._every_clock == 0:  # clock_rate_hz: the peers' clocks in its steps
             self._pub_clock.publish(conv.clock_msg(next_ns))
         self._clock_sent_k = self.sim.k + 1

@@ -92,15 +92,17 @@ DOCS = {
     "setpoint_rate_hz": "rate of the planner's /setpoint/attitude_altitude the 'setpoint' barrier expects",
     "clock_rate_hz": "lockstep /clock rate: one at each multiple of 1 / clock_rate_hz of sim time, which "
                      "must divide the control rate (plant.control_rate_hz / clock_rate_hz a whole "
-                     "number); 0: every step. Nodes on sim time see their clock in these increments "
-                     "(message stamps stay exact); keep it at or above the planner's rate_hz, which "
-                     "steps on the clock. The start script uses 100 Hz: a quarter of the messages",
+                     "number) and be a whole multiple of setpoint_rate_hz (the planner steps on the "
+                     "clock); 0: every step. Nodes on sim time see their clock in these increments "
+                     "(message stamps stay exact). The start script uses setpoint_rate_hz (100 Hz): "
+                     "a quarter of the messages",
     "duration_s": "stop after this much simulated time and exit 0 (0 = run until Ctrl-C)",
     "finish_after_rest_s": "finish (as at duration_s) once the vehicle has stayed on a surface this long "
                            "of sim time after its last touchdown: the landing is then scored and cannot "
                            "change, and every run of a scenario ends at the same step (the start script: "
                            "5 s); < 0: run to duration_s",
-    "publish_ground_truth": "publish /sim/quad/ground_truth and /sim/rover/ground_truth",
+    "publish_ground_truth": "publish /sim/quad/ground_truth and /sim/rover/ground_truth (each built only "
+                            "while it has a subscriber)",
     "realtime_max_catchup_steps": "realtime mode: most steps one timer tick runs to catch up the wall clock",
     "linger_s": "after duration_s, keep serving until a /sim/events subscriber has been matched for "
                 "0.5 s (it then has the transient-local outcome), at most this long; then exit 0",
@@ -334,7 +336,9 @@ def build_all(values: dict) -> tuple[NodeParams, SimParams]:
 
 
 def clock_period_steps(node: NodeParams, sim: SimParams) -> int:
-    """Control steps per /clock message (clock_rate_hz 0: 1); ParameterError unless whole."""
+    """Control steps per /clock message (clock_rate_hz 0: 1). ParameterError unless whole, and
+    unless every setpoint step (setpoint_rate_hz) is on the clock's grid: the planner steps on
+    /clock, so a setpoint step between two ticks would wait the dead-node limit."""
     if node.clock_rate_hz == 0.0:
         return 1
     steps = sim.plant.control_rate_hz / node.clock_rate_hz
@@ -342,6 +346,11 @@ def clock_period_steps(node: NodeParams, sim: SimParams) -> int:
         raise ParameterError("clock_rate_hz", f"must divide the control rate "
                                               f"{sim.plant.control_rate_hz:g} Hz by a whole number, "
                                               f"got {node.clock_rate_hz:g} Hz")
+    every_setpoint = max(1, round(sim.plant.control_rate_hz / node.setpoint_rate_hz))
+    if "setpoint" in node.lockstep_barriers and every_setpoint % round(steps) != 0:
+        raise ParameterError("clock_rate_hz", f"{node.clock_rate_hz:g} Hz misses setpoint steps: "
+                                              f"setpoint_rate_hz {node.setpoint_rate_hz:g} Hz must be "
+                                              f"on its grid (clock_rate_hz a whole multiple of it)")
     return round(steps)
 
 

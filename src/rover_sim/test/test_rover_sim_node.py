@@ -101,6 +101,10 @@ def test_building_parameters_names_the_dotted_parameter():
         with pytest.raises(ParameterError) as e:
             build_all({"clock_rate_hz": value})
         assert e.value.name == "clock_rate_hz"
+    with pytest.raises(ParameterError) as e:  # divides 400 Hz, but misses setpoint steps (every 4th)
+        build_all({"clock_rate_hz": 400.0 / 3})
+    assert e.value.name == "clock_rate_hz" and "setpoint" in str(e.value)
+    assert clock_period_steps(*build_all({"clock_rate_hz": 400.0 / 3, "lockstep_barriers": ["wrench"]})) == 3
     assert clock_period_steps(*build_all({"clock_rate_hz": 100.0})) == 4
     assert clock_period_steps(*build_all({})) == 1  # 0: every step
     s = build(SimParams(), {"rover.speed_mps": 8, "camera.mount_offset_B_m": [0.1, 0.0, -0.05]})
@@ -302,7 +306,8 @@ class StandInTracker:
     def __init__(self, node, topic, imu_period_s=None, future_copies=()):
         """``future_copies``: after the answers with these indices, the same answer stamped an
         hour ahead (a tracker with a broken clock)."""
-        self.pub = node.create_publisher(TargetVisibility, itf.LANDING_TARGET_VISIBLE, itf.COMMAND_QOS)
+        # A deep queue: an answer and its future copy go out back to back (keep-last-1 may drop one).
+        self.pub = node.create_publisher(TargetVisibility, itf.LANDING_TARGET_VISIBLE, itf.COMMAND_QUEUE_QOS)
         self.odom, self.pending, self.answered, self.imu = [], [], [], []
         self.imu_period_s = imu_period_s
         self.future_copies = set(future_copies)

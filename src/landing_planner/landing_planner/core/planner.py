@@ -119,7 +119,7 @@ class LandingPlanner:
     def check_age(self, kind: str, t_s: float, t_now_s: float) -> None:
         """Reject an input stamped too long ago (or in the future) for its use, at arrival.
 
-        kind is 'odom', 'range', 'gps' or 'target'; see :meth:`PlannerInputs.check_age`.
+        kind is 'odom', 'range', 'gps', 'target' or 'visible'; see :meth:`PlannerInputs.check_age`.
         """
         self.inputs.check_age(kind, t_s, t_now_s)
 

@@ -49,7 +49,7 @@ COMMAND_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1,
     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 # COMMAND_QOS's match with a deep queue, for a subscriber that must take every message of a
-# burst: the simulator counts the tracker's answers, and the planner gets the estimates of frames
+# burst: the simulator takes every answer of the tracker, and the planner gets the estimates of frames
 # answered together (keep-last-1 would keep whichever came last before its executor ran).
 COMMAND_QUEUE_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=50,
