@@ -34,6 +34,29 @@ def _state_ok(msg):
     return None
 
 
+def _fuzz_sim(proc, node, executor, spin, inputs, seed, name, rounds, before_attack=lambda: True):
+    """Attack rover_sim on ``inputs`` (hostile half), then check it is up, its /quad/odom finite and
+    plausible throughout, flowing after, and bad input counted, never a callback error."""
+    events = []
+    node.create_subscription(String, itf.SIM_EVENTS, lambda m: events.append(json.loads(m.data)),
+                             itf.STATE_QOS)
+    run = FuzzRun(node, executor, spin, inputs=inputs,
+                  outputs={itf.QUAD_ODOM: (Odometry, itf.SENSOR_QOS, _state_ok)}, seed=seed)
+    assert run.wait_matched()
+    assert before_attack(), proc.output()[-2000:]
+    run.attack(rounds_from_env(rounds), hostile_fraction=0.5, period_s=0.002)
+    recovered = run.recover(50, itf.QUAD_ODOM) if proc.poll() is None else 0
+    report = {**run.report(), "recovered_outputs": recovered}
+    record(name, report, proc)
+    assert proc.poll() is None, proc.output()[-3000:]
+    assert recovered > 0
+    assert report["hostile"] > 0.3 * rounds_from_env(rounds) and report["violations"] == [], \
+        report["violations"][:5]
+    assert spin(executor, lambda: events and sum(events[-1]["rejected_inputs"].values()) > 0, 5.0)
+    assert not any(k.endswith("_error") for k in events[-1]["rejected_inputs"]), events[-1]["rejected_inputs"]
+    return events[-1]["rejected_inputs"]
+
+
 def test_fuzzed_commands_never_reach_the_plant(start_node, rclpy_context, executor, spin):
     import rclpy
 
@@ -42,18 +65,39 @@ def test_fuzzed_commands_never_reach_the_plant(start_node, rclpy_context, execut
                       "-p", "publish_ground_truth:=false")
     node = rclpy.create_node("sim_fuzzer", context=rclpy_context)
     executor.add_node(node)
-    events = []
-    node.create_subscription(String, itf.SIM_EVENTS, lambda m: events.append(json.loads(m.data)),
-                             itf.STATE_QOS)
-    run = FuzzRun(node, executor, spin, inputs={itf.WRENCH_CMD: (WrenchStamped, itf.COMMAND_QOS, _wrench)},
-                  outputs={itf.QUAD_ODOM: (Odometry, itf.SENSOR_QOS, _state_ok)}, seed=17)
-    assert run.wait_matched()
-    run.attack(rounds_from_env(500), hostile_fraction=0.5, period_s=0.002)
-    recovered = run.recover(50, itf.QUAD_ODOM) if proc.poll() is None else 0
-    report = {**run.report(), "recovered_outputs": recovered}
-    record("rover_sim", report, proc)
-    assert proc.poll() is None, proc.output()[-3000:]
-    assert recovered > 0
-    assert report["hostile"] > 150 and report["violations"] == [], report["violations"][:5]
-    assert spin(executor, lambda: events and sum(events[-1]["rejected_inputs"].values()) > 0, 5.0)
-    assert not any(k.endswith("_error") for k in events[-1]["rejected_inputs"]), events[-1]["rejected_inputs"]
+    _fuzz_sim(proc, node, executor, spin, {itf.WRENCH_CMD: (WrenchStamped, itf.COMMAND_QOS, _wrench)},
+              17, "rover_sim", 500)
+
+
+def test_fuzzed_tracker_answers_never_stop_the_lockstep_world(start_node, rclpy_context, executor, spin):
+    """Lockstep with the 'visible' barrier only: hostile /landing_target/visible (wrong stamps,
+    strings, ...) interleaved with good answers to the newest image. Each bad one is refused
+    and counted; the world keeps stepping on the good ones, its state finite and plausible."""
+    import rclpy
+    from precland_common.ros.conversions import stamp_to_ns
+    from sensor_msgs.msg import Image
+
+    from precland_interfaces.msg import TargetVisibility
+
+    proc = start_node("rover_sim", "rover_sim_node", "--ros-args", "-p", "lockstep_barriers:=[visible]",
+                      "-p", "lockstep_wait_for:=[visible]", "-p", "lockstep_timeout_s:=1.0",
+                      "-p", "publish_ground_truth:=false")
+    node = rclpy.create_node("sim_visible_fuzzer", context=rclpy_context)
+    executor.add_node(node)
+    newest_image_ns = [0]
+    node.create_subscription(Image, itf.CAMERA_IMAGE,
+                             lambda m: newest_image_ns.__setitem__(0, stamp_to_ns(m.header.stamp)),
+                             itf.SENSOR_QOS)
+
+    def _answer(_t_ns):  # a good answer: the newest image's stamp (the fuzzer's clock is not sim time)
+        msg = TargetVisibility(visible=False)
+        msg.header.stamp = stamp_from_ns(newest_image_ns[0])
+        return msg
+
+    # The first image before the attack: good answers then answer images, not t = 0 (a best-effort
+    # image missed costs the dead-node limit once, then the next one comes).
+    rejected = _fuzz_sim(proc, node, executor, spin,
+                         {itf.LANDING_TARGET_VISIBLE: (TargetVisibility, itf.COMMAND_QUEUE_QOS, _answer)},
+                         23, "rover_sim_visible", 300,
+                         before_attack=lambda: spin(executor, lambda: newest_image_ns[0] > 0, 15.0))
+    assert rejected.get("visible_future", 0) > 0, rejected
