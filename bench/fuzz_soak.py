@@ -23,7 +23,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 EXPECTED_TESTS = ("dob_controller", "ir_beacon_tracker", "landing_planner", "mavros_bridge_ros_side",
-                  "mavros_bridge_fcu_side", "rover_sim")
+                  "mavros_bridge_fcu_side", "rover_sim", "rover_sim_visible")
 
 
 def _row(r: dict) -> dict:
