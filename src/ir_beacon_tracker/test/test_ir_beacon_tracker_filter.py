@@ -116,6 +116,16 @@ TURN_MODEL = kalman.ProcessModel(0.5, 0.1, 1.0, 0.05, 0.2, turn_accel_sigma_mps2
                                  turn_time_constant_s=4.0)
 
 
+@pytest.mark.parametrize("imu", [True, False])
+def test_step_matrices_are_transition_and_process_noise_exactly(imu):
+    """The tracker's prediction evaluates the manoeuvre model once for both: the same numbers."""
+    v_T, a_T = np.array([6.0, 8.0, 0.0]), np.array([-1.2, 0.9, 0.0])
+    for model, kw in ((MODEL, {}), (TURN_MODEL, {"v_T_W_mps": v_T, "a_T_W_mps2": a_T})):
+        F, Q = kalman.step_matrices(0.02, model, imu, **kw)
+        assert np.array_equal(F, kalman.transition(0.02, model, imu, **kw))
+        assert np.array_equal(Q, kalman.process_noise(0.02, model, imu, kw.get("v_T_W_mps")))
+
+
 @pytest.mark.parametrize("dt", [0.02, 0.5])
 def test_the_turn_model_holds_the_acceleration_across_the_track_and_damps_it_along(dt):
     v_T = np.array([6.0, 8.0, 0.0])  # 10 m/s, heading 53 deg

@@ -478,15 +478,16 @@ class LandingRun:
         return self._sim_overrides().get(name, getattr(NodeParams(), name))
 
     def _clock_rate_hz(self) -> float:
-        """The simulator's setpoint_rate_hz when it divides the control rate, else every step (0),
-        as this run sets both (an overlay may change either)."""
-        from rover_sim.params import SimParams
+        """The simulator's setpoint_rate_hz, or every step (0) where the simulator's own check
+        (rover_sim.params.clock_period_steps) refuses it for this run's parameters."""
+        from rover_sim.params import build_all
 
-        default_hz = SimParams().plant.control_rate_hz
-        control_hz = float(self._sim_overrides().get("plant.control_rate_hz", default_hz))
-        setpoint_hz = float(self._sim_param("setpoint_rate_hz"))
-        steps = control_hz / setpoint_hz
-        return setpoint_hz if steps >= 1.0 and abs(steps - round(steps)) < 1e-9 else 0.0
+        rate_hz = float(self._sim_param("setpoint_rate_hz"))
+        try:
+            build_all({**self._sim_overrides(), "clock_rate_hz": rate_hz})
+        except ParameterError:
+            return 0.0
+        return rate_hz
 
     def _spin_batch(self, max_callbacks: int = 500) -> None:
         """Wait up to 20 ms for work, then run what is ready, until nothing is (the recorder sees

@@ -77,3 +77,18 @@ def test_a_full_disk_stops_the_recording_not_the_landing(tmp_path):
     finally:
         node.destroy_node()
         context.try_shutdown()
+
+
+def test_the_clock_runs_at_the_setpoint_rate_where_the_simulator_accepts_it(tmp_path):
+    """The start script's clock_rate_hz: setpoint_rate_hz (100 Hz by default), or every step (0)
+    where the simulator would refuse it for the run's own parameters (250 Hz steps)."""
+    from precland_bringup.landing_run import LandingRun
+    from precland_bringup.scenario import LandingScenario
+
+    def rate(extra):
+        return LandingRun(LandingScenario(), tmp_path, record=False, extra_overrides=extra,
+                          domain_id=0)._clock_rate_hz()
+
+    assert rate({}) == 100.0
+    assert rate({"rover_sim": {"setpoint_rate_hz": 50.0}}) == 50.0
+    assert rate({"rover_sim": {"plant.control_rate_hz": 250.0}}) == 0.0

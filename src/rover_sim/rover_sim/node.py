@@ -39,7 +39,7 @@ from precland_interfaces.msg import TargetVisibility
 from rover_sim import conversions as conv
 from rover_sim.core.health import BarrierState, sim_health
 from rover_sim.core.sim import SimParams, Simulation
-from rover_sim.params import NodeParams, build_all, clock_period_steps, parameter_specs
+from rover_sim.params import NodeParams, build_all, clock_period_steps, parameter_specs, setpoint_period_steps
 
 SIM_EVENTS = itf.SIM_EVENTS  # std_msgs/String, JSON, STATE_QOS
 _NO_EVENTS = PublisherEventCallbacks(use_default_callbacks=False)
@@ -145,8 +145,7 @@ class RoverSimNode(Node):
         self.frames = FrameNames.from_parameter(self.node_params.frame_prefix)
         self._dt_ns = self.sim_params.dt_ns
         self._lockstep = self.node_params.mode == "lockstep"
-        self._every_setpoint = max(1, round(self.sim_params.plant.control_rate_hz
-                                            / self.node_params.setpoint_rate_hz))
+        self._every_setpoint = setpoint_period_steps(self.node_params, self.sim_params)
         self._every_clock = clock_period_steps(self.node_params, self.sim_params)
 
         # Publishers without QoS-event handlers: each handler is one more waitable the

@@ -335,6 +335,11 @@ def build_all(values: dict) -> tuple[NodeParams, SimParams]:
     return node, sim
 
 
+def setpoint_period_steps(node: NodeParams, sim: SimParams) -> int:
+    """Control steps between the planner's setpoints (the 'setpoint' barrier's steps)."""
+    return max(1, round(sim.plant.control_rate_hz / node.setpoint_rate_hz))
+
+
 def clock_period_steps(node: NodeParams, sim: SimParams) -> int:
     """Control steps per /clock message (clock_rate_hz 0: 1). ParameterError unless whole, and
     unless every setpoint step (setpoint_rate_hz) is on the clock's grid: the planner steps on
@@ -346,8 +351,7 @@ def clock_period_steps(node: NodeParams, sim: SimParams) -> int:
         raise ParameterError("clock_rate_hz", f"must divide the control rate "
                                               f"{sim.plant.control_rate_hz:g} Hz by a whole number, "
                                               f"got {node.clock_rate_hz:g} Hz")
-    every_setpoint = max(1, round(sim.plant.control_rate_hz / node.setpoint_rate_hz))
-    if "setpoint" in node.lockstep_barriers and every_setpoint % round(steps) != 0:
+    if "setpoint" in node.lockstep_barriers and setpoint_period_steps(node, sim) % round(steps) != 0:
         raise ParameterError("clock_rate_hz", f"{node.clock_rate_hz:g} Hz misses setpoint steps: "
                                               f"setpoint_rate_hz {node.setpoint_rate_hz:g} Hz must be "
                                               f"on its grid (clock_rate_hz a whole multiple of it)")

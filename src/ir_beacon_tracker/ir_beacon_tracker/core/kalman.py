@@ -136,18 +136,37 @@ class ProcessModel:
         return 2.0 * self.sigma_b_mps ** 2 * (1.0 - phi_b) / dt_s if dt_s > 0.0 else 0.0
 
 
+def step_matrices(dt_s: float, model: ProcessModel, imu: bool = True, v_T_W_mps: np.ndarray | None = None,
+                  a_T_W_mps2: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(F, Q) of one step (:func:`transition`, :func:`process_noise`), the manoeuvre model
+    evaluated once: the tracker's prediction of every frame."""
+    Phi_a, Q_aa = model.manoeuvre(dt_s, v_T_W_mps, a_T_W_mps2)
+    return _transition(dt_s, model, imu, Phi_a), _process_noise(dt_s, model, imu, Q_aa)
+
+
 def transition(dt_s: float, model: ProcessModel, imu: bool = True,
                v_T_W_mps: np.ndarray | None = None, a_T_W_mps2: np.ndarray | None = None) -> np.ndarray:
     """F over dt_s; ``imu``: the motion input came from the IMU (b_a enters the relative motion);
     ``v_T_W_mps``, ``a_T_W_mps2``: the target's velocity and acceleration at the start (the turn
     model's frame and rate; None: Singer)."""
+    return _transition(dt_s, model, imu, model.manoeuvre(dt_s, v_T_W_mps, a_T_W_mps2)[0])
+
+
+def process_noise(dt_s: float, model: ProcessModel, imu: bool = True,
+                  v_T_W_mps: np.ndarray | None = None) -> np.ndarray:
+    """Discrete noise of one step: the manoeuvre, the IMU error's innovation and the input's error
+    (the manoeuvre's noise does not depend on a_T)."""
+    return _process_noise(dt_s, model, imu, model.manoeuvre(dt_s, v_T_W_mps)[1])
+
+
+def _transition(dt_s: float, model: ProcessModel, imu: bool, Phi_a: np.ndarray) -> np.ndarray:
     phi_c = math.exp(-dt_s / model.tau_c_s)
     eye = np.eye(3)
     F = np.eye(N)
     F[P_REL, V_REL] = dt_s * eye
     F[P_REL, A_T] = 0.5 * dt_s * dt_s * eye
     F[V_REL, A_T] = dt_s * eye
-    F[A_T, A_T] = model.manoeuvre(dt_s, v_T_W_mps, a_T_W_mps2)[0]
+    F[A_T, A_T] = Phi_a
     F[B_A, B_A] = phi_c * eye
     if imu:
         F[P_REL, B_A] = 0.5 * dt_s * dt_s * eye
@@ -155,12 +174,10 @@ def transition(dt_s: float, model: ProcessModel, imu: bool = True,
     return F
 
 
-def process_noise(dt_s: float, model: ProcessModel, imu: bool = True,
-                  v_T_W_mps: np.ndarray | None = None) -> np.ndarray:
-    """Discrete noise of one step: the manoeuvre, the IMU error's innovation and the input's error."""
+def _process_noise(dt_s: float, model: ProcessModel, imu: bool, Q_aa: np.ndarray) -> np.ndarray:
     phi_c = math.exp(-dt_s / model.tau_c_s)
     Q = np.zeros((N, N))
-    Q[A_T, A_T] = model.manoeuvre(dt_s, v_T_W_mps)[1]
+    Q[A_T, A_T] = Q_aa
     Q[B_A, B_A] = np.eye(3) * model.sigma_c_mps2 ** 2 * (1.0 - phi_c * phi_c)
     q = model.input_noise_density(dt_s, imu)
     eye = np.eye(3)

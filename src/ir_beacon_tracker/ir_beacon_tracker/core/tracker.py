@@ -696,8 +696,8 @@ class BeaconTracker:
         dt = state.t_s - lost.t_s
         va = slice(kalman.V_REL.start, kalman.A_T.stop)
         v_T, a_T = lost.x_va[:3], lost.x_va[3:]
-        F = kalman.transition(dt, self.model, imu=False, v_T_W_mps=v_T, a_T_W_mps2=a_T)[va, va]
-        Q = kalman.process_noise(dt, self.model, imu=False, v_T_W_mps=v_T)[va, va]
+        F, Q = kalman.step_matrices(dt, self.model, imu=False, v_T_W_mps=v_T, a_T_W_mps2=a_T)
+        F, Q = F[va, va], Q[va, va]
         x_va, P_va = F @ lost.x_va, F @ lost.P_va @ F.T + Q
         if np.max(np.diag(P_va[:3, :3])) >= self.params.initial_target_speed_sigma_mps ** 2:
             return  # the prior says no more than starting from rest
@@ -794,10 +794,8 @@ class BeaconTracker:
                    t1_s: float) -> tuple[np.ndarray, np.ndarray]:
         dt = t1_s - t0_s
         dp_V, dv_V, imu = self._vehicle_motion(t0_s, t1_s)
-        turn = self._turn_frame(x, t0_s)
-        return kalman.predict(x, P, kalman.transition(dt, self.model, imu, **turn),
-                              kalman.process_noise(dt, self.model, imu, turn.get("v_T_W_mps")),
-                              kalman.input_vector(dp_V, dv_V))
+        F, Q = kalman.step_matrices(dt, self.model, imu, **self._turn_frame(x, t0_s))
+        return kalman.predict(x, P, F, Q, kalman.input_vector(dp_V, dv_V))
 
     def _predict(self, t: float, vehicle: VehicleState) -> None:
         f = self._f
