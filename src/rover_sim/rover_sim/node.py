@@ -439,7 +439,10 @@ class RoverSimNode(Node):
             gone = silent and not barrier.present()
             if left <= 0.0 or gone:
                 self.lockstep_timeouts[name] += 1
-                self._events_dirty = True
+                # Reported at once, not at the next simulated second: with a peer that is dead but
+                # still in the graph every step waits the limit, and the start script waits for
+                # this report (a timeout depends on the wall clock anyway: no repeatable bag to keep).
+                self._publish_events()
                 if barrier.can_stall or gone:
                     barrier.stalled_at = barrier.count
                 limit_s = self.node_params.lockstep_timeout_s
