@@ -10,15 +10,16 @@ from nav_msgs.msg import Odometry
 from precland_common.core.envelope import Envelope
 from precland_common.core.frames import PLAIN, FrameNames
 from precland_common.core.rotations import euler_from_quat, unit_quaternion
+from precland_common.ros import cdr
 from precland_common.ros.conversions import InvalidMessage, require_frame, vehicle_state_from_odometry
 
 from dob_controller.core.types import AltAttState, state_from_vehicle
 
 __all__ = ["InvalidMessage", "state_from_odometry", "setpoint_from_pose", "wrench_message",
-           "wrench_from_message", "disturbance_message"]
+           "wrench_from_message", "disturbance_message", "WrenchWriter"]
 
 
-def state_from_odometry(msg: Odometry, envelope: Envelope | None = None,
+def state_from_odometry(msg: Odometry | bytes, envelope: Envelope | None = None,
                         frames: FrameNames = PLAIN) -> AltAttState:
     """xi, xi_dot from /quad/odom (the shared validated conversion, plus the Euler-singularity check):
     pose in ``frames.world``, child ``frames.body``, else 'odom_frame'."""
@@ -64,6 +65,18 @@ def wrench_message(stamp, u: np.ndarray, frames: FrameNames = PLAIN) -> WrenchSt
     msg.wrench.torque.y = float(u[2])
     msg.wrench.torque.z = float(u[3])
     return msg
+
+
+class WrenchWriter:
+    """``writer(t_ns, u)`` -> the bytes of ``wrench_message(stamp t_ns, u, frames)`` (ros/cdr.py):
+    the same message, published 400 times a second without building one."""
+
+    def __init__(self, frames: FrameNames = PLAIN):
+        self._writer = cdr.Writer(cdr.WRENCH_STAMPED, frames.body)
+
+    def __call__(self, t_ns: int, u: np.ndarray) -> bytes:
+        return self._writer.write(t_ns, (cdr.WRENCH_FORCE.start + 2, (float(u[0]),)),
+                                  (cdr.WRENCH_TORQUE.start, (float(u[1]), float(u[2]), float(u[3]))))
 
 
 def wrench_from_message(msg: WrenchStamped) -> np.ndarray:

@@ -37,10 +37,12 @@ from precland_common.core.frames import FrameNames
 from precland_common.core.health import CountDelta, RateMeter
 from precland_common.core.stamps import age_violation
 from precland_common.ros import interfaces
+from precland_common.ros.conversions import message_stamp_ns
 from precland_common.ros.diagnostics import Diagnostics
 from precland_common.ros.guard import RejectionLog, guarded
 from precland_common.ros.node_main import run_node
 from precland_common.ros.params import NodeParameters
+from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.time import Time
 from std_msgs.msg import String
@@ -86,7 +88,10 @@ class DobControllerNode(Node):
         # the planner's setpoint for t_k is always published before the state of t_k).
         sub_sp = self.create_subscription(PoseStamped, interfaces.SETPOINT_ATT_ALT, on_setpoint,
                                           interfaces.COMMAND_QOS)
-        sub_state = self.create_subscription(Odometry, interfaces.QUAD_ODOM, on_state, interfaces.SENSOR_QOS)
+        # Raw: the state as its bytes, read without building an Odometry object (400 Hz).
+        sub_state = self.create_subscription(Odometry, interfaces.QUAD_ODOM, on_state, interfaces.SENSOR_QOS,
+                                             raw=True)
+        self._wrench_bytes = conversions.WrenchWriter(self.frames)
         self._rate_state, self._rate_setpoint = RateMeter(sub_state.topic_name), RateMeter(sub_sp.topic_name)
         self._rejected_delta = CountDelta()
         # Watchdog, status and diagnostics on the node's clock: sim time when use_sim_time (1 Hz
@@ -143,16 +148,19 @@ class DobControllerNode(Node):
             return
         self._setpoint = (xi_sp, stamp)
 
-    def _on_state(self, msg: Odometry) -> None:
+    def _on_state(self, msg: Odometry | bytes) -> None:
+        """One state (serialized: the subscription is raw, see precland_common/ros/cdr.py; a
+        message object from a test) -> one control step."""
         now_s = self._now_s()
         self._rate_state.tick(now_s)
-        stamp = Time.from_msg(msg.header.stamp)
         try:
+            t_ns = message_stamp_ns(msg)
             state = conversions.state_from_odometry(msg, self.settings.envelope, self.frames)
         except conversions.InvalidMessage as exc:
             self._reject("rejected_state", exc.reason, str(exc))
             return
-        t_s = stamp.nanoseconds * 1e-9
+        stamp = Time(nanoseconds=t_ns, clock_type=ClockType.ROS_TIME)  # as Time.from_msg
+        t_s = t_ns * 1e-9
         age = age_violation(t_s, now_s, self.settings.top.state_timeout_s)
         if age == "stale":
             self._reject("stale_state", "state_stale", f"state is {now_s - t_s:.3f} s old")
@@ -174,10 +182,10 @@ class DobControllerNode(Node):
                 self.counts["skipped_rate"] += 1
                 return
         self._last_step_stamp = stamp
-        self._step(state, stamp, msg.header.stamp)
+        self._step(state, stamp)
 
     # -- control step -------------------------------------------------------------
-    def _step(self, state, stamp: Time, stamp_msg) -> None:
+    def _step(self, state, stamp: Time) -> None:
         sp_xi, sp_t = (None, None) if self._setpoint is None else (
             self._setpoint[0], self._setpoint[1].nanoseconds * 1e-9)
         step = self.supervisor.step(state, stamp.nanoseconds * 1e-9, sp_xi, sp_t)
@@ -199,11 +207,11 @@ class DobControllerNode(Node):
             self.counts["steps"] += 1
             if step.output.allocation.saturated:
                 self.counts["saturated_steps"] += 1
-        self._pub_wrench.publish(conversions.wrench_message(stamp_msg, step.u, self.frames))
+        self._pub_wrench.publish(self._wrench_bytes(stamp.nanoseconds, step.u))
         # Built only for a reader (the recorder, a plot): building and publishing it was about a
         # fifth of this callback's time under cProfile, 400 times a second, with nobody taking it.
         if step.output is not None and self._pub_dist.get_subscription_count() > 0:
-            self._pub_dist.publish(conversions.disturbance_message(stamp_msg, step.disturbance_estimate,
+            self._pub_dist.publish(conversions.disturbance_message(stamp.to_msg(), step.disturbance_estimate,
                                                                    self.frames))
         second = stamp.nanoseconds // 1_000_000_000
         if second != self._status_second:

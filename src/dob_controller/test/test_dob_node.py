@@ -12,7 +12,7 @@ from nav_msgs.msg import Odometry
 from precland_common.core.rotations import quat_from_euler
 from precland_common.core.vehicle import GRAVITY_MPS2, VehicleParams
 from precland_common.ros import interfaces
-from precland_common.ros.conversions import stamp_to_ns
+from precland_common.ros.conversions import stamp_from_ns, stamp_to_ns
 from precland_common.ros.diagnostics import status_level, status_values, subscribe
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -31,6 +31,18 @@ def test_executable_resolves_like_ros2_run():
     assert (prefix / "share" / "ament_index" / "resource_index" / "packages" / "dob_controller").is_file()
     installed = Path(PARAMS).read_text()
     assert "dob_controller:" in installed and "ros__parameters:" in installed
+
+
+def test_wrench_bytes_are_the_wrench_message():
+    from dob_controller.conversions import WrenchWriter, wrench_message
+    from precland_common.core.frames import FrameNames
+    from rclpy.serialization import deserialize_message
+
+    frames = FrameNames.from_parameter("uav1/")
+    write = WrenchWriter(frames)
+    for t_ns, u in ((0, [0.0, 0.0, 0.0, 0.0]), (2_502_500_000, [26.1, -0.12, 0.03, 1e-3])):
+        expected = wrench_message(stamp_from_ns(t_ns), np.array(u), frames)
+        assert deserialize_message(write(t_ns, np.array(u)), WrenchStamped) == expected
 
 
 def test_disturbance_message_is_labelled_with_the_channels_not_a_tf_frame():
@@ -259,6 +271,32 @@ def test_nan_and_wrong_frame_states_are_rejected_and_counted(prefixed_harness):
     status = harness.last_status(lambda s: s["rejected_state"] >= 15)
     assert not any(s in harness.wrenches for s in plain + bad + wrong)  # never flown
     assert status["rejected_state"] <= 30 and status["mode"] == "track"
+
+
+def test_malformed_state_bytes_are_rejected_and_counted(harness):
+    """The node reads /quad/odom as bytes (a raw subscription): bytes that are no Odometry are
+    counted as odom_malformed, never flown, and the node keeps commanding. (Empty bytes are in
+    the unit tests only: Fast DDS does not deliver an empty payload to another process.)"""
+    from precland_common.testing.fuzz import mutate_wire
+    from rclpy.serialization import serialize_message
+
+    rng = np.random.default_rng(5)
+    harness.stream(10, setpoint={"z": 2.0}, answered=True)
+    sent = []
+    for kind in ("truncated", "big_endian", "string_length", "trailing") * 3:
+        t_ns = harness.node.get_clock().now().nanoseconds
+        raw = serialize_message(_odom(stamp_from_ns(t_ns), child=harness.body))
+        harness.pub_odom.publish(mutate_wire(raw, rng, kind)[0])
+        sent.append(t_ns)
+        harness.stream(5, setpoint={"z": 2.0})
+    # Best effort: a sample may be lost on a loaded machine; most must arrive and be counted.
+    status = harness.last_status(lambda s: s["rejections"].get("odom_malformed", 0) >= 8)
+    assert status["rejections"]["odom_malformed"] <= len(sent)
+    assert set(status["rejections"]) == {"odom_malformed"}
+    assert not any(t in harness.wrenches for t in sent)  # never flown
+    after = harness.stream(20, setpoint={"z": 2.0}, answered=True)
+    assert sum(s in harness.wrenches for s in after) >= 10
+    assert harness.proc.poll() is None and harness.last_status(lambda s: True)["mode"] == "track"
 
 
 def test_bad_setpoints_rejected_and_stale_setpoint_holds_level(harness):

@@ -15,12 +15,15 @@ import math
 import numpy as np
 from builtin_interfaces.msg import Time
 from nav_msgs.msg import Odometry
+from precland_common.core import stamps
 from precland_common.core.camera import CameraModel
 from precland_common.core.envelope import Envelope
 from precland_common.core.frames import PLAIN, FrameNames
+from precland_common.ros import cdr
 from precland_common.ros.conversions import (
     InvalidMessage,
     camera_model_from_info,
+    decoded,
     require_frame,
     stamp_to_s,
     vec3,
@@ -93,10 +96,17 @@ def range_sample_from_msg(msg: Range) -> tuple[RangeSample, float, float]:
     return sample, float(msg.min_range), float(msg.max_range)
 
 
-def imu_sample_from_msg(msg: Imu, body_frame: str) -> ImuSample:
-    """/quad/imu -> the specific force in body FLU and the attitude it carries (None when
-    ``orientation_covariance[0]`` is -1, REP 145: not given); InvalidMessage 'imu_frame' unless
-    the message is in ``body_frame``. A non-unit quaternion is refused by the IMU history."""
+def imu_sample_from_msg(msg: Imu | bytes, body_frame: str) -> ImuSample:
+    """/quad/imu (the message or its serialized bytes, ros/cdr.py) -> the specific force in body
+    FLU and the attitude it carries (None when ``orientation_covariance[0]`` is -1, REP 145: not
+    given); InvalidMessage 'imu_malformed' (bytes that are no Imu), 'imu_frame' unless the
+    message is in ``body_frame``. A non-unit quaternion is refused by the IMU history."""
+    if isinstance(msg, bytes):
+        d = decoded(cdr.IMU, msg, "imu")
+        require_frame(d.frame_id, body_frame, "imu")
+        given = d.values[cdr.IMU_ORIENTATION_COVARIANCE.start] != -1.0
+        q = d.values[cdr.IMU_ORIENTATION].copy() if given else None
+        return ImuSample(stamps.s_from_ns(d.stamp_ns), d.values[cdr.IMU_LINEAR_ACCELERATION].copy(), q)
     require_frame(msg.header.frame_id, body_frame, "imu")
     o = msg.orientation
     q = None if msg.orientation_covariance[0] == -1.0 else np.array([o.x, o.y, o.z, o.w], dtype=float)

@@ -23,7 +23,7 @@ from precland_common.core.frames import FrameNames
 from precland_common.core.health import CountDelta, RateMeter, StatusSchedule
 from precland_common.core.stamps import age_violation
 from precland_common.ros import interfaces as itf
-from precland_common.ros.conversions import stamp_from_ns, stamp_to_ns
+from precland_common.ros.conversions import message_stamp_ns, stamp_from_ns, stamp_to_ns
 from precland_common.ros.diagnostics import Diagnostics
 from precland_common.ros.guard import RejectionLog, guarded
 from precland_common.ros.node_main import run_node
@@ -100,14 +100,15 @@ class IrBeaconTrackerNode(Node):
         # Histories first, with deep queues: rclpy's executor takes messages that wait together
         # in creation order, so an image is matched against every odometry and lidar sample that
         # arrived before it, whatever the load (in lockstep the result is then the same each run).
-        for msg_type, topic, callback, name, qos in (
-                (Imu, itf.QUAD_IMU, self._on_imu, "imu", itf.SENSOR_HISTORY_QOS),
-                (Odometry, itf.QUAD_ODOM, self._on_odom, "odom", itf.SENSOR_HISTORY_QOS),
-                (Range, itf.QUAD_RANGE, self._on_range, "range", itf.SENSOR_HISTORY_QOS),
-                (CameraInfo, itf.CAMERA_INFO, self._on_camera_info, "camera_info", itf.SENSOR_QOS),
-                (Image, itf.CAMERA_IMAGE, self._on_image, "image", itf.SENSOR_QOS)):
+        # The 400 Hz IMU and odometry as their bytes (raw), read without message objects (cdr.py).
+        for msg_type, topic, callback, name, qos, raw in (
+                (Imu, itf.QUAD_IMU, self._on_imu, "imu", itf.SENSOR_HISTORY_QOS, True),
+                (Odometry, itf.QUAD_ODOM, self._on_odom, "odom", itf.SENSOR_HISTORY_QOS, True),
+                (Range, itf.QUAD_RANGE, self._on_range, "range", itf.SENSOR_HISTORY_QOS, False),
+                (CameraInfo, itf.CAMERA_INFO, self._on_camera_info, "camera_info", itf.SENSOR_QOS, False),
+                (Image, itf.CAMERA_IMAGE, self._on_image, "image", itf.SENSOR_QOS, False)):
             counted = guarded(self._counted(name, callback), self.log, name)
-            sub = self.create_subscription(msg_type, topic, counted, qos)
+            sub = self.create_subscription(msg_type, topic, counted, qos, raw=raw)
             self._rates[name] = RateMeter(sub.topic_name)
         # The camera and lidar mounts on /tf_static, from the parameters this node computes with.
         self._tf = TfBroadcaster(self)
@@ -253,7 +254,7 @@ class IrBeaconTrackerNode(Node):
             return
         self._emit(self.tracker.submit_frame(CameraFrame(key * 1e-9, image, self.camera, key)))
 
-    def _on_odom(self, msg: Odometry) -> None:
+    def _on_odom(self, msg: Odometry | bytes) -> None:  # bytes: a raw subscription (ros/cdr.py)
         envelope = self.node_params.envelope
         world, body = self.frames.world, self.frames.body
         sample = self._convert(lambda m: vehicle_state_from_odometry(m, envelope, world, body), msg)
@@ -262,10 +263,10 @@ class IrBeaconTrackerNode(Node):
         accepted, results = self._into_history("odom", sample, self.tracker.add_odom,
                                                "sample not accepted by the odometry history")
         if accepted:
-            self._answers.odometry(stamp_to_ns(msg.header.stamp))
+            self._answers.odometry(message_stamp_ns(msg))
         self._emit(results)
 
-    def _on_imu(self, msg: Imu) -> None:
+    def _on_imu(self, msg: Imu | bytes) -> None:
         sample = self._convert(lambda m: imu_sample_from_msg(m, self.frames.body), msg)
         if sample is not None:
             self._emit(self._into_history("imu", sample, self.tracker.add_imu,

@@ -84,3 +84,33 @@ def test_an_estimate_beyond_the_envelope_or_not_finite_is_never_published():
     assert "turn rate" in estimate_violation(est(turn_rate=1e308), env)
     assert "non-finite" in estimate_violation(est(P=np.full((3, 3), np.nan)), env)
     assert estimate_violation(est(p=(0.0, 0.0, -150.0)), Envelope(max_target_distance_m=200.0)) is None
+
+
+@pytest.mark.parametrize("with_attitude", [True, False])
+def test_imu_bytes_give_the_sample_of_the_message(with_attitude):
+    """The node reads /quad/imu as bytes (raw subscription): the same sample, the same refusals."""
+    from ir_beacon_tracker.conversions import imu_sample_from_msg
+    from precland_common.ros.conversions import stamp_from_ns
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import Imu
+
+    msg = Imu()
+    msg.header.stamp, msg.header.frame_id = stamp_from_ns(3_002_500_000), "base_link"
+    msg.orientation.x, msg.orientation.w = 0.6, 0.8
+    msg.linear_acceleration.x, msg.linear_acceleration.z = 0.25, 9.75
+    if not with_attitude:
+        msg.orientation_covariance[0] = -1.0  # REP 145: no orientation
+    typed = imu_sample_from_msg(msg, "base_link")
+    raw = imu_sample_from_msg(serialize_message(msg), "base_link")
+    assert typed.t_s == raw.t_s and typed.f_B_mps2.tolist() == raw.f_B_mps2.tolist() == [0.25, 0.0, 9.75]
+    if with_attitude:
+        assert typed.q_WB_xyzw.tolist() == raw.q_WB_xyzw.tolist() == [0.6, 0.0, 0.0, 0.8]
+    else:
+        assert typed.q_WB_xyzw is None and raw.q_WB_xyzw is None
+    for form in (msg, serialize_message(msg)):
+        with pytest.raises(InvalidMessage) as info:
+            imu_sample_from_msg(form, "uav1/base_link")
+        assert info.value.reason == "imu_frame"
+    with pytest.raises(InvalidMessage) as info:
+        imu_sample_from_msg(serialize_message(msg)[:40], "base_link")
+    assert info.value.reason == "imu_malformed"

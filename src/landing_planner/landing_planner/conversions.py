@@ -50,7 +50,7 @@ def _frame(frame_id: str, expected: str, what: str) -> None:
         raise InputRejected(exc.reason, str(exc)) from None
 
 
-def vehicle_from_odom(msg: Odometry, envelope: Envelope | None = None,
+def vehicle_from_odom(msg: Odometry | bytes, envelope: Envelope | None = None,
                       frames: FrameNames = PLAIN) -> VehicleState:
     """/quad/odom: pose in map (ENU), twist in ``frames.body`` (FLU) -> velocity rotated to map axes;
     'odom_frame' in other frames, 'odom_implausible' outside ``envelope``."""

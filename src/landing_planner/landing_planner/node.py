@@ -198,14 +198,15 @@ class LandingPlannerNode(LifecycleNode):
         self._configure_error = ""
         self.planner = LandingPlanner(self.params)
         self._visible_stamp_s = None
-        for msg_type, topic, callback, name, qos in (
-                (Odometry, itf.QUAD_ODOM, self._on_odom, "odom", itf.SENSOR_QOS),
-                (Range, itf.QUAD_RANGE, self._on_range, "range", itf.SENSOR_QOS),
-                (PointStamped, itf.ROVER_GPS, self._on_gps, "gps", itf.SENSOR_QOS),
-                (Odometry, itf.LANDING_TARGET_ODOM, self._on_target, "target", itf.COMMAND_QUEUE_QOS),
+        for msg_type, topic, callback, name, qos, raw in (
+                (Odometry, itf.QUAD_ODOM, self._on_odom, "odom", itf.SENSOR_QOS, True),
+                (Range, itf.QUAD_RANGE, self._on_range, "range", itf.SENSOR_QOS, False),
+                (PointStamped, itf.ROVER_GPS, self._on_gps, "gps", itf.SENSOR_QOS, False),
+                (Odometry, itf.LANDING_TARGET_ODOM, self._on_target, "target", itf.COMMAND_QUEUE_QOS, False),
                 (TargetVisibility, itf.LANDING_TARGET_VISIBLE, self._on_visible, "visible",
-                 itf.COMMAND_QUEUE_QOS)):
-            sub = self.create_subscription(msg_type, topic, guarded(callback, self.log, name), qos)
+                 itf.COMMAND_QUEUE_QOS, False)):
+            # raw: the 400 Hz odometry as its bytes, read without a message object (ros/cdr.py)
+            sub = self.create_subscription(msg_type, topic, guarded(callback, self.log, name), qos, raw=raw)
             self._subs.append(sub)
             self._topics[name] = sub.topic_name
         self._setpoint_pub = self.create_lifecycle_publisher(PoseStamped, itf.SETPOINT_ATT_ALT,
@@ -304,7 +305,7 @@ class LandingPlannerNode(LifecycleNode):
         except InputRejected as err:
             self._reject(err.reason, str(err))
 
-    def _on_odom(self, msg: Odometry) -> None:
+    def _on_odom(self, msg: Odometry | bytes) -> None:
         self._feed("update_vehicle", lambda m: conv.vehicle_from_odom(m, self.envelope, self.frames), msg,
                    "odom")
 

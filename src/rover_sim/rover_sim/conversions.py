@@ -11,9 +11,11 @@ from nav_msgs.msg import Odometry
 from precland_common.core.frames import PLAIN, FrameNames
 from precland_common.core.rotations import quat_from_euler, rotation_from_quat
 from precland_common.core.vehicle import VehicleParams
+from precland_common.ros import cdr
 from precland_common.ros.conversions import (
     InvalidMessage,
     camera_info_from_model,
+    decoded,
     image_from_array,
     stamp_from_ns,
 )
@@ -41,6 +43,11 @@ UNKNOWN = -1.0  # covariance[0] = -1: not provided (sensor_msgs convention)
 
 def clock_msg(t_ns: int) -> Clock:
     return Clock(clock=stamp_from_ns(t_ns))
+
+
+def clock_bytes(t_ns: int) -> bytes:
+    """clock_msg(t_ns) serialized (ros/cdr.py)."""
+    return cdr.time_bytes(t_ns)
 
 
 def _pose_twist(msg: Odometry, p, q, v_child, w_child) -> Odometry:
@@ -93,6 +100,24 @@ def odometry_msg(t_ns: int, est: StateEstimate, params: StateEstimateParams,
     return _pose_twist(msg, est.p_W_m, est.q_WB_xyzw, est.v_B_mps, est.w_B_radps)
 
 
+class OdometryWriter:
+    """``writer(t_ns, est)`` -> the bytes of ``odometry_msg(t_ns, est, params, None, companion,
+    frames)`` (ros/cdr.py): the same message, 400 times a second without building one."""
+
+    def __init__(self, params: StateEstimateParams, companion: CompanionEstimateParams | None = None,
+                 frames: FrameNames = PLAIN):
+        values = np.zeros(cdr.ODOMETRY.doubles)
+        values[cdr.ODOM_POSE_COVARIANCE], values[cdr.ODOM_TWIST_COVARIANCE] = odometry_covariances(
+            params, companion)
+        self._writer = cdr.Writer(cdr.ODOMETRY, frames.world, (frames.body,), values)
+
+    def __call__(self, t_ns: int, est: StateEstimate) -> bytes:
+        return self._writer.write(t_ns, (cdr.ODOM_POSITION.start, est.p_W_m),
+                                  (cdr.ODOM_ORIENTATION.start, est.q_WB_xyzw),
+                                  (cdr.ODOM_LINEAR.start, est.v_B_mps),
+                                  (cdr.ODOM_ANGULAR.start, est.w_B_radps))
+
+
 def truth_odometry_msg(t_ns: int, s: QuadState, frames: FrameNames = PLAIN) -> Odometry:
     """/sim/quad/ground_truth: same conventions as /quad/odom, no errors."""
     msg = Odometry()
@@ -143,6 +168,24 @@ def imu_msg(t_ns: int, imu: ImuSample, est_params: StateEstimateParams, accel_st
     return msg
 
 
+class ImuWriter:
+    """``writer(t_ns, imu)`` -> the bytes of ``imu_msg(t_ns, imu, est_params, accel_std, gyro_std,
+    None, frames)`` (ros/cdr.py)."""
+
+    def __init__(self, est_params: StateEstimateParams, accel_std: float, gyro_std: float,
+                 frames: FrameNames = PLAIN):
+        values = np.zeros(cdr.IMU.doubles)
+        values[cdr.IMU_ORIENTATION_COVARIANCE] = _diag3(math.radians(est_params.attitude_noise_std_deg))
+        values[cdr.IMU_ANGULAR_VELOCITY_COVARIANCE] = _diag3(gyro_std)
+        values[cdr.IMU_LINEAR_ACCELERATION_COVARIANCE] = _diag3(accel_std)
+        self._writer = cdr.Writer(cdr.IMU, frames.body, (), values)
+
+    def __call__(self, t_ns: int, imu: ImuSample) -> bytes:
+        return self._writer.write(t_ns, (cdr.IMU_ORIENTATION.start, imu.q_WB_xyzw),
+                                  (cdr.IMU_ANGULAR_VELOCITY.start, imu.gyro_B_radps),
+                                  (cdr.IMU_LINEAR_ACCELERATION.start, imu.accel_B_mps2))
+
+
 def range_msg(t_ns: int, range_m: float, params: LidarParams, frames: FrameNames = PLAIN) -> Range:
     msg = Range()
     msg.header.stamp = stamp_from_ns(t_ns)
@@ -173,21 +216,30 @@ def point_msg(t_ns: int, p_W_m: np.ndarray) -> PointStamped:
     return msg
 
 
-def wrench_from_msg(msg: WrenchStamped, vehicle: VehicleParams | None = None,
+def wrench_from_msg(msg: WrenchStamped | bytes, vehicle: VehicleParams | None = None,
                     frames: FrameNames = PLAIN) -> np.ndarray:
-    """u = [u1 N, u2, u3, u4 N m] of /quad/wrench_cmd; raises InvalidMessage on a bad one.
+    """u = [u1 N, u2, u3, u4 N m] of /quad/wrench_cmd (the message or its serialized bytes);
+    raises InvalidMessage on a bad one.
 
-    Reasons: wrench_frame, wrench_nonfinite, wrench_force_xy, wrench_implausible (beyond twice
-    what ``vehicle``'s motors can make: a broken controller, not a command to fly).
+    Reasons: wrench_malformed (bytes that are no WrenchStamped), wrench_frame, wrench_nonfinite,
+    wrench_force_xy, wrench_implausible (beyond twice what ``vehicle``'s motors can make: a broken
+    controller, not a command to fly).
     """
-    if msg.header.frame_id not in (frames.body, ""):
+    if isinstance(msg, bytes):
+        d = decoded(cdr.WRENCH_STAMPED, msg, "wrench")
+        frame_id = d.frame_id
+        (fx, fy, fz), (tx, ty, tz) = d.values[cdr.WRENCH_FORCE], d.values[cdr.WRENCH_TORQUE]
+    else:
+        w = msg.wrench
+        frame_id, fx, fy, fz = msg.header.frame_id, w.force.x, w.force.y, w.force.z
+        tx, ty, tz = w.torque.x, w.torque.y, w.torque.z
+    if frame_id not in (frames.body, ""):
         raise InvalidMessage("wrench_frame",
-                             f"wrench frame_id '{msg.header.frame_id}' is not '{frames.body}'")
-    w = msg.wrench
-    u = np.array([w.force.z, w.torque.x, w.torque.y, w.torque.z], dtype=float)
-    if not np.all(np.isfinite(u)) or not all(math.isfinite(c) for c in (w.force.x, w.force.y)):
+                             f"wrench frame_id '{frame_id}' is not '{frames.body}'")
+    u = np.array([fz, tx, ty, tz], dtype=float)
+    if not np.all(np.isfinite(u)) or not all(math.isfinite(c) for c in (fx, fy)):
         raise InvalidMessage("wrench_nonfinite", "wrench holds NaN/inf")
-    if abs(w.force.x) > 1e-9 or abs(w.force.y) > 1e-9:
+    if abs(fx) > 1e-9 or abs(fy) > 1e-9:
         raise InvalidMessage("wrench_force_xy",
                              "wrench has force.x/y: a quadrotor only makes force along body z")
     if vehicle is not None:

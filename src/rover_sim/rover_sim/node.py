@@ -20,7 +20,7 @@ from precland_common.core.frames import FrameNames
 from precland_common.core.health import CountDelta, RateMeter
 from precland_common.core.stamps import FUTURE_TOLERANCE_S, IMU_COVER_PERIODS, NS_PER_S
 from precland_common.ros import interfaces as itf
-from precland_common.ros.conversions import stamp_from_ns, stamp_to_ns
+from precland_common.ros.conversions import message_stamp_ns, stamp_from_ns, stamp_to_ns
 from precland_common.ros.diagnostics import Diagnostics
 from precland_common.ros.guard import RejectionLog, guarded, guarded_service, log_at
 from precland_common.ros.node_main import STOP_REQUESTED, run_node
@@ -168,7 +168,12 @@ class RoverSimNode(Node):
         self._tf = TfBroadcaster(self)
 
         self._u = np.zeros(4)
-        self._odom_msg = self._imu_msg = self._companion_msg = None
+        p = self.sim_params
+        self._write_odom = conv.OdometryWriter(p.estimate, frames=self.frames)
+        self._write_companion = conv.OdometryWriter(p.estimate, p.companion_estimate, self.frames)
+        self._write_imu = conv.ImuWriter(p.estimate, p.imu.accel_noise_std_mps2, p.imu.gyro_noise_std_radps,
+                                         self.frames)
+        self._odom: tuple | None = None  # (stamp ns, StateEstimate) of the newest /quad/odom
         self._newest_odom_stamp_ns: int | None = None
         self._newest_companion_stamp_ns: int | None = None
         self._newest_imu_stamp_ns: int | None = None
@@ -185,7 +190,7 @@ class RoverSimNode(Node):
         # Guarded: nothing a message does may stop the simulated world (counted, logged).
         on_wrench = guarded(self._on_wrench, self.rejections, "wrench")
         self._barriers["wrench"].sub = self.create_subscription(WrenchStamped, itf.WRENCH_CMD, on_wrench,
-                                                                itf.COMMAND_QOS)
+                                                                itf.COMMAND_QOS, raw=True)  # bytes: cdr.py
         if self._lockstep:
             active = self.node_params.lockstep_barriers
             if "visible" in active:
@@ -232,14 +237,14 @@ class RoverSimNode(Node):
         self.rejections.reject(what, message)
         self._events_dirty = True
 
-    def _on_wrench(self, msg: WrenchStamped) -> None:
+    def _on_wrench(self, msg: WrenchStamped | bytes) -> None:
         self._wrench_rate.tick(self.sim.t_s)
         try:
             u = conv.wrench_from_msg(msg, self.sim_params.plant.vehicle, self.frames)
+            stamp = message_stamp_ns(msg)
         except conv.InvalidMessage as exc:
             self._reject(exc.reason, str(exc))
             return
-        stamp = stamp_to_ns(msg.header.stamp)
         # A command can answer only a state already published: one stamped later is not a
         # command for any step (in lockstep it would satisfy every later barrier for ever).
         newest_ns = self._newest_odom_stamp_ns if self._lockstep else (
@@ -334,36 +339,30 @@ class RoverSimNode(Node):
         return stamps
 
     def _publish_state(self, m) -> int | None:
-        """Publish odom and imu (when delivered); returns the odom's stamp (None: none yet)."""
-        p = self.sim_params
-        # Refilled in place (publish serialises immediately): a fresh message per step costs
-        # more than the physics.
+        """Publish odom and imu (when delivered); returns the odom's stamp (None: none yet).
+        As serialized bytes (ros/cdr.py): building the messages cost more than the physics."""
         if m.imu is not None:  # published below, in either branch
             self._newest_imu_stamp_ns = self._stamp(m.imu_stamp_ns)
-            self._imu_msg = conv.imu_msg(self._newest_imu_stamp_ns, m.imu, p.estimate,
-                                         p.imu.accel_noise_std_mps2, p.imu.gyro_noise_std_radps,
-                                         self._imu_msg, self.frames)
+            imu = self._write_imu(self._newest_imu_stamp_ns, m.imu)
         if m.estimate is None:
             if m.imu is not None:
-                self._pub_imu.publish(self._imu_msg)
+                self._pub_imu.publish(imu)
             return None
         t = self._stamp(m.estimate_stamp_ns)
         self._newest_odom_stamp_ns = t
-        self._odom_msg = conv.odometry_msg(t, m.estimate, p.estimate, self._odom_msg, frames=self.frames)
-        self._pub_odom.publish(self._odom_msg)
+        self._odom = (t, m.estimate)
+        odom = self._write_odom(t, m.estimate)
+        self._pub_odom.publish(odom)
         if m.imu is not None:
-            self._pub_imu.publish(self._imu_msg)
+            self._pub_imu.publish(imu)
         for stamp, est in m.companion:
             s = self._stamp(stamp)
             self._newest_companion_stamp_ns = s
             if est is m.estimate and s == t and self.sim.companion.passes_through:
-                # The default: this step's /quad/odom itself (same values and covariances), not
-                # a second 400 Hz message filled field by field.
-                self._pub_companion.publish(self._odom_msg)
+                # The default: this step's /quad/odom itself (same values and covariances).
+                self._pub_companion.publish(odom)
                 continue
-            self._companion_msg = conv.odometry_msg(s, est, p.estimate, self._companion_msg,
-                                                    p.companion_estimate, self.frames)
-            self._pub_companion.publish(self._companion_msg)
+            self._pub_companion.publish(self._write_companion(s, est))
         return m.estimate_stamp_ns
 
     def _publish_slow(self, m) -> None:
@@ -379,8 +378,8 @@ class RoverSimNode(Node):
         # node provides, as an EKF's publisher would), the rover's platform where it truly is.
         # Each built only for a reader (a recorder, RViz): the lockstep loop's nodes read none.
         tf_wanted = self._tf.wanted()
-        transforms = ([] if self._odom_msg is None or not tf_wanted
-                      else odometry_transforms(self._odom_msg, self.frames.target_relative))
+        transforms = ([] if self._odom is None or not tf_wanted else odometry_transforms(
+            conv.odometry_msg(*self._odom, p.estimate, frames=self.frames), self.frames.target_relative))
         if self.node_params.publish_ground_truth:
             if self._pub_truth.get_subscription_count() > 0:
                 self._pub_truth.publish(conv.truth_odometry_msg(t, self.sim.truth, self.frames))
@@ -522,7 +521,7 @@ class RoverSimNode(Node):
         if self._wall_start is None:
             self._wall_start = time.monotonic()
         if self._clock_sent_k != self.sim.k:
-            self._pub_clock.publish(conv.clock_msg(self.sim.t_ns))
+            self._pub_clock.publish(conv.clock_bytes(self.sim.t_ns))
             self._clock_sent_k = self.sim.k
         m = self.sim.sense()
         self._unanswered_images.extend(self._publish_camera(m.camera))
@@ -546,7 +545,7 @@ class RoverSimNode(Node):
         if pause_at >= 0.0 and not self._resumed and next_ns >= round(pause_at * 1e9):
             self._hold(executor)  # the peers' clocks stand (at clock_rate_hz's last tick) till /sim/resume
         if (self.sim.k + 1) % self._every_clock == 0:  # clock_rate_hz: the peers' clocks in its steps
-            self._pub_clock.publish(conv.clock_msg(next_ns))
+            self._pub_clock.publish(conv.clock_bytes(next_ns))
         self._clock_sent_k = self.sim.k + 1
         self._advance()
         self._publish_events(force=False)

@@ -44,6 +44,31 @@ def test_odometry_twist_is_in_body_axes():
     assert again is msg and msg.header.stamp.nanosec == 7
 
 
+def test_odometry_and_imu_bytes_are_the_messages():
+    """What the node publishes (cdr writers: bytes) is odometry_msg / imu_msg, field for field."""
+    from precland_common.core.frames import FrameNames
+    from rclpy.serialization import deserialize_message
+    from rover_sim.core.sensors import CompanionEstimateParams, ImuSample
+
+    rng = np.random.default_rng(4)
+    frames = FrameNames.from_parameter("uav1/")
+    params = StateEstimateParams()
+    odom = conv.OdometryWriter(params, frames=frames)
+    companion = conv.OdometryWriter(params, CompanionEstimateParams(), frames)
+    imu = conv.ImuWriter(params, 0.03, 0.002, frames)
+    for t_ns in (0, 2_500_000, 12_345_678_900):
+        q = quat_from_euler(*rng.normal(size=3) * 0.2)
+        est = StateEstimate(rng.normal(size=3), rng.normal(size=3), q, rng.normal(size=3))
+        expected = conv.odometry_msg(t_ns, est, params, frames=frames)
+        assert deserialize_message(odom(t_ns, est), Odometry) == expected
+        assert deserialize_message(companion(t_ns, est), Odometry) == conv.odometry_msg(
+            t_ns, est, params, None, CompanionEstimateParams(), frames)
+        sample = ImuSample(rng.normal(size=3), rng.normal(size=3), quat_from_euler(0.1, -0.2, 0.3))
+        assert deserialize_message(imu(t_ns, sample), Imu) == conv.imu_msg(t_ns, sample, params, 0.03, 0.002,
+                                                                            None, frames)
+    assert deserialize_message(conv.clock_bytes(7_000_000_001), Clock) == conv.clock_msg(7_000_000_001)
+
+
 def test_camera_info_matches_the_pinhole_model():
     p = CameraParams()
     info = conv.camera_info_msg(0, p)
@@ -55,17 +80,35 @@ def test_camera_info_matches_the_pinhole_model():
 
 
 def test_wrench_validation():
+    """The message and its bytes (the node's raw subscription) give the same u and reasons."""
+    from rclpy.serialization import serialize_message
+
+    def both(msg):
+        return msg, serialize_message(msg)
+
     msg = WrenchStamped()
     msg.header.frame_id = "base_link"
     msg.wrench.force.z, msg.wrench.torque.x = 26.0, 0.1
-    np.testing.assert_allclose(conv.wrench_from_msg(msg), [26.0, 0.1, 0.0, 0.0])
-    msg.wrench.torque.y = math.nan
-    with pytest.raises(conv.InvalidMessage):
-        conv.wrench_from_msg(msg)
-    msg.wrench.torque.y = 0.0
-    msg.header.frame_id = "map"
-    with pytest.raises(conv.InvalidMessage):
-        conv.wrench_from_msg(msg)
+    for form in both(msg):
+        np.testing.assert_array_equal(conv.wrench_from_msg(form, VEH), [26.0, 0.1, 0.0, 0.0])
+    for field, value, reason in (("torque.y", math.nan, "wrench_nonfinite"),
+                                 ("force.x", 1.0, "wrench_force_xy"),
+                                 ("force.z", 1e4, "wrench_implausible"), ("frame", "map", "wrench_frame")):
+        bad = WrenchStamped()
+        bad.header.frame_id = "base_link"
+        bad.wrench.force.z = 26.0
+        if field == "frame":
+            bad.header.frame_id = value
+        else:
+            part, axis = field.split(".")
+            setattr(getattr(bad.wrench, part), axis, value)
+        for form in both(bad):
+            with pytest.raises(conv.InvalidMessage) as info:
+                conv.wrench_from_msg(form, VEH)
+            assert info.value.reason == reason
+    with pytest.raises(conv.InvalidMessage) as info:
+        conv.wrench_from_msg(serialize_message(msg)[:-8], VEH)
+    assert info.value.reason == "wrench_malformed"
 
 
 def test_every_parameter_has_a_description_and_is_in_the_yaml(repo_root):

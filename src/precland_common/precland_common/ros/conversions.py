@@ -19,6 +19,7 @@ from precland_common.core.envelope import Envelope
 from precland_common.core.rotations import rotation_from_quat, unit_quaternion
 from precland_common.core.state import VehicleState
 from precland_common.core.validation import ParameterError
+from precland_common.ros import cdr
 from precland_common.ros.interfaces import BODY_FRAME, CAMERA_OPTICAL_FRAME, WORLD_FRAME
 
 
@@ -37,6 +38,25 @@ def stamp_to_ns(stamp: Time) -> int:
 
 def stamp_to_s(stamp: Time) -> float:
     return stamps.s_from_ns(stamp_to_ns(stamp))
+
+
+def message_stamp_ns(msg) -> int:
+    """The header stamp (ns) of a stamped message or of its serialized bytes (InvalidMessage
+    'malformed' for bytes too short to hold one)."""
+    if isinstance(msg, bytes):
+        try:
+            return cdr.stamp_ns(msg)
+        except cdr.MalformedMessage as exc:
+            raise InvalidMessage("malformed", str(exc)) from None
+    return stamp_to_ns(msg.header.stamp)
+
+
+def decoded(layout: cdr.Layout, raw: bytes, what: str) -> cdr.Decoded:
+    """cdr.decode, a failure as InvalidMessage('<what>_malformed')."""
+    try:
+        return cdr.decode(layout, raw)
+    except cdr.MalformedMessage as exc:
+        raise InvalidMessage(f"{what}_malformed", f"{what}: {exc}") from None
 
 
 def stamp_from_ns(t_ns: int) -> Time:
@@ -59,31 +79,41 @@ def require_frame(frame_id: str, expected: str, what: str) -> None:
         raise InvalidMessage(f"{what}_frame", f"{what}: frame_id '{frame_id}', expected '{expected}'")
 
 
-def vehicle_state_from_odometry(msg: Odometry, envelope: Envelope | None = None,
+def vehicle_state_from_odometry(msg: Odometry | bytes, envelope: Envelope | None = None,
                                 world_frame: str = WORLD_FRAME, body_frame: str = BODY_FRAME) -> VehicleState:
     """/quad/odom (pose in map ENU, twist in base_link FLU) -> VehicleState with world-axes velocity.
 
-    Refused (InvalidMessage reason): 'odom_frame' (frame_id or child_frame_id),
-    'odom_nonfinite' (NaN/inf anywhere in pose or twist), 'odom_quaternion' (not a unit
-    quaternion within QUATERNION_NORM_TOLERANCE), 'odom_implausible' (outside ``envelope``:
-    position, speed, body rates). The quaternion is normalised.
+    ``msg``: the message, or its serialized bytes (a ``raw=True`` subscription: see ros/cdr.py).
+    Refused (InvalidMessage reason): 'odom_malformed' (bytes that are no Odometry),
+    'odom_frame' (frame_id or child_frame_id), 'odom_nonfinite' (NaN/inf anywhere in pose or
+    twist), 'odom_quaternion' (not a unit quaternion within QUATERNION_NORM_TOLERANCE),
+    'odom_implausible' (outside ``envelope``: position, speed, body rates). The quaternion is
+    normalised.
     """
-    require_frame(msg.header.frame_id, world_frame, "odom")
-    if msg.child_frame_id != body_frame:
-        raise InvalidMessage("odom_frame", f"odom: child_frame_id '{msg.child_frame_id}', "
+    if isinstance(msg, bytes):
+        d = decoded(cdr.ODOMETRY, msg, "odom")
+        frame_id, child_frame_id, t_ns = d.frame_id, d.strings[0], d.stamp_ns
+        p_W, q_raw = d.values[cdr.ODOM_POSITION], d.values[cdr.ODOM_ORIENTATION]
+        v_B, w_B = d.values[cdr.ODOM_LINEAR], d.values[cdr.ODOM_ANGULAR]
+    else:
+        frame_id, child_frame_id = msg.header.frame_id, msg.child_frame_id
+        t_ns = stamp_to_ns(msg.header.stamp)
+        o = msg.pose.pose.orientation
+        q_raw = np.array([o.x, o.y, o.z, o.w], dtype=float)
+        p_W = vec3(msg.pose.pose.position)
+        v_B = vec3(msg.twist.twist.linear)
+        w_B = vec3(msg.twist.twist.angular)
+    require_frame(frame_id, world_frame, "odom")
+    if child_frame_id != body_frame:
+        raise InvalidMessage("odom_frame", f"odom: child_frame_id '{child_frame_id}', "
                                            f"expected '{body_frame}'")
-    o = msg.pose.pose.orientation
-    q_raw = np.array([o.x, o.y, o.z, o.w], dtype=float)
-    p_W = vec3(msg.pose.pose.position)
-    v_B = vec3(msg.twist.twist.linear)
-    w_B = vec3(msg.twist.twist.angular)
     if not all(np.all(np.isfinite(a)) for a in (q_raw, p_W, v_B, w_B)):
         raise InvalidMessage("odom_nonfinite", "odom: NaN/inf in pose or twist")
     q = unit_quaternion(q_raw)
     if q is None:
         raise InvalidMessage("odom_quaternion",
                              f"odom: quaternion norm {float(np.linalg.norm(q_raw)):.4f}, not unit")
-    state = VehicleState(stamp_to_s(msg.header.stamp), p_W, rotation_from_quat(q) @ v_B, q, w_B)
+    state = VehicleState(stamps.s_from_ns(t_ns), p_W.copy(), rotation_from_quat(q) @ v_B, q, w_B.copy())
     if envelope is not None:
         why = envelope.state_violation(state.p_W_m, state.v_W_mps, state.w_B_radps)
         if why is not None:

@@ -6,6 +6,11 @@ by a seeded ``numpy.random.Generator``: a numeric leaf set to NaN, +-inf, 1e30, 
 moved to the far past, far future or backwards; the frame id changed; an array resized or
 emptied. Works for any message type by walking its fields (rosidl introspection), so every
 node's inputs are attacked the same way.
+
+:func:`mutate_wire` attacks the serialized form instead (what a ``raw=True`` subscription gets,
+precland_common/ros/cdr.py): bytes truncated, emptied, big endian, with a string length beyond
+the end, with trailing bytes, or random. :class:`FuzzRun` sends one of those for a sixth of its
+hostile messages (a typed subscriber drops bytes it cannot deserialize; a raw one must refuse them).
 """
 
 from __future__ import annotations
@@ -19,6 +24,8 @@ HOSTILE_FLOATS = (math.nan, math.inf, -math.inf, 1e30, -1e30, 1e39, 3e38, -3e38,
                   5e-324, 0.0)
 HOSTILE_STAMP_OFFSETS_S = (3600.0, 1e6, -3600.0, -1e6, 0.5, -0.5)
 KINDS = ("number", "quaternion", "stamp", "frame", "array")
+WIRE_KINDS = ("truncated", "empty", "big_endian", "string_length", "trailing", "random")
+WIRE_FRACTION = 1.0 / 6.0  # of FuzzRun's hostile messages: sent as corrupted bytes
 
 
 def _leaves(msg, prefix=()):
@@ -116,6 +123,24 @@ def mutate(good, rng: np.random.Generator, kind: str | None = None):
     return msg, "unchanged"
 
 
+def mutate_wire(raw: bytes, rng: np.random.Generator, kind: str | None = None) -> tuple[bytes, str]:
+    """(corrupted copy of the serialized message ``raw``, the attack): one of WIRE_KINDS."""
+    k = kind or WIRE_KINDS[int(rng.integers(len(WIRE_KINDS)))]
+    if k == "truncated":
+        return raw[:int(rng.integers(0, len(raw)))], k
+    if k == "empty":
+        return b"", k
+    if k == "big_endian":  # encapsulation CDR_BE: the values would read byte-swapped
+        return b"\x00\x00" + raw[2:], k
+    if k == "string_length":  # the header's frame_id length (after the stamp) far beyond the end
+        return raw[:12] + (0xFFFFFFF0).to_bytes(4, "little") + raw[16:], k
+    if k == "trailing":
+        return raw + rng.bytes(int(rng.integers(4, 17))), k
+    if k == "random":
+        return rng.bytes(int(rng.integers(1, 2 * len(raw) + 2))), k
+    raise ValueError(f"unknown wire attack {k!r}; one of {WIRE_KINDS}")
+
+
 def all_finite_numbers(msg) -> bool:
     """True if every float field (recursively, arrays included) of ``msg`` is finite."""
     for _, value in _leaves(msg):
@@ -181,7 +206,14 @@ class FuzzRun:
             msg = factory(t_ns)
             if msg is None:
                 continue
-            if self.rng.random() < hostile_fraction:
+            hostile = self.rng.random() < hostile_fraction
+            if hostile and self.rng.random() < WIRE_FRACTION:
+                from rclpy.serialization import serialize_message
+
+                raw, what = mutate_wire(serialize_message(msg), self.rng)
+                pub.publish(raw)
+                self.sent_hostile[f"wire_{what}"] = self.sent_hostile.get(f"wire_{what}", 0) + 1
+            elif hostile:
                 msg, what = mutate(msg, self.rng)
                 kind = what.split(" ")[0].split("=")[0].split(".")[-1] or what
                 try:
