@@ -82,7 +82,12 @@ class _SubscriptionWaiter:
         for sub in self._subs:
             ws.add_subscription(sub.handle)
         ws.wait(int(timeout_s * 1e9))
+        # Only the subscriptions the wait found ready: a take on an empty one cost ~40 us of CPU,
+        # three of them per wake-up (what arrives meanwhile is taken at the next wait).
+        ready = ws.get_ready_entities("subscription")
         for sub in self._subs:
+            if sub.handle.pointer not in ready:
+                continue
             while True:
                 taken = sub.handle.take_message(sub.msg_type, sub.raw)
                 if taken is None:

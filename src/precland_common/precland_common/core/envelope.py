@@ -10,6 +10,7 @@ a unit error or an attack, never flight.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,14 +37,16 @@ class Envelope:
             raise ParameterError("min_altitude_m", "must be below max_altitude_m")
 
     def state_violation(self, p_W_m, v_W_mps, w_B_radps) -> str | None:
-        """Why a vehicle state is implausible, or None."""
-        p, v, w = (np.asarray(a, dtype=float) for a in (p_W_m, v_W_mps, w_B_radps))
-        if np.max(np.abs(p)) > self.max_abs_position_m:
-            return f"position {p.tolist()} beyond +-{self.max_abs_position_m:g} m"
-        if float(np.linalg.norm(v)) > self.max_speed_mps:
-            return f"speed {float(np.linalg.norm(v)):.3g} m/s beyond {self.max_speed_mps:g} m/s"
-        if np.max(np.abs(w)) > self.max_body_rate_radps:
-            return f"body rates {w.tolist()} beyond +-{self.max_body_rate_radps:g} rad/s"
+        """Why a vehicle state is implausible, or None. (Python floats: this runs on every
+        400 Hz state, and numpy's reductions on 3-vectors cost more than the arithmetic.)"""
+        p, v, w = (np.asarray(a, dtype=float).tolist() for a in (p_W_m, v_W_mps, w_B_radps))
+        if max(map(abs, p)) > self.max_abs_position_m:
+            return f"position {p} beyond +-{self.max_abs_position_m:g} m"
+        speed = math.sqrt(sum(c * c for c in v))
+        if speed > self.max_speed_mps:
+            return f"speed {speed:.3g} m/s beyond {self.max_speed_mps:g} m/s"
+        if max(map(abs, w)) > self.max_body_rate_radps:
+            return f"body rates {w} beyond +-{self.max_body_rate_radps:g} rad/s"
         return None
 
     def altitude_violation(self, z_m: float) -> str | None:

@@ -21,12 +21,18 @@ QUATERNION_NORM_TOLERANCE = 1e-3
 def unit_quaternion(q_xyzw) -> np.ndarray | None:
     """``q`` normalised, or None if it holds NaN/inf or its norm is off by more than the tolerance."""
     q = np.asarray(q_xyzw, dtype=float)
-    if q.shape != (4,) or not np.all(np.isfinite(q)):
+    if q.shape != (4,) or not np.isfinite(q).all():
         return None
-    norm = float(np.linalg.norm(q))
+    norm = math.sqrt(float(q.dot(q)))  # np.linalg.norm's own sum, without its dispatch
     if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
         return None
     return q / norm
+
+
+def _scalars(v):
+    """A float64 array's values as Python floats (the same IEEE arithmetic, ~5x faster on scalars
+    than numpy's); anything else as it is."""
+    return v.tolist() if isinstance(v, np.ndarray) and v.dtype == np.float64 else v
 
 
 def wrap_angle_rad(angle_rad: float) -> float:
@@ -49,7 +55,7 @@ def quat_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.nda
 
 def euler_from_quat(q_xyzw: np.ndarray) -> np.ndarray:
     """[roll, pitch, yaw] (rad) of a unit quaternion [x, y, z, w], Z-Y-X set."""
-    x, y, z, w = q_xyzw
+    x, y, z, w = _scalars(q_xyzw)
     roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
     sin_pitch = max(-1.0, min(1.0, 2.0 * (w * y - z * x)))
     pitch = math.asin(sin_pitch)
@@ -59,7 +65,7 @@ def euler_from_quat(q_xyzw: np.ndarray) -> np.ndarray:
 
 def rotation_from_quat(q_xyzw: np.ndarray) -> np.ndarray:
     """R_WB (3x3) of a unit quaternion [x, y, z, w]."""
-    x, y, z, w = q_xyzw
+    x, y, z, w = _scalars(q_xyzw)
     return np.array([
         [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
         [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
@@ -95,8 +101,8 @@ def rotation_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np
 
 def quat_multiply(a_xyzw: np.ndarray, b_xyzw: np.ndarray) -> np.ndarray:
     """Hamilton product a * b, both [x, y, z, w]."""
-    ax, ay, az, aw = a_xyzw
-    bx, by, bz, bw = b_xyzw
+    ax, ay, az, aw = _scalars(a_xyzw)
+    bx, by, bz, bw = _scalars(b_xyzw)
     return np.array([
         aw * bx + ax * bw + ay * bz - az * by,
         aw * by - ax * bz + ay * bw + az * bx,
@@ -110,8 +116,8 @@ def euler_rates_from_body_rates(euler_rad: np.ndarray, w_B_radps: np.ndarray) ->
 
     Singular at pitch = +-90 deg; the flight envelope here stays far from it.
     """
-    roll, pitch, _ = euler_rad
-    p, q, r = w_B_radps
+    roll, pitch, _ = _scalars(euler_rad)
+    p, q, r = _scalars(w_B_radps)
     cr, sr = math.cos(roll), math.sin(roll)
     cp = math.cos(pitch)
     tp = math.tan(pitch)
@@ -124,8 +130,8 @@ def euler_rates_from_body_rates(euler_rad: np.ndarray, w_B_radps: np.ndarray) ->
 
 def body_rates_from_euler_rates(euler_rad: np.ndarray, euler_dot_radps: np.ndarray) -> np.ndarray:
     """Inverse of :func:`euler_rates_from_body_rates`."""
-    roll, pitch, _ = euler_rad
-    droll, dpitch, dyaw = euler_dot_radps
+    roll, pitch, _ = _scalars(euler_rad)
+    droll, dpitch, dyaw = _scalars(euler_dot_radps)
     cr, sr = math.cos(roll), math.sin(roll)
     cp, sp = math.cos(pitch), math.sin(pitch)
     return np.array([

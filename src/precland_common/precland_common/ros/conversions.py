@@ -95,6 +95,8 @@ def vehicle_state_from_odometry(msg: Odometry | bytes, envelope: Envelope | None
         frame_id, child_frame_id, t_ns = d.frame_id, d.strings[0], d.stamp_ns
         p_W, q_raw = d.values[cdr.ODOM_POSITION], d.values[cdr.ODOM_ORIENTATION]
         v_B, w_B = d.values[cdr.ODOM_LINEAR], d.values[cdr.ODOM_ANGULAR]
+        # pose (position + orientation) and twist are contiguous: two checks instead of four
+        finite = bool(np.isfinite(d.values[:7]).all() and np.isfinite(d.values[43:49]).all())
     else:
         frame_id, child_frame_id = msg.header.frame_id, msg.child_frame_id
         t_ns = stamp_to_ns(msg.header.stamp)
@@ -103,11 +105,12 @@ def vehicle_state_from_odometry(msg: Odometry | bytes, envelope: Envelope | None
         p_W = vec3(msg.pose.pose.position)
         v_B = vec3(msg.twist.twist.linear)
         w_B = vec3(msg.twist.twist.angular)
+        finite = all(np.isfinite(a).all() for a in (q_raw, p_W, v_B, w_B))
     require_frame(frame_id, world_frame, "odom")
     if child_frame_id != body_frame:
         raise InvalidMessage("odom_frame", f"odom: child_frame_id '{child_frame_id}', "
                                            f"expected '{body_frame}'")
-    if not all(np.all(np.isfinite(a)) for a in (q_raw, p_W, v_B, w_B)):
+    if not finite:
         raise InvalidMessage("odom_nonfinite", "odom: NaN/inf in pose or twist")
     q = unit_quaternion(q_raw)
     if q is None:
