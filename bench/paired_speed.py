@@ -48,7 +48,9 @@ def run_once(checkout: Path, record: bool, limit_s: float, timeout_s: float) -> 
     return json.loads(line[len("PAIRED_RESULT "):])
 
 
-def median_ci(ratios: list[float], rng: np.random.Generator, n_boot: int = 2000) -> tuple[float, float, float]:
+def median_ci(ratios: list[float], rng: np.random.Generator,
+              n_boot: int = 2000) -> tuple[float, float, float]:
+    """Median of ``ratios`` and a percentile-bootstrap 95 % interval of it."""
     r = np.asarray(ratios)
     boots = np.median(rng.choice(r, size=(n_boot, len(r)), replace=True), axis=1)
     return float(np.median(r)), float(np.percentile(boots, 2.5)), float(np.percentile(boots, 97.5))
@@ -101,7 +103,8 @@ def main(argv=None) -> int:
     for name, ratios, med_a, med_b in rows:
         med, lo, hi = median_ci(ratios, rng)
         better = sum(r > 1.0 for r in ratios) if name == "real-time factor" else sum(r < 1.0 for r in ratios)
-        print(f"| {name} | {med_a:.3f} | {med_b:.3f} | {med:.2f} [{lo:.2f}, {hi:.2f}] | {better} of {len(ratios)} |")
+        print(f"| {name} | {med_a:.3f} | {med_b:.3f} | {med:.2f} [{lo:.2f}, {hi:.2f}] "
+              f"| {better} of {len(ratios)} |")
         table.append({"figure": name, "a_median": med_a, "b_median": med_b, "ratio_median": med,
                       "ratio_ci95": [lo, hi], "pairs_b_better": better, "pairs": len(ratios)})
     args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -37,12 +37,11 @@ from precland_common.core.frames import FrameNames
 from precland_common.core.health import CountDelta, RateMeter
 from precland_common.core.stamps import age_violation
 from precland_common.ros import interfaces
-from precland_common.ros.conversions import message_stamp_ns
+from precland_common.ros.conversions import message_stamp_ns, stamp_from_ns
 from precland_common.ros.diagnostics import Diagnostics
 from precland_common.ros.guard import RejectionLog, guarded
 from precland_common.ros.node_main import run_node
 from precland_common.ros.params import NodeParameters
-from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.time import Time
 from std_msgs.msg import String
@@ -107,8 +106,8 @@ class DobControllerNode(Node):
         Diagnostics(self).every_second(self._health, self.rejections)
 
         self._setpoint = None  # (xi_sp, stamp Time)
-        self._last_step_stamp = None
-        self._last_state_time = None
+        self._last_step_ns: int | None = None  # stamp of the state of the last step
+        self._last_state_ns: int | None = None  # node clock at the last valid state
         self._state_stale = False
         self._mode = IDLE
         self._setpoint_age_s = float("inf")
@@ -151,7 +150,8 @@ class DobControllerNode(Node):
     def _on_state(self, msg: Odometry | bytes) -> None:
         """One state (serialized: the subscription is raw, see precland_common/ros/cdr.py; a
         message object from a test) -> one control step."""
-        now_s = self._now_s()
+        now_ns = self.get_clock().now().nanoseconds
+        now_s = now_ns * 1e-9
         self._rate_state.tick(now_s)
         try:
             t_ns = message_stamp_ns(msg)
@@ -159,8 +159,10 @@ class DobControllerNode(Node):
         except conversions.InvalidMessage as exc:
             self._reject("rejected_state", exc.reason, str(exc))
             return
-        stamp = Time(nanoseconds=t_ns, clock_type=ClockType.ROS_TIME)  # as Time.from_msg
-        t_s = t_ns * 1e-9
+        if t_ns < 0:  # no time (rclpy's Time refuses it)
+            self._reject("rejected_state", "state_stamp_negative", f"state stamped {t_ns * 1e-9:.3f} s")
+            return
+        t_s = t_ns * 1e-9  # stamps as integer ns here: rclpy Time objects cost more than the checks
         age = age_violation(t_s, now_s, self.settings.top.state_timeout_s)
         if age == "stale":
             self._reject("stale_state", "state_stale", f"state is {now_s - t_s:.3f} s old")
@@ -168,27 +170,27 @@ class DobControllerNode(Node):
         if age == "future":  # would also block every later state as "too close to the last step"
             self._reject("rejected_state", "state_future", f"state stamped {t_s - now_s:.3f} s ahead")
             return
-        if self._last_step_stamp is not None and stamp < self._last_step_stamp:
+        if self._last_step_ns is not None and t_ns < self._last_step_ns:
             self._reject("rejected_state", "state_out_of_order", "state older than the last step")
             return
-        self._last_state_time = self.get_clock().now()
+        self._last_state_ns = now_ns
         if self._state_stale:
             self._state_stale = False
             self.get_logger().info("state is back: commanding again")
             self._publish_status()
-        if self._last_step_stamp is not None:
-            dt_s = (stamp - self._last_step_stamp).nanoseconds * 1e-9
+        if self._last_step_ns is not None:
+            dt_s = (t_ns - self._last_step_ns) * 1e-9
             if dt_s < 0.5 / self.settings.top.rate_hz:
                 self.counts["skipped_rate"] += 1
                 return
-        self._last_step_stamp = stamp
-        self._step(state, stamp)
+        self._last_step_ns = t_ns
+        self._step(state, t_ns)
 
     # -- control step -------------------------------------------------------------
-    def _step(self, state, stamp: Time) -> None:
+    def _step(self, state, t_ns: int) -> None:
         sp_xi, sp_t = (None, None) if self._setpoint is None else (
             self._setpoint[0], self._setpoint[1].nanoseconds * 1e-9)
-        step = self.supervisor.step(state, stamp.nanoseconds * 1e-9, sp_xi, sp_t)
+        step = self.supervisor.step(state, t_ns * 1e-9, sp_xi, sp_t)
         self._setpoint_age_s = step.setpoint_age_s
         if step.reset:
             self.counts["nonfinite_resets"] += 1
@@ -207,13 +209,13 @@ class DobControllerNode(Node):
             self.counts["steps"] += 1
             if step.output.allocation.saturated:
                 self.counts["saturated_steps"] += 1
-        self._pub_wrench.publish(self._wrench_bytes(stamp.nanoseconds, step.u))
+        self._pub_wrench.publish(self._wrench_bytes(t_ns, step.u))
         # Built only for a reader (the recorder, a plot): building and publishing it was about a
         # fifth of this callback's time under cProfile, 400 times a second, with nobody taking it.
         if step.output is not None and self._pub_dist.get_subscription_count() > 0:
-            self._pub_dist.publish(conversions.disturbance_message(stamp.to_msg(), step.disturbance_estimate,
-                                                                   self.frames))
-        second = stamp.nanoseconds // 1_000_000_000
+            self._pub_dist.publish(conversions.disturbance_message(
+                stamp_from_ns(t_ns), step.disturbance_estimate, self.frames))
+        second = t_ns // 1_000_000_000
         if second != self._status_second:
             self._status_second = second
             self._publish_status()
@@ -229,9 +231,9 @@ class DobControllerNode(Node):
             self._publish_status()
 
     def _watchdog(self) -> None:
-        if self._last_state_time is None or self._state_stale:
+        if self._last_state_ns is None or self._state_stale:
             return
-        silent_s = (self.get_clock().now() - self._last_state_time).nanoseconds * 1e-9
+        silent_s = (self.get_clock().now().nanoseconds - self._last_state_ns) * 1e-9
         if silent_s > self.settings.top.state_timeout_s:
             self._state_stale = True
             self.counts["stale_state"] += 1
@@ -242,7 +244,7 @@ class DobControllerNode(Node):
     def _health(self):
         top, now_s = self.settings.top, self._now_s()
         rejected = self.rejections.as_dict()
-        return controller_health(self._mode, self._last_state_time is not None, self._state_stale,
+        return controller_health(self._mode, self._last_state_ns is not None, self._state_stale,
                                  self._setpoint_age_s, top.rate_hz, top.state_timeout_s,
                                  top.setpoint_timeout_s, dict(self.counts), self._rate_state.read(now_s),
                                  self._rate_setpoint.read(now_s), rejected,
