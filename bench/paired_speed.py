@@ -89,12 +89,12 @@ def main(argv=None) -> int:
         rows.append(("real-time factor", ratios, statistics.median(p["a"]["rtf"] for p in ok),
                      statistics.median(p["b"]["rtf"] for p in ok)))
         for name in sorted(set(ok[0]["a"]["cpu"]) & set(ok[0]["b"]["cpu"])):
-            ratios = [p["b"]["cpu"][name] / p["a"]["cpu"][name] for p in ok
-                      if p["a"]["cpu"].get(name) and p["b"]["cpu"].get(name)]
-            if ratios:
+            both = [p for p in ok if p["a"]["cpu"].get(name) and p["b"]["cpu"].get(name)]
+            if both:
+                ratios = [p["b"]["cpu"][name] / p["a"]["cpu"][name] for p in both]
                 rows.append((f"CPU s per sim s: {name}", ratios,
-                             statistics.median(p["a"]["cpu"][name] for p in ok),
-                             statistics.median(p["b"]["cpu"][name] for p in ok)))
+                             statistics.median(p["a"]["cpu"][name] for p in both),
+                             statistics.median(p["b"]["cpu"][name] for p in both)))
     figure = "(c) with the recorder" if args.record else "(b) four nodes"
     print(f"\n{len(ok)} of {args.pairs} pairs complete; {figure}; a = {args.a}, b = {args.b}\n")
     print("| figure | a (median) | b (median) | b / a per pair: median [95 % CI] | pairs b better |")

@@ -43,7 +43,6 @@ from precland_common.ros.guard import RejectionLog, guarded
 from precland_common.ros.node_main import run_node
 from precland_common.ros.params import NodeParameters
 from rclpy.node import Node
-from rclpy.time import Time
 from std_msgs.msg import String
 
 from dob_controller import conversions
@@ -105,7 +104,7 @@ class DobControllerNode(Node):
         self._status_second: int | None = None  # whole second of the state stamp of the step's last
         Diagnostics(self).every_second(self._health, self.rejections)
 
-        self._setpoint = None  # (xi_sp, stamp Time)
+        self._setpoint = None  # (xi_sp, stamp ns)
         self._last_step_ns: int | None = None  # stamp of the state of the last step
         self._last_state_ns: int | None = None  # node clock at the last valid state
         self._state_stale = False
@@ -136,16 +135,20 @@ class DobControllerNode(Node):
         try:
             xi_sp = conversions.setpoint_from_pose(msg, self._max_tilt_rad, self.settings.envelope,
                                                    self.frames)
+            t_ns = message_stamp_ns(msg, "setpoint")
         except conversions.InvalidMessage as exc:
             self._reject("rejected_setpoint", exc.reason, str(exc))
             return
-        stamp = Time.from_msg(msg.header.stamp)
-        # A setpoint from the future would never go stale (the hold would never engage).
-        if age_violation(stamp.nanoseconds * 1e-9, self._now_s(), math.inf) == "future":
-            self._reject("rejected_setpoint", "setpoint_future",
-                         f"setpoint stamped {stamp.nanoseconds * 1e-9 - self._now_s():.3f} s ahead")
+        if t_ns < 0:  # no time (rclpy's Time refused it with an exception before)
+            self._reject("rejected_setpoint", "setpoint_stamp_negative",
+                         f"setpoint stamped {t_ns * 1e-9:.3f} s")
             return
-        self._setpoint = (xi_sp, stamp)
+        # A setpoint from the future would never go stale (the hold would never engage).
+        if age_violation(t_ns * 1e-9, self._now_s(), math.inf) == "future":
+            self._reject("rejected_setpoint", "setpoint_future",
+                         f"setpoint stamped {t_ns * 1e-9 - self._now_s():.3f} s ahead")
+            return
+        self._setpoint = (xi_sp, t_ns)
 
     def _on_state(self, msg: Odometry | bytes) -> None:
         """One state (serialized: the subscription is raw, see precland_common/ros/cdr.py; a
@@ -153,9 +156,9 @@ class DobControllerNode(Node):
         now_ns = self.get_clock().now().nanoseconds
         now_s = now_ns * 1e-9
         self._rate_state.tick(now_s)
-        try:
-            t_ns = message_stamp_ns(msg)
+        try:  # the conversion first: bytes that are no Odometry are 'odom_malformed', whatever their length
             state = conversions.state_from_odometry(msg, self.settings.envelope, self.frames)
+            t_ns = message_stamp_ns(msg, "odom")
         except conversions.InvalidMessage as exc:
             self._reject("rejected_state", exc.reason, str(exc))
             return
@@ -189,7 +192,7 @@ class DobControllerNode(Node):
     # -- control step -------------------------------------------------------------
     def _step(self, state, t_ns: int) -> None:
         sp_xi, sp_t = (None, None) if self._setpoint is None else (
-            self._setpoint[0], self._setpoint[1].nanoseconds * 1e-9)
+            self._setpoint[0], self._setpoint[1] * 1e-9)
         step = self.supervisor.step(state, t_ns * 1e-9, sp_xi, sp_t)
         self._setpoint_age_s = step.setpoint_age_s
         if step.reset:

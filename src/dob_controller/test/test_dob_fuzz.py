@@ -5,6 +5,8 @@ motors can make, every disturbance estimate is finite, and good input gets good 
 again once the attack stops. PRECLAND_FUZZ_ROUNDS scales it (bench/fuzz_soak.py).
 """
 
+import json
+
 import numpy as np
 from geometry_msgs.msg import AccelStamped, PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
@@ -13,6 +15,7 @@ from precland_common.core.vehicle import VehicleParams
 from precland_common.ros import interfaces as itf
 from precland_common.ros.conversions import stamp_from_ns
 from precland_common.testing.fuzz import FuzzRun, record, rounds_from_env
+from std_msgs.msg import String
 
 VEHICLE = VehicleParams()
 Q = quat_from_euler(0.02, -0.01, 0.3)
@@ -55,6 +58,8 @@ def test_fuzzed_inputs_never_make_a_bad_command(start_node, rclpy_context, execu
     proc = start_node("dob_controller", "dob_controller_node")
     node = rclpy.create_node("dob_fuzzer", context=rclpy_context)
     executor.add_node(node)
+    statuses = []
+    node.create_subscription(String, itf.CONTROLLER_STATUS, statuses.append, itf.STATE_QOS)
     run = FuzzRun(node, executor, spin,
                   inputs={itf.QUAD_ODOM: (Odometry, itf.SENSOR_QOS, _odom),
                           itf.SETPOINT_ATT_ALT: (PoseStamped, itf.COMMAND_QOS, _setpoint)},
@@ -69,3 +74,11 @@ def test_fuzzed_inputs_never_make_a_bad_command(start_node, rclpy_context, execu
     assert proc.poll() is None, proc.output()[-3000:]
     assert recovered >= 50  # commanding again (best-effort odometry)
     assert report["hostile"] > 200 and report["violations"] == [], report["violations"][:5]
+
+    # Counted by reason, never as a callback error; the state is read as bytes and the corrupted
+    # ones among the hostile messages (FuzzRun's wire attacks) are refused by name.
+    def rejected():
+        return json.loads(statuses[-1].data)["rejections"] if statuses else {}
+    assert any(k.startswith("wire_") for k in report["hostile_by_kind"]), report["hostile_by_kind"]
+    assert spin(executor, lambda: rejected().get("odom_malformed", 0) > 0, 5.0), rejected()
+    assert not any(k.endswith("_error") for k in rejected()), rejected()

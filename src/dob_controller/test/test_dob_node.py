@@ -283,14 +283,15 @@ def test_malformed_state_bytes_are_rejected_and_counted(harness):
     rng = np.random.default_rng(5)
     harness.stream(10, setpoint={"z": 2.0}, answered=True)
     sent = []
-    for kind in ("truncated", "big_endian", "string_length", "trailing") * 3:
+    for kind in ("truncated", "big_endian", "string_length", "trailing", "short") * 3:
         t_ns = harness.node.get_clock().now().nanoseconds
         raw = serialize_message(_odom(stamp_from_ns(t_ns), child=harness.body))
-        harness.pub_odom.publish(mutate_wire(raw, rng, kind)[0])
+        # 'short': not even a whole header stamp (counted under the same reason)
+        harness.pub_odom.publish(raw[:10] if kind == "short" else mutate_wire(raw, rng, kind)[0])
         sent.append(t_ns)
         harness.stream(5, setpoint={"z": 2.0})
     # Best effort: a sample may be lost on a loaded machine; most must arrive and be counted.
-    status = harness.last_status(lambda s: s["rejections"].get("odom_malformed", 0) >= 8)
+    status = harness.last_status(lambda s: s["rejections"].get("odom_malformed", 0) >= 10)
     assert status["rejections"]["odom_malformed"] <= len(sent)
     assert set(status["rejections"]) == {"odom_malformed"}
     assert not any(t in harness.wrenches for t in sent)  # never flown

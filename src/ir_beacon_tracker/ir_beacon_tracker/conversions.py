@@ -23,6 +23,7 @@ from precland_common.ros import cdr
 from precland_common.ros.conversions import (
     InvalidMessage,
     camera_model_from_info,
+    checked_stamp_ns,
     decoded,
     require_frame,
     stamp_to_s,
@@ -108,9 +109,10 @@ def imu_sample_from_msg(msg: Imu | bytes, body_frame: str) -> ImuSample:
         q = d.values[cdr.IMU_ORIENTATION].copy() if given else None
         return ImuSample(stamps.s_from_ns(d.stamp_ns), d.values[cdr.IMU_LINEAR_ACCELERATION].copy(), q)
     require_frame(msg.header.frame_id, body_frame, "imu")
+    t_s = stamps.s_from_ns(checked_stamp_ns(msg.header.stamp, "imu"))
     o = msg.orientation
     q = None if msg.orientation_covariance[0] == -1.0 else np.array([o.x, o.y, o.z, o.w], dtype=float)
-    return ImuSample(stamp_to_s(msg.header.stamp), vec3(msg.linear_acceleration), q)
+    return ImuSample(t_s, vec3(msg.linear_acceleration), q)
 
 
 def _cov6(block3: np.ndarray) -> list[float]:

@@ -263,7 +263,7 @@ class IrBeaconTrackerNode(Node):
         accepted, results = self._into_history("odom", sample, self.tracker.add_odom,
                                                "sample not accepted by the odometry history")
         if accepted:
-            self._answers.odometry(message_stamp_ns(msg))
+            self._answers.odometry(message_stamp_ns(msg, "odom"))
         self._emit(results)
 
     def _on_imu(self, msg: Imu | bytes) -> None:

@@ -114,3 +114,16 @@ def test_imu_bytes_give_the_sample_of_the_message(with_attitude):
     with pytest.raises(InvalidMessage) as info:
         imu_sample_from_msg(serialize_message(msg)[:40], "base_link")
     assert info.value.reason == "imu_malformed"
+
+
+def test_imu_stamp_nanosec_beyond_a_second_is_malformed_in_either_form():
+    from ir_beacon_tracker.conversions import imu_sample_from_msg
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import Imu
+
+    msg = Imu()
+    msg.header.frame_id, msg.header.stamp.sec, msg.header.stamp.nanosec = "base_link", 4, 1_000_000_000
+    for form in (msg, serialize_message(msg)):
+        with pytest.raises(InvalidMessage) as info:
+            imu_sample_from_msg(form, "base_link")
+        assert info.value.reason == "imu_malformed"

@@ -95,3 +95,13 @@ def test_ir_beacon_tracker_survives_hostile_input_and_recovers(start_node, rclpy
     assert recovered > 0, (report, proc.output()[-3000:])
     last = run.outputs[itf.LANDING_TARGET_ODOM][-1].pose.pose.position
     assert math.dist([last.x, last.y, last.z], P_REL_W) < 0.05  # on the beacon again
+
+    # Counted by reason, never as a callback error: the IMU and odometry are read as bytes, and
+    # the corrupted bytes among the hostile messages (FuzzRun's wire attacks) are refused by name.
+    def rejected():
+        return json.loads(statuses[-1].data)["rejected"] if statuses else {}
+    assert any(k.startswith("wire_") for k in report["hostile_by_kind"]), report["hostile_by_kind"]
+    def malformed():
+        return rejected().get("odom_malformed", 0) + rejected().get("imu_malformed", 0)
+    assert spin(executor, lambda: malformed() > 0, 5.0), rejected()
+    assert not any(k.endswith("_error") for k in rejected()), rejected()

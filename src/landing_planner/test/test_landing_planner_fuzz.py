@@ -129,3 +129,11 @@ def test_landing_planner_survives_hostile_input_and_recovers(start_node, rclpy_c
     assert report["hostile"] > ROUNDS  # about half of 5 messages a round
     assert report["violations"] == [], report["violations"][:10]
     assert recovered > 0, (report, proc.output()[-3000:])
+
+    # Counted by reason, never as a callback error; the odometry is read as bytes and the
+    # corrupted ones among the hostile messages (FuzzRun's wire attacks) are refused by name.
+    def rejected():
+        return json.loads(run.outputs[itf.PLANNER_STATE][-1].data).get("rejected", {})
+    assert any(k.startswith("wire_") for k in report["hostile_by_kind"]), report["hostile_by_kind"]
+    assert spin(executor, lambda: rejected().get("odom_malformed", 0) > 0, 5.0), rejected()
+    assert not any(k.endswith("_error") for k in rejected()), rejected()

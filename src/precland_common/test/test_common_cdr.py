@@ -101,8 +101,15 @@ def test_writer_refuses_wrong_strings_values_and_chunks():
     with pytest.raises(ValueError, match="85 values"):
         cdr.Writer(cdr.ODOMETRY, "map", ("base_link",), np.zeros(84))
     writer = cdr.Writer(cdr.WRENCH_STAMPED, "base_link")
-    with pytest.raises(ValueError, match="outside"):
-        writer.write(0, (4, (1.0, 2.0, 3.0)))
+    good = writer.write(5, (0, (1.0,)))
+    with pytest.raises(ValueError, match="outside"):  # checked before anything is written
+        writer.write(9, (1, (2.0,)), (4, (1.0, 2.0, 3.0)))
+    assert writer.write(5) == good
+    for t_ns in (2**31 * 10**9, -(2**31 + 1) * 10**9):  # beyond an int32 sec
+        with pytest.raises(ValueError, match="int32"):
+            writer.write(t_ns)
+        with pytest.raises(ValueError, match="int32"):
+            cdr.time_bytes(t_ns)
 
 
 def test_state_from_bytes_is_the_state_from_the_message_bit_for_bit():
@@ -116,7 +123,7 @@ def test_state_from_bytes_is_the_state_from_the_message_bit_for_bit():
         for name in ("p_W_m", "v_W_mps", "q_WB_xyzw", "w_B_radps"):
             assert getattr(a, name).tobytes() == getattr(b, name).tobytes(), name
             assert getattr(b, name).flags.writeable  # a copy, not a view of the received bytes
-        assert message_stamp_ns(msg) == message_stamp_ns(serialize_message(msg))
+        assert message_stamp_ns(msg, "odom") == message_stamp_ns(serialize_message(msg), "odom")
 
 
 @pytest.mark.parametrize("field,reason", [("frame", "odom_frame"), ("nan", "odom_nonfinite"),
@@ -148,8 +155,21 @@ def test_corrupted_bytes_are_refused_as_malformed(kind):
         if kind in ("truncated", "empty", "big_endian", "string_length", "trailing"):
             assert info.value.reason == "odom_malformed", str(info.value)
     with pytest.raises(InvalidMessage) as info:
-        message_stamp_ns(b"\x00\x01")
-    assert info.value.reason == "malformed"
+        message_stamp_ns(b"\x00\x01", "wrench")
+    assert info.value.reason == "wrench_malformed"
+
+
+def test_a_stamp_nanosec_beyond_a_second_is_malformed_in_either_form():
+    """(sec = now - 3, nanosec = 3.5e9) summed would read as a fresh stamp: refused, by name."""
+    msg = _odometry(np.random.default_rng(3))
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 7, 3_500_000_000
+    for form in (msg, serialize_message(msg)):
+        for call in (lambda f: vehicle_state_from_odometry(f), lambda f: message_stamp_ns(f, "odom")):
+            with pytest.raises(InvalidMessage) as info:
+                call(form)
+            assert info.value.reason == "odom_malformed" and "nanosec" in str(info.value)
+    msg.header.stamp.nanosec = 999_999_999  # the largest valid one
+    assert message_stamp_ns(serialize_message(msg), "odom") == 7_999_999_999
 
 
 def test_up_to_three_padding_bytes_are_accepted():

@@ -246,7 +246,7 @@ class RoverSimNode(Node):
         self._wrench_rate.tick(self.sim.t_s)
         try:
             u = conv.wrench_from_msg(msg, self.sim_params.plant.vehicle, self.frames)
-            stamp = message_stamp_ns(msg)
+            stamp = message_stamp_ns(msg, "wrench")
         except conv.InvalidMessage as exc:
             self._reject(exc.reason, str(exc))
             return

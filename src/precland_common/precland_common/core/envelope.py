@@ -40,12 +40,13 @@ class Envelope:
         """Why a vehicle state is implausible, or None. (Python floats: this runs on every
         400 Hz state, and numpy's reductions on 3-vectors cost more than the arithmetic.)"""
         p, v, w = (np.asarray(a, dtype=float).tolist() for a in (p_W_m, v_W_mps, w_B_radps))
-        if max(map(abs, p)) > self.max_abs_position_m:
+        # any(): NaN compares False wherever it sits (finiteness is checked before, by name)
+        if any(abs(c) > self.max_abs_position_m for c in p):
             return f"position {p} beyond +-{self.max_abs_position_m:g} m"
         speed = math.sqrt(sum(c * c for c in v))
         if speed > self.max_speed_mps:
             return f"speed {speed:.3g} m/s beyond {self.max_speed_mps:g} m/s"
-        if max(map(abs, w)) > self.max_body_rate_radps:
+        if any(abs(c) > self.max_body_rate_radps for c in w):
             return f"body rates {w} beyond +-{self.max_body_rate_radps:g} rad/s"
         return None
 

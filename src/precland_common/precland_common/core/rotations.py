@@ -30,9 +30,10 @@ def unit_quaternion(q_xyzw) -> np.ndarray | None:
 
 
 def _scalars(v):
-    """A float64 array's values as Python floats (the same IEEE arithmetic, ~5x faster on scalars
-    than numpy's); anything else as it is."""
-    return v.tolist() if isinstance(v, np.ndarray) and v.dtype == np.float64 else v
+    """An array's values as Python floats (float64: the same IEEE arithmetic as numpy's float64
+    scalars, ~5x faster); a sequence as it is. Every array as float64: a float32 one next to a
+    float64 one must not pull the arithmetic down to float32 (numpy >= 2, NEP 50)."""
+    return np.asarray(v, dtype=np.float64).tolist() if isinstance(v, np.ndarray) else v
 
 
 def wrap_angle_rad(angle_rad: float) -> float:

@@ -18,7 +18,7 @@ a 4-byte encapsulation header (0x00 0x01 = CDR little endian), then the fields i
 each aligned to its own size counted from after the encapsulation header; a string is a
 uint32 length (with the terminating NUL) and its bytes. Nothing else changes for a user:
 ``ros2 topic echo``, the recorder and a typed subscriber see the same messages
-(test_cdr.py checks both directions against rclpy's own serialization).
+(test_common_cdr.py checks both directions against rclpy's own serialization).
 """
 
 from __future__ import annotations
@@ -69,7 +69,7 @@ class Decoded:
     nanosec: int
     frame_id: str
     strings: tuple[str, ...]
-    values: np.ndarray  # float64, read-only view of the bytes
+    values: np.ndarray  # float64, a view of the received bytes (read-only for bytes): copy to keep
 
     @property
     def stamp_ns(self) -> int:
@@ -82,7 +82,15 @@ def _pad8(offset: int) -> int:
 
 def time_bytes(t_ns: int) -> bytes:
     """A serialized message that is one builtin_interfaces/Time (rosgraph_msgs/Clock)."""
-    return ENCAPSULATION_CDR_LE + _STAMP.pack(*divmod(int(t_ns), _NS_PER_S))
+    sec, nanosec = divmod(int(t_ns), _NS_PER_S)
+    if not -2**31 <= sec < 2**31:
+        raise ValueError(f"stamp {t_ns} ns does not fit an int32 sec")
+    return ENCAPSULATION_CDR_LE + _STAMP.pack(sec, nanosec)
+
+
+def _check_nanosec(what: str, nanosec: int) -> None:
+    if nanosec >= _NS_PER_S:  # builtin_interfaces/Time: [0, 1e9); summed it would look like another time
+        raise MalformedMessage(f"{what}: stamp nanosec {nanosec} is not below 1e9")
 
 
 def stamp_ns(raw: bytes) -> int:
@@ -90,6 +98,7 @@ def stamp_ns(raw: bytes) -> int:
     if len(raw) < _ENCAPSULATION_BYTES + _STAMP.size:
         raise MalformedMessage(f"{len(raw)} bytes: too short for a header stamp")
     sec, nanosec = _STAMP.unpack_from(raw, _ENCAPSULATION_BYTES)
+    _check_nanosec("header", nanosec)
     return sec * _NS_PER_S + nanosec
 
 
@@ -102,6 +111,7 @@ def decode(layout: Layout, raw: bytes) -> Decoded:
     if size < _STAMP.size:
         raise MalformedMessage(f"{layout.type_name}: {len(raw)} bytes, too short")
     sec, nanosec = _STAMP.unpack_from(raw, _ENCAPSULATION_BYTES)
+    _check_nanosec(layout.type_name, nanosec)
     offset = _STAMP.size  # from here on counted from after the encapsulation header
     strings = []
     for _ in range(1 + layout.strings):
@@ -160,12 +170,15 @@ class Writer:
         """The message stamped ``t_ns`` with ``values`` written from index ``start`` for each
         (start, values) chunk; the values not written keep what they had."""
         sec, nanosec = divmod(int(t_ns), _NS_PER_S)
+        if not -2**31 <= sec < 2**31:
+            raise ValueError(f"{self._layout.type_name}: stamp {t_ns} ns does not fit an int32 sec")
+        for start, values in chunks:  # all checked before any is written
+            if start < 0 or start + len(values) > self._layout.doubles:
+                raise ValueError(f"{self._layout.type_name}: values {start}..{start + len(values)} "
+                                 f"outside 0..{self._layout.doubles}")
         _STAMP.pack_into(self._buf, _ENCAPSULATION_BYTES, sec, nanosec)
         for start, values in chunks:
             n = len(values)
-            if start < 0 or start + n > self._layout.doubles:
-                raise ValueError(f"{self._layout.type_name}: values {start}..{start + n} outside "
-                                 f"0..{self._layout.doubles}")
             fmt = self._formats.get(n)
             if fmt is None:
                 fmt = self._formats[n] = struct.Struct(f"<{n}d")

@@ -40,15 +40,22 @@ def stamp_to_s(stamp: Time) -> float:
     return stamps.s_from_ns(stamp_to_ns(stamp))
 
 
-def message_stamp_ns(msg) -> int:
-    """The header stamp (ns) of a stamped message or of its serialized bytes (InvalidMessage
-    'malformed' for bytes too short to hold one)."""
+def message_stamp_ns(msg, what: str) -> int:
+    """The header stamp (ns) of a stamped message or of its serialized bytes; InvalidMessage
+    '<what>_malformed' for bytes too short to hold one or a nanosec not below 1e9."""
     if isinstance(msg, bytes):
         try:
             return cdr.stamp_ns(msg)
         except cdr.MalformedMessage as exc:
-            raise InvalidMessage("malformed", str(exc)) from None
-    return stamp_to_ns(msg.header.stamp)
+            raise InvalidMessage(f"{what}_malformed", f"{what}: {exc}") from None
+    return checked_stamp_ns(msg.header.stamp, what)
+
+
+def checked_stamp_ns(stamp: Time, what: str) -> int:
+    """stamp_to_ns, refusing a nanosec not below 1e9 as '<what>_malformed' (as the bytes are)."""
+    if stamp.nanosec >= stamps.NS_PER_S:
+        raise InvalidMessage(f"{what}_malformed", f"{what}: stamp nanosec {stamp.nanosec} is not below 1e9")
+    return stamp_to_ns(stamp)
 
 
 def decoded(layout: cdr.Layout, raw: bytes, what: str) -> cdr.Decoded:
@@ -84,7 +91,8 @@ def vehicle_state_from_odometry(msg: Odometry | bytes, envelope: Envelope | None
     """/quad/odom (pose in map ENU, twist in base_link FLU) -> VehicleState with world-axes velocity.
 
     ``msg``: the message, or its serialized bytes (a ``raw=True`` subscription: see ros/cdr.py).
-    Refused (InvalidMessage reason): 'odom_malformed' (bytes that are no Odometry),
+    Refused (InvalidMessage reason): 'odom_malformed' (bytes that are no Odometry, or a stamp
+    nanosec not below 1e9),
     'odom_frame' (frame_id or child_frame_id), 'odom_nonfinite' (NaN/inf anywhere in pose or
     twist), 'odom_quaternion' (not a unit quaternion within QUATERNION_NORM_TOLERANCE),
     'odom_implausible' (outside ``envelope``: position, speed, body rates). The quaternion is
@@ -99,7 +107,7 @@ def vehicle_state_from_odometry(msg: Odometry | bytes, envelope: Envelope | None
         finite = bool(np.isfinite(d.values[:7]).all() and np.isfinite(d.values[43:49]).all())
     else:
         frame_id, child_frame_id = msg.header.frame_id, msg.child_frame_id
-        t_ns = stamp_to_ns(msg.header.stamp)
+        t_ns = checked_stamp_ns(msg.header.stamp, "odom")
         o = msg.pose.pose.orientation
         q_raw = np.array([o.x, o.y, o.z, o.w], dtype=float)
         p_W = vec3(msg.pose.pose.position)
