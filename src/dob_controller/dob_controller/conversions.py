@@ -15,6 +15,8 @@ from precland_common.ros.conversions import InvalidMessage, require_frame, vehic
 
 from dob_controller.core.types import AltAttState, state_from_vehicle
 
+PITCH_LIMIT_RAD = math.radians(85.0)  # beyond it the Z-Y-X Euler angles of xi are near-singular
+
 __all__ = ["InvalidMessage", "state_from_odometry", "setpoint_from_pose", "wrench_message",
            "wrench_from_message", "disturbance_message", "WrenchWriter"]
 
@@ -23,10 +25,10 @@ def state_from_odometry(msg: Odometry | bytes, envelope: Envelope | None = None,
                         frames: FrameNames = PLAIN) -> AltAttState:
     """xi, xi_dot from /quad/odom (the shared validated conversion, plus the Euler-singularity check):
     pose in ``frames.world``, child ``frames.body``, else 'odom_frame'."""
-    s = vehicle_state_from_odometry(msg, envelope, frames.world, frames.body)
-    if abs(euler_from_quat(s.q_WB_xyzw)[1]) > math.radians(85.0):
+    state = state_from_vehicle(vehicle_state_from_odometry(msg, envelope, frames.world, frames.body))
+    if abs(state.xi[2]) > PITCH_LIMIT_RAD:  # xi = [z, roll, pitch, yaw]: the Euler angles once per state
         raise InvalidMessage("odom_pitch", "odom: pitch beyond +-85 deg (Euler singularity)")
-    return state_from_vehicle(s)
+    return state
 
 
 def setpoint_from_pose(msg: PoseStamped, max_tilt_rad: float, envelope: Envelope | None = None,

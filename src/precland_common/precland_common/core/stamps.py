@@ -17,6 +17,12 @@ def ns_from_sec_nanosec(sec: int, nanosec: int) -> int:
     return int(sec) * NS_PER_S + int(nanosec)
 
 
+def nanosec_problem(nanosec: int) -> str | None:
+    """Why a stamp's nanosec is not one (builtin_interfaces/Time: [0, 1e9)), or None. Summed,
+    sec = now - 3 with nanosec = 3.5e9 would read as a fresh stamp."""
+    return None if 0 <= nanosec < NS_PER_S else f"stamp nanosec {nanosec} is not in [0, 1e9)"
+
+
 def sec_nanosec_from_ns(t_ns: int) -> tuple[int, int]:
     """(sec, nanosec) with 0 <= nanosec < 1e9 (floor division: also right for negative times)."""
     t_ns = int(t_ns)

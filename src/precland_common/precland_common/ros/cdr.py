@@ -28,11 +28,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from precland_common.core import stamps
+
 ENCAPSULATION_CDR_LE = b"\x00\x01\x00\x00"
 _ENCAPSULATION_BYTES = 4
 _STAMP = struct.Struct("<iI")  # builtin_interfaces/Time: int32 sec, uint32 nanosec
 _UINT32 = struct.Struct("<I")
-_NS_PER_S = 1_000_000_000
 
 
 class MalformedMessage(ValueError):
@@ -73,7 +74,7 @@ class Decoded:
 
     @property
     def stamp_ns(self) -> int:
-        return self.sec * _NS_PER_S + self.nanosec
+        return stamps.ns_from_sec_nanosec(self.sec, self.nanosec)
 
 
 def _pad8(offset: int) -> int:
@@ -82,15 +83,21 @@ def _pad8(offset: int) -> int:
 
 def time_bytes(t_ns: int) -> bytes:
     """A serialized message that is one builtin_interfaces/Time (rosgraph_msgs/Clock)."""
-    sec, nanosec = divmod(int(t_ns), _NS_PER_S)
+    return ENCAPSULATION_CDR_LE + _STAMP.pack(*_sec_nanosec(t_ns, "rosgraph_msgs/msg/Clock"))
+
+
+def _sec_nanosec(t_ns: int, what: str) -> tuple[int, int]:
+    """(sec, nanosec) of a stamp to write; ValueError if sec does not fit the message's int32."""
+    sec, nanosec = stamps.sec_nanosec_from_ns(t_ns)
     if not -2**31 <= sec < 2**31:
-        raise ValueError(f"stamp {t_ns} ns does not fit an int32 sec")
-    return ENCAPSULATION_CDR_LE + _STAMP.pack(sec, nanosec)
+        raise ValueError(f"{what}: stamp {t_ns} ns does not fit an int32 sec")
+    return sec, nanosec
 
 
 def _check_nanosec(what: str, nanosec: int) -> None:
-    if nanosec >= _NS_PER_S:  # builtin_interfaces/Time: [0, 1e9); summed it would look like another time
-        raise MalformedMessage(f"{what}: stamp nanosec {nanosec} is not below 1e9")
+    why = stamps.nanosec_problem(nanosec)
+    if why is not None:
+        raise MalformedMessage(f"{what}: {why}")
 
 
 def stamp_ns(raw: bytes) -> int:
@@ -99,7 +106,7 @@ def stamp_ns(raw: bytes) -> int:
         raise MalformedMessage(f"{len(raw)} bytes: too short for a header stamp")
     sec, nanosec = _STAMP.unpack_from(raw, _ENCAPSULATION_BYTES)
     _check_nanosec("header", nanosec)
-    return sec * _NS_PER_S + nanosec
+    return stamps.ns_from_sec_nanosec(sec, nanosec)
 
 
 def decode(layout: Layout, raw: bytes) -> Decoded:
@@ -169,9 +176,7 @@ class Writer:
     def write(self, t_ns: int, *chunks: tuple[int, object]) -> bytes:
         """The message stamped ``t_ns`` with ``values`` written from index ``start`` for each
         (start, values) chunk; the values not written keep what they had."""
-        sec, nanosec = divmod(int(t_ns), _NS_PER_S)
-        if not -2**31 <= sec < 2**31:
-            raise ValueError(f"{self._layout.type_name}: stamp {t_ns} ns does not fit an int32 sec")
+        sec, nanosec = _sec_nanosec(t_ns, self._layout.type_name)
         for start, values in chunks:  # all checked before any is written
             if start < 0 or start + len(values) > self._layout.doubles:
                 raise ValueError(f"{self._layout.type_name}: values {start}..{start + len(values)} "

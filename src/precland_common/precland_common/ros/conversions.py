@@ -53,8 +53,9 @@ def message_stamp_ns(msg, what: str) -> int:
 
 def checked_stamp_ns(stamp: Time, what: str) -> int:
     """stamp_to_ns, refusing a nanosec not below 1e9 as '<what>_malformed' (as the bytes are)."""
-    if stamp.nanosec >= stamps.NS_PER_S:
-        raise InvalidMessage(f"{what}_malformed", f"{what}: stamp nanosec {stamp.nanosec} is not below 1e9")
+    why = stamps.nanosec_problem(stamp.nanosec)
+    if why is not None:
+        raise InvalidMessage(f"{what}_malformed", f"{what}: {why}")
     return stamp_to_ns(stamp)
 
 

@@ -170,6 +170,9 @@ class FuzzRun:
 
     def __init__(self, node, executor, spin, inputs: dict, outputs: dict, seed: int = 0):
         from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rclpy.serialization import serialize_message
+
+        self._serialize = serialize_message
 
         self.node, self.executor, self.spin = node, executor, spin
         self.rng = np.random.default_rng(seed)
@@ -208,9 +211,7 @@ class FuzzRun:
                 continue
             hostile = self.rng.random() < hostile_fraction
             if hostile and self.rng.random() < WIRE_FRACTION:
-                from rclpy.serialization import serialize_message
-
-                raw, what = mutate_wire(serialize_message(msg), self.rng)
+                raw, what = mutate_wire(self._serialize(msg), self.rng)
                 pub.publish(raw)
                 self.sent_hostile[f"wire_{what}"] = self.sent_hostile.get(f"wire_{what}", 0) + 1
             elif hostile:
