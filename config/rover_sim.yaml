@@ -6,6 +6,7 @@
     mode: 'lockstep'
     lockstep_barriers: ['visible', 'setpoint', 'wrench']
     lockstep_timeout_s: 3.0
+    lockstep_resend_s: 0.5
     lockstep_pause_at_s: -1.0
     lockstep_startup_timeout_s: 10.0
     lockstep_wait_for: ['wrench']

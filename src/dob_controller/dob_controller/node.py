@@ -63,8 +63,8 @@ class DobControllerNode(Node):
     def __init__(self, **kwargs):
         super().__init__("dob_controller", **kwargs)
         self.counts = {"steps": 0, "rejected_state": 0, "rejected_setpoint": 0, "stale_state": 0,
-                       "stale_setpoint_steps": 0, "skipped_rate": 0, "saturated_steps": 0,
-                       "nonfinite_resets": 0}
+                       "stale_setpoint_steps": 0, "skipped_rate": 0, "repeated_state": 0,
+                       "saturated_steps": 0, "nonfinite_resets": 0}
         self.rejections = RejectionLog(self.get_logger())
         # Raises ParameterError naming the parameter: run_node reports it and exits non-zero.
         self.parameters = NodeParameters(self, parameter_specs(), build_settings, apply=self._apply)
@@ -181,6 +181,11 @@ class DobControllerNode(Node):
             self._state_stale = False
             self.get_logger().info("state is back: commanding again")
             self._publish_status()
+        if t_ns == self._last_step_ns:
+            # The state just stepped, again (the lockstep simulator resends an odometry it has no
+            # answer to yet; a duplicate delivery): answered already, no second step or command.
+            self.counts["repeated_state"] += 1
+            return
         if self._last_step_ns is not None:
             dt_s = (t_ns - self._last_step_ns) * 1e-9
             if dt_s < 0.5 / self.settings.top.rate_hz:

@@ -96,6 +96,7 @@ class Harness:
         self.pub_sp = self.node.create_publisher(PoseStamped, interfaces.SETPOINT_ATT_ALT,
                                                  interfaces.COMMAND_QOS)
         self.wrenches = {}
+        self.wrench_count = 0  # every wrench received (wrenches keeps one per stamp)
         self.wrench_frames = set()
         self.status = []
         self._last_stamp_ns = 0
@@ -113,6 +114,7 @@ class Harness:
         subscribe(self.node, self.diagnostics)
 
     def _on_wrench(self, msg):
+        self.wrench_count += 1
         key = stamp_to_ns(msg.header.stamp)
         self.wrench_frames.add(msg.header.frame_id)
         w = msg.wrench
@@ -429,6 +431,25 @@ def test_an_implausible_altitude_setpoint_is_rejected(harness, z):
     assert late and all(abs(w[0] - hover) < 0.25 * hover for w in late)  # before: 56 N (all motors) or 0 N
     assert all(np.all(np.isfinite(w)) for w in harness.wrenches.values())
     harness.last_status(lambda s: s["rejections"].get("setpoint_implausible", 0) >= 1)
+
+
+def test_a_repeated_state_is_counted_and_not_answered_again(harness):
+    """The lockstep simulator resends an odometry it has had no answer to (lockstep_resend_s):
+    to a node that had it and is only slow, the copy is a repeat of the state it stepped."""
+    from rclpy.time import Time
+
+    stamps = harness.stream(20, setpoint={"z": 2.0}, answered=True)
+    answered = [s for s in stamps if s in harness.wrenches]
+    assert answered and answered[-1] == stamps[-1]
+    harness.spin(harness.executor, lambda: False, 0.3)  # any late answer in
+    count = harness.wrench_count
+    for _ in range(3):
+        harness.pub_odom.publish(_odom(Time(nanoseconds=stamps[-1]).to_msg(), child=harness.body))
+    status = harness.last_status(lambda s: s["repeated_state"] >= 1)
+    harness.spin(harness.executor, lambda: False, 0.3)
+    assert harness.wrench_count == count  # no second command for it
+    assert status["repeated_state"] <= 3 and status["skipped_rate"] == 0
+    assert not status["rejections"]  # a repeat is no bad input
 
 
 def test_a_future_stamped_state_does_not_stop_the_commands(harness):

@@ -7,8 +7,10 @@ receive times, which are the recorder's own race with /clock) must be equal. Top
 than one publisher (/tf: the simulator's and the tracker's transforms) interleave in the order the
 recorder happened to receive them, so they are compared as sorted multisets. What is wall clock
 by design is left out and said so: /diagnostics (each node's rates, measured on its own timer) and
-the wall-clock fields of /sim/events (WALL_CLOCK_EVENT_KEYS). Exit 0 when the recordings agree,
-1 with the first difference of every topic otherwise.
+the wall-clock fields of /sim/events (WALL_CLOCK_EVENT_KEYS). A /quad/odom the simulator resent
+(lockstep_resend_s: unanswered that long) is the same bytes right after the message it repeats,
+and counts as that one message. Exit 0 when the recordings agree, 1 with the first difference of
+every topic otherwise.
 """
 
 from __future__ import annotations
@@ -24,7 +26,8 @@ from precland_common.ros import interfaces as itf
 from precland_bringup.recorder import bag_typestore, read_bag
 
 WALL_CLOCK_TOPICS = frozenset({itf.DIAGNOSTICS})
-WALL_CLOCK_EVENT_KEYS = ("wall_time_s", "realtime_factor")
+WALL_CLOCK_EVENT_KEYS = ("wall_time_s", "realtime_factor", "lockstep_resends")
+RESENT_TOPICS = frozenset({itf.QUAD_ODOM})
 MULTI_PUBLISHER_TOPICS = frozenset({itf.TF})
 
 
@@ -56,7 +59,11 @@ def load(bag: Path) -> dict[str, list[tuple[str, bytes]]]:
             fields = json.loads(_decode(ros_type, data).data)
             data = json.dumps({k: v for k, v in fields.items() if k not in WALL_CLOCK_EVENT_KEYS},
                               sort_keys=True).encode()
-        out.setdefault(topic, []).append((ros_type, bytes(data)))
+        messages = out.setdefault(topic, [])
+        item = (ros_type, bytes(data))
+        if topic in RESENT_TOPICS and messages and messages[-1] == item:
+            continue  # a resend: what a wall-clock wait repeated, not another message
+        messages.append(item)
     for topic in MULTI_PUBLISHER_TOPICS & out.keys():
         out[topic].sort()
     return out

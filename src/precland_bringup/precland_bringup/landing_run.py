@@ -85,6 +85,7 @@ class RunResult:
     row: dict = field(default_factory=dict)  # Table-5 row (precland_bringup.report.landing_row)
     died: dict = field(default_factory=dict)  # node -> exit code
     lockstep_timeouts: dict = field(default_factory=dict)
+    lockstep_resends: int = 0  # odometries the simulator published again (wall clock: load-dependent)
     phases: list = field(default_factory=list)
     bag: str | None = None
     bag_error: str | None = None  # the recording stopped early (e.g. a full disk)
@@ -280,6 +281,7 @@ class LandingRun:
         result.phases = [(s["t"], s["phase"], s["attempt"], s["reason"]) for s in self.states[first:]]
         final = self.events[-1] if self.events else {}
         result.lockstep_timeouts = final.get("lockstep_timeouts_by_barrier") or {}
+        result.lockstep_resends = int(final.get("lockstep_resends") or 0)
         # The last simulated step: the newest /clock (the simulator's last event can be older,
         # e.g. its touchdown, when the run ends at the planner's DONE).
         result.sim_time_s = max(float(final.get("t_s") or 0.0), self._sim_t_s)
@@ -623,6 +625,9 @@ def main(argv=None) -> int:
         print(f"nodes that died: {result.died}")
     if any(result.lockstep_timeouts.values()):
         print(f"simulator lockstep timeouts (commands that never came): {result.lockstep_timeouts}")
+    if result.lockstep_resends:
+        print(f"simulator lockstep resends (odometries unanswered for lockstep_resend_s, published again; "
+              f"the flight is the same): {result.lockstep_resends}")
     print(f"sim time {result.sim_time_s:.1f} s in {result.wall_time_s:.1f} s wall")
     if result.bag:
         print(f"bag: {result.bag}  (ros2 bag info {result.bag}; Foxglove opens it)")

@@ -179,6 +179,7 @@ class RoverSimNode(Node):
         self._write_imu = conv.ImuWriter(p.estimate, p.imu.accel_noise_std_mps2, p.imu.gyro_noise_std_radps,
                                          self.frames)
         self._odom: tuple | None = None  # (stamp ns, StateEstimate) of the newest /quad/odom
+        self._odom_bytes = b""  # the newest /quad/odom as published, for a lockstep resend
         self._newest_odom_stamp_ns: int | None = None
         self._newest_companion_stamp_ns: int | None = None
         self._newest_imu_stamp_ns: int | None = None
@@ -190,6 +191,7 @@ class RoverSimNode(Node):
         self._unanswered_images: deque[int] = deque()  # stamps of images lockstep has not yet waited for
         self.rejections = RejectionLog(self.get_logger())
         self.lockstep_timeouts: dict[str, int] = {b: 0 for b in ("visible", "setpoint", "wrench")}
+        self.lockstep_resends: dict[str, int] = {b: 0 for b in ("visible", "setpoint", "wrench")}
         self._barriers = {"visible": _Barrier("visible", True), "setpoint": _Barrier("setpoint", True),
                           "wrench": _Barrier("wrench", False)}
         # Guarded: nothing a message does may stop the simulated world (counted, logged).
@@ -299,6 +301,7 @@ class RoverSimNode(Node):
                                                   "surface": crash.surface},
             "lockstep_timeouts": sum(self.lockstep_timeouts.values()),
             "lockstep_timeouts_by_barrier": dict(self.lockstep_timeouts),
+            "lockstep_resends": sum(self.lockstep_resends.values()),
             "rejected_inputs": self.rejections.as_dict(),
             "finished": self.finished,
             "paused": self.paused,
@@ -356,7 +359,7 @@ class RoverSimNode(Node):
         t = self._stamp(m.estimate_stamp_ns)
         self._newest_odom_stamp_ns = t
         self._odom = (t, m.estimate)
-        odom = self._write_odom(t, m.estimate)
+        odom = self._odom_bytes = self._write_odom(t, m.estimate)
         self._pub_odom.publish(odom)
         if m.imu is not None:
             self._pub_imu.publish(imu)
@@ -369,6 +372,9 @@ class RoverSimNode(Node):
                 continue
             self._pub_companion.publish(self._write_companion(s, est))
         return m.estimate_stamp_ns
+
+    def _resend_odom(self) -> None:
+        self._pub_odom.publish(self._odom_bytes)
 
     def _publish_slow(self, m) -> None:
         p = self.sim_params
@@ -425,19 +431,31 @@ class RoverSimNode(Node):
             self._publish_events()
 
     # -- lockstep -------------------------------------------------------------------------
-    def _wait(self, executor, name: str, stamp_ns: int) -> None:
-        """Block (wall clock, bounded) until barrier ``name`` holds for the output stamped stamp_ns."""
+    def _wait(self, executor, name: str, stamp_ns: int, resend=None) -> None:
+        """Block (wall clock, bounded) until barrier ``name`` holds for the output stamped stamp_ns;
+        ``resend()`` publishes that output again, each lockstep_resend_s without an answer."""
         barrier = self._barriers[name]
         if name not in self.node_params.lockstep_barriers or not barrier.present() or not barrier.active():
             return
         def held() -> bool:
             return barrier.stamp_ns >= stamp_ns
-        deadline = time.monotonic() + self.node_params.lockstep_timeout_s
+        now = time.monotonic()
+        deadline = now + self.node_params.lockstep_timeout_s
+        resend_s = self.node_params.lockstep_resend_s
+        resend_at = now + resend_s if resend is not None and resend_s > 0.0 else math.inf
         silent = False  # woken once already without the barrier holding
         while not held():
             if STOP_REQUESTED.is_set():  # SIGINT/SIGTERM: the main loop stops after this step
                 return
-            left = deadline - time.monotonic()
+            now = time.monotonic()
+            if now >= resend_at:
+                # What it answers, again, byte for byte: a best-effort message can be lost (a
+                # reader that matched our writer late: the first odometry). A peer that had it
+                # and is only slow takes the copy as a repeat (same stamp), changing nothing.
+                resend()
+                self.lockstep_resends[name] += 1
+                resend_at = now + resend_s
+            left = deadline - now
             # Its publisher left the graph: a graph query, so not before the first wait (the
             # barrier usually holds after it), not on every step of this 400 Hz loop.
             gone = silent and not barrier.present()
@@ -458,7 +476,7 @@ class RoverSimNode(Node):
                        else "going on with the last command"),
                     throttle_duration_sec=2.0)
                 return
-            self._waiter.wait(executor, min(left, STOP_POLL_S))
+            self._waiter.wait(executor, min(left, resend_at - now, STOP_POLL_S))
             silent = True
 
     def _wait_for_answerable_images(self, executor) -> None:
@@ -542,7 +560,7 @@ class RoverSimNode(Node):
         self._publish_slow(m)
         self._wait_for_answerable_images(executor)  # those the companion estimate just published covers
         if odom_stamp is not None:  # the controller answers each odometry with its stamp
-            self._wait(executor, "wrench", odom_stamp)
+            self._wait(executor, "wrench", odom_stamp, self._resend_odom)
         # /clock t_{k+1} goes out before integrating [t_k, t_{k+1}): nothing of step k+1 is
         # observable yet, and the peers' handling of the clock overlaps our physics and sensing.
         next_ns = self.sim.t_ns + self._dt_ns

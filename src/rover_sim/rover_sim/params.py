@@ -33,6 +33,7 @@ class NodeParams:
     mode: str = "lockstep"  # 'lockstep' or 'realtime'
     lockstep_barriers: tuple[str, ...] = BARRIERS
     lockstep_timeout_s: float = 3.0  # the dead-node limit, not a pace: below it lockstep waits
+    lockstep_resend_s: float = 0.5  # an unanswered /quad/odom again after this (wall clock); 0: never
     lockstep_pause_at_s: float = -1.0
     lockstep_startup_timeout_s: float = 10.0
     lockstep_wait_for: tuple[str, ...] = ("wrench",)
@@ -55,6 +56,7 @@ class NodeParams:
             if bad:
                 raise ParameterError(name, f"unknown barrier(s) {bad}; known: {list(BARRIERS)}")
         require_positive("lockstep_timeout_s", self.lockstep_timeout_s)
+        require_non_negative("lockstep_resend_s", self.lockstep_resend_s)
         require_finite("lockstep_pause_at_s", self.lockstep_pause_at_s)
         require_non_negative("lockstep_startup_timeout_s", self.lockstep_startup_timeout_s)
         require_non_negative("lockstep_startup_settle_s", self.lockstep_startup_settle_s)
@@ -79,6 +81,11 @@ DOCS = {
                           "(counted, reported) and not waited for until it publishes again; one that "
                           "leaves the graph is declared dead at once. Below it lockstep always waits, so "
                           "a slow process never changes the flight",
+    "lockstep_resend_s": "an odometry the controller has not answered this long (wall clock) is published "
+                         "again, byte for byte, until the dead-node limit: a best-effort message can be "
+                         "lost (a reader that matched late, a starved receiver); a controller that had it "
+                         "takes the copy as a repeat of the same stamp. Counted in /sim/events "
+                         "(lockstep_resends); 0: never",
     "lockstep_pause_at_s": "hold before the step that reaches this sim time until /sim/resume "
                            "(std_srvs/Trigger) is called ('paused' in /sim/events); the start script "
                            "starts the landing there, at an exact sim time; < 0: never",
@@ -313,7 +320,7 @@ DOCS = {
 
 
 # May change while the simulator runs (they pace it, they do not shape the world).
-RUNTIME = frozenset({"lockstep_timeout_s", "realtime_max_catchup_steps", "linger_s"})
+RUNTIME = frozenset({"lockstep_timeout_s", "lockstep_resend_s", "realtime_max_catchup_steps", "linger_s"})
 UNITS = {"seed": "-", "lockstep_barriers": "-", "lockstep_wait_for": "-", "mode": "-",
          "camera.mount_R_BC": "-", "camera.noise_bank_frames": "-", "camera.distractor_count": "-",
          "camera.distortion": "-", "camera.pixy_threshold_dn": "DN", "camera.glint_platform_fraction": "-",

@@ -157,15 +157,28 @@ def test_building_parameters_names_the_dotted_parameter():
 # -- across processes --------------------------------------------------------------------
 
 class Responder:
-    """Stand-in controller: one wrench per /quad/odom, stamped with that odom's stamp."""
+    """Stand-in controller: one wrench per /quad/odom, stamped with that odom's stamp. A copy of
+    the last odometry (the simulator's resend of one it has no answer to) is a repeat, counted
+    and not answered again, as dob_controller does. skip_every: never answer every n-th state
+    (a dead-node test); lose_first: stamps (ns) whose first delivery is dropped, as a lost
+    best-effort message."""
 
-    def __init__(self, node, law, skip_every=0, frame_id="base_link"):
+    def __init__(self, node, law, skip_every=0, frame_id="base_link", lose_first=()):
         self.node, self.law, self.skip_every, self.frame_id = node, law, skip_every, frame_id
+        self.lose_first = set(lose_first)
         self.pub = node.create_publisher(WrenchStamped, itf.WRENCH_CMD, itf.COMMAND_QOS)
         self.odom = []
+        self.repeats = []  # stamps (ns) received again
         node.create_subscription(Odometry, itf.QUAD_ODOM, self._on_odom, itf.SENSOR_QOS)
 
     def _on_odom(self, msg):
+        stamp = stamp_to_ns(msg.header.stamp)
+        if stamp in self.lose_first:
+            self.lose_first.discard(stamp)
+            return
+        if self.odom and stamp_to_ns(self.odom[-1].header.stamp) == stamp:
+            self.repeats.append(stamp)
+            return
         self.odom.append(msg)
         if self.skip_every and len(self.odom) % self.skip_every == 0:
             return
@@ -226,10 +239,10 @@ class Recorder:
 
 
 def run_sim(start_node, rclpy_context, executor, spin, law, args=(), skip_every=0, record=False,
-            timeout_s=30.0):
+            timeout_s=30.0, lose_first=()):
     node = __import__("rclpy").create_node("rover_sim_test_peer", context=rclpy_context)
     executor.add_node(node)
-    responder = Responder(node, law, skip_every) if law is not None else None
+    responder = Responder(node, law, skip_every, lose_first=lose_first) if law is not None else None
     rec = Recorder(node)
     proc = start_node("rover_sim", "rover_sim_node", "--ros-args", *args)
     ok = spin(executor, lambda: rec.finished() or proc.poll() is not None, timeout_s)
@@ -323,6 +336,31 @@ def test_missing_commands_are_counted_as_lockstep_timeouts(start_node, rclpy_con
     # barrier's: likely a killed node of an earlier test still in discovery on a reused domain
     # id, which precland_common.ros.domains now lets rest; a 1 s limit, not 0.3 s, for load).
     assert ev["lockstep_timeouts"] == 4, ev["lockstep_timeouts_by_barrier"]
+
+
+def test_a_lost_odometry_is_resent_and_answered_instead_of_timing_out(start_node, rclpy_context, executor,
+                                                                      spin):
+    """The first delivery of two odometries lost (as a best-effort message is, to a reader that
+    matched late): each is published again after lockstep_resend_s, byte for byte, answered, and
+    the step goes on with that answer; no dead-node timeout."""
+    lost = (0, 100 * 2_500_000)  # step 0 (the start-up race) and step 100
+    responder, rec, _ = run_sim(start_node, rclpy_context, executor, spin, idle, (
+        "-p", "duration_s:=0.5", "-p", "lockstep_resend_s:=0.2", "-p", "lockstep_timeout_s:=20.0"),
+        lose_first=lost)
+    ev = rec.events[-1]
+    assert ev["lockstep_timeouts"] == 0, ev
+    assert ev["lockstep_resends"] >= 2  # more only if a copy is itself late beside other work
+    # each stamp once, in order: the copies of the lost ones took their place
+    assert [stamp_to_ns(m.header.stamp) for m in responder.odom] == [k * 2_500_000 for k in range(200)]
+
+
+def test_lockstep_resend_s_zero_never_resends(start_node, rclpy_context, executor, spin):
+    responder, rec, _ = run_sim(start_node, rclpy_context, executor, spin, idle, (
+        "-p", "duration_s:=0.1", "-p", "lockstep_resend_s:=0.0", "-p", "lockstep_timeout_s:=1.0"),
+        lose_first=(10 * 2_500_000,))
+    ev = rec.events[-1]
+    assert ev["lockstep_resends"] == 0 and ev["lockstep_timeouts_by_barrier"]["wrench"] == 1, ev
+    assert len(responder.odom) == 39 and not responder.repeats
 
 
 def test_odometry_latency_keeps_the_lockstep_contract(start_node, rclpy_context, executor, spin):
@@ -486,7 +524,10 @@ def land(start_node, rclpy_context, executor, spin):
     args = ("-p", "duration_s:=2.0", "-p", "seed:=11", "-p", "rover.speed_mps:=0.0",
             "-p", "rover.speed_variation_mps:=0.0", "-p", "initial_x_m:=0.2", "-p", "initial_y_m:=-0.1",
             "-p", "initial_z_m:=0.8")
-    _, rec, _ = run_sim(start_node, rclpy_context, executor, spin, descend, args)
+    _, rec, proc = run_sim(start_node, rclpy_context, executor, spin, descend, args)
+    # Gone before the next landing: a lingering simulator's transient-local outcome would
+    # otherwise be the next run's too (its recorder matched it), and compare a run with itself.
+    assert proc.stop() == 0
     return rec.events[-1]
 
 
