@@ -58,18 +58,24 @@ def test_the_main_job_flies_the_same_landing_twice_message_for_message(landed, e
     """Issue 12: lockstep is exact. The main job flown again in fresh processes (the suite's other
     worker busy beside it) gives the same result.json and a recording whose every message is the
     same byte for byte (bag_compare: the wall-clock /diagnostics and /sim/events' wall-time
-    fields left out), ending at the same simulated step."""
+    fields left out), ending at the same simulated step. The second flight resends every
+    barrier's inputs after 2 ms without an answer (lockstep_resend_s; 0.5 s by default): most
+    steps' inputs arrive twice, and the flight is still the same message for message."""
     from precland_bringup.bag_compare import compare
     from precland_common.ros.domains import lease_domain
 
     run, first = landed
+    resend = {"rover_sim": {"lockstep_resend_s": 0.002}}
+    resending = dataclasses.replace(run.scn, extra={**run.scn.extra, **resend})
     with lease_domain() as lease:
-        run2, second = e2e.fly(tmp_path, lease.domain_id, run.scn, record=True)
+        run2, second = e2e.fly(tmp_path, lease.domain_id, resending, record=True)
 
     def outcome(r, out) -> dict:
-        text = json.dumps({k: v for k, v in r.as_dict().items() if k != "wall_time_s"}, default=str)
+        wall = ("wall_time_s", "lockstep_resends")
+        text = json.dumps({k: v for k, v in r.as_dict().items() if k not in wall}, default=str)
         return json.loads(text.replace(str(out), "OUT"))
 
+    assert second.lockstep_resends > 0
     assert outcome(second, run2.out) == outcome(first, run.out)
     assert compare(first.bag, second.bag) == []
 

@@ -222,3 +222,22 @@ def test_an_image_newer_than_the_odometry_is_placed_with_the_predicted_vehicle(m
         vehicle = inputs.predicted_vehicle(1.03)
         rel, _ = inputs.relative_target(1.03, vehicle)
         np.testing.assert_allclose(rel, [1.0, 0.0, -2.8], atol=1e-12)
+
+
+def test_a_repeated_odometry_is_taken_once():
+    """The lockstep simulator resends an odometry it has had no answer to: the copy (the same stamp)
+    changes nothing the planner flies with (one history entry per stamp; the filter would also
+    have kept the sample at dt = 0)."""
+    def fed(repeat: bool):
+        inputs = PlannerInputs(PlannerParams(odom_position_filter_tau_s=1.0))
+        out = []
+        for k in range(20):
+            t = k / 40.0
+            s = VehicleState(t, np.array([0.1 * k + 0.03 * (-1) ** k, 0.0, 2.0]), np.array([4.0, 0.0, 0.0]),
+                             np.array([0.0, 0.0, 0.0, 1.0]), np.zeros(3))
+            for _ in range(3 if repeat and k % 5 == 0 else 1):
+                inputs.update_vehicle(s)
+            out.append(inputs.fresh_vehicle(t).p_W_m.copy())
+        return np.array(out)
+
+    np.testing.assert_array_equal(fed(True), fed(False))

@@ -7,10 +7,10 @@ receive times, which are the recorder's own race with /clock) must be equal. Top
 than one publisher (/tf: the simulator's and the tracker's transforms) interleave in the order the
 recorder happened to receive them, so they are compared as sorted multisets. What is wall clock
 by design is left out and said so: /diagnostics (each node's rates, measured on its own timer) and
-the wall-clock fields of /sim/events (WALL_CLOCK_EVENT_KEYS). A /quad/odom the simulator resent
-(lockstep_resend_s: unanswered that long) is the same bytes right after the message it repeats,
-and counts as that one message. Exit 0 when the recordings agree, 1 with the first difference of
-every topic otherwise.
+the wall-clock fields of /sim/events and /dob_controller/status (WALL_CLOCK_JSON_KEYS). A message
+the simulator resent (lockstep_resend_s: /quad/odom, /quad/odom_companion or /clock unanswered
+that long) is the same bytes right after the message it repeats, and counts as that one message.
+Exit 0 when the recordings agree, 1 with the first difference of every topic otherwise.
 """
 
 from __future__ import annotations
@@ -27,7 +27,9 @@ from precland_bringup.recorder import bag_typestore, read_bag
 
 WALL_CLOCK_TOPICS = frozenset({itf.DIAGNOSTICS})
 WALL_CLOCK_EVENT_KEYS = ("wall_time_s", "realtime_factor", "lockstep_resends")
-RESENT_TOPICS = frozenset({itf.QUAD_ODOM})
+# JSON topics and their fields that count what the wall clock did (a resend is one: a wait that long).
+WALL_CLOCK_JSON_KEYS = {itf.SIM_EVENTS: WALL_CLOCK_EVENT_KEYS, itf.CONTROLLER_STATUS: ("repeated_state",)}
+RESENT_TOPICS = frozenset({itf.QUAD_ODOM, itf.QUAD_ODOM_COMPANION, itf.CLOCK})
 MULTI_PUBLISHER_TOPICS = frozenset({itf.TF})
 
 
@@ -55,9 +57,9 @@ def load(bag: Path) -> dict[str, list[tuple[str, bytes]]]:
     for topic, ros_type, _t_ns, data in read_bag(bag, raw=True):
         if topic in WALL_CLOCK_TOPICS:
             continue
-        if topic == itf.SIM_EVENTS:
+        if topic in WALL_CLOCK_JSON_KEYS:
             fields = json.loads(_decode(ros_type, data).data)
-            data = json.dumps({k: v for k, v in fields.items() if k not in WALL_CLOCK_EVENT_KEYS},
+            data = json.dumps({k: v for k, v in fields.items() if k not in WALL_CLOCK_JSON_KEYS[topic]},
                               sort_keys=True).encode()
         messages = out.setdefault(topic, [])
         item = (ros_type, bytes(data))
@@ -107,7 +109,8 @@ def main(argv=None) -> int:
     differences = compare(args.bag_a, args.bag_b)
     for d in differences:
         print(d)
-    left_out = ", ".join(sorted(WALL_CLOCK_TOPICS)) + f"; {itf.SIM_EVENTS} {'/'.join(WALL_CLOCK_EVENT_KEYS)}"
+    left_out = "; ".join([", ".join(sorted(WALL_CLOCK_TOPICS))]
+                         + [f"{t} {'/'.join(keys)}" for t, keys in WALL_CLOCK_JSON_KEYS.items()])
     print(f"bag_compare: {'the same' if not differences else f'{len(differences)} topics differ'} "
           f"(wall clock left out: {left_out})")
     return 0 if not differences else 1

@@ -85,7 +85,7 @@ class RunResult:
     row: dict = field(default_factory=dict)  # Table-5 row (precland_bringup.report.landing_row)
     died: dict = field(default_factory=dict)  # node -> exit code
     lockstep_timeouts: dict = field(default_factory=dict)
-    lockstep_resends: int = 0  # odometries the simulator published again (wall clock: load-dependent)
+    lockstep_resends: int = 0  # barrier inputs the simulator published again (wall clock: load-dependent)
     phases: list = field(default_factory=list)
     bag: str | None = None
     bag_error: str | None = None  # the recording stopped early (e.g. a full disk)
@@ -248,14 +248,17 @@ class LandingRun:
                 from precland_bringup.recorder import BagRecorder
 
                 recorder = BagRecorder(node, self.out / "bag")
-                # The planner's first state (UNCONFIGURED) and the tracker's first status (sent at
-                # its start) in the bag before the world moves: both are transient local with
-                # depth 1, so a recorder matched after the next one was sent (the tracker's, at its
-                # first frame) would miss it, by the wall clock (a clean clone's .ci/run under load).
-                first = (itf.PLANNER_STATE, itf.TRACKER_STATUS)
+                # The planner's first state (UNCONFIGURED) and the tracker's and the controller's
+                # first status (sent at their start) in the bag before the world moves: all are
+                # transient local with depth 1, so a recorder matched after the next one was sent
+                # (the tracker's, at its first frame) would miss it, by the wall clock (a clean
+                # clone's .ci/run under load). Having them also means the recorder has matched
+                # those processes: the controller's commands were once recorded only from 1.4 s of
+                # sim time on (its status was not waited for).
+                first = (itf.PLANNER_STATE, itf.TRACKER_STATUS, itf.CONTROLLER_STATUS)
                 if not self._spin_until(lambda: all(recorder.counts.get(t, 0) > 0 for t in first), 30.0):
-                    self.log("landing_run: no landing_planner state or ir_beacon_tracker status within 30 s; "
-                             "configuring anyway", file=sys.stderr)
+                    self.log("landing_run: no landing_planner state, ir_beacon_tracker or dob_controller "
+                             "status within 30 s; configuring anyway", file=sys.stderr)
             self._activate_planner(node)
             self._start("rover_sim")
             result = self._supervise(node)
@@ -626,8 +629,8 @@ def main(argv=None) -> int:
     if any(result.lockstep_timeouts.values()):
         print(f"simulator lockstep timeouts (commands that never came): {result.lockstep_timeouts}")
     if result.lockstep_resends:
-        print(f"simulator lockstep resends (odometries unanswered for lockstep_resend_s, published again; "
-              f"the flight is the same): {result.lockstep_resends}")
+        print(f"simulator lockstep resends (a barrier's inputs unanswered for lockstep_resend_s, published "
+              f"again; the flight is the same): {result.lockstep_resends}")
     print(f"sim time {result.sim_time_s:.1f} s in {result.wall_time_s:.1f} s wall")
     if result.bag:
         print(f"bag: {result.bag}  (ros2 bag info {result.bag}; Foxglove opens it)")

@@ -59,3 +59,18 @@ def test_the_wall_clock_event_keys_are_left_out(tmp_path):
     assert compare(a, b) == []
     (d,) = compare(a, c)
     assert d.topic == EVENTS and d.first_index == 0
+
+
+def test_the_controllers_repeat_count_is_left_out(tmp_path):
+    store = bag_typestore()
+
+    def bag(name, status):
+        with Writer(tmp_path / name, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+            conn = writer.add_connection("/" + itf.CONTROLLER_STATUS, "std_msgs/msg/String", typestore=store)
+            writer.write(conn, 1, serialize_message(String(data=json.dumps(status))))
+        return tmp_path / name
+
+    a = bag("a", {"steps": 10, "repeated_state": 0})
+    assert compare(a, bag("b", {"steps": 10, "repeated_state": 7})) == []
+    c = bag("c", {"steps": 11, "repeated_state": 0})
+    assert [d.topic for d in compare(a, c)] == [itf.CONTROLLER_STATUS]

@@ -180,6 +180,8 @@ class RoverSimNode(Node):
                                          self.frames)
         self._odom: tuple | None = None  # (stamp ns, StateEstimate) of the newest /quad/odom
         self._odom_bytes = b""  # the newest /quad/odom as published, for a lockstep resend
+        self._companion_bytes = b""  # the same for /quad/odom_companion
+        self._clock_bytes = b""  # and /clock
         self._newest_odom_stamp_ns: int | None = None
         self._newest_companion_stamp_ns: int | None = None
         self._newest_imu_stamp_ns: int | None = None
@@ -368,13 +370,28 @@ class RoverSimNode(Node):
             self._newest_companion_stamp_ns = s
             if est is m.estimate and s == t and self.sim.companion.passes_through:
                 # The default: this step's /quad/odom itself (same values and covariances).
-                self._pub_companion.publish(odom)
-                continue
-            self._pub_companion.publish(self._write_companion(s, est))
+                self._companion_bytes = odom
+            else:
+                self._companion_bytes = self._write_companion(s, est)
+            self._pub_companion.publish(self._companion_bytes)
         return m.estimate_stamp_ns
 
+    def _publish_clock(self, t_ns: int) -> None:
+        self._clock_bytes = conv.clock_bytes(t_ns)
+        self._pub_clock.publish(self._clock_bytes)
+
+    # Lockstep resends (see _wait): each barrier's inputs as last published. Peers take a copy of
+    # a stamp they have as a repeat: the controller counts it, the planner's and the tracker's
+    # histories keep one sample per stamp, a clock at the time it already shows changes nothing.
     def _resend_odom(self) -> None:
         self._pub_odom.publish(self._odom_bytes)
+
+    def _resend_setpoint_inputs(self) -> None:
+        """What the planner's setpoint at this step needs: a vehicle state and the clock tick."""
+        if self._companion_bytes:
+            self._pub_companion.publish(self._companion_bytes)
+        if self._clock_bytes:
+            self._pub_clock.publish(self._clock_bytes)
 
     def _publish_slow(self, m) -> None:
         p = self.sim_params
@@ -544,7 +561,7 @@ class RoverSimNode(Node):
         if self._wall_start is None:
             self._wall_start = time.monotonic()
         if self._clock_sent_k != self.sim.k:
-            self._pub_clock.publish(conv.clock_bytes(self.sim.t_ns))
+            self._publish_clock(self.sim.t_ns)
             self._clock_sent_k = self.sim.k
         m = self.sim.sense()
         self._unanswered_images.extend(self._publish_camera(m.camera))
@@ -555,7 +572,7 @@ class RoverSimNode(Node):
         # /quad/odom_companion of an earlier step (it arrives late with a latency).
         if self.sim.k % self._every_setpoint == 0 and self.sim.k > 0 \
                 and self._newest_companion_stamp_ns is not None:
-            self._wait(executor, "setpoint", m.stamp_ns)
+            self._wait(executor, "setpoint", m.stamp_ns, self._resend_setpoint_inputs)
         odom_stamp = self._publish_state(m)
         self._publish_slow(m)
         self._wait_for_answerable_images(executor)  # those the companion estimate just published covers
@@ -568,7 +585,7 @@ class RoverSimNode(Node):
         if pause_at >= 0.0 and not self._resumed and next_ns >= round(pause_at * 1e9):
             self._hold(executor)  # the peers' clocks stand (at clock_rate_hz's last tick) till /sim/resume
         if (self.sim.k + 1) % self._every_clock == 0:  # clock_rate_hz: the peers' clocks in its steps
-            self._pub_clock.publish(conv.clock_bytes(next_ns))
+            self._publish_clock(next_ns)
         self._clock_sent_k = self.sim.k + 1
         self._advance()
         self._publish_events(force=False)

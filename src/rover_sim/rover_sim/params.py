@@ -33,7 +33,7 @@ class NodeParams:
     mode: str = "lockstep"  # 'lockstep' or 'realtime'
     lockstep_barriers: tuple[str, ...] = BARRIERS
     lockstep_timeout_s: float = 3.0  # the dead-node limit, not a pace: below it lockstep waits
-    lockstep_resend_s: float = 0.5  # an unanswered /quad/odom again after this (wall clock); 0: never
+    lockstep_resend_s: float = 0.5  # a barrier's inputs again after this unanswered (wall clock); 0: never
     lockstep_pause_at_s: float = -1.0
     lockstep_startup_timeout_s: float = 10.0
     lockstep_wait_for: tuple[str, ...] = ("wrench",)
@@ -81,10 +81,11 @@ DOCS = {
                           "(counted, reported) and not waited for until it publishes again; one that "
                           "leaves the graph is declared dead at once. Below it lockstep always waits, so "
                           "a slow process never changes the flight",
-    "lockstep_resend_s": "an odometry the controller has not answered this long (wall clock) is published "
-                         "again, byte for byte, until the dead-node limit: a best-effort message can be "
-                         "lost (a reader that matched late, a starved receiver); a controller that had it "
-                         "takes the copy as a repeat of the same stamp. Counted in /sim/events "
+    "lockstep_resend_s": "a barrier unanswered this long (wall clock) gets its inputs again, byte for "
+                         "byte, each this long until the dead-node limit: /quad/odom for the wrench, the "
+                         "newest /quad/odom_companion and /clock for the setpoint (a best-effort message "
+                         "can be lost: a reader that matched late, a starved receiver); a peer that had "
+                         "them takes the copy as a repeat of the same stamp. Counted in /sim/events "
                          "(lockstep_resends); 0: never",
     "lockstep_pause_at_s": "hold before the step that reaches this sim time until /sim/resume "
                            "(std_srvs/Trigger) is called ('paused' in /sim/events); the start script "

@@ -402,6 +402,8 @@ class StandInTracker:
         self._answer()
 
     def _on_odom(self, msg):
+        if self.odom and self.odom[-1].header.stamp == msg.header.stamp:
+            return  # a resend: the tracker's history keeps one sample per stamp
         self.odom.append(msg)
         self._answer()
 
@@ -428,13 +430,17 @@ class StandInPlanner:
     """A setpoint stamped t at every 10 ms tick of /clock once it has odometry on ``topic`` (the
     planner publishes none without a vehicle state)."""
 
-    def __init__(self, node, topic):
+    def __init__(self, node, topic, lose_odom=0):
+        """``lose_odom``: the first n odometries never arrive (a reader that matched late)."""
         self.pub = node.create_publisher(PoseStamped, itf.SETPOINT_ATT_ALT, itf.COMMAND_QOS)
-        self.has_odom, self.sent = False, []
+        self.has_odom, self.sent, self.lose_odom = False, [], lose_odom
         node.create_subscription(Odometry, topic, self._on_odom, itf.SENSOR_QOS)
         node.create_subscription(Clock, itf.CLOCK, self._on_clock, itf.SENSOR_QOS)
 
     def _on_odom(self, _msg):
+        if self.lose_odom > 0:
+            self.lose_odom -= 1
+            return
         self.has_odom = True
 
     def _on_clock(self, msg):
@@ -446,17 +452,29 @@ class StandInPlanner:
             self.pub.publish(sp)
 
 
-def run_with_tracker(start_node, rclpy_context, executor, spin, args, imu_period_s=None, future_copies=()):
+def run_with_tracker(start_node, rclpy_context, executor, spin, args, imu_period_s=None, future_copies=(),
+                     planner_loses_odom=0, timeout_s=2.0):
     node = __import__("rclpy").create_node("rover_sim_test_tracker", context=rclpy_context)
     executor.add_node(node)
     responder = Responder(node, idle)
     tracker = StandInTracker(node, itf.QUAD_ODOM_COMPANION, imu_period_s, future_copies)
-    StandInPlanner(node, itf.QUAD_ODOM_COMPANION)
+    StandInPlanner(node, itf.QUAD_ODOM_COMPANION, planner_loses_odom)
     rec = Recorder(node)
-    proc = start_node("rover_sim", "rover_sim_node", "--ros-args", "-p", "lockstep_timeout_s:=2.0",
+    proc = start_node("rover_sim", "rover_sim_node", "--ros-args", "-p", f"lockstep_timeout_s:={timeout_s}",
                       "-p", "lockstep_wait_for:=[wrench, visible, setpoint]", *args)
     assert spin(executor, lambda: rec.finished() or proc.poll() is not None, 60.0), proc.output()[-2000:]
     return responder, tracker, rec.events[-1]
+
+
+def test_a_planner_that_lost_its_first_odometry_gets_it_again(start_node, rclpy_context, executor, spin):
+    """The planner publishes no setpoint before it has a vehicle state: one whose reader lost the
+    first odometries would hold the setpoint barrier until the dead-node limit. The simulator
+    resends the newest /quad/odom_companion and /clock instead; the barrier then holds."""
+    _, tracker, ev = run_with_tracker(start_node, rclpy_context, executor, spin, (
+        "-p", "duration_s:=0.25", "-p", "lockstep_resend_s:=0.2"), planner_loses_odom=4, timeout_s=20.0)
+    assert ev["lockstep_timeouts"] == 0, ev
+    assert ev["lockstep_resends"] >= 1
+    assert len(tracker.answered) == 12  # the images answered as ever (the copies are no new samples)
 
 
 def test_future_stamped_tracker_answers_are_rejected_and_never_fake_the_barrier(start_node, rclpy_context,

@@ -197,6 +197,8 @@ class PlannerInputs:
             raise InputRejected("odom_nonfinite", "odometry has NaN/inf")
         if self._odom and state.t_s < self._odom[-1].t_s:
             raise InputRejected("odom_out_of_order", "odometry older than the previous one")
+        if self._odom and state.t_s == self._odom[-1].t_s:
+            return  # a repeat (the lockstep simulator resends what it has no answer to): taken already
         prev = self._odom[-1] if self._odom else None
         if prev is not None and state.t_s - prev.t_s <= self.params.odom_timeout_s:  # else restart
             state = smooth_position(prev, state, self.params.odom_position_filter_tau_s)
