@@ -33,6 +33,7 @@
   <exec_depend>python3-distributed-pip</exec_depend>
   <exec_depend>python3-optuna-pip</exec_depend>
 
+  <test_depend>geometry_msgs</test_depend>
   <test_depend>nav_msgs</test_depend>
   <test_depend>sensor_msgs</test_depend>
   <test_depend>python3-pytest</test_depend>

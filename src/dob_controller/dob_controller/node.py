@@ -90,6 +90,7 @@ class DobControllerNode(Node):
         sub_state = self.create_subscription(Odometry, interfaces.QUAD_ODOM, on_state, interfaces.SENSOR_QOS,
                                              raw=True)
         self._wrench_bytes = conversions.WrenchWriter(self.frames)
+        self._last_wrench: bytes | None = None  # the newest command as published (see _on_state)
         self._rate_state, self._rate_setpoint = RateMeter(sub_state.topic_name), RateMeter(sub_sp.topic_name)
         self._rejected_delta = CountDelta()
         # Watchdog, status and diagnostics on the node's clock: sim time when use_sim_time (1 Hz
@@ -183,8 +184,11 @@ class DobControllerNode(Node):
             self._publish_status()
         if t_ns == self._last_step_ns:
             # The state just stepped, again (the lockstep simulator resends an odometry it has no
-            # answer to yet; a duplicate delivery): answered already, no second step or command.
+            # answer to yet; a duplicate delivery): no second step; its command again, the same
+            # bytes (the first may be what was lost: a writer that matched the reader late).
             self.counts["repeated_state"] += 1
+            if self._last_wrench is not None:
+                self._pub_wrench.publish(self._last_wrench)
             return
         if self._last_step_ns is not None:
             dt_s = (t_ns - self._last_step_ns) * 1e-9
@@ -192,6 +196,7 @@ class DobControllerNode(Node):
                 self.counts["skipped_rate"] += 1
                 return
         self._last_step_ns = t_ns
+        self._last_wrench = None  # until this step's command is out (a step that raised has none)
         self._step(state, t_ns)
 
     # -- control step -------------------------------------------------------------
@@ -217,7 +222,8 @@ class DobControllerNode(Node):
             self.counts["steps"] += 1
             if step.output.allocation.saturated:
                 self.counts["saturated_steps"] += 1
-        self._pub_wrench.publish(self._wrench_bytes(t_ns, step.u))
+        self._last_wrench = self._wrench_bytes(t_ns, step.u)
+        self._pub_wrench.publish(self._last_wrench)
         # Built only for a reader (the recorder, a plot): building and publishing it was about a
         # fifth of this callback's time under cProfile, 400 times a second, with nobody taking it.
         if step.output is not None and self._pub_dist.get_subscription_count() > 0:

@@ -433,23 +433,27 @@ def test_an_implausible_altitude_setpoint_is_rejected(harness, z):
     harness.last_status(lambda s: s["rejections"].get("setpoint_implausible", 0) >= 1)
 
 
-def test_a_repeated_state_is_counted_and_not_answered_again(harness):
-    """The lockstep simulator resends an odometry it has had no answer to (lockstep_resend_s):
-    to a node that had it and is only slow, the copy is a repeat of the state it stepped."""
+def test_a_repeated_state_is_counted_and_answered_with_the_same_command(harness):
+    """The lockstep simulator resends an odometry it has had no answer to (lockstep_resend_s). To
+    the node the copy is a repeat of the state it stepped: no second step, its command again, the
+    same bytes (the first command may be what was lost)."""
     from rclpy.time import Time
 
     stamps = harness.stream(20, setpoint={"z": 2.0}, answered=True)
     answered = [s for s in stamps if s in harness.wrenches]
     assert answered and answered[-1] == stamps[-1]
     harness.spin(harness.executor, lambda: False, 0.3)  # any late answer in
-    count = harness.wrench_count
+    count, command = harness.wrench_count, harness.wrenches[stamps[-1]].copy()
     for _ in range(3):
         harness.pub_odom.publish(_odom(Time(nanoseconds=stamps[-1]).to_msg(), child=harness.body))
-    status = harness.last_status(lambda s: s["repeated_state"] >= 1)
-    harness.spin(harness.executor, lambda: False, 0.3)
-    assert harness.wrench_count == count  # no second command for it
-    assert status["repeated_state"] <= 3 and status["skipped_rate"] == 0
-    assert not status["rejections"]  # a repeat is no bad input
+    harness.last_status(lambda s: s["repeated_state"] >= 1)
+    harness.spin(harness.executor, lambda: False, 0.5)  # every copy and its answer in
+    # A repeat publishes no status of its own: the one that counts every answer comes at 1 Hz.
+    status = harness.last_status(lambda s: s["repeated_state"] == harness.wrench_count - count)
+    assert 1 <= status["repeated_state"] <= 3  # one command per copy (best effort: some may be lost)
+    np.testing.assert_array_equal(harness.wrenches[stamps[-1]], command)
+    final = harness.last_status(lambda s: True)
+    assert final["skipped_rate"] == 0 and not final["rejections"]
 
 
 def test_a_future_stamped_state_does_not_stop_the_commands(harness):

@@ -219,6 +219,9 @@ class LandingPlannerNode(LifecycleNode):
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
         self._dt_ns = round(1e9 * self.params.dt_s)
         self._last_tick = None
+        self._last_step_clock_ns: int | None = None  # the clock that opened the last step
+        self._last_setpoint = None  # that step's setpoint (None: it had none)
+        self._step_was_empty = False  # that step had no vehicle state: nothing changed, none published
         if self._sim_time:
             on_clock = guarded(self._on_clock, self.log, "step")
             self._subs.append(self.create_subscription(Clock, itf.CLOCK, on_clock, itf.SENSOR_QOS))
@@ -246,6 +249,8 @@ class LandingPlannerNode(LifecycleNode):
         self._deferred.clear()
         self.planner.reset()
         self.planner.reason = "deactivated"
+        # A copy of the last step's clock must not send a setpoint from before the reset.
+        self._last_step_clock_ns, self._last_setpoint, self._step_was_empty = None, None, False
         self._active = False
         self._lifecycle = "inactive"
         self._publish_state()
@@ -382,13 +387,24 @@ class LandingPlannerNode(LifecycleNode):
             # lockstep simulator waits on, and the controller might see it or not.
             self._last_tick = tick
             return
+        if now.nanoseconds == self._last_step_clock_ns:
+            # The clock of the last step again: the lockstep simulator resends it (and the newest
+            # odometry) when it has no setpoint for that step. Its setpoint again if it had one
+            # (that may be what was lost), else the step again (it had no vehicle state yet).
+            if self._last_setpoint is not None:
+                self._setpoint_pub.publish(self._last_setpoint)
+            elif self._step_was_empty:  # the core returned before changing anything
+                self._tick(now)
+            return
         if self._last_tick is not None and tick <= self._last_tick:
             return
         self._last_tick = tick
+        self._last_step_clock_ns = now.nanoseconds
         self._tick(now)
 
     def _tick(self, now: Time) -> None:
         self._take_deferred()
+        self._last_setpoint, self._step_was_empty = None, False
         self._step(now)
         # The periodic state from the step, not a timer of its own: two timers due at one sim
         # instant run in either order, so the state would say the phase before or after the step.
@@ -404,6 +420,8 @@ class LandingPlannerNode(LifecycleNode):
             self._publish_state()
         if result.setpoint is None:
             # Expected while odometry is missing: counted and summarised, not a state change.
+            # (A fault's hold that came out non-finite is none too, but the step changed things.)
+            self._step_was_empty = not result.changed and not result.fault
             self._reject("no_setpoint", result.no_output_reason, publish=False)
             return
         msg = conv.setpoint_to_pose(result.setpoint, now.to_msg(), self.frames)
@@ -412,6 +430,7 @@ class LandingPlannerNode(LifecycleNode):
             self._reject("setpoint_implausible", f"{why}: not published", error=True)
             return
         self._setpoint_pub.publish(msg)
+        self._last_setpoint = msg
 
     def _after_parameter_change(self, params) -> None:
         self._configure_error = ""

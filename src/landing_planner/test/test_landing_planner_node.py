@@ -350,6 +350,52 @@ def test_sim_time_lockstep_gets_a_setpoint_at_every_multiple_of_dt(start_node, p
     assert peer.setpoints[-1].pose.position.z == pytest.approx(1.5)
 
 
+def test_a_copy_of_a_steps_clock_steps_again_or_sends_its_setpoint_again(start_node, peer):
+    """The lockstep simulator resends the clock (and the newest odometry) of a step it has no
+    setpoint for. A step without a vehicle state (its odometry lost) changed nothing: its clock
+    again steps again, now with the odometry; a step that had a setpoint sends the same one again
+    (the setpoint may be what was lost). A later clock within the same period opens no step."""
+    from rosgraph_msgs.msg import Clock
+
+    start_node("landing_planner", "landing_planner_node", "--ros-args", "-p", "use_sim_time:=true")
+    clock_pub = peer.node.create_publisher(Clock, itf.CLOCK, 10)
+    peer.z_m = 1.5
+    assert peer.spin(peer.executor, lambda: clock_pub.get_subscription_count() > 0, TIMEOUT_S)
+
+    def clock(t_ns, copies=1):
+        for _ in range(copies):
+            clock_pub.publish(Clock(clock=rclpy.time.Time(nanoseconds=t_ns).to_msg()))
+        peer.spin_for(0.3)
+
+    t0 = 7_000_000_000
+    clock(t0 - 2_500_000)
+    assert peer.transition(Transition.TRANSITION_CONFIGURE)
+    assert peer.transition(Transition.TRANSITION_ACTIVATE)
+    assert peer.spin(peer.executor, lambda: peer.odom_pub.get_subscription_count() > 0, TIMEOUT_S)
+    # the time source's /clock reader and the planner's own (created at configure)
+    assert peer.spin(peer.executor, lambda: clock_pub.get_subscription_count() >= 2, TIMEOUT_S)
+    clock(t0, copies=3)  # a step with no odometry at all: no setpoint, nothing changed
+    assert not peer.setpoints
+    stamp = rclpy.time.Time(nanoseconds=t0).to_msg()
+    for _ in range(3):  # best effort: the odometry the simulator resends
+        peer.publish_odom(stamp)
+    peer.spin_for(0.3)
+    clock(t0)  # the resent clock: the step again, now with a vehicle state
+    assert peer.spin(peer.executor, lambda: len(peer.setpoints) >= 1, TIMEOUT_S)
+    first = peer.setpoints[-1]
+    assert stamp_to_ns(first.header.stamp) == t0 and first.pose.position.z == pytest.approx(1.5)
+    clock(t0)  # once more: the same setpoint again, no new step
+    assert peer.spin(peer.executor, lambda: len(peer.setpoints) >= 2, TIMEOUT_S)
+    assert peer.setpoints[-1] == first
+    sent = len(peer.setpoints)
+    clock(t0 + 2_500_000)  # within the period: no step
+    assert len(peer.setpoints) == sent
+    peer.publish_odom(rclpy.time.Time(nanoseconds=t0 + 7_500_000).to_msg())
+    clock(t0 + 10_000_000)  # the next period: a step
+    assert peer.spin(peer.executor, lambda: len(peer.setpoints) > sent, TIMEOUT_S)
+    assert stamp_to_ns(peer.setpoints[-1].header.stamp) == t0 + 10_000_000
+
+
 def test_sim_time_drives_the_timer_and_the_stamps(start_node, peer):
     """With use_sim_time the 100 Hz timer runs on /clock and every setpoint carries that time."""
     from rosgraph_msgs.msg import Clock

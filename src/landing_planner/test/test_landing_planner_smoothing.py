@@ -238,6 +238,8 @@ def test_a_repeated_odometry_is_taken_once():
             for _ in range(3 if repeat and k % 5 == 0 else 1):
                 inputs.update_vehicle(s)
             out.append(inputs.fresh_vehicle(t).p_W_m.copy())
-        return np.array(out)
+        return np.array(out), [v.t_s for v in inputs._odom]
 
-    np.testing.assert_array_equal(fed(True), fed(False))
+    (with_copies, stamps), (without, _) = fed(True), fed(False)
+    np.testing.assert_array_equal(with_copies, without)
+    assert stamps == sorted(set(stamps)) and len(stamps) == 20  # one history entry per stamp

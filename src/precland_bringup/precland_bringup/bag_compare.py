@@ -7,10 +7,12 @@ receive times, which are the recorder's own race with /clock) must be equal. Top
 than one publisher (/tf: the simulator's and the tracker's transforms) interleave in the order the
 recorder happened to receive them, so they are compared as sorted multisets. What is wall clock
 by design is left out and said so: /diagnostics (each node's rates, measured on its own timer) and
-the wall-clock fields of /sim/events and /dob_controller/status (WALL_CLOCK_JSON_KEYS). A message
-the simulator resent (lockstep_resend_s: /quad/odom, /quad/odom_companion or /clock unanswered
-that long) is the same bytes right after the message it repeats, and counts as that one message.
-Exit 0 when the recordings agree, 1 with the first difference of every topic otherwise.
+the wall-clock fields of /sim/events and /dob_controller/status (WALL_CLOCK_JSON_KEYS). In a run
+whose simulator resent (lockstep_resend_s: a barrier's inputs, unanswered that long, again; its
+/sim/events count them) a copy of /quad/odom, /quad/odom_companion, /clock or of the answer a
+peer sends again for it (/quad/wrench_cmd, /setpoint/attitude_altitude) right after the message
+it repeats counts as that one message. Exit 0 when the recordings agree, 1 with the first
+difference of every topic otherwise.
 """
 
 from __future__ import annotations
@@ -26,10 +28,12 @@ from precland_common.ros import interfaces as itf
 from precland_bringup.recorder import bag_typestore, read_bag
 
 WALL_CLOCK_TOPICS = frozenset({itf.DIAGNOSTICS})
-WALL_CLOCK_EVENT_KEYS = ("wall_time_s", "realtime_factor", "lockstep_resends")
+WALL_CLOCK_EVENT_KEYS = ("wall_time_s", "realtime_factor", "lockstep_resends", "lockstep_resends_by_barrier")
 # JSON topics and their fields that count what the wall clock did (a resend is one: a wait that long).
 WALL_CLOCK_JSON_KEYS = {itf.SIM_EVENTS: WALL_CLOCK_EVENT_KEYS, itf.CONTROLLER_STATUS: ("repeated_state",)}
-RESENT_TOPICS = frozenset({itf.QUAD_ODOM, itf.QUAD_ODOM_COMPANION, itf.CLOCK})
+# What a resend repeats: the barriers' inputs, and the answers a peer sends again for a copy.
+RESENT_TOPICS = frozenset({itf.QUAD_ODOM, itf.QUAD_ODOM_COMPANION, itf.CLOCK, itf.WRENCH_CMD,
+                           itf.SETPOINT_ATT_ALT})
 MULTI_PUBLISHER_TOPICS = frozenset({itf.TF})
 
 
@@ -52,20 +56,24 @@ def _decode(ros_type: str, data: bytes):
 
 def load(bag: Path) -> dict[str, list[tuple[str, bytes]]]:
     """topic -> its (type, serialized message) in recorded order (multi-publisher topics sorted);
-    wall clock left out."""
+    wall clock left out; in a run that resent (its /sim/events count them), a copy right after
+    the message it repeats on a RESENT_TOPICS topic read as that one message."""
     out: dict[str, list] = {}
+    resends = 0
     for topic, ros_type, _t_ns, data in read_bag(bag, raw=True):
         if topic in WALL_CLOCK_TOPICS:
             continue
         if topic in WALL_CLOCK_JSON_KEYS:
             fields = json.loads(_decode(ros_type, data).data)
+            if topic == itf.SIM_EVENTS:
+                resends = max(resends, int(fields.get("lockstep_resends") or 0))
             data = json.dumps({k: v for k, v in fields.items() if k not in WALL_CLOCK_JSON_KEYS[topic]},
                               sort_keys=True).encode()
-        messages = out.setdefault(topic, [])
-        item = (ros_type, bytes(data))
-        if topic in RESENT_TOPICS and messages and messages[-1] == item:
-            continue  # a resend: what a wall-clock wait repeated, not another message
-        messages.append(item)
+        out.setdefault(topic, []).append((ros_type, bytes(data)))
+    if resends:  # only then: a message twice in a run without resends is a difference
+        for topic in RESENT_TOPICS & out.keys():
+            messages = out[topic]
+            out[topic] = [m for i, m in enumerate(messages) if i == 0 or m != messages[i - 1]]
     for topic in MULTI_PUBLISHER_TOPICS & out.keys():
         out[topic].sort()
     return out

@@ -630,7 +630,7 @@ def main(argv=None) -> int:
         print(f"simulator lockstep timeouts (commands that never came): {result.lockstep_timeouts}")
     if result.lockstep_resends:
         print(f"simulator lockstep resends (a barrier's inputs unanswered for lockstep_resend_s, published "
-              f"again; the flight is the same): {result.lockstep_resends}")
+              f"again; the peers take them as repeats): {result.lockstep_resends}")
     print(f"sim time {result.sim_time_s:.1f} s in {result.wall_time_s:.1f} s wall")
     if result.bag:
         print(f"bag: {result.bag}  (ros2 bag info {result.bag}; Foxglove opens it)")

@@ -40,6 +40,8 @@ class Series:
     v: list = field(default_factory=list)
 
     def add(self, t, v):
+        if self.t and t == self.t[-1]:
+            return  # one sample per stamp: a copy (the lockstep simulator's resend, a peer's answer to it)
         self.t.append(t)
         self.v.append(v)
 

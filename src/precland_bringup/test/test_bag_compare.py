@@ -16,9 +16,13 @@ ODOM, IMU, EVENTS = itf.QUAD_ODOM, itf.QUAD_IMU, itf.SIM_EVENTS  # as read_bag n
 
 
 def _stamped(msg_type, k: int):
+    """CDR of a message stamped k steps; through rosbags' serializer, which zeroes the alignment
+    padding (rclpy's leaves whatever its buffer held there: two tests once saw different bytes)."""
     msg = msg_type()
     msg.header.stamp.nanosec = 2_500_000 * k
-    return serialize_message(msg)
+    name = {Odometry: "nav_msgs/msg/Odometry", Imu: "sensor_msgs/msg/Imu"}[msg_type]
+    store = bag_typestore()
+    return bytes(store.serialize_cdr(store.deserialize_cdr(serialize_message(msg), name), name))
 
 
 def _bag(path: Path, odom=(), imu=(), events=()) -> Path:
@@ -36,18 +40,25 @@ def _bag(path: Path, odom=(), imu=(), events=()) -> Path:
     return path
 
 
+RESENT = [{"t_s": 1.0, "lockstep_resends": 3}]
+NONE_RESENT = [{"t_s": 1.0, "lockstep_resends": 0}]
+
+
 def test_a_resent_odometry_is_the_message_it_repeats(tmp_path):
-    a = _bag(tmp_path / "a", odom=[0, 1, 2], imu=[0, 1, 2])
-    b = _bag(tmp_path / "b", odom=[0, 1, 1, 1, 2], imu=[0, 1, 2])
+    a = _bag(tmp_path / "a", odom=[0, 1, 2], imu=[0, 1, 2], events=NONE_RESENT)
+    b = _bag(tmp_path / "b", odom=[0, 1, 1, 1, 2], imu=[0, 1, 2], events=RESENT)
     assert compare(a, b) == []
 
 
-def test_a_repeat_elsewhere_is_a_difference(tmp_path):
-    a = _bag(tmp_path / "a", odom=[0, 1, 2], imu=[0, 1, 2])
-    b = _bag(tmp_path / "b", odom=[0, 1, 0, 2], imu=[0, 1, 1, 2])  # not right after itself; /quad/imu
+def test_a_repeat_elsewhere_or_without_resends_is_a_difference(tmp_path):
+    a = _bag(tmp_path / "a", odom=[0, 1, 2], imu=[0, 1, 2], events=NONE_RESENT)
+    b = _bag(tmp_path / "b", odom=[0, 1, 0, 2], imu=[0, 1, 1, 2], events=RESENT)  # not right after; imu
     topics = {d.topic: d for d in compare(a, b)}
     assert set(topics) == {ODOM, IMU}
     assert topics[ODOM].first_index == 2 and topics[IMU].first_index == 2
+    c = _bag(tmp_path / "c", odom=[0, 1, 1, 2], imu=[0, 1, 2], events=NONE_RESENT)  # a run that resent none
+    (d,) = compare(a, c)
+    assert d.topic == ODOM and d.first_index == 2
 
 
 def test_the_wall_clock_event_keys_are_left_out(tmp_path):

@@ -44,3 +44,26 @@ def test_the_landing_row_reports_the_first_contact_speed_and_the_contacts():
     assert "| 0.62, 2 | yes |" in table_markdown([row])
     none = landing_row({"planner": run["planner"], "events": [{"touchdown": None, "touchdowns": []}]})
     assert none["touchdown_speed_mps"] is None and none["contacts"] == 0
+
+
+def test_a_resent_command_is_one_sample(tmp_path):
+    """The lockstep simulator resends what it has no answer to, and the controller answers a copy
+    with its command again: the report takes one sample per stamp (a copy would weigh twice in
+    the command-quality figures)."""
+    from geometry_msgs.msg import WrenchStamped
+    from precland_bringup.recorder import bag_typestore
+    from precland_bringup.report import load_run
+    from precland_common.ros import interfaces as itf
+    from rclpy.serialization import serialize_message
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    with Writer(tmp_path / "bag", version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conn = writer.add_connection("/" + itf.WRENCH_CMD, "geometry_msgs/msg/WrenchStamped",
+                                     typestore=bag_typestore())
+        for i, k in enumerate((0, 1, 1, 1, 2)):
+            msg = WrenchStamped()
+            msg.header.stamp.nanosec = 2_500_000 * k
+            msg.wrench.force.z = float(10 + k)
+            writer.write(conn, 1 + i, serialize_message(msg))
+    t_s, u = load_run(tmp_path / "bag")["wrench"]
+    assert list(t_s) == [0.0, 0.0025, 0.005] and list(u[:, 0]) == [10.0, 11.0, 12.0]

@@ -193,7 +193,7 @@ class RoverSimNode(Node):
         self._unanswered_images: deque[int] = deque()  # stamps of images lockstep has not yet waited for
         self.rejections = RejectionLog(self.get_logger())
         self.lockstep_timeouts: dict[str, int] = {b: 0 for b in ("visible", "setpoint", "wrench")}
-        self.lockstep_resends: dict[str, int] = {b: 0 for b in ("visible", "setpoint", "wrench")}
+        self.lockstep_resends: dict[str, int] = {"setpoint": 0, "wrench": 0}  # 'visible' is never resent
         self._barriers = {"visible": _Barrier("visible", True), "setpoint": _Barrier("setpoint", True),
                           "wrench": _Barrier("wrench", False)}
         # Guarded: nothing a message does may stop the simulated world (counted, logged).
@@ -304,6 +304,7 @@ class RoverSimNode(Node):
             "lockstep_timeouts": sum(self.lockstep_timeouts.values()),
             "lockstep_timeouts_by_barrier": dict(self.lockstep_timeouts),
             "lockstep_resends": sum(self.lockstep_resends.values()),
+            "lockstep_resends_by_barrier": dict(self.lockstep_resends),
             "rejected_inputs": self.rejections.as_dict(),
             "finished": self.finished,
             "paused": self.paused,
@@ -381,8 +382,9 @@ class RoverSimNode(Node):
         self._pub_clock.publish(self._clock_bytes)
 
     # Lockstep resends (see _wait): each barrier's inputs as last published. Peers take a copy of
-    # a stamp they have as a repeat: the controller counts it, the planner's and the tracker's
-    # histories keep one sample per stamp, a clock at the time it already shows changes nothing.
+    # a stamp they have as a repeat: the controller counts it and sends that step's command
+    # again; the planner, on a copy of its step's clock, sends that setpoint again (or steps
+    # again if the step had no vehicle state); their odometry histories keep one sample per stamp.
     def _resend_odom(self) -> None:
         self._pub_odom.publish(self._odom_bytes)
 

@@ -85,8 +85,8 @@ DOCS = {
                          "byte, each this long until the dead-node limit: /quad/odom for the wrench, the "
                          "newest /quad/odom_companion and /clock for the setpoint (a best-effort message "
                          "can be lost: a reader that matched late, a starved receiver); a peer that had "
-                         "them takes the copy as a repeat of the same stamp. Counted in /sim/events "
-                         "(lockstep_resends); 0: never",
+                         "them takes the copy as a repeat of the same stamp and sends its answer again. "
+                         "Counted in /sim/events (lockstep_resends, lockstep_resends_by_barrier); 0: never",
     "lockstep_pause_at_s": "hold before the step that reaches this sim time until /sim/resume "
                            "(std_srvs/Trigger) is called ('paused' in /sim/events); the start script "
                            "starts the landing there, at an exact sim time; < 0: never",

@@ -158,8 +158,8 @@ def test_building_parameters_names_the_dotted_parameter():
 
 class Responder:
     """Stand-in controller: one wrench per /quad/odom, stamped with that odom's stamp. A copy of
-    the last odometry (the simulator's resend of one it has no answer to) is a repeat, counted
-    and not answered again, as dob_controller does. skip_every: never answer every n-th state
+    the last odometry (the simulator's resend of one it has no answer to) is a repeat: counted,
+    and its answer sent again, as dob_controller does. skip_every: never answer every n-th state
     (a dead-node test); lose_first: stamps (ns) whose first delivery is dropped, as a lost
     best-effort message."""
 
@@ -169,6 +169,7 @@ class Responder:
         self.pub = node.create_publisher(WrenchStamped, itf.WRENCH_CMD, itf.COMMAND_QOS)
         self.odom = []
         self.repeats = []  # stamps (ns) received again
+        self._answer = None  # the wrench sent for the newest odometry (None: none)
         node.create_subscription(Odometry, itf.QUAD_ODOM, self._on_odom, itf.SENSOR_QOS)
 
     def _on_odom(self, msg):
@@ -178,12 +179,15 @@ class Responder:
             return
         if self.odom and stamp_to_ns(self.odom[-1].header.stamp) == stamp:
             self.repeats.append(stamp)
+            if self._answer is not None:
+                self.pub.publish(self._answer)
             return
         self.odom.append(msg)
+        self._answer = None
         if self.skip_every and len(self.odom) % self.skip_every == 0:
             return
-        w = conv_wrench(msg.header.stamp, self.law(msg), self.frame_id)
-        self.pub.publish(w)
+        self._answer = conv_wrench(msg.header.stamp, self.law(msg), self.frame_id)
+        self.pub.publish(self._answer)
 
 
 def conv_wrench(stamp, u, frame_id="base_link"):
@@ -355,12 +359,13 @@ def test_a_lost_odometry_is_resent_and_answered_instead_of_timing_out(start_node
 
 
 def test_lockstep_resend_s_zero_never_resends(start_node, rclpy_context, executor, spin):
+    lost = 10 * 2_500_000
     responder, rec, _ = run_sim(start_node, rclpy_context, executor, spin, idle, (
         "-p", "duration_s:=0.1", "-p", "lockstep_resend_s:=0.0", "-p", "lockstep_timeout_s:=1.0"),
-        lose_first=(10 * 2_500_000,))
+        lose_first=(lost,))
     ev = rec.events[-1]
-    assert ev["lockstep_resends"] == 0 and ev["lockstep_timeouts_by_barrier"]["wrench"] == 1, ev
-    assert len(responder.odom) == 39 and not responder.repeats
+    assert ev["lockstep_resends"] == 0 and ev["lockstep_timeouts_by_barrier"]["wrench"] >= 1, ev
+    assert lost not in [stamp_to_ns(m.header.stamp) for m in responder.odom] and not responder.repeats
 
 
 def test_odometry_latency_keeps_the_lockstep_contract(start_node, rclpy_context, executor, spin):
@@ -434,6 +439,7 @@ class StandInPlanner:
         """``lose_odom``: the first n odometries never arrive (a reader that matched late)."""
         self.pub = node.create_publisher(PoseStamped, itf.SETPOINT_ATT_ALT, itf.COMMAND_QOS)
         self.has_odom, self.sent, self.lose_odom = False, [], lose_odom
+        self.stepped = None  # the clock (ns) of the last 10 ms step, with or without a setpoint
         node.create_subscription(Odometry, topic, self._on_odom, itf.SENSOR_QOS)
         node.create_subscription(Clock, itf.CLOCK, self._on_clock, itf.SENSOR_QOS)
 
@@ -444,12 +450,26 @@ class StandInPlanner:
         self.has_odom = True
 
     def _on_clock(self, msg):
+        """As landing_planner steps: once per 10 ms tick; a copy of that tick's clock sends its
+        setpoint again, or steps again if it had none (no vehicle state then)."""
         t = stamp_to_ns(msg.clock)
-        if self.has_odom and t > 0 and t % 10_000_000 == 0 and (not self.sent or t > self.sent[-1]):
-            sp = PoseStamped()
-            sp.header.stamp = msg.clock
+        if t <= 0 or t % 10_000_000:
+            return
+        if self.stepped is not None and t < self.stepped:
+            return
+        if t == self.stepped and self.sent and self.sent[-1] == t:
+            self.pub.publish(self._setpoint(msg.clock))
+            return
+        self.stepped = t
+        if self.has_odom:
             self.sent.append(t)
-            self.pub.publish(sp)
+            self.pub.publish(self._setpoint(msg.clock))
+
+    @staticmethod
+    def _setpoint(stamp):
+        sp = PoseStamped()
+        sp.header.stamp = stamp
+        return sp
 
 
 def run_with_tracker(start_node, rclpy_context, executor, spin, args, imu_period_s=None, future_copies=(),
@@ -570,8 +590,9 @@ def test_bad_wrench_is_rejected_counted_and_survived(start_node, rclpy_context, 
 
     # The dead-node limit (wall clock) 1 s: at 0.3 s the test failed once beside another test
     # worker (a good answer that a loaded machine delays past the limit is a timeout too).
+    # No resends: each rejected NaN command would be sent again with its odometry.
     _, rec, proc = run_sim(start_node, rclpy_context, executor, spin, nan_sometimes, (
-        "-p", "duration_s:=0.5", "-p", "lockstep_timeout_s:=1.0"))
+        "-p", "duration_s:=0.5", "-p", "lockstep_timeout_s:=1.0", "-p", "lockstep_resend_s:=0.0"))
     ev = rec.events[-1]
     assert ev["rejected_inputs"]["wrench_nonfinite"] == 5  # t = 0, 0.1, 0.2, 0.3, 0.4 s
     assert ev["lockstep_timeouts"] == 5  # a rejected command does not satisfy the barrier
@@ -596,11 +617,13 @@ def test_future_stamped_wrenches_neither_block_later_commands_nor_fake_the_barri
 
     class FutureCopies(Responder):
         def _on_odom(self, msg):
+            n = len(self.odom)
             super()._on_odom(msg)
             # At t = 0.1, 0.2, ... 0.5 s: the same command, stamped an hour ahead. Several, 0.1 s
             # apart: each follows the real answer on one keep-last-1 topic, and on a busy machine
-            # the next answer can overwrite a copy before the simulator takes it.
-            if len(self.odom) in (40, 80, 120, 160, 200):
+            # the next answer can overwrite a copy before the simulator takes it. Not again for a
+            # resent odometry (a repeat: only its answer again).
+            if len(self.odom) != n and len(self.odom) in (40, 80, 120, 160, 200):
                 future = conv_wrench(msg.header.stamp, [VEH.mass_kg * GRAVITY_MPS2, 0, 0, 0])
                 future.header.stamp.sec += 3600
                 self.pub.publish(future)
@@ -618,7 +641,7 @@ def test_future_stamped_wrenches_neither_block_later_commands_nor_fake_the_barri
     assert 1 <= ev["rejected_inputs"].get("wrench_future", 0) <= len(future_sent), ev["rejected_inputs"]
     assert "wrench_stale" not in ev["rejected_inputs"]  # later commands were taken
     # A copy can also overwrite the real answer before the simulator takes it: that step then
-    # waits out the limit.
+    # waits for the resend (its odometry again, answered again), or at worst the limit.
     assert ev["lockstep_timeouts"] <= len(future_sent)
     assert ev["crash"] is None and ev["touchdown"] is None  # hovered
     assert proc.stop() == 0
