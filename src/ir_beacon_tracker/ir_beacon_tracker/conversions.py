@@ -26,7 +26,6 @@ from precland_common.ros.conversions import (
     checked_stamp_ns,
     decoded,
     require_frame,
-    stamp_to_s,
     vec3,
     vehicle_state_from_odometry,
 )
@@ -93,7 +92,7 @@ def image_to_array(msg: Image) -> np.ndarray:
 
 def range_sample_from_msg(msg: Range) -> tuple[RangeSample, float, float]:
     """(sample, min_range, max_range) of a downward lidar reading."""
-    sample = RangeSample(stamp_to_s(msg.header.stamp), float(msg.range))
+    sample = RangeSample(stamps.s_from_ns(checked_stamp_ns(msg.header.stamp, "range")), float(msg.range))
     return sample, float(msg.min_range), float(msg.max_range)
 
 

@@ -285,7 +285,10 @@ class IrBeaconTrackerNode(Node):
         return accepted, results
 
     def _on_range(self, msg: Range) -> None:
-        sample, low, high = range_sample_from_msg(msg)
+        converted = self._convert(range_sample_from_msg, msg)  # 'range_malformed': a nanosec >= 1e9
+        if converted is None:
+            return
+        sample, low, high = converted
         if self._age_violation(sample.t_s) == "future":
             self._reject("range_future", self._ahead_text(sample.t_s))
             return

@@ -127,3 +127,17 @@ def test_imu_stamp_nanosec_beyond_a_second_is_malformed_in_either_form():
         with pytest.raises(InvalidMessage) as info:
             imu_sample_from_msg(form, "base_link")
         assert info.value.reason == "imu_malformed"
+
+
+def test_range_stamp_nanosec_beyond_a_second_is_malformed():
+    from ir_beacon_tracker.conversions import range_sample_from_msg
+    from sensor_msgs.msg import Range
+
+    msg = Range()
+    msg.min_range, msg.max_range, msg.range = 0.05, 40.0, 1.5
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 4, 1_000_000_000
+    with pytest.raises(InvalidMessage) as info:
+        range_sample_from_msg(msg)
+    assert info.value.reason == "range_malformed"
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 5, 0
+    assert range_sample_from_msg(msg)[0].t_s == 5.0

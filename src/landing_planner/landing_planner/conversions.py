@@ -23,8 +23,8 @@ from precland_common.core.frames import PLAIN, FrameNames
 from precland_common.core.rotations import quat_from_euler
 from precland_common.ros.conversions import (
     InvalidMessage,
+    checked_stamp_ns,
     require_frame,
-    stamp_to_s,
     vec3,
     vehicle_state_from_odometry,
 )
@@ -46,6 +46,14 @@ from landing_planner.core.types import (
 def _frame(frame_id: str, expected: str, what: str) -> None:
     try:
         require_frame(frame_id, expected, what)
+    except InvalidMessage as exc:
+        raise InputRejected(exc.reason, str(exc)) from None
+
+
+def stamp_s(msg, what: str) -> float:
+    """The header stamp in s; '<what>_malformed' for a nanosec not below 1e9 (as the odometry's)."""
+    try:
+        return checked_stamp_ns(msg.header.stamp, what) * 1e-9
     except InvalidMessage as exc:
         raise InputRejected(exc.reason, str(exc)) from None
 
@@ -75,7 +83,7 @@ def range_from_msg(msg: Range) -> RangeSample:
     if msg.max_range > msg.min_range and not msg.min_range <= r <= msg.max_range:
         raise InputRejected("range_out_of_limits",
                             f"range: {r:.3f} m outside the sensor's [{msg.min_range}, {msg.max_range}] m")
-    return RangeSample(stamp_to_s(msg.header.stamp), r)
+    return RangeSample(stamp_s(msg, "range"), r)
 
 
 def gps_from_msg(msg: PointStamped, envelope: Envelope | None = None, frames: FrameNames = PLAIN) -> GpsFix:
@@ -87,7 +95,7 @@ def gps_from_msg(msg: PointStamped, envelope: Envelope | None = None, frames: Fr
     if envelope is not None and float(np.max(np.abs(p))) > envelope.max_abs_position_m:
         raise InputRejected("gps_implausible",
                             f"gps: position {p.tolist()} beyond +-{envelope.max_abs_position_m:g} m")
-    return GpsFix(stamp_to_s(msg.header.stamp), p)
+    return GpsFix(stamp_s(msg, "gps"), p)
 
 
 def target_from_odom(msg: Odometry, envelope: Envelope | None = None,
@@ -113,7 +121,7 @@ def target_from_odom(msg: Odometry, envelope: Envelope | None = None,
             why = f"turn rate {turn_rate:.3g} rad/s beyond {envelope.max_body_rate_radps:g} rad/s"
         if why is not None:
             raise InputRejected("target_implausible", f"target: {why}")
-    return TargetEstimate(stamp_to_s(msg.header.stamp), p_rel, v_rel, turn_rate if known else None)
+    return TargetEstimate(stamp_s(msg, "target"), p_rel, v_rel, turn_rate if known else None)
 
 
 def setpoint_to_pose(sp: Setpoint, stamp, frames: FrameNames = PLAIN) -> PoseStamped:

@@ -45,7 +45,6 @@ from precland_common.core.health import CountDelta, StatusSchedule
 from precland_common.core.params import Doc, ParamSpec, build_dataclass, specs
 from precland_common.core.validation import ParameterError
 from precland_common.ros import interfaces as itf
-from precland_common.ros.conversions import stamp_to_s
 from precland_common.ros.diagnostics import Diagnostics
 from precland_common.ros.guard import RejectionLog, guarded, guarded_service
 from precland_common.ros.node_main import run_node, spin_until_shutdown
@@ -356,8 +355,8 @@ class LandingPlannerNode(LifecycleNode):
         # (not the node clock, which would put it where the scheduler happened to run us).
         if self.planner is None:
             return
-        stamp_s = stamp_to_s(msg.header.stamp)
         try:
+            stamp_s = conv.stamp_s(msg, "visible")
             self.planner.check_age("visible", stamp_s, self._now_s())
         except InputRejected as err:
             self._reject(err.reason, str(err))

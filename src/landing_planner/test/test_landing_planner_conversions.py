@@ -185,3 +185,25 @@ def test_state_json_carries_the_rejection_counts():
     data = json.loads(conv.state_json(Phase.IDLE, 0, "idle", 1.0, "improved",
                                       rejected={"range_no_return": 3, "odom_frame": 1}))
     assert data["rejected"] == {"odom_frame": 1, "range_no_return": 3}
+
+
+def test_a_stamp_with_nanosec_of_1e9_or_more_is_malformed_on_every_input():
+    """A stamp written as sec - 1 and nanosec + 1e9 sums to a plausible time: refused by name, as
+    the odometry's is (precland_common's checked_stamp_ns)."""
+    from precland_interfaces.msg import TargetVisibility
+
+    rng = Range()
+    rng.min_range, rng.max_range, rng.range = 0.05, 40.0, 1.5
+    gps = PointStamped()
+    gps.header.frame_id = "map"
+    target = odom(frame="quad_enu", p=(0.5, 0.0, -1.0))
+    visible = TargetVisibility(visible=True)
+    for what, msg, convert in (("range", rng, conv.range_from_msg), ("gps", gps, conv.gps_from_msg),
+                               ("target", target, conv.target_from_odom),
+                               ("visible", visible, lambda m: conv.stamp_s(m, "visible"))):
+        msg.header.stamp.sec, msg.header.stamp.nanosec = 11, 1_250_000_000
+        with pytest.raises(InputRejected) as err:
+            convert(msg)
+        assert err.value.reason == f"{what}_malformed"
+        msg.header.stamp.sec, msg.header.stamp.nanosec = 12, 250_000_000
+        assert convert(msg) is not None

@@ -421,8 +421,10 @@ class LandingRun:
                     self.log(f"landing_run: {EXECUTABLES[name]} died (exit code {code}); "
                              f"log: {self.procs[name].log_path}", file=sys.stderr)
                 # The simulator's report of the commands that never came: it declares the peer
-                # dead after its dead-node limit (or at once when the peer leaves the graph).
-                end = time.monotonic() + float(self._sim_param("lockstep_timeout_s")) + 2.0
+                # dead after its dead-node limit (or at once when the peer leaves the graph). Up to
+                # 10 s more: a loaded machine once took longer than the limit + 2 s to get there
+                # (a slow step before the dead peer's), and the run ends here either way.
+                end = time.monotonic() + float(self._sim_param("lockstep_timeout_s")) + 10.0
                 while (not (self.events and self.events[-1].get("lockstep_timeouts", 0) > 0)
                        and "rover_sim" not in self._dead() and time.monotonic() < end):
                     self._spin_batch()

@@ -20,7 +20,7 @@ from precland_common.core.frames import FrameNames
 from precland_common.core.health import CountDelta, RateMeter
 from precland_common.core.stamps import FUTURE_TOLERANCE_S, IMU_COVER_PERIODS, NS_PER_S
 from precland_common.ros import interfaces as itf
-from precland_common.ros.conversions import message_stamp_ns, stamp_from_ns, stamp_to_ns
+from precland_common.ros.conversions import message_stamp_ns, stamp_from_ns
 from precland_common.ros.diagnostics import Diagnostics
 from precland_common.ros.guard import RejectionLog, guarded, guarded_service, log_at
 from precland_common.ros.node_main import STOP_REQUESTED, run_node
@@ -271,8 +271,13 @@ class RoverSimNode(Node):
 
     def _on_setpoint(self, msg: PoseStamped) -> None:
         # Only its stamp matters here (the controller consumes the setpoint itself); one from
-        # after the current step would satisfy every later setpoint barrier.
-        stamp = stamp_to_ns(msg.header.stamp)
+        # after the current step would satisfy every later setpoint barrier, as would a nanosec
+        # not below 1e9 that adds up to a step's stamp ('setpoint_malformed').
+        try:
+            stamp = message_stamp_ns(msg, "setpoint")
+        except conv.InvalidMessage as exc:
+            self._reject(exc.reason, str(exc))
+            return
         if stamp > self._stamp(self.sim.t_ns):
             self._reject("setpoint_future", f"stamped {stamp * 1e-9:.4f} s, after the current step")
             return
@@ -280,8 +285,12 @@ class RoverSimNode(Node):
 
     def _on_visible(self, msg: TargetVisibility) -> None:
         # Only its stamp matters here: the image it answers. One stamped after the newest image
-        # would satisfy the barrier of images not yet taken.
-        stamp = stamp_to_ns(msg.header.stamp)
+        # would satisfy the barrier of images not yet taken ('visible_malformed': see _on_setpoint).
+        try:
+            stamp = message_stamp_ns(msg, "visible")
+        except conv.InvalidMessage as exc:
+            self._reject(exc.reason, str(exc))
+            return
         if stamp > self._newest_image_stamp_ns:
             self._reject("visible_future", f"stamped {stamp * 1e-9:.4f} s, after the newest image")
             return

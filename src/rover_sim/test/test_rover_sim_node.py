@@ -389,9 +389,11 @@ class StandInTracker:
     float seconds as it does; with ``imu_period_s``, also an /quad/imu sample within 1.5
     periods of the image (the tracker's wait_for_imu, ImuHistory.covers)."""
 
-    def __init__(self, node, topic, imu_period_s=None, future_copies=()):
+    def __init__(self, node, topic, imu_period_s=None, future_copies=(), malformed_copies=()):
         """``future_copies``: after the answers with these indices, the same answer stamped an
-        hour ahead (a tracker with a broken clock)."""
+        hour ahead (a tracker with a broken clock); ``malformed_copies``: the same answer with
+        a nanosec of 1e9 or more (see ``malformed``)."""
+        self.malformed_copies = set(malformed_copies)
         # A deep queue: an answer and its future copy go out back to back (keep-last-1 may drop one).
         self.pub = node.create_publisher(TargetVisibility, itf.LANDING_TARGET_VISIBLE, itf.COMMAND_QUEUE_QOS)
         self.odom, self.pending, self.answered, self.imu = [], [], [], []
@@ -429,16 +431,29 @@ class StandInTracker:
             self.pub.publish(answer(self.answered[-1]))
             if len(self.answered) - 1 in self.future_copies:
                 self.pub.publish(answer(self.answered[-1] + 3600 * 1_000_000_000))
+            if len(self.answered) - 1 in self.malformed_copies:
+                self.pub.publish(malformed(answer(self.answered[-1])))
+
+
+def malformed(msg):
+    """``msg`` with its stamp written as sec - 1 and nanosec + 1e9: the same sum, no valid stamp."""
+    msg.header.stamp.sec -= 1
+    msg.header.stamp.nanosec += 1_000_000_000
+    return msg
 
 
 class StandInPlanner:
     """A setpoint stamped t at every 10 ms tick of /clock once it has odometry on ``topic`` (the
     planner publishes none without a vehicle state)."""
 
-    def __init__(self, node, topic, lose_odom=0):
-        """``lose_odom``: the first n odometries never arrive (a reader that matched late)."""
-        self.pub = node.create_publisher(PoseStamped, itf.SETPOINT_ATT_ALT, itf.COMMAND_QOS)
+    def __init__(self, node, topic, lose_odom=0, malformed_copies=()):
+        """``lose_odom``: the first n odometries never arrive (a reader that matched late);
+        ``malformed_copies``: after the setpoints with these indices, a copy with a nanosec of
+        1e9 or more (see ``malformed``)."""
+        # A deep queue: a setpoint and its copy go out back to back.
+        self.pub = node.create_publisher(PoseStamped, itf.SETPOINT_ATT_ALT, itf.COMMAND_QUEUE_QOS)
         self.has_odom, self.sent, self.lose_odom = False, [], lose_odom
+        self.malformed_copies = set(malformed_copies)
         self.stepped = None  # the clock (ns) of the last 10 ms step, with or without a setpoint
         node.create_subscription(Odometry, topic, self._on_odom, itf.SENSOR_QOS)
         node.create_subscription(Clock, itf.CLOCK, self._on_clock, itf.SENSOR_QOS)
@@ -464,6 +479,8 @@ class StandInPlanner:
         if self.has_odom:
             self.sent.append(t)
             self.pub.publish(self._setpoint(msg.clock))
+            if len(self.sent) - 1 in self.malformed_copies:
+                self.pub.publish(malformed(self._setpoint(msg.clock)))
 
     @staticmethod
     def _setpoint(stamp):
@@ -473,12 +490,12 @@ class StandInPlanner:
 
 
 def run_with_tracker(start_node, rclpy_context, executor, spin, args, imu_period_s=None, future_copies=(),
-                     planner_loses_odom=0, timeout_s=2.0):
+                     planner_loses_odom=0, timeout_s=2.0, malformed_copies=()):
     node = __import__("rclpy").create_node("rover_sim_test_tracker", context=rclpy_context)
     executor.add_node(node)
     responder = Responder(node, idle)
-    tracker = StandInTracker(node, itf.QUAD_ODOM_COMPANION, imu_period_s, future_copies)
-    StandInPlanner(node, itf.QUAD_ODOM_COMPANION, planner_loses_odom)
+    tracker = StandInTracker(node, itf.QUAD_ODOM_COMPANION, imu_period_s, future_copies, malformed_copies)
+    StandInPlanner(node, itf.QUAD_ODOM_COMPANION, planner_loses_odom, malformed_copies)
     rec = Recorder(node)
     proc = start_node("rover_sim", "rover_sim_node", "--ros-args", "-p", f"lockstep_timeout_s:={timeout_s}",
                       "-p", "lockstep_wait_for:=[wrench, visible, setpoint]", *args)
@@ -507,6 +524,19 @@ def test_future_stamped_tracker_answers_are_rejected_and_never_fake_the_barrier(
     assert ev["lockstep_timeouts"] == 0
     assert ev["rejected_inputs"].get("visible_future") == 3, ev["rejected_inputs"]
     # 50 Hz frames over 0.25 s, each answered once, in order
+    assert len(tracker.answered) >= 10 and tracker.answered == sorted(set(tracker.answered))
+
+
+def test_answers_with_a_nanosec_of_1e9_or_more_are_refused_and_counted(start_node, rclpy_context, executor,
+                                                                         spin):
+    """A stamp written as sec - 1 and nanosec + 1e9 sums to a step's stamp: taken, it could hold a
+    barrier it does not answer. Each is refused by name (visible_malformed, setpoint_malformed);
+    every image and setpoint step is still answered."""
+    _, tracker, ev = run_with_tracker(start_node, rclpy_context, executor, spin,
+                                      ("-p", "duration_s:=0.25"), malformed_copies=(2, 5, 8))
+    assert ev["lockstep_timeouts"] == 0, ev
+    assert ev["rejected_inputs"].get("visible_malformed") == 3, ev["rejected_inputs"]
+    assert ev["rejected_inputs"].get("setpoint_malformed") == 3, ev["rejected_inputs"]
     assert len(tracker.answered) >= 10 and tracker.answered == sorted(set(tracker.answered))
 
 
