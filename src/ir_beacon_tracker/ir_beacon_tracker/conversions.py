@@ -23,7 +23,7 @@ from precland_common.ros import cdr
 from precland_common.ros.conversions import (
     InvalidMessage,
     camera_model_from_info,
-    checked_stamp_ns,
+    checked_stamp_s,
     decoded,
     require_frame,
     vec3,
@@ -92,7 +92,7 @@ def image_to_array(msg: Image) -> np.ndarray:
 
 def range_sample_from_msg(msg: Range) -> tuple[RangeSample, float, float]:
     """(sample, min_range, max_range) of a downward lidar reading."""
-    sample = RangeSample(stamps.s_from_ns(checked_stamp_ns(msg.header.stamp, "range")), float(msg.range))
+    sample = RangeSample(checked_stamp_s(msg.header.stamp, "range"), float(msg.range))
     return sample, float(msg.min_range), float(msg.max_range)
 
 
@@ -108,7 +108,7 @@ def imu_sample_from_msg(msg: Imu | bytes, body_frame: str) -> ImuSample:
         q = d.values[cdr.IMU_ORIENTATION].copy() if given else None
         return ImuSample(stamps.s_from_ns(d.stamp_ns), d.values[cdr.IMU_LINEAR_ACCELERATION].copy(), q)
     require_frame(msg.header.frame_id, body_frame, "imu")
-    t_s = stamps.s_from_ns(checked_stamp_ns(msg.header.stamp, "imu"))
+    t_s = checked_stamp_s(msg.header.stamp, "imu")
     o = msg.orientation
     q = None if msg.orientation_covariance[0] == -1.0 else np.array([o.x, o.y, o.z, o.w], dtype=float)
     return ImuSample(t_s, vec3(msg.linear_acceleration), q)

@@ -23,7 +23,7 @@ from precland_common.core.frames import PLAIN, FrameNames
 from precland_common.core.rotations import quat_from_euler
 from precland_common.ros.conversions import (
     InvalidMessage,
-    checked_stamp_ns,
+    checked_stamp_s,
     require_frame,
     vec3,
     vehicle_state_from_odometry,
@@ -53,7 +53,7 @@ def _frame(frame_id: str, expected: str, what: str) -> None:
 def stamp_s(msg, what: str) -> float:
     """The header stamp in s; '<what>_malformed' for a nanosec not below 1e9 (as the odometry's)."""
     try:
-        return checked_stamp_ns(msg.header.stamp, what) * 1e-9
+        return checked_stamp_s(msg.header.stamp, what)
     except InvalidMessage as exc:
         raise InputRejected(exc.reason, str(exc)) from None
 

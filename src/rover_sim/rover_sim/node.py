@@ -273,10 +273,8 @@ class RoverSimNode(Node):
         # Only its stamp matters here (the controller consumes the setpoint itself); one from
         # after the current step would satisfy every later setpoint barrier, as would a nanosec
         # not below 1e9 that adds up to a step's stamp ('setpoint_malformed').
-        try:
-            stamp = message_stamp_ns(msg, "setpoint")
-        except conv.InvalidMessage as exc:
-            self._reject(exc.reason, str(exc))
+        stamp = self._answer_stamp_ns(msg, "setpoint")
+        if stamp is None:
             return
         if stamp > self._stamp(self.sim.t_ns):
             self._reject("setpoint_future", f"stamped {stamp * 1e-9:.4f} s, after the current step")
@@ -286,15 +284,21 @@ class RoverSimNode(Node):
     def _on_visible(self, msg: TargetVisibility) -> None:
         # Only its stamp matters here: the image it answers. One stamped after the newest image
         # would satisfy the barrier of images not yet taken ('visible_malformed': see _on_setpoint).
-        try:
-            stamp = message_stamp_ns(msg, "visible")
-        except conv.InvalidMessage as exc:
-            self._reject(exc.reason, str(exc))
+        stamp = self._answer_stamp_ns(msg, "visible")
+        if stamp is None:
             return
         if stamp > self._newest_image_stamp_ns:
             self._reject("visible_future", f"stamped {stamp * 1e-9:.4f} s, after the newest image")
             return
         self._barriers["visible"].received(stamp)
+
+    def _answer_stamp_ns(self, msg, what: str) -> int | None:
+        """A barrier answer's stamp (ns); None, refused and counted, for one that is no stamp."""
+        try:
+            return message_stamp_ns(msg, what)
+        except conv.InvalidMessage as exc:
+            self._reject(exc.reason, str(exc))
+            return None
 
     # -- outputs ------------------------------------------------------------------------
     def _stamp(self, t_ns: int) -> int:

@@ -59,6 +59,11 @@ def checked_stamp_ns(stamp: Time, what: str) -> int:
     return stamp_to_ns(stamp)
 
 
+def checked_stamp_s(stamp: Time, what: str) -> float:
+    """checked_stamp_ns in s (stamp_to_s's arithmetic)."""
+    return stamps.s_from_ns(checked_stamp_ns(stamp, what))
+
+
 def decoded(layout: cdr.Layout, raw: bytes, what: str) -> cdr.Decoded:
     """cdr.decode, a failure as InvalidMessage('<what>_malformed')."""
     try:
