@@ -693,6 +693,20 @@ def test_the_turn_hold_gives_up_after_its_time_limit():
     assert b.z_sp < z0 - 0.1
 
 
+def test_the_turn_hold_leaves_a_target_faster_than_its_speed_limit_alone():
+    # The same 2 m/s turn: held with a limit above the target's speed, not with one below it.
+    slow_enough = turning_descent(0.5, turn_hold_height_m=1.2, turn_hold_accel_mps2=0.3, turn_hold_max_s=3.0,
+                                  turn_hold_max_target_speed_mps=2.5)
+    z0 = slow_enough.z_sp
+    slow_enough.run_for(0.5)
+    assert slow_enough.z_sp >= z0
+    too_fast = turning_descent(0.5, turn_hold_height_m=1.2, turn_hold_accel_mps2=0.3, turn_hold_max_s=3.0,
+                               turn_hold_max_target_speed_mps=1.5)
+    z0 = too_fast.z_sp
+    too_fast.run_for(0.5)
+    assert too_fast.z_sp < z0 - 0.2
+
+
 def test_set_params_in_flight_keeps_the_mission_and_takes_effect_at_the_next_step():
     """The node's run-time `ros2 param set`: the phase, setpoints and timers carry on."""
     import dataclasses

@@ -85,6 +85,30 @@ def test_time_to_go_and_touchdown_miss():
     assert time_to_go_s(5.0, capped) == 0.5
 
 
+def test_closed_loop_miss_model_weights_the_unexplained_drift_by_the_loop_response():
+    held = PlannerParams(touchdown_lookahead_max_s=1.0, position_gain_per_s=2.5)
+    closed = PlannerParams(touchdown_lookahead_max_s=1.0, position_gain_per_s=2.5,
+                           touchdown_miss_model="closed_loop")
+    k, t_go = 2.5, time_to_go_s(5.0, closed)
+    assert t_go == 1.0
+    decay = math.exp(-k * t_go)
+    # Closing as the loop commands (v_rel = -k_p e): only the decayed error remains.
+    closing = touchdown_miss_m(np.array([0.2, 0.0]), np.array([-0.5, 0.0]), 5.0, closed)
+    assert closing == pytest.approx(0.2 * decay)
+    # On the target, drifting at 0.4 m/s the loop does not command: (1 - e^-kt) / k of it, not all of t_go.
+    drift = touchdown_miss_m(np.zeros(2), np.array([0.0, 0.4]), 5.0, closed)
+    assert drift == pytest.approx(0.4 * (1.0 - decay) / k)
+    assert drift < touchdown_miss_m(np.zeros(2), np.array([0.0, 0.4]), 5.0, held) == pytest.approx(0.4)
+    # Both components together, as vectors: e0 e^-kt + (v_rel + k e0)(1 - e^-kt) / k.
+    e0, v = np.array([0.1, -0.2]), np.array([0.3, 0.1])
+    want = np.linalg.norm(e0 * decay + (v + k * e0) * (1.0 - decay) / k)
+    assert touchdown_miss_m(e0, v, 5.0, closed) == pytest.approx(want)
+    # A vanishing gain is the held model.
+    weak = PlannerParams(touchdown_lookahead_max_s=1.0, position_gain_per_s=1e-9,
+                         touchdown_miss_model="closed_loop")
+    assert touchdown_miss_m(e0, v, 5.0, weak) == pytest.approx(touchdown_miss_m(e0, v, 5.0, held), rel=1e-6)
+
+
 def test_ramp_down_limits():
     params = PlannerParams(rate_hz=100.0, setpoint_lead_max_m=0.5)
     assert ramp_down(2.0, 1.0, 2.0, -math.inf, params) == pytest.approx(1.99)

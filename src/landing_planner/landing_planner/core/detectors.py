@@ -28,7 +28,8 @@ class HorizontallyClose:
 
     paper: |p_rel,xy| < horizontal_close_radius_m, decided afresh every visible step.
     improved: the predicted touchdown miss must stay below horizontal_close_radius_m for
-    horizontal_close_hold_s to become close, and exceed horizontal_close_exit_radius_m to stop.
+    horizontal_close_hold_s to become close, and exceed horizontal_close_exit_radius_m for
+    horizontal_close_exit_hold_s to stop (0: at the first step beyond it).
     """
 
     def __init__(self, params: PlannerParams):
@@ -38,6 +39,7 @@ class HorizontallyClose:
     def reset(self) -> None:
         self.close = False  # the current decision (the paper schedule reads it too)
         self._since_t_s: float | None = None
+        self._out_since_t_s: float | None = None  # close, but the miss beyond the exit radius since
 
     def update(self, t_s: float, visible: bool, rel_W_m, miss_m: float) -> bool:
         p = self.params
@@ -48,8 +50,13 @@ class HorizontallyClose:
             self.close = float(np.linalg.norm(rel_W_m[:2])) < p.horizontal_close_radius_m
             return self.close
         if self.close:
-            self.close = miss_m <= p.horizontal_close_exit_radius_m
-            self._since_t_s = None if not self.close else self._since_t_s
+            if miss_m <= p.horizontal_close_exit_radius_m:
+                self._out_since_t_s = None
+                return True
+            if self._out_since_t_s is None:
+                self._out_since_t_s = t_s
+            if t_s - self._out_since_t_s >= p.horizontal_close_exit_hold_s:
+                self.close, self._since_t_s, self._out_since_t_s = False, None, None
             return self.close
         if miss_m < p.horizontal_close_radius_m:
             if self._since_t_s is None:
@@ -153,6 +160,7 @@ class TurnHold:
     Below the camera's last metre the rest of the descent is short and partly blind; a rover
     that turns meanwhile moves 0.5 a t^2 off the straight-line prediction. Each held step adds
     dt_s to ``held_s`` (reset when a descent starts); after turn_hold_max_s it holds no more.
+    Not for a target faster than turn_hold_max_target_speed_mps (> 0).
     """
 
     def __init__(self, params: PlannerParams):
@@ -171,6 +179,9 @@ class TurnHold:
             return False
         if float(np.linalg.norm(target.a_T_W_mps2[:2])) <= p.turn_hold_accel_mps2:
             return False
+        if (p.turn_hold_max_target_speed_mps > 0.0
+                and float(np.linalg.norm(target.v_T_filtered_W_mps[:2])) > p.turn_hold_max_target_speed_mps):
+            return False  # a fast target's turns last seconds: waiting low loses the beacon (README)
         self.held_s += p.dt_s
         return True
 

@@ -24,6 +24,7 @@ from precland_common.core.validation import (
 SCHEDULE_MODES = ("paper", "improved")
 FALLBACK_MODES = ("current_position", "alternative")
 YAW_MODES = ("hold", "target_heading")
+MISS_MODELS = ("held", "closed_loop")  # touchdown_miss_model (schedule.touchdown_miss_m)
 
 
 @dataclass(frozen=True)
@@ -59,6 +60,7 @@ class PlannerParams:
     horizontal_close_radius_m: float = 0.3  # the paper's 0.3 m (Section IV-C)
     horizontal_close_exit_radius_m: float = 0.6  # improved: hysteresis band
     horizontal_close_hold_s: float = 0.3  # improved: time hysteresis before descending
+    horizontal_close_exit_hold_s: float = 0.0  # improved: ... and before stopping (0 = at once)
     final_approach_height_m: float = 0.35  # tuned (tune, config/tuning_final_approach.yaml; README)
     search_altitude_m: float = 4.0
     search_timeout_s: float = 10.0
@@ -82,9 +84,11 @@ class PlannerParams:
     descent_rate_max_mps: float = 1.2  # tuned; PX4 MPC_Z_VEL_MAX_DN is 1.5
     descent_stop_error_m: float = 0.5  # descent rate falls linearly to 0 at this miss distance
     touchdown_lookahead_max_s: float = 1.0
+    touchdown_miss_model: str = "held"  # 'held' or 'closed_loop' (schedule.touchdown_miss_m)
     turn_hold_height_m: float = 1.2  # improved mode: below this height the descent waits out a turn ...
     turn_hold_accel_mps2: float = 0.3  # ... while the target's horizontal acceleration exceeds this (0 = off)
     turn_hold_max_s: float = 3.0  # ... for at most this long per descent
+    turn_hold_max_target_speed_mps: float = 0.0  # ... and only for a target this slow or slower (0 = any)
     # Improved mode: the target unseen this long in DESCEND stops the descent where the vehicle is
     # (0 = off: the setpoint only holds, up to setpoint_lead_max_m below the vehicle) ...
     descent_blind_stop_s: float = 0.1
@@ -161,7 +165,8 @@ class PlannerParams:
                      "yaw_rate_max_degps", "landed_range_max_m", "landed_range_std_max_m",
                      "landed_vz_max_mps", "landed_hold_s", "landed_push_down_m"):
             require_positive(name, getattr(self, name))
-        for name in ("range_min_m", "horizontal_close_hold_s", "target_velocity_filter_tau_s",
+        for name in ("range_min_m", "horizontal_close_hold_s", "horizontal_close_exit_hold_s",
+                     "target_velocity_filter_tau_s",
                      "velocity_integral_gain_per_s2", "touchdown_lookahead_max_s", "heading_min_speed_mps",
                      "done_delay_s", "target_prediction_accel_horizon_s", "edge_jump_m",
                      "vehicle_prediction_max_s", "odom_position_filter_tau_s",
@@ -169,6 +174,7 @@ class PlannerParams:
                      "ground_contact_range_m",
                      "height_median_window_s",
                      "turn_hold_height_m", "turn_hold_accel_mps2", "turn_hold_max_s",
+                     "turn_hold_max_target_speed_mps",
                      "descent_blind_stop_s", "descent_blind_stop_min_height_m"):
             require_non_negative(name, getattr(self, name))
         for name in ("fallback_x_m", "fallback_y_m"):
@@ -177,7 +183,8 @@ class PlannerParams:
 
     def _check_choices(self) -> None:
         for name, choices in (("schedule_mode", SCHEDULE_MODES), ("fallback_mode", FALLBACK_MODES),
-                              ("yaw_mode", YAW_MODES)):
+                              ("yaw_mode", YAW_MODES),
+                              ("touchdown_miss_model", MISS_MODELS)):
             if getattr(self, name) not in choices:
                 raise ParameterError(name, f"must be one of {choices}, got {getattr(self, name)!r}")
 
@@ -283,6 +290,8 @@ DOCS = {
                                           runtime=True),
     "horizontal_close_hold_s": Doc("improved mode: time inside the radius before the descent starts",
                                    low=0.0, runtime=True),
+    "horizontal_close_exit_hold_s": Doc("improved mode: time outside the exit radius before the descent "
+                                        "stops (0 = at once)", low=0.0, runtime=True),
     "final_approach_height_m": Doc("height above the surface below which the final approach starts",
                                    low=0.0, runtime=True),
     "search_altitude_m": Doc("map z to climb to when searching for the target, and after an abort",
@@ -315,12 +324,17 @@ DOCS = {
                                 low=0.0, runtime=True),
     "touchdown_lookahead_max_s": Doc("improved mode: cap of the time-to-touchdown used to predict the miss",
                                      low=0.0, runtime=True),
+    "touchdown_miss_model": Doc("improved mode: the predicted miss with the relative motion 'held' or the "
+                                "position loop closing the error ('closed_loop')", choices=MISS_MODELS,
+                                runtime=True),
     "turn_hold_height_m": Doc("improved mode: below this height the descent stops while the target turns ...",
                               low=0.0, runtime=True),
     "turn_hold_accel_mps2": Doc("... i.e. its horizontal acceleration exceeds this, 0 = off",
                                 low=0.0, runtime=True),
     "turn_hold_max_s": Doc("... for at most this long per descent (a rover that keeps turning is landed on)",
                            low=0.0, runtime=True),
+    "turn_hold_max_target_speed_mps": Doc("... and only while the target is this slow or slower (0 = at any "
+                                          "speed)", low=0.0, runtime=True),
     "descent_blind_stop_s": Doc("improved mode: the target unseen this long in DESCEND stops the descent "
                                 "where the vehicle is (0 = off: the setpoint only holds)", low=0.0,
                                 runtime=True),

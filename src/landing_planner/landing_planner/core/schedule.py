@@ -82,10 +82,31 @@ def time_to_go_s(height_m: float, params: PlannerParams) -> float:
 
 def touchdown_miss_m(rel_xy_m: np.ndarray, v_rel_xy_mps: np.ndarray, height_m: float,
                      params: PlannerParams) -> float:
-    """Horizontal miss predicted at touchdown: |p_rel + v_rel t_go| (relative motion held)."""
-    rel = np.asarray(rel_xy_m, dtype=float)[:2] + np.asarray(v_rel_xy_mps, dtype=float)[:2] * time_to_go_s(
-        height_m, params)
-    return float(np.linalg.norm(rel))
+    """Horizontal miss predicted at touchdown, t_go = :func:`time_to_go_s` ahead.
+
+    touchdown_miss_model 'held': |p_rel + v_rel t_go|, the relative motion held (the position
+    loop ignored). 'closed_loop': the position loop v_sp = v_T + k_p e closes the error, so
+    de/dt = -k_p e + w, where w = v_rel + k_p e is the relative velocity the loop does not
+    command (estimate errors, lag, a target that changes speed), held over t_go:
+
+        e(t_go) = e0 exp(-k_p t_go) + w (1 - exp(-k_p t_go)) / k_p
+
+    (-> the held model as k_p -> 0). Why: at a 10 m/s rover the tracker's relative velocity is
+    0.3-0.4 m/s off (RMS), and the held model put all of it, x t_go = 1 s, into the miss: the
+    descent stopped and restarted until the time ran out, while the loop itself kept the true
+    error near 0.2 m. The closed-loop model weights w by (1 - e^-k t)/k (0.37 s at 2.5/s and
+    1 s) and the present error by e^-k t: noise in v_rel counts a third as much, a real drift
+    the loop does not explain still counts.
+    """
+    rel = np.asarray(rel_xy_m, dtype=float)[:2]
+    v_rel = np.asarray(v_rel_xy_mps, dtype=float)[:2]
+    t_go = time_to_go_s(height_m, params)
+    if params.touchdown_miss_model == "closed_loop":
+        k = params.position_gain_per_s
+        decay = math.exp(-k * t_go)
+        w = v_rel + k * rel
+        return float(np.linalg.norm(rel * decay + w * ((1.0 - decay) / k)))
+    return float(np.linalg.norm(rel + v_rel * t_go))
 
 
 def ramp_down(z_sp_m: float, rate_mps: float, z_m: float, z_floor_m: float, params: PlannerParams) -> float:
