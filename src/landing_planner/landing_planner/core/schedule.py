@@ -92,11 +92,12 @@ def touchdown_miss_m(rel_xy_m: np.ndarray, v_rel_xy_mps: np.ndarray, height_m: f
         e(t_go) = e0 exp(-k_p t_go) + w (1 - exp(-k_p t_go)) / k_p
 
     (-> the held model as k_p -> 0). Why: at a 10 m/s rover the tracker's relative velocity is
-    0.3-0.4 m/s off (RMS), and the held model put all of it, x t_go = 1 s, into the miss: the
-    descent stopped and restarted until the time ran out, while the loop itself kept the true
-    error near 0.2 m. The closed-loop model weights w by (1 - e^-k t)/k (0.37 s at 2.5/s and
-    1 s) and the present error by e^-k t: noise in v_rel counts a third as much, a real drift
-    the loop does not explain still counts.
+    0.2-0.8 m/s off (RMS per landing, one 1.5; 0.44 on average, tuning seeds 200-235), and
+    the held model put all of it, x t_go = 1 s, into the miss: the descent stopped and
+    restarted until the time ran out, while the loop itself kept the true error near 0.2 m.
+    The closed-loop model weights w by (1 - e^-k t)/k (0.37 s at 2.5/s and 1 s) and the
+    present error by e^-k t: noise in v_rel counts a third as much, a real drift the loop
+    does not explain still counts.
     """
     rel = np.asarray(rel_xy_m, dtype=float)[:2]
     v_rel = np.asarray(v_rel_xy_mps, dtype=float)[:2]
