@@ -43,29 +43,29 @@ from landing_planner.core.types import (
 )
 
 
-def _frame(frame_id: str, expected: str, what: str) -> None:
+def _as_input(convert, *args):
+    """``convert(*args)`` with precland_common's InvalidMessage as the planner's InputRejected
+    (the same reason and text: the node counts both kinds alike)."""
     try:
-        require_frame(frame_id, expected, what)
+        return convert(*args)
     except InvalidMessage as exc:
         raise InputRejected(exc.reason, str(exc)) from None
+
+
+def _frame(frame_id: str, expected: str, what: str) -> None:
+    _as_input(require_frame, frame_id, expected, what)
 
 
 def stamp_s(msg, what: str) -> float:
     """The header stamp in s; '<what>_malformed' for a nanosec not below 1e9 (as the odometry's)."""
-    try:
-        return checked_stamp_s(msg.header.stamp, what)
-    except InvalidMessage as exc:
-        raise InputRejected(exc.reason, str(exc)) from None
+    return _as_input(checked_stamp_s, msg.header.stamp, what)
 
 
 def vehicle_from_odom(msg: Odometry | bytes, envelope: Envelope | None = None,
                       frames: FrameNames = PLAIN) -> VehicleState:
     """/quad/odom: pose in map (ENU), twist in ``frames.body`` (FLU) -> velocity rotated to map axes;
     'odom_frame' in other frames, 'odom_implausible' outside ``envelope``."""
-    try:
-        return vehicle_state_from_odometry(msg, envelope, frames.world, frames.body)
-    except InvalidMessage as exc:
-        raise InputRejected(exc.reason, str(exc)) from None
+    return _as_input(vehicle_state_from_odometry, msg, envelope, frames.world, frames.body)
 
 
 def range_from_msg(msg: Range) -> RangeSample:
