@@ -164,6 +164,30 @@ def test_touchdown_on_a_tilted_platform_meets_its_top_and_rides_its_vibration():
     assert np.max(np.abs(heights)) < 1e-3  # stays on the moving top (within one step of its motion)
 
 
+def test_a_vehicle_carried_fast_on_a_tilted_top_stays_on_it_and_the_lidar_sees_the_top():
+    # Issue 17: resting on a 10 m/s rover's tilting top, the vehicle sat up to 1.2 mm below the
+    # plane (its height taken where it was a step before), so the lidar looked through the top to the
+    # ground 0.2 m below and the planner took it for the platform's edge.
+    fast = RoverParams(speed_mps=10.0, speed_variation_mps=0.0, initial_heading_deg=30.0, straight_only=True)
+    sim = Simulation(SimParams(rover=fast, platform=MOVING, lidar=LidarParams(noise_std_m=0.0), seed=4))
+    r = sim.rover
+    sim.plant.state = QuadState(p_W_m=r.beacon_W_m() + np.array([0.0, 0.0, 0.01]),
+                                v_W_mps=r.platform_velocity_W_mps(),
+                                q_WB_xyzw=quat_from_euler(0.0, 0.0, r.state.heading_rad),
+                                motor_forces_n=np.full(4, 0.3 * HOVER / 4))
+    sim.plant.on_surface = None
+    depth_m, ranges_m = [], []
+    for _ in range(800):  # 2 s
+        m = sim.sense()
+        ranges_m += [rng for _, rng in m.range_m]
+        sim.step([0.3 * HOVER, 0.0, 0.0, 0.0])
+        if sim.plant.on_surface == "platform":
+            depth_m.append(r.surface(sim.t_s, sim.truth.p_W_m).height_m - sim.truth.p_W_m[2])
+    assert len(depth_m) > 700 and not sim.plant.crash
+    assert np.max(np.abs(depth_m)) < 1e-4
+    assert max(ranges_m[50:]) < 0.01  # the top under the gear, never the ground
+
+
 def test_ground_truth_carries_the_platform_pose():
     r = parked_rover()
     for _ in range(37):

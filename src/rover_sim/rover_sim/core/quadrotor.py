@@ -503,7 +503,12 @@ class QuadrotorPlant:
             return self._rk4(x, f, force_cmd, d, ge)
         yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
         yaw += surface.yaw_rate_radps * h
-        x = [x[0] + float(sv[0]) * h, x[1] + float(sv[1]) * h, surface.height_m,
+        dx, dy = float(sv[0]) * h, float(sv[1]) * h
+        # The surface was sampled where the vehicle was; it rests where it is now. On a tilted top
+        # the height differs by the slope times the step (1.2 mm at 10 m/s on a 3 deg top: enough
+        # for the lidar to look through the top to the ground, issue 17).
+        nx, ny, nz = surface.normal_W
+        x = [x[0] + dx, x[1] + dy, surface.height_m - (nx * dx + ny * dy) / nz,
              float(sv[0]), float(sv[1]), float(sv[2]),
              # Yaw follows the surface; roll/pitch stay level on the landing gear.
              0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw),
