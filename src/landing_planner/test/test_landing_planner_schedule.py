@@ -107,6 +107,10 @@ def test_closed_loop_miss_model_weights_the_unexplained_drift_by_the_loop_respon
     weak = PlannerParams(touchdown_lookahead_max_s=1.0, position_gain_per_s=1e-9,
                          touchdown_miss_model="closed_loop")
     assert touchdown_miss_m(e0, v, 5.0, weak) == pytest.approx(touchdown_miss_m(e0, v, 5.0, held), rel=1e-6)
+    # Down to a gain where 1 - e^-kt cancels to 0 in floats (the drift then vanished before expm1).
+    tiny = PlannerParams(touchdown_lookahead_max_s=1.0, position_gain_per_s=1e-17,
+                         touchdown_miss_model="closed_loop")
+    assert touchdown_miss_m(e0, v, 5.0, tiny) == pytest.approx(touchdown_miss_m(e0, v, 5.0, held), rel=1e-9)
 
 
 def test_ramp_down_limits():

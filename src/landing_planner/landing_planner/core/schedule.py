@@ -106,7 +106,8 @@ def touchdown_miss_m(rel_xy_m: np.ndarray, v_rel_xy_mps: np.ndarray, height_m: f
         k = params.position_gain_per_s
         decay = math.exp(-k * t_go)
         w = v_rel + k * rel
-        return float(np.linalg.norm(rel * decay + w * ((1.0 - decay) / k)))
+        # expm1: (1 - e^-kt) / k stays exact (-> t_go) for a small k, where 1 - decay cancels.
+        return float(np.linalg.norm(rel * decay + w * (-math.expm1(-k * t_go) / k)))
     return float(np.linalg.norm(rel + v_rel * t_go))
 
 
